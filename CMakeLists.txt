@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.25)
+project(endoscale VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(ENDOSCALE_BUILD_TESTS "Build the unit tests" ON)
+option(ENDOSCALE_BUILD_BENCH "Build the benchmarks in bench/" ON)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(tl-expected REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+
+if(ENDOSCALE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(EndoscaleHelpers)
+
+add_subdirectory(src/endoscale)
+add_subdirectory(apps/endoscale)
+if(ENDOSCALE_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()
+if(ENDOSCALE_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+
+# --- Installed CMake package: find_package(endoscale) + endoscale::<target> ---
+install(EXPORT endoscaleTargets
+        NAMESPACE endoscale::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/endoscale)
+configure_package_config_file(cmake/endoscaleConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/endoscale)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/endoscale)

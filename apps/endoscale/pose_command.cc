@@ -1,0 +1,87 @@
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "commands.h"
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/io/files.h"
+#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/pipeline/pose_record.h"
+
+namespace endoscale::app {
+
+namespace {
+
+struct PoseArgs {
+  std::string mask_path;
+  std::string camera_path;
+  std::string image_path;
+  std::string json_path;
+  double radius_mm = 4.5;
+};
+
+int RunPose(const PoseArgs& args) {
+  InstrumentPoseOptions options;
+  options.radius_mm = args.radius_mm;
+  options.Check();
+  const Camera camera = LoadCamera(args.camera_path);
+  const cv::Mat mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
+  cv::Mat image;
+  if (!args.image_path.empty()) image = ReadImageFile(args.image_path, cv::IMREAD_COLOR);
+  if (mask.cols != camera.width() || mask.rows != camera.height()) {
+    throw InputError(args.mask_path, "mask is " + std::to_string(mask.cols) + "x" +
+                                         std::to_string(mask.rows) + " but " + args.camera_path +
+                                         " is calibrated for " + std::to_string(camera.width()) +
+                                         "x" + std::to_string(camera.height()));
+  }
+  if (!image.empty() && image.size() != mask.size()) {
+    throw InputError(args.image_path, "image size differs from the mask's");
+  }
+  LabelMask checked = InterpretMask(mask, args.mask_path);  // names the file on bad content
+  (void)checked;
+
+  const auto start = std::chrono::steady_clock::now();
+  const PoseEstimate estimate = EstimateInstrumentPoses(mask, camera, image, options);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const nlohmann::json record = PoseRecordJson(
+      std::filesystem::path(args.mask_path).filename().string(), estimate, {{"pose", ms}});
+  const std::string text = record.dump(2) + "\n";
+  if (args.json_path.empty()) {
+    std::cout << text;
+  } else {
+    WriteFileAtomic(args.json_path, text);
+    std::cerr << "status " << ToString(estimate.status) << ", " << estimate.instruments.size()
+              << " instrument(s); wrote " << args.json_path << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command PoseCommand() {
+  return {"pose", "3D pose of each instrument shaft from a label mask (and optionally the image)",
+          [](CLI::App& sub) {
+            auto args = std::make_shared<PoseArgs>();
+            sub.add_option("--mask", args->mask_path,
+                           "label mask PNG (0 tissue, 1 shaft, 2 wrist, 3 jaws) or binary mask")
+                ->required();
+            sub.add_option("--camera", args->camera_path,
+                           "calibration (OpenCV YAML/JSON, SCARED stereo JSON, ROS camera_info)")
+                ->required();
+            sub.add_option("--radius-mm", args->radius_mm, "shaft radius in mm")
+                ->capture_default_str();
+            sub.add_option("--image", args->image_path,
+                           "the frame: refines each edge on its intensity gradient");
+            sub.add_option("--json", args->json_path, "write the record here (default: stdout)");
+            return [args]() { return RunPose(*args); };
+          }};
+}
+
+}  // namespace endoscale::app

@@ -1,0 +1,3 @@
+add_executable(pose_bench pose_bench.cc)
+target_link_libraries(pose_bench PRIVATE endoscale::eval endoscale::pipeline endoscale::synth
+                      benchmark::benchmark)

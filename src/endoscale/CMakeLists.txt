@@ -1,0 +1,7 @@
+add_subdirectory(core)
+add_subdirectory(geometry)
+add_subdirectory(synth)
+add_subdirectory(io)
+add_subdirectory(perception)
+add_subdirectory(pipeline)
+add_subdirectory(eval)

@@ -1,0 +1,9 @@
+endoscale_library(NAME eval
+  SRCS depth_metrics.cc pose_errors.cc pose_protocol.cc
+  HDRS depth_metrics.h pose_errors.h pose_protocol.h
+  DEPS endoscale::core endoscale::pipeline endoscale::synth Eigen3::Eigen
+  PRIVATE_DEPS opencv_core)
+
+endoscale_test(NAME eval_depth_metrics_test SRCS depth_metrics_test.cc DEPS endoscale::eval opencv_core)
+endoscale_test(NAME eval_pose_errors_test SRCS pose_errors_test.cc DEPS endoscale::eval)
+endoscale_test(NAME eval_pose_protocol_test SRCS pose_protocol_test.cc DEPS endoscale::eval)

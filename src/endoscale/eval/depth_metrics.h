@@ -1,0 +1,44 @@
+#pragma once
+
+#include <vector>
+
+#include "endoscale/core/status.h"
+
+namespace cv {
+class Mat;
+}
+
+namespace endoscale {
+
+// Depth metrics of Eigen et al. 2014, over the pixels with 0 < gt <= max_depth_mm and a known
+// prediction (pred > 0), both in millimetres:
+//   abs_rel  = mean |p - g| / g           sq_rel = mean (p - g)^2 / g   (mm)
+//   rmse     = sqrt(mean (p - g)^2) (mm)  rmse_log = sqrt(mean (ln p - ln g)^2)
+//   mae      = mean |p - g| (mm)          a_k = fraction with max(p/g, g/p) < 1.25^k
+// With median scaling the prediction is first multiplied by ratio = median(g) / median(p)
+// over the counted pixels (the usual protocol for relative depth); without, it is used as is.
+struct DepthMetrics {
+  double abs_rel = 0, sq_rel = 0, rmse = 0, rmse_log = 0, mae = 0;
+  double a1 = 0, a2 = 0, a3 = 0;
+  double ratio = 1;            // the median-scaling ratio applied (1 without)
+  long long counted = 0;       // pixels counted
+  long long unknown = 0;       // valid-gt pixels the prediction left unknown (pred <= 0)
+};
+
+struct DepthMetricsOptions {
+  double max_depth_mm = 150;
+  bool median_scaling = false;
+  void Check() const;  // throws InputError naming the field
+};
+
+// Over paired values (same length). Fails (kInsufficientData) when no pixel counts.
+Expected<DepthMetrics> ComputeDepthMetrics(const std::vector<float>& pred_mm,
+                                           const std::vector<float>& gt_mm,
+                                           const DepthMetricsOptions& options = {});
+
+// Over two single-channel float images of the same size (CV_32F); throws InputError when the
+// sizes or types differ.
+Expected<DepthMetrics> ComputeDepthMetrics(const cv::Mat& pred_mm, const cv::Mat& gt_mm,
+                                           const DepthMetricsOptions& options = {});
+
+}  // namespace endoscale

@@ -1,0 +1,47 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "endoscale/eval/pose_errors.h"
+#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/synth/analytic_scene.h"
+
+namespace endoscale {
+
+// The pose accuracy protocol: seeded random scenes of the analytic generator
+// (RandomAnalyticScene), each rendered and solved from its true label mask (or a binary mask,
+// or the mask plus the rendered image), with the errors against the true pose. Used by the
+// tests, the benchmark and `endoscale demo`, so that they report the same numbers.
+struct PoseProtocolOptions {
+  int num_scenes = 200;
+  uint64_t seed = 1;
+  RandomSceneOptions scene;
+  InstrumentPoseOptions pose;
+  bool binary_mask = false;   // give the solver a tool / not-tool mask instead of part labels
+  bool use_image = false;     // refine edges on the rendered image
+  int supersampling = 4;      // for the rendered image
+  void Check() const;
+};
+
+struct PoseProtocolResult {
+  int scenes = 0;
+  int solved = 0;  // status ok with a tip
+  std::vector<PoseErrors> errors;  // one per solved scene
+  double median_angle_deg = 0, mean_angle_deg = 0;
+  double mean_ori_x_deg = 0, mean_ori_y_deg = 0;
+  Eigen::Vector3d mean_tip_abs_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d median_tip_abs_mm = Eigen::Vector3d::Zero();
+  double mean_solve_ms = 0;  // EstimateInstrumentPoses only, rendering excluded
+  double SuccessRate() const { return scenes > 0 ? static_cast<double>(solved) / scenes : 0; }
+};
+
+PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options);
+
+// A Markdown table, one row per (label, result).
+std::string FormatPoseProtocolTable(const std::vector<std::pair<std::string, PoseProtocolResult>>& rows);
+
+}  // namespace endoscale

@@ -1,0 +1,50 @@
+#include "endoscale/io/files.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "endoscale/core/errors.h"
+
+namespace endoscale {
+
+cv::Mat ReadImageFile(const std::string& path, int flags) {
+  if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
+  if (std::filesystem::is_directory(path)) throw InputError(path, "is a directory, not an image");
+  cv::Mat image;
+  try {
+    image = cv::imread(path, flags);
+  } catch (const cv::Exception& e) {
+    throw InputError(path, std::string("cannot decode: ") + e.err);
+  }
+  if (image.empty()) throw InputError(path, "cannot be read as an image");
+  return image;
+}
+
+void WriteFileAtomic(const std::string& path, const std::string& content) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw InputError(path, "cannot open for writing");
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    if (!out.flush()) throw InputError(path, "write failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw InputError(path, "cannot rename the temporary file: " + ec.message());
+}
+
+void WriteImageAtomic(const std::string& path, const cv::Mat& image) {
+  std::vector<uchar> bytes;
+  const std::string ext = std::filesystem::path(path).extension().string();
+  try {
+    if (!cv::imencode(ext, image, bytes)) throw InputError(path, "cannot encode image");
+  } catch (const cv::Exception& e) {
+    throw InputError(path, std::string("cannot encode image: ") + e.err);
+  }
+  WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
+}
+
+}  // namespace endoscale

@@ -1,0 +1,20 @@
+#pragma once
+
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+namespace endoscale {
+
+// Reads an image with cv::imread `flags`. Throws InputError "<path>: ..." when the file does
+// not exist or cannot be decoded as an image.
+cv::Mat ReadImageFile(const std::string& path, int flags);
+
+// Writes `content` to `path` atomically: to a temporary file beside it, then renamed, so that
+// a crash never leaves a half-written file. Throws InputError when it cannot.
+void WriteFileAtomic(const std::string& path, const std::string& content);
+
+// Writes an image atomically (encoded by the extension of `path`).
+void WriteImageAtomic(const std::string& path, const cv::Mat& image);
+
+}  // namespace endoscale

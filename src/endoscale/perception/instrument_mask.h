@@ -1,0 +1,41 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+namespace endoscale {
+
+enum class MaskKind {
+  kPartLabels,  // 0 background, 1 shaft, 2 wrist, 3 jaws
+  kBinary,      // tool / not tool only: the shaft is found from the shape
+};
+
+// A mask in DESIGN.md's labels: CV_8U, values 0..3 (a binary mask becomes 0 / 1 = "tool").
+struct LabelMask {
+  cv::Mat labels;
+  MaskKind kind = MaskKind::kPartLabels;
+};
+
+// Interprets an 8-bit mask as read from a PNG: values within {0, 1, 2, 3} with a 2 or a 3
+// are part labels; {0, 255} or {0, 1} alone are binary. A 3-channel mask whose channels are
+// equal is taken as one channel. Throws InputError "<source>: ..." for any other content
+// (other values, unequal colour channels, a depth other than 8 bits, an empty image).
+LabelMask InterpretMask(const cv::Mat& raw, const std::string& source);
+
+// One instrument of a mask: a connected component (8-connected) of tool pixels.
+struct InstrumentMask {
+  cv::Mat shaft;  // CV_8U 0/255: the shaft pixels (all tool pixels for a binary mask)
+  cv::Mat tool;   // CV_8U 0/255: every pixel of the instrument (shaft, wrist, jaws)
+  cv::Mat labels; // the mask's labels, shared (not copied) between instruments
+  MaskKind kind = MaskKind::kPartLabels;
+  int shaft_area = 0;
+};
+
+// Splits a mask into instruments, largest shaft first, keeping at most `max_instruments`
+// whose shaft has at least `min_shaft_area` pixels.
+std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaft_area,
+                                             int max_instruments);
+
+}  // namespace endoscale

@@ -1,0 +1,56 @@
+#include "endoscale/perception/instrument_mask.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "endoscale/core/errors.h"
+
+namespace endoscale {
+namespace {
+
+TEST(InterpretMask, PartLabelsBinaryAndErrors) {
+  cv::Mat parts = cv::Mat::zeros(20, 20, CV_8U);
+  parts(cv::Rect(2, 2, 5, 5)) = 1;
+  parts(cv::Rect(8, 2, 3, 3)) = 2;
+  EXPECT_EQ(InterpretMask(parts, "m").kind, MaskKind::kPartLabels);
+
+  cv::Mat binary = cv::Mat::zeros(20, 20, CV_8U);
+  binary(cv::Rect(2, 2, 5, 5)) = 255;
+  const LabelMask b = InterpretMask(binary, "m");
+  EXPECT_EQ(b.kind, MaskKind::kBinary);
+  EXPECT_EQ(cv::countNonZero(b.labels == 1), 25);
+
+  cv::Mat zero_one = binary / 255;
+  EXPECT_EQ(InterpretMask(zero_one, "m").kind, MaskKind::kBinary);
+
+  cv::Mat bad = binary.clone();
+  bad.at<uint8_t>(0, 0) = 77;
+  try {
+    InterpretMask(bad, "frame.mask.png");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(std::string(e.what()), ::testing::HasSubstr("frame.mask.png"));
+    EXPECT_THAT(std::string(e.what()), ::testing::HasSubstr("77"));
+  }
+  EXPECT_THROW(InterpretMask(cv::Mat(), "m"), InputError);
+  EXPECT_THROW(InterpretMask(cv::Mat::zeros(4, 4, CV_16U), "m"), InputError);
+}
+
+TEST(SplitInstruments, ComponentsLargestFirstSmallOnesDropped) {
+  cv::Mat labels = cv::Mat::zeros(100, 100, CV_8U);
+  labels(cv::Rect(0, 10, 60, 10)) = 1;   // 600 px shaft
+  labels(cv::Rect(60, 12, 8, 6)) = 2;    // its wrist
+  labels(cv::Rect(0, 50, 40, 8)) = 1;    // 320 px shaft
+  labels(cv::Rect(80, 80, 3, 3)) = 1;    // speck
+  const auto parts = SplitInstruments({labels, MaskKind::kPartLabels}, 50, 3);
+  ASSERT_EQ(parts.size(), 2u);
+  EXPECT_EQ(parts[0].shaft_area, 600);
+  EXPECT_EQ(cv::countNonZero(parts[0].tool), 648);
+  EXPECT_EQ(parts[1].shaft_area, 320);
+  EXPECT_EQ(SplitInstruments({labels, MaskKind::kPartLabels}, 50, 1).size(), 1u);
+  EXPECT_TRUE(SplitInstruments({cv::Mat::zeros(10, 10, CV_8U), MaskKind::kBinary}, 1, 3).empty());
+}
+
+}  // namespace
+}  // namespace endoscale

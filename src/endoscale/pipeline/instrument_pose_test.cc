@@ -1,0 +1,141 @@
+#include "endoscale/pipeline/instrument_pose.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/eval/pose_errors.h"
+#include "endoscale/pipeline/pose_record.h"
+#include "endoscale/synth/analytic_scene.h"
+
+namespace endoscale {
+namespace {
+
+RenderedFrame Render(const AnalyticScene& scene) {
+  RenderOptions render;
+  render.render_image = false;
+  return RenderAnalyticScene(scene, render);
+}
+
+AnalyticScene OneTool(const Eigen::Vector3d& tip, const Eigen::Vector3d& direction) {
+  AnalyticScene scene;
+  scene.tissue.base_depth_mm = tip.z() + 40;
+  InstrumentModel m;
+  m.tip_cam = tip;
+  m.axis_direction_cam = direction.normalized();
+  scene.instruments.push_back(m);
+  return scene;
+}
+
+// Every number in a record is finite: failures are reasons, never NaN.
+void ExpectFiniteNumbers(const nlohmann::json& j) {
+  if (j.is_number()) {
+    EXPECT_TRUE(std::isfinite(j.get<double>())) << j;
+  }
+  if (j.is_structured()) {
+    for (const auto& item : j) ExpectFiniteNumbers(item);
+  }
+}
+
+TEST(InstrumentPose, NoToolGivesNoToolWithAReason) {
+  AnalyticScene scene;
+  const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
+  EXPECT_EQ(e.status, Status::kNoTool);
+  EXPECT_FALSE(e.reason.empty());
+  EXPECT_EQ(PoseRecordJson("f.png", e, {})["status"], "no_tool");
+}
+
+TEST(InstrumentPose, ToolPointingAtTheCameraIsDegenerate) {
+  const AnalyticScene scene = OneTool({5, 3, 70}, {0.05, 0.02, -1});
+  const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
+  EXPECT_NE(e.status, Status::kOk);
+  for (const auto& p : e.instruments) EXPECT_FALSE(p.reason.empty());
+  ExpectFiniteNumbers(PoseRecordJson("f.png", e, {}));
+}
+
+TEST(InstrumentPose, FarToolIsRefusedOrUncertainNeverNaN) {
+  // 1.5 m away the shaft is a few pixels wide.
+  const AnalyticScene scene = OneTool({0, 0, 1500}, {1, 0.1, -0.3});
+  const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
+  if (e.status == Status::kOk) {
+    EXPECT_GT(e.instruments[0].uncertainty.point_std_mm.z(), 10);
+  } else {
+    EXPECT_FALSE(e.reason.empty());
+  }
+  ExpectFiniteNumbers(PoseRecordJson("f.png", e, {}));
+}
+
+TEST(InstrumentPose, TipOutOfViewKeepsTheAxisWithoutATip) {
+  // The tip lies outside the image to the left; the shaft crosses the image.
+  const AnalyticScene scene = OneTool({-80, 5, 70}, {1, 0.05, -0.3});
+  const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
+  ASSERT_EQ(e.status, Status::kOk) << e.reason;
+  const InstrumentPose& p = e.instruments[0];
+  EXPECT_FALSE(p.tip_cam.has_value());
+  EXPECT_LT(AngleBetweenDeg(p.axis.direction.cwiseAbs(),
+                            Eigen::Vector3d(1, 0.05, -0.3).normalized().cwiseAbs()),
+            1.0);
+  EXPECT_TRUE(PoseRecordJson("f.png", e, {})["instruments"][0]["tip_mm"].is_null());
+}
+
+TEST(InstrumentPose, TwoInstrumentsAreSolvedSeparately) {
+  RandomSceneOptions options;
+  options.num_instruments = 2;
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const AnalyticScene scene = RandomAnalyticScene(options, seed);
+    const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
+    int matched = 0;
+    for (const auto& truth : scene.instruments) {
+      for (const auto& p : e.instruments) {
+        if (p.tip_cam && (*p.tip_cam - truth.tip_cam).norm() < 3) ++matched;
+      }
+    }
+    // Crossing tools merge into one component; disjoint ones are both found.
+    EXPECT_GE(matched, 1);
+  }
+}
+
+TEST(InstrumentPose, DirectionPointsFromTheTipBackAlongTheShaft) {
+  for (uint64_t seed = 1; seed <= 10; ++seed) {
+    const AnalyticScene scene = RandomAnalyticScene({}, seed);
+    const RenderedFrame frame = Render(scene);
+    for (const cv::Mat& mask : {frame.labels, cv::Mat((frame.labels > 0) / 255)}) {
+      const PoseEstimate e = EstimateInstrumentPoses(mask, scene.camera);
+      ASSERT_EQ(e.status, Status::kOk) << e.reason;
+      EXPECT_LT(AngleBetweenDeg(e.instruments[0].axis.direction,
+                                scene.instruments[0].axis_direction_cam),
+                5);
+    }
+  }
+}
+
+TEST(InstrumentPose, BadInputThrowsWithTheProblem) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1);
+  const cv::Mat small = cv::Mat::zeros(100, 100, CV_8U);
+  EXPECT_THROW(EstimateInstrumentPoses(small, scene.camera), InputError);
+  InstrumentPoseOptions options;
+  options.radius_mm = -1;
+  EXPECT_THROW(EstimateInstrumentPoses(Render(scene).labels, scene.camera, cv::Mat(), options),
+               InputError);
+}
+
+TEST(InstrumentPose, RecordHasTheDesignKeys) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 4);
+  const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
+  const nlohmann::json j = PoseRecordJson("000004.png", e, {{"pose", 1.0}});
+  for (const char* key : {"frame", "status", "reason", "instruments", "timings_ms"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  const auto& inst = j["instruments"][0];
+  for (const char* key : {"id", "axis_direction", "axis_point_mm", "tip_mm", "tip_px", "edges_px",
+                          "quality"}) {
+    EXPECT_TRUE(inst.contains(key)) << key;
+  }
+  EXPECT_EQ(inst["edges_px"].size(), 2u);
+  ExpectFiniteNumbers(j);
+}
+
+}  // namespace
+}  // namespace endoscale

@@ -1,0 +1,6 @@
+cmake_minimum_required(VERSION 3.25)
+project(endoscale_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(endoscale REQUIRED)
+add_executable(consumer main.cc)
+target_link_libraries(consumer PRIVATE endoscale::geometry endoscale::core)
