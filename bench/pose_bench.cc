@@ -5,13 +5,13 @@
 //   build/bench/pose_bench [--benchmark_filter=...] [--scenes=N]
 //
 // One thread: the per-frame solver is single-threaded (OpenCV's own threads are set to 1).
+#include <benchmark/benchmark.h>
+
 #include <algorithm>
 #include <cstring>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <benchmark/benchmark.h>
-#include <opencv2/core.hpp>
 
 #include "endoscale/eval/pose_errors.h"
 #include "endoscale/pipeline/instrument_pose.h"
@@ -70,8 +70,8 @@ void BM_Pose(benchmark::State& state, bool distortion, bool binary, bool image) 
       continue;
     }
     const auto& p = e.instruments.front();
-    const PoseErrors err = ComputePoseErrors(p.axis.direction, *p.tip_cam, truth.axis_direction_cam,
-                                             truth.tip_cam);
+    const PoseErrors err =
+        ComputePoseErrors(p.axis.direction, *p.tip_cam, truth.axis_direction_cam, truth.tip_cam);
     angle.push_back(err.angle_deg);
     ori_x.push_back(err.ori_x_deg);
     ori_y.push_back(err.ori_y_deg);

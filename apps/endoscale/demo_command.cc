@@ -1,9 +1,8 @@
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <filesystem>
 #include <iostream>
 #include <memory>
-
-#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -39,9 +38,12 @@ cv::Mat DrawOverlay(const cv::Mat& image, const Camera& camera, const PoseEstima
       const double span = camera.width() + camera.height();
       for (double t = -span; t <= span; t += 2) {
         const Eigen::Vector2d q = foot + t * dir;
-        if (q.x() < -50 || q.y() < -50 || q.x() > camera.width() + 50 || q.y() > camera.height() + 50) continue;
+        if (q.x() < -50 || q.y() < -50 || q.x() > camera.width() + 50 ||
+            q.y() > camera.height() + 50)
+          continue;
         const Eigen::Vector2d px = camera.NormalizedToPixel(camera.IdealToNormalized(q));
-        pts.emplace_back(static_cast<int>(std::lround(px.x())), static_cast<int>(std::lround(px.y())));
+        pts.emplace_back(static_cast<int>(std::lround(px.x())),
+                         static_cast<int>(std::lround(px.y())));
       }
       if (pts.size() > 1) cv::polylines(out, pts, false, cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
     }
@@ -71,10 +73,11 @@ void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, 
     nlohmann::json record = PoseRecordJson(std::string(stem) + ".png", estimate, {});
     nlohmann::json truth = nlohmann::json::array();
     for (const auto& m : scene.instruments) {
-      truth.push_back({{"tip_mm", {m.tip_cam.x(), m.tip_cam.y(), m.tip_cam.z()}},
-                       {"axis_direction",
-                        {m.axis_direction_cam.x(), m.axis_direction_cam.y(), m.axis_direction_cam.z()}},
-                       {"radius_mm", m.shaft_radius_mm}});
+      truth.push_back(
+          {{"tip_mm", {m.tip_cam.x(), m.tip_cam.y(), m.tip_cam.z()}},
+           {"axis_direction",
+            {m.axis_direction_cam.x(), m.axis_direction_cam.y(), m.axis_direction_cam.z()}},
+           {"radius_mm", m.shaft_radius_mm}});
     }
     record["ground_truth"] = truth;
     WriteFileAtomic(base + ".pose.json", record.dump(2) + "\n");
@@ -107,10 +110,11 @@ int RunDemo(const DemoArgs& args) {
   run("label mask + image", false, false, true);
   run("label mask + image, distortion", true, false, true);
   const std::string table = FormatPoseProtocolTable(rows);
-  std::cout << args.scenes << " random scenes per row (640x512, focal 450-750 px, tip 45-110 mm, "
-            << "R = 4.5 mm, shaft at 10-60 deg to the image plane; distortion k1 in [-0.35, -0.15]):\n\n"
-            << table << "\n"
-            << "Paper (SurRoL simulator): Ori X 1.46, Ori Y 3.22 deg, tip 1.22 / 1.15 / 2.36 mm.\n";
+  std::cout
+      << args.scenes << " random scenes per row (640x512, focal 450-750 px, tip 45-110 mm, "
+      << "R = 4.5 mm, shaft at 10-60 deg to the image plane; distortion k1 in [-0.35, -0.15]):\n\n"
+      << table << "\n"
+      << "Paper (SurRoL simulator): Ori X 1.46, Ori Y 3.22 deg, tip 1.22 / 1.15 / 2.36 mm.\n";
   WriteFileAtomic((out / "pose_accuracy.md").string(), table);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -1,8 +1,7 @@
 // The `endoscale` command: a table of subcommands, each a thin layer over the library.
+#include <CLI/CLI.hpp>
 #include <iostream>
 #include <map>
-
-#include <CLI/CLI.hpp>
 
 #include "commands.h"
 #include "endoscale/core/errors.h"

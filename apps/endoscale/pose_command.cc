@@ -1,9 +1,8 @@
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <filesystem>
 #include <iostream>
 #include <memory>
-
-#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -66,22 +65,22 @@ int RunPose(const PoseArgs& args) {
 }  // namespace
 
 Command PoseCommand() {
-  return {"pose", "3D pose of each instrument shaft from a label mask (and optionally the image)",
-          [](CLI::App& sub) {
-            auto args = std::make_shared<PoseArgs>();
-            sub.add_option("--mask", args->mask_path,
-                           "label mask PNG (0 tissue, 1 shaft, 2 wrist, 3 jaws) or binary mask")
-                ->required();
-            sub.add_option("--camera", args->camera_path,
-                           "calibration (OpenCV YAML/JSON, SCARED stereo JSON, ROS camera_info)")
-                ->required();
-            sub.add_option("--radius-mm", args->radius_mm, "shaft radius in mm")
-                ->capture_default_str();
-            sub.add_option("--image", args->image_path,
-                           "the frame: refines each edge on its intensity gradient");
-            sub.add_option("--json", args->json_path, "write the record here (default: stdout)");
-            return [args]() { return RunPose(*args); };
-          }};
+  return {
+      "pose", "3D pose of each instrument shaft from a label mask (and optionally the image)",
+      [](CLI::App& sub) {
+        auto args = std::make_shared<PoseArgs>();
+        sub.add_option("--mask", args->mask_path,
+                       "label mask PNG (0 tissue, 1 shaft, 2 wrist, 3 jaws) or binary mask")
+            ->required();
+        sub.add_option("--camera", args->camera_path,
+                       "calibration (OpenCV YAML/JSON, SCARED stereo JSON, ROS camera_info)")
+            ->required();
+        sub.add_option("--radius-mm", args->radius_mm, "shaft radius in mm")->capture_default_str();
+        sub.add_option("--image", args->image_path,
+                       "the frame: refines each edge on its intensity gradient");
+        sub.add_option("--json", args->json_path, "write the record here (default: stdout)");
+        return [args]() { return RunPose(*args); };
+      }};
 }
 
 }  // namespace endoscale::app

@@ -2,9 +2,10 @@
 
 #include <cmath>
 #include <filesystem>
-#include <optional>
-
+#include <fstream>
 #include <opencv2/core.hpp>
+#include <optional>
+#include <sstream>
 
 #include "endoscale/core/errors.h"
 
@@ -113,7 +114,20 @@ Camera LoadCamera(const std::string& path) {
   if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
   cv::FileStorage fs;
   try {
-    if (!fs.open(path, cv::FileStorage::READ)) throw InputError(path, "cannot open or parse");
+    // OpenCV's YAML reader wants a "%YAML" directive, which ROS camera_info files lack: give
+    // it one.
+    const std::string ext = std::filesystem::path(path).extension().string();
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string content = text.str();
+    if ((ext == ".yaml" || ext == ".yml") && content.rfind("%YAML", 0) != 0) {
+      fs.open("%YAML:1.0\n---\n" + content,
+              cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    } else {
+      fs.open(path, cv::FileStorage::READ);
+    }
+    if (!fs.isOpened()) throw InputError(path, "cannot open or parse");
   } catch (const cv::Exception& e) {
     throw InputError(path, std::string("cannot parse: ") + e.err);
   }
@@ -122,8 +136,8 @@ Camera LoadCamera(const std::string& path) {
   if (!k_key) throw InputError(path, "camera_matrix: missing (nor K1 / K)");
   const MatrixField k = ReadMatrix(fs[*k_key], path, *k_key);
   if (k.data.size() != 9 || (k.rows != 3 && k.rows != 1)) {
-    throw InputError(path, *k_key + ": expected a 3x3 matrix, got " + std::to_string(k.rows) +
-                               "x" + std::to_string(k.cols));
+    throw InputError(path, *k_key + ": expected a 3x3 matrix, got " + std::to_string(k.rows) + "x" +
+                               std::to_string(k.cols));
   }
   const auto& K = k.data;
   if (K[1] != 0 || K[3] != 0 || K[6] != 0 || K[7] != 0 || K[8] != 1) {
@@ -148,8 +162,8 @@ Camera LoadCamera(const std::string& path) {
   if (d_key) {
     const MatrixField d = ReadMatrix(fs[*d_key], path, *d_key);
     if (d.rows != 1 && d.cols != 1 && !d.data.empty()) {
-      throw InputError(path, *d_key + ": expected a vector, got " + std::to_string(d.rows) +
-                                 "x" + std::to_string(d.cols));
+      throw InputError(path, *d_key + ": expected a vector, got " + std::to_string(d.rows) + "x" +
+                                 std::to_string(d.cols));
     }
     p.coeffs = d.data;
   } else if (model && *model != DistortionModel::kNone) {

@@ -1,11 +1,11 @@
 #include "endoscale/core/calibration_io.h"
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <string>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 
 #include "endoscale/core/errors.h"
 

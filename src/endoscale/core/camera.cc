@@ -1,10 +1,9 @@
 #include "endoscale/core/camera.h"
 
 #include <cmath>
-#include <sstream>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <sstream>
 
 #include "endoscale/core/errors.h"
 
@@ -67,12 +66,12 @@ void CameraParams::Check(const std::string& source) const {
   if (fx <= 0) fail("camera_matrix", "fx must be positive, got " + Str(fx));
   if (fy <= 0) fail("camera_matrix", "fy must be positive, got " + Str(fy));
   if (cx < -0.5 || cx > width - 0.5) {
-    fail("camera_matrix", "cx = " + Str(cx) + " lies outside the image width " +
-                              std::to_string(width));
+    fail("camera_matrix",
+         "cx = " + Str(cx) + " lies outside the image width " + std::to_string(width));
   }
   if (cy < -0.5 || cy > height - 0.5) {
-    fail("camera_matrix", "cy = " + Str(cy) + " lies outside the image height " +
-                              std::to_string(height));
+    fail("camera_matrix",
+         "cy = " + Str(cy) + " lies outside the image height " + std::to_string(height));
   }
   for (size_t i = 0; i < coeffs.size(); ++i) {
     if (!std::isfinite(coeffs[i])) {
@@ -132,8 +131,8 @@ std::vector<Eigen::Vector2d> Camera::PixelsToNormalized(
     cv::fisheye::undistortPoints(ToCv(px), dst, CvK(params_), params_.coeffs, cv::noArray(),
                                  cv::noArray(), kUndistortCriteria);
   } else {
-    cv::undistortPoints(ToCv(px), dst, CvK(params_), params_.coeffs, cv::noArray(),
-                        cv::noArray(), kUndistortCriteria);
+    cv::undistortPoints(ToCv(px), dst, CvK(params_), params_.coeffs, cv::noArray(), cv::noArray(),
+                        kUndistortCriteria);
   }
   return FromCv(dst);
 }
@@ -158,8 +157,8 @@ std::vector<Eigen::Vector2d> Camera::NormalizedToPixels(
     std::vector<cv::Point3d> rays;
     rays.reserve(xy.size());
     for (const auto& p : xy) rays.emplace_back(p.x(), p.y(), 1.0);
-    cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), CvK(params_),
-                      params_.coeffs, dst);
+    cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), CvK(params_), params_.coeffs,
+                      dst);
   }
   return FromCv(dst);
 }

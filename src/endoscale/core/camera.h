@@ -1,9 +1,8 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace endoscale {
 
@@ -19,7 +18,7 @@ std::string ToString(DistortionModel model);
 
 // The raw numbers of a calibration, as read from a file or written by hand.
 struct CameraParams {
-  int width = 0;   // image size at which K was calibrated, pixels
+  int width = 0;  // image size at which K was calibrated, pixels
   int height = 0;
   double fx = 0, fy = 0, cx = 0, cy = 0;  // pixels; (0, 0) is the centre of the top-left pixel
   DistortionModel model = DistortionModel::kNone;

@@ -1,9 +1,9 @@
 #include "endoscale/core/camera.h"
 
-#include <random>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "endoscale/core/errors.h"
 
@@ -78,7 +78,8 @@ TEST(Camera, ValidationNamesTheField) {
     Camera camera(p, "camera.yaml");
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_THAT(std::string(e.what()), HasSubstr("camera.yaml: camera_matrix: fx must be positive"));
+    EXPECT_THAT(std::string(e.what()),
+                HasSubstr("camera.yaml: camera_matrix: fx must be positive"));
   }
   p = Pinhole();
   p.cy = std::nan("");

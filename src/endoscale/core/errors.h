@@ -33,12 +33,12 @@ namespace detail {
 // ENDOSCALE_CHECK(cond, "message " << value): throws InternalError naming the condition, the
 // file and line when `cond` is false. For invariants only: user input is validated with
 // InputError.
-#define ENDOSCALE_CHECK(condition, message)                                                \
-  do {                                                                                     \
-    if (!(condition)) {                                                                    \
-      std::ostringstream endoscale_check_stream_;                                          \
-      endoscale_check_stream_ << message;                                                  \
-      ::endoscale::detail::ThrowCheckFailure(#condition, __FILE__, __LINE__,               \
-                                             endoscale_check_stream_.str());               \
-    }                                                                                      \
+#define ENDOSCALE_CHECK(condition, message)                                  \
+  do {                                                                       \
+    if (!(condition)) {                                                      \
+      std::ostringstream endoscale_check_stream_;                            \
+      endoscale_check_stream_ << message;                                    \
+      ::endoscale::detail::ThrowCheckFailure(#condition, __FILE__, __LINE__, \
+                                             endoscale_check_stream_.str()); \
+    }                                                                        \
   } while (false)

@@ -20,9 +20,9 @@ namespace endoscale {
 struct DepthMetrics {
   double abs_rel = 0, sq_rel = 0, rmse = 0, rmse_log = 0, mae = 0;
   double a1 = 0, a2 = 0, a3 = 0;
-  double ratio = 1;            // the median-scaling ratio applied (1 without)
-  long long counted = 0;       // pixels counted
-  long long unknown = 0;       // valid-gt pixels the prediction left unknown (pred <= 0)
+  double ratio = 1;       // the median-scaling ratio applied (1 without)
+  long long counted = 0;  // pixels counted
+  long long unknown = 0;  // valid-gt pixels the prediction left unknown (pred <= 0)
 };
 
 struct DepthMetricsOptions {

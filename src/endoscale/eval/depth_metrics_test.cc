@@ -1,8 +1,8 @@
 #include "endoscale/eval/depth_metrics.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <opencv2/core.hpp>
 
 #include "endoscale/core/errors.h"
@@ -22,8 +22,8 @@ TEST(DepthMetrics, HandComputedValues) {
   EXPECT_NEAR(m->sq_rel, (1.0 / 10 + 4.0 / 20) / 3, 1e-12);
   EXPECT_NEAR(m->rmse, std::sqrt((1.0 + 4.0) / 3), 1e-12);
   EXPECT_NEAR(m->mae, 1.0, 1e-12);
-  EXPECT_NEAR(m->rmse_log,
-              std::sqrt((std::pow(std::log(1.1), 2) + std::pow(std::log(0.9), 2)) / 3), 1e-9);
+  EXPECT_NEAR(m->rmse_log, std::sqrt((std::pow(std::log(1.1), 2) + std::pow(std::log(0.9), 2)) / 3),
+              1e-9);
   EXPECT_DOUBLE_EQ(m->a1, 1.0);
   EXPECT_DOUBLE_EQ(m->ratio, 1.0);
 }

@@ -1,8 +1,7 @@
 #include "endoscale/eval/pose_errors.h"
 
-#include <cmath>
-
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "endoscale/core/errors.h"
 
@@ -22,8 +21,9 @@ double AngleBetweenDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b)) * 180 / M_PI;
 }
 
-PoseErrors ComputePoseErrors(const Eigen::Vector3d& direction_est, const Eigen::Vector3d& tip_est_mm,
-                             const Eigen::Vector3d& direction_gt, const Eigen::Vector3d& tip_gt_mm) {
+PoseErrors ComputePoseErrors(const Eigen::Vector3d& direction_est,
+                             const Eigen::Vector3d& tip_est_mm, const Eigen::Vector3d& direction_gt,
+                             const Eigen::Vector3d& tip_gt_mm) {
   ENDOSCALE_CHECK(direction_est.norm() > 0 && direction_gt.norm() > 0, "zero direction");
   const Eigen::Vector3d a = direction_est.normalized(), g = direction_gt.normalized();
   PoseErrors e;

@@ -19,8 +19,9 @@ struct PoseErrors {
 };
 
 // Directions need not be unit length (they are normalised); zero vectors are a check failure.
-PoseErrors ComputePoseErrors(const Eigen::Vector3d& direction_est, const Eigen::Vector3d& tip_est_mm,
-                             const Eigen::Vector3d& direction_gt, const Eigen::Vector3d& tip_gt_mm);
+PoseErrors ComputePoseErrors(const Eigen::Vector3d& direction_est,
+                             const Eigen::Vector3d& tip_est_mm, const Eigen::Vector3d& direction_gt,
+                             const Eigen::Vector3d& tip_gt_mm);
 
 // Angle between two directions, degrees, in [0, 180].
 double AngleBetweenDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b);

@@ -1,9 +1,9 @@
 #include "endoscale/eval/pose_errors.h"
 
-#include <cmath>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <cmath>
 
 namespace endoscale {
 namespace {
@@ -25,7 +25,8 @@ TEST(PoseErrors, RotationAboutCameraXShowsInOriXOnly) {
 }
 
 TEST(PoseErrors, WrapsAnglesAcrossPi) {
-  const auto e = ComputePoseErrors({0, 0.01, -1}, Eigen::Vector3d::Zero(), {0, -0.01, -1}, Eigen::Vector3d::Zero());
+  const auto e = ComputePoseErrors({0, 0.01, -1}, Eigen::Vector3d::Zero(), {0, -0.01, -1},
+                                   Eigen::Vector3d::Zero());
   EXPECT_NEAR(e.ori_x_deg, 2 * std::atan(0.01) * 180 / M_PI, 1e-9);
   EXPECT_NEAR(AngleBetweenDeg({1, 0, 0}, {-1, 0, 0}), 180, 1e-9);
 }

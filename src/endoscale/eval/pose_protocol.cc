@@ -41,8 +41,8 @@ PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options) {
     const auto start = std::chrono::steady_clock::now();
     const PoseEstimate estimate =
         EstimateInstrumentPoses(mask, scene.camera, frame.image, options.pose);
-    total_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                    .count();
+    total_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     ++result.scenes;
     // Match each true instrument with the estimate whose tip is nearest.
     for (const InstrumentModel& truth : scene.instruments) {
@@ -92,11 +92,10 @@ std::string FormatPoseProtocolTable(
       "|---|---|---|---|---|---|---|---|---|\n";
   char line[512];
   for (const auto& [label, r] : rows) {
-    std::snprintf(line, sizeof(line),
-                  "| %s | %d/%d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n",
-                  label.c_str(), r.solved, r.scenes, r.median_angle_deg, r.mean_ori_x_deg,
-                  r.mean_ori_y_deg, r.mean_tip_abs_mm.x(), r.mean_tip_abs_mm.y(),
-                  r.mean_tip_abs_mm.z(), r.mean_solve_ms);
+    std::snprintf(
+        line, sizeof(line), "| %s | %d/%d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n",
+        label.c_str(), r.solved, r.scenes, r.median_angle_deg, r.mean_ori_x_deg, r.mean_ori_y_deg,
+        r.mean_tip_abs_mm.x(), r.mean_tip_abs_mm.y(), r.mean_tip_abs_mm.z(), r.mean_solve_ms);
     out += line;
   }
   return out;

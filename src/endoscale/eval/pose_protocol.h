@@ -1,10 +1,9 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "endoscale/eval/pose_errors.h"
 #include "endoscale/pipeline/instrument_pose.h"
@@ -21,15 +20,15 @@ struct PoseProtocolOptions {
   uint64_t seed = 1;
   RandomSceneOptions scene;
   InstrumentPoseOptions pose;
-  bool binary_mask = false;   // give the solver a tool / not-tool mask instead of part labels
-  bool use_image = false;     // refine edges on the rendered image
-  int supersampling = 4;      // for the rendered image
+  bool binary_mask = false;  // give the solver a tool / not-tool mask instead of part labels
+  bool use_image = false;    // refine edges on the rendered image
+  int supersampling = 4;     // for the rendered image
   void Check() const;
 };
 
 struct PoseProtocolResult {
   int scenes = 0;
-  int solved = 0;  // status ok with a tip
+  int solved = 0;                  // status ok with a tip
   std::vector<PoseErrors> errors;  // one per solved scene
   double median_angle_deg = 0, mean_angle_deg = 0;
   double mean_ori_x_deg = 0, mean_ori_y_deg = 0;
@@ -42,6 +41,7 @@ struct PoseProtocolResult {
 PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options);
 
 // A Markdown table, one row per (label, result).
-std::string FormatPoseProtocolTable(const std::vector<std::pair<std::string, PoseProtocolResult>>& rows);
+std::string FormatPoseProtocolTable(
+    const std::vector<std::pair<std::string, PoseProtocolResult>>& rows);
 
 }  // namespace endoscale

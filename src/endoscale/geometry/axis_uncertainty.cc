@@ -13,8 +13,8 @@ namespace {
 // (direction, point at s_ref) of the axis from two perturbed lines, direction signed like
 // `reference`.
 Expected<Eigen::Matrix<double, 6, 1>> Solve(const Line2& l1, const Line2& l2,
-                                            const Eigen::Matrix3d& K,
-                                            const CylinderAxis& reference, double s_ref) {
+                                            const Eigen::Matrix3d& K, const CylinderAxis& reference,
+                                            double s_ref) {
   AxisFromEdgesOptions options;
   options.min_angular_width_rad = 0;
   auto axis = AxisFromEdgeNormals(IdealLineToNormal(l1, K), IdealLineToNormal(l2, K),
@@ -24,7 +24,8 @@ Expected<Eigen::Matrix<double, 6, 1>> Solve(const Line2& l1, const Line2& l2,
   // The reference point moves with the solution: the same axial coordinate measured from the
   // perturbed closest point would drift, so take the point closest to the reference one.
   const Eigen::Vector3d p_ref = reference.point + s_ref * reference.direction;
-  const Eigen::Vector3d p = axis->point + axis->direction.dot(p_ref - axis->point) * axis->direction;
+  const Eigen::Vector3d p =
+      axis->point + axis->direction.dot(p_ref - axis->point) * axis->direction;
   Eigen::Matrix<double, 6, 1> out;
   out << axis->direction, p;
   return out;
@@ -35,8 +36,7 @@ Expected<Eigen::Matrix<double, 6, 1>> Solve(const Line2& l1, const Line2& l2,
 Expected<AxisUncertainty> PropagateEdgeUncertainty(const LineFit& edge1_ideal,
                                                    const LineFit& edge2_ideal,
                                                    const Eigen::Matrix3d& K,
-                                                   const CylinderAxis& reference,
-                                                   double s_ref_mm) {
+                                                   const CylinderAxis& reference, double s_ref_mm) {
   const LineFit* fits[2] = {&edge1_ideal, &edge2_ideal};
   Eigen::Matrix<double, 6, 4> J;
   Eigen::Vector4d variances;
@@ -64,7 +64,8 @@ Expected<AxisUncertainty> PropagateEdgeUncertainty(const LineFit& edge1_ideal,
   u.covariance = J * variances.asDiagonal() * J.transpose();
   const double dir_var = u.covariance.block<3, 3>(0, 0).trace();  // small-angle: |da|^2
   u.direction_std_deg = std::sqrt(std::max(dir_var, 0.0)) * 180 / M_PI;
-  for (int i = 0; i < 3; ++i) u.point_std_mm(i) = std::sqrt(std::max(u.covariance(3 + i, 3 + i), 0.0));
+  for (int i = 0; i < 3; ++i)
+    u.point_std_mm(i) = std::sqrt(std::max(u.covariance(3 + i, 3 + i), 0.0));
   const Eigen::Vector3d n1 = IdealLineToNormal(edge1_ideal.line, K);
   const Eigen::Vector3d n2 = IdealLineToNormal(edge2_ideal.line, K);
   u.angular_width_deg = (M_PI - std::acos(std::clamp(n1.dot(n2), -1.0, 1.0))) * 180 / M_PI;

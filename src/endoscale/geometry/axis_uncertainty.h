@@ -13,9 +13,10 @@ namespace endoscale {
 // the Jacobian of the closed-form inverse (AxisFromEdgeNormals), taken by central finite
 // differences:  Sigma_axis = J diag(var_theta1, var_rho1, var_theta2, var_rho2) J^T.
 struct AxisUncertainty {
-  double angular_width_deg = 0;     // angle the shaft subtends at the camera
-  double direction_std_deg = 0;     // 1-sigma angle of the direction error (both dofs together)
-  Eigen::Vector3d point_std_mm = Eigen::Vector3d::Zero();  // per-axis std of the axis point at s_ref
+  double angular_width_deg = 0;  // angle the shaft subtends at the camera
+  double direction_std_deg = 0;  // 1-sigma angle of the direction error (both dofs together)
+  Eigen::Vector3d point_std_mm =
+      Eigen::Vector3d::Zero();  // per-axis std of the axis point at s_ref
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // (a, p(s_ref))
 };
 
@@ -29,8 +30,7 @@ struct AxisUncertainty {
 Expected<AxisUncertainty> PropagateEdgeUncertainty(const LineFit& edge1_ideal,
                                                    const LineFit& edge2_ideal,
                                                    const Eigen::Matrix3d& K,
-                                                   const CylinderAxis& reference,
-                                                   double s_ref_mm);
+                                                   const CylinderAxis& reference, double s_ref_mm);
 
 // Tangent-plane normal (normalised coordinates) of a line in ideal pixels: n = K^T l.
 Eigen::Vector3d IdealLineToNormal(const Line2& line_ideal, const Eigen::Matrix3d& K);

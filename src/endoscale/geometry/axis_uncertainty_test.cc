@@ -1,9 +1,9 @@
 #include "endoscale/geometry/axis_uncertainty.h"
 
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <random>
 
 namespace endoscale {
 namespace {
@@ -27,7 +27,8 @@ TEST(AxisUncertainty, PredictedDirectionStdMatchesMonteCarlo) {
       const Eigen::Vector2d foot = -line.coeffs.z() * line.Normal();
       std::vector<Eigen::Vector2d> pts;
       for (int i = 0; i < 150; ++i) {
-        const Eigen::Vector2d on = foot + (line.Direction().dot(Eigen::Vector2d(320, 256)) - 75 + i) * line.Direction();
+        const Eigen::Vector2d on =
+            foot + (line.Direction().dot(Eigen::Vector2d(320, 256)) - 75 + i) * line.Direction();
         pts.push_back(on + gauss(rng) * line.Normal());
       }
       fits[s] = *FitLineRobust(pts);

@@ -1,9 +1,8 @@
 #include "endoscale/geometry/cylinder.h"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <string>
-
-#include <Eigen/Geometry>
 
 #include "endoscale/core/errors.h"
 

@@ -1,11 +1,10 @@
 #include "endoscale/geometry/line2d.h"
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <random>
-
-#include <Eigen/Eigenvalues>
-#include <Eigen/Geometry>
 
 #include "endoscale/core/errors.h"
 

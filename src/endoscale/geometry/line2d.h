@@ -1,9 +1,8 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "endoscale/core/status.h"
 
@@ -32,9 +31,9 @@ struct Line2 {
 struct LineFit {
   Line2 line;
   Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
-  double sigma = 0;          // residual std of the inliers, floored at the options' sigma_floor
-  double rms_residual = 0;   // raw RMS distance of the inliers, same units as the points
-  double extent = 0;         // length of the inliers' span along the line
+  double sigma = 0;         // residual std of the inliers, floored at the options' sigma_floor
+  double rms_residual = 0;  // raw RMS distance of the inliers, same units as the points
+  double extent = 0;        // length of the inliers' span along the line
   int num_inliers = 0;
   std::vector<uint8_t> inliers;  // one flag per input point
   double var_theta = 0;

@@ -1,9 +1,9 @@
 #include "endoscale/geometry/line2d.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace endoscale {
 namespace {

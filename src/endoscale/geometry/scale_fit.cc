@@ -85,7 +85,8 @@ Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
         !std::isfinite(s.metric_depth_mm)) {
       continue;
     }
-    const double f = options.space == DepthSpace::kDepth ? s.metric_depth_mm : 1 / s.metric_depth_mm;
+    const double f =
+        options.space == DepthSpace::kDepth ? s.metric_depth_mm : 1 / s.metric_depth_mm;
     pts.push_back({f, s.relative, s.weight});
   }
   const int n = static_cast<int>(pts.size());

@@ -39,7 +39,7 @@ struct ScaleFitOptions {
   double min_relative_spread = 0.08;
   double huber_k = 1.345;  // in units of the MAD scale
   int irls_iterations = 10;
-  void Check() const;      // throws InputError naming the field
+  void Check() const;  // throws InputError naming the field
 };
 
 struct ScaleFit {
@@ -47,11 +47,11 @@ struct ScaleFit {
   double gamma = 0;
   DepthSpace space = DepthSpace::kInverseDepth;
   ScaleModel model = ScaleModel::kAffine;
-  int samples = 0;         // samples given (weight > 0)
-  int inliers = 0;         // samples whose final weight is full or near (|r| <= 3 sigma)
-  double residual = 0;     // RMS of the inliers' residuals, in units of D
+  int samples = 0;             // samples given (weight > 0)
+  int inliers = 0;             // samples whose final weight is full or near (|r| <= 3 sigma)
+  double residual = 0;         // RMS of the inliers' residuals, in units of D
   double relative_spread = 0;  // the 10-90 % range of f over its median
-  std::string note;        // why the model is scale-only, empty otherwise
+  std::string note;            // why the model is scale-only, empty otherwise
 
   // Metric depth (mm) of a relative value: z = (D - gamma) / eta in depth space,
   // z = eta / (D - gamma) in inverse-depth space. Returns 0 ("unknown") where that is not a

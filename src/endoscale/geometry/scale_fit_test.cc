@@ -1,8 +1,8 @@
 #include "endoscale/geometry/scale_fit.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "endoscale/core/errors.h"
 

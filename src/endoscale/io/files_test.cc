@@ -1,9 +1,9 @@
 #include "endoscale/io/files.h"
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "endoscale/core/errors.h"

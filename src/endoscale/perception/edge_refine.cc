@@ -61,7 +61,8 @@ double EdgeOffset(const cv::Mat& gray, const Eigen::Vector2d& origin_px,
   }
   if (std::isnan(best_offset)) return NAN;
   const double inside = at(best_offset - kLevelOffset), outside = at(best_offset + kLevelOffset);
-  if (std::isnan(inside) || std::isnan(outside) || std::abs(outside - inside) < options.min_contrast) {
+  if (std::isnan(inside) || std::isnan(outside) ||
+      std::abs(outside - inside) < options.min_contrast) {
     return NAN;
   }
   // Area estimate: a camera pixel integrates the step over its footprint, so the summed

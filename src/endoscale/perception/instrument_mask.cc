@@ -2,9 +2,8 @@
 
 #include <algorithm>
 #include <array>
-#include <set>
-
 #include <opencv2/imgproc.hpp>
+#include <set>
 
 #include "endoscale/core/errors.h"
 
@@ -75,8 +74,9 @@ std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaf
     inst.shaft_area = cv::countNonZero(inst.shaft);
     if (inst.shaft_area >= min_shaft_area) out.push_back(std::move(inst));
   }
-  std::sort(out.begin(), out.end(),
-            [](const InstrumentMask& a, const InstrumentMask& b) { return a.shaft_area > b.shaft_area; });
+  std::sort(out.begin(), out.end(), [](const InstrumentMask& a, const InstrumentMask& b) {
+    return a.shaft_area > b.shaft_area;
+  });
   if (static_cast<int>(out.size()) > max_instruments) out.resize(max_instruments);
   return out;
 }

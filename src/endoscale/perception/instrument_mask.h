@@ -1,9 +1,8 @@
 #pragma once
 
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 namespace endoscale {
 
@@ -26,9 +25,9 @@ LabelMask InterpretMask(const cv::Mat& raw, const std::string& source);
 
 // One instrument of a mask: a connected component (8-connected) of tool pixels.
 struct InstrumentMask {
-  cv::Mat shaft;  // CV_8U 0/255: the shaft pixels (all tool pixels for a binary mask)
-  cv::Mat tool;   // CV_8U 0/255: every pixel of the instrument (shaft, wrist, jaws)
-  cv::Mat labels; // the mask's labels, shared (not copied) between instruments
+  cv::Mat shaft;   // CV_8U 0/255: the shaft pixels (all tool pixels for a binary mask)
+  cv::Mat tool;    // CV_8U 0/255: every pixel of the instrument (shaft, wrist, jaws)
+  cv::Mat labels;  // the mask's labels, shared (not copied) between instruments
   MaskKind kind = MaskKind::kPartLabels;
   int shaft_area = 0;
 };

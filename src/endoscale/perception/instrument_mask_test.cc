@@ -2,6 +2,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
@@ -39,10 +40,10 @@ TEST(InterpretMask, PartLabelsBinaryAndErrors) {
 
 TEST(SplitInstruments, ComponentsLargestFirstSmallOnesDropped) {
   cv::Mat labels = cv::Mat::zeros(100, 100, CV_8U);
-  labels(cv::Rect(0, 10, 60, 10)) = 1;   // 600 px shaft
-  labels(cv::Rect(60, 12, 8, 6)) = 2;    // its wrist
-  labels(cv::Rect(0, 50, 40, 8)) = 1;    // 320 px shaft
-  labels(cv::Rect(80, 80, 3, 3)) = 1;    // speck
+  labels(cv::Rect(0, 10, 60, 10)) = 1;  // 600 px shaft
+  labels(cv::Rect(60, 12, 8, 6)) = 2;   // its wrist
+  labels(cv::Rect(0, 50, 40, 8)) = 1;   // 320 px shaft
+  labels(cv::Rect(80, 80, 3, 3)) = 1;   // speck
   const auto parts = SplitInstruments({labels, MaskKind::kPartLabels}, 50, 3);
   ASSERT_EQ(parts.size(), 2u);
   EXPECT_EQ(parts[0].shaft_area, 600);

@@ -1,8 +1,7 @@
 #include "endoscale/perception/shaft_edges.h"
 
-#include <cmath>
-
 #include <Eigen/Eigenvalues>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
@@ -71,11 +70,10 @@ Expected<ShaftEdges> ExtractShaftEdges(const InstrumentMask& inst, const Camera&
                                        const ShaftEdgeOptions& options) {
   options.Check();
   if (inst.shaft.size() != cv::Size(camera.width(), camera.height())) {
-    throw InputError("mask", "size " + std::to_string(inst.shaft.cols) + "x" +
-                                 std::to_string(inst.shaft.rows) +
-                                 " differs from the calibration's " +
-                                 std::to_string(camera.width()) + "x" +
-                                 std::to_string(camera.height()));
+    throw InputError(
+        "mask", "size " + std::to_string(inst.shaft.cols) + "x" + std::to_string(inst.shaft.rows) +
+                    " differs from the calibration's " + std::to_string(camera.width()) + "x" +
+                    std::to_string(camera.height()));
   }
   // Principal axis of the shaft pixels: the boundary points on either side of it belong to
   // either edge.
@@ -110,7 +108,8 @@ Expected<ShaftEdges> ExtractShaftEdges(const InstrumentMask& inst, const Camera&
     Eigen::Vector2d border_mean = Eigen::Vector2d::Zero();
     for (const auto& p : boundary.border_touch_px) border_mean += p;
     border_mean /= static_cast<double>(boundary.border_touch_px.size());
-    out.distal_direction_px = principal.dot(border_mean - out.centroid_px) <= 0 ? principal : -principal;
+    out.distal_direction_px =
+        principal.dot(border_mean - out.centroid_px) <= 0 ? principal : -principal;
     out.distal_known = true;
   } else {
     // Neither: the end nearer the image centre is taken as distal (tools enter from outside).
@@ -130,8 +129,7 @@ Expected<ShaftEdges> ExtractShaftEdges(const InstrumentMask& inst, const Camera&
   for (const auto& p : boundary.edge_candidates_px) {
     side_px[across.dot(p - out.centroid_px) > 0 ? 0 : 1].push_back(p);
   }
-  const Eigen::Vector2d interior_ideal =
-      camera.PixelsToIdeal({out.centroid_px}).front();
+  const Eigen::Vector2d interior_ideal = camera.PixelsToIdeal({out.centroid_px}).front();
   for (int s = 0; s < 2; ++s) {
     out.points_ideal[s] = camera.PixelsToIdeal(side_px[s]);
     auto fit = FitLineRobust(out.points_ideal[s], options.line_fit);

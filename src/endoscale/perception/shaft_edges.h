@@ -1,9 +1,8 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "endoscale/core/camera.h"
 #include "endoscale/core/status.h"
@@ -31,7 +30,7 @@ struct ShaftEdges {
   // its positive side.
   std::array<LineFit, 2> fits;
   std::array<std::vector<Eigen::Vector2d>, 2> points_ideal;
-  Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();   // shaft pixels' centroid (distorted)
+  Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();  // shaft pixels' centroid (distorted)
   Eigen::Vector2d distal_direction_px = Eigen::Vector2d::Zero();  // unit, towards the tip end
   bool distal_known = false;  // from wrist / jaw pixels, or from the one end at the border
   // Sub-pixel boundary points between the shaft and its own wrist / jaws (label masks), in

@@ -1,9 +1,8 @@
 #include "endoscale/pipeline/instrument_pose.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
@@ -24,11 +23,13 @@ std::string_view ToString(TipSource source) {
 
 void InstrumentPoseOptions::Check() const {
   if (!(radius_mm > 0) || !std::isfinite(radius_mm)) {
-    throw InputError("--radius-mm", "must be a positive number of millimetres, got " +
-                                        std::to_string(radius_mm));
+    throw InputError("--radius-mm",
+                     "must be a positive number of millimetres, got " + std::to_string(radius_mm));
   }
-  if (min_shaft_area_px < 1) throw InputError("InstrumentPoseOptions", "min_shaft_area_px must be >= 1");
-  if (max_instruments < 1) throw InputError("InstrumentPoseOptions", "max_instruments must be >= 1");
+  if (min_shaft_area_px < 1)
+    throw InputError("InstrumentPoseOptions", "min_shaft_area_px must be >= 1");
+  if (max_instruments < 1)
+    throw InputError("InstrumentPoseOptions", "max_instruments must be >= 1");
   if (!(max_direction_std_deg > 0)) {
     throw InputError("InstrumentPoseOptions", "max_direction_std_deg must be > 0");
   }
@@ -192,11 +193,10 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
   cv::Mat gray;
   if (!image.empty()) {
     if (image.size() != expected) {
-      throw InputError("image", "size " + std::to_string(image.cols) + "x" +
-                                    std::to_string(image.rows) +
-                                    " differs from the calibration's image size " +
-                                    std::to_string(expected.width) + "x" +
-                                    std::to_string(expected.height));
+      throw InputError("image",
+                       "size " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                           " differs from the calibration's image size " +
+                           std::to_string(expected.width) + "x" + std::to_string(expected.height));
     }
     cv::Mat gray8;
     if (image.channels() == 3) {
@@ -215,8 +215,8 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
   PoseEstimate estimate;
   if (instruments.empty()) {
     estimate.status = Status::kNoTool;
-    estimate.reason = "no instrument shaft of at least " + std::to_string(options.min_shaft_area_px) +
-                      " pixels in the mask";
+    estimate.reason = "no instrument shaft of at least " +
+                      std::to_string(options.min_shaft_area_px) + " pixels in the mask";
     return estimate;
   }
   for (size_t i = 0; i < instruments.size(); ++i) {

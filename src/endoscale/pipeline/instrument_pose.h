@@ -1,12 +1,11 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
+#include <opencv2/core/mat.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core/mat.hpp>
 
 #include "endoscale/core/camera.h"
 #include "endoscale/core/status.h"
@@ -19,9 +18,9 @@ namespace endoscale {
 
 // How the tip's position along the axis was found.
 enum class TipSource {
-  kRim,       // the visible rim of the shaft's distal end (label masks: shaft / wrist boundary)
-  kEdgeEnd,   // where the straight silhouette edges end (binary masks)
-  kNone,      // the distal end is out of view
+  kRim,      // the visible rim of the shaft's distal end (label masks: shaft / wrist boundary)
+  kEdgeEnd,  // where the straight silhouette edges end (binary masks)
+  kNone,     // the distal end is out of view
 };
 std::string_view ToString(TipSource source);  // "rim", "edge_end", "none"
 

@@ -1,12 +1,11 @@
 #include "endoscale/synth/analytic_scene.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <random>
-
-#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
+#include <random>
 
 #include "endoscale/core/errors.h"
 
@@ -107,7 +106,7 @@ RayHit CastInstruments(const AnalyticScene& scene, const Eigen::Vector3d& r) {
 
 Eigen::Vector3d TissueNormal(const TissueModel& tissue, const Eigen::Vector2d& xy) {
   const double h = 1e-4;
-  auto point = [&](double x, double y) {
+  auto point = [&](double x, double y) -> Eigen::Vector3d {
     return Eigen::Vector3d(x, y, 1) * tissue.Depth({x, y});
   };
   const Eigen::Vector3d dx = point(xy.x() + h, xy.y()) - point(xy.x() - h, xy.y());
@@ -171,8 +170,8 @@ double TissueModel::Depth(const Eigen::Vector2d& xy) const {
 
 void RenderOptions::Check() const {
   if (supersampling < 1 || supersampling > 16) {
-    throw InputError("RenderOptions", "supersampling must be in [1, 16], got " +
-                                          std::to_string(supersampling));
+    throw InputError("RenderOptions",
+                     "supersampling must be in [1, 16], got " + std::to_string(supersampling));
   }
   if (!(noise_std >= 0)) throw InputError("RenderOptions", "noise_std must be >= 0");
 }
@@ -338,11 +337,12 @@ AnalyticScene RandomAnalyticScene(const RandomSceneOptions& options, uint64_t se
                                    uniform(0.2, 0.8) * options.height);
       const double tip_z = uniform(options.tip_depth_min_mm, options.tip_depth_max_mm);
       m.tip_cam = Eigen::Vector3d(scene.camera.PixelToNormalized(tip_px).homogeneous()) * tip_z;
-      const double elevation = uniform(options.elevation_min_deg, options.elevation_max_deg) * M_PI / 180;
+      const double elevation =
+          uniform(options.elevation_min_deg, options.elevation_max_deg) * M_PI / 180;
       const double azimuth = uniform(0, 2 * M_PI);
-      m.axis_direction_cam = Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
-                                             std::cos(elevation) * std::sin(azimuth),
-                                             -std::sin(elevation));
+      m.axis_direction_cam =
+          Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                          std::cos(elevation) * std::sin(azimuth), -std::sin(elevation));
       // The camera must be well outside the shaft, and the shaft must cross the image border
       // with enough of it in view to show both edges.
       const Eigen::Vector3d moment = m.tip_cam.cross(m.axis_direction_cam);
@@ -363,7 +363,8 @@ AnalyticScene RandomAnalyticScene(const RandomSceneOptions& options, uint64_t se
   tissue.slope_y = uniform(-25, 25);
   const int num_bumps = static_cast<int>(uniform(1, 5));
   for (int b = 0; b < num_bumps; ++b) {
-    tissue.bumps.push_back({uniform(-10, 10), Eigen::Vector2d(uniform(-0.6, 0.6), uniform(-0.5, 0.5)),
+    tissue.bumps.push_back({uniform(-10, 10),
+                            Eigen::Vector2d(uniform(-0.6, 0.6), uniform(-0.5, 0.5)),
                             uniform(0.08, 0.3)});
   }
   tissue.base_depth_mm = 1000;  // far enough that the 1 mm floor of Depth() does not act
@@ -378,9 +379,9 @@ AnalyticScene RandomAnalyticScene(const RandomSceneOptions& options, uint64_t se
       min_offset = std::min(min_offset, tissue.Depth(xy) - 1000);
     }
   }
-  const double reference = options.num_instruments > 0 ? deepest_tool_z
-                                                       : uniform(options.tip_depth_min_mm,
-                                                                 options.tip_depth_max_mm);
+  const double reference = options.num_instruments > 0
+                               ? deepest_tool_z
+                               : uniform(options.tip_depth_min_mm, options.tip_depth_max_mm);
   tissue.base_depth_mm = reference + uniform(3, 15) - min_offset;
   return scene;
 }

@@ -1,11 +1,10 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
+#include <opencv2/core/mat.hpp>
 #include <optional>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core/mat.hpp>
 
 #include "endoscale/core/camera.h"
 
@@ -54,19 +53,19 @@ struct AnalyticScene {
 
 struct RenderOptions {
   bool render_image = true;
-  int supersampling = 4;     // sub-samples per pixel side for the image (area integration)
-  double noise_std = 0;      // Gaussian sensor noise, grey levels (0-255), seeded below
+  int supersampling = 4;  // sub-samples per pixel side for the image (area integration)
+  double noise_std = 0;   // Gaussian sensor noise, grey levels (0-255), seeded below
   uint64_t noise_seed = 1;
-  void Check() const;        // throws InputError naming the field
+  void Check() const;  // throws InputError naming the field
 };
 
 // The ground truth of a rendered frame. Depth and labels are sampled at pixel centres (the
 // ray through each distorted pixel centre); the image integrates each pixel's area.
 struct RenderedFrame {
-  cv::Mat image;        // CV_8UC3, BGR (empty unless RenderOptions::render_image)
-  cv::Mat depth_mm;     // CV_32F, z of the first surface
-  cv::Mat labels;       // CV_8U, PartLabel values
-  cv::Mat instance_ids; // CV_8U, 0 for tissue, i + 1 for scene.instruments[i]
+  cv::Mat image;         // CV_8UC3, BGR (empty unless RenderOptions::render_image)
+  cv::Mat depth_mm;      // CV_32F, z of the first surface
+  cv::Mat labels;        // CV_8U, PartLabel values
+  cv::Mat instance_ids;  // CV_8U, 0 for tissue, i + 1 for scene.instruments[i]
 };
 
 // Casts each pixel's ray (distortion included) against the tissue and the instruments.
@@ -77,7 +76,7 @@ RenderedFrame RenderAnalyticScene(const AnalyticScene& scene, const RenderOption
 struct RayHit {
   double depth_mm = 0;
   PartLabel label = PartLabel::kBackground;
-  int instrument = -1;   // index into scene.instruments, -1 for tissue
+  int instrument = -1;  // index into scene.instruments, -1 for tissue
   Eigen::Vector3d normal_cam = Eigen::Vector3d::Zero();
 };
 RayHit CastRay(const AnalyticScene& scene, const Eigen::Vector2d& ray_xy);

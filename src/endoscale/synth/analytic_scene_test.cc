@@ -1,7 +1,8 @@
 #include "endoscale/synth/analytic_scene.h"
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
 #include "endoscale/geometry/cylinder.h"
@@ -18,11 +19,13 @@ TEST(AnalyticScene, ShaftDepthEqualsTheAnalyticCylinderDepth) {
     render.render_image = false;
     const RenderedFrame frame = RenderAnalyticScene(scene, render);
     const InstrumentModel& m = scene.instruments.front();
-    const CylinderAxis axis = CylinderAxis::Through(m.tip_cam, m.axis_direction_cam, m.shaft_radius_mm);
+    const CylinderAxis axis =
+        CylinderAxis::Through(m.tip_cam, m.axis_direction_cam, m.shaft_radius_mm);
     int shaft_pixels = 0;
     for (int v = 0; v < frame.labels.rows; ++v) {
       for (int u = 0; u < frame.labels.cols; ++u) {
-        const bool shaft = frame.labels.at<uint8_t>(v, u) == static_cast<uint8_t>(PartLabel::kShaft);
+        const bool shaft =
+            frame.labels.at<uint8_t>(v, u) == static_cast<uint8_t>(PartLabel::kShaft);
         const Eigen::Vector2d xy = scene.camera.PixelToNormalized({u, v});
         const auto z = CylinderSurfaceDepth(axis, xy);
         if (!shaft) continue;
@@ -72,7 +75,8 @@ TEST(AnalyticScene, AllPartsAppear) {
   RenderOptions render;
   render.render_image = false;
   const RenderedFrame frame = RenderAnalyticScene(scene, render);
-  for (int label = 0; label <= 2; ++label) EXPECT_GT(cv::countNonZero(frame.labels == label), 0) << label;
+  for (int label = 0; label <= 2; ++label)
+    EXPECT_GT(cv::countNonZero(frame.labels == label), 0) << label;
 }
 
 }  // namespace
