@@ -1,8 +1,9 @@
 endoscale_library(NAME core
-  SRCS status.cc errors.cc camera.cc calibration_io.cc
-  HDRS status.h errors.h camera.h calibration_io.h
+  SRCS status.cc errors.cc statistics.cc camera.cc calibration_io.cc
+  HDRS status.h errors.h statistics.h camera.h calibration_io.h
   DEPS Eigen3::Eigen tl::expected opencv_core
   PRIVATE_DEPS opencv_calib3d)
 
 endoscale_test(NAME core_camera_test SRCS camera_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_calibration_io_test SRCS calibration_io_test.cc DEPS endoscale::core)
+endoscale_test(NAME core_statistics_test SRCS statistics_test.cc DEPS endoscale::core)

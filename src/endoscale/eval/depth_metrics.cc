@@ -5,21 +5,9 @@
 #include <opencv2/core.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/statistics.h"
 
 namespace endoscale {
-namespace {
-
-double Median(std::vector<double> v) {
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  if (v.size() % 2 == 1) return v[mid];
-  const double upper = v[mid];
-  const double lower = *std::max_element(v.begin(), v.begin() + mid);
-  return 0.5 * (lower + upper);
-}
-
-}  // namespace
-
 void DepthMetricsOptions::Check() const {
   if (!(max_depth_mm > 0)) throw InputError("DepthMetricsOptions", "max_depth_mm must be > 0");
 }

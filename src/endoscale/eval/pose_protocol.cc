@@ -5,19 +5,9 @@
 #include <cstdio>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/statistics.h"
 
 namespace endoscale {
-namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
-
-}  // namespace
-
 void PoseProtocolOptions::Check() const {
   if (num_scenes < 1) throw InputError("PoseProtocolOptions", "num_scenes must be >= 1");
   if (supersampling < 1) throw InputError("PoseProtocolOptions", "supersampling must be >= 1");
@@ -77,9 +67,9 @@ PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options) {
     result.mean_ori_x_deg /= result.solved;
     result.mean_ori_y_deg /= result.solved;
     result.mean_tip_abs_mm /= result.solved;
+    result.median_angle_deg = Median(angles);
+    result.median_tip_abs_mm = Eigen::Vector3d(Median(tip_x), Median(tip_y), Median(tip_z));
   }
-  result.median_angle_deg = Median(angles);
-  result.median_tip_abs_mm = Eigen::Vector3d(Median(tip_x), Median(tip_y), Median(tip_z));
   result.mean_solve_ms = total_ms / options.num_scenes;
   return result;
 }

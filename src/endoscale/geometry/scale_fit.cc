@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/statistics.h"
 
 namespace endoscale {
 namespace {
@@ -11,13 +12,6 @@ namespace {
 struct Point {
   double f, d, w;
 };
-
-double Quantile(std::vector<double> values, double q) {
-  ENDOSCALE_CHECK(!values.empty(), "quantile of nothing");
-  const size_t k = static_cast<size_t>(q * (values.size() - 1) + 0.5);
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  return values[k];
-}
 
 // Weighted least squares of d = eta f + gamma (affine) or d = eta f (scale only), with the
 // per-point weights w * extra[i].

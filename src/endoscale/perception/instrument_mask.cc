@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <array>
+#include <climits>
+#include <cstdint>
+#include <cstring>
 #include <opencv2/imgproc.hpp>
 #include <set>
 
@@ -27,10 +30,22 @@ LabelMask InterpretMask(const cv::Mat& raw, const std::string& source) {
   } else {
     throw InputError(source, "mask must have 1 or 3 channels");
   }
-  std::array<int, 256> histogram{};
+  // Four interleaved histograms: one would serialise on its own increments.
+  std::array<std::array<int, 256>, 4> partial{};
   for (int v = 0; v < single.rows; ++v) {
     const uint8_t* row = single.ptr<uint8_t>(v);
-    for (int u = 0; u < single.cols; ++u) ++histogram[row[u]];
+    int u = 0;
+    for (; u + 4 <= single.cols; u += 4) {
+      ++partial[0][row[u]];
+      ++partial[1][row[u + 1]];
+      ++partial[2][row[u + 2]];
+      ++partial[3][row[u + 3]];
+    }
+    for (; u < single.cols; ++u) ++partial[0][row[u]];
+  }
+  std::array<int, 256> histogram{};
+  for (int i = 0; i < 256; ++i) {
+    histogram[i] = partial[0][i] + partial[1][i] + partial[2][i] + partial[3][i];
   }
   std::vector<int> values;
   for (int i = 0; i < 256; ++i) {
@@ -44,7 +59,7 @@ LabelMask InterpretMask(const cv::Mat& raw, const std::string& source) {
     out.labels = single.clone();
     out.kind = MaskKind::kPartLabels;
   } else if (only({0, 1}) || only({0, 255})) {
-    out.labels = (single > 0) / 255;
+    cv::threshold(single, out.labels, 0, 1, cv::THRESH_BINARY);
     out.kind = MaskKind::kBinary;
   } else {
     std::string listed;
@@ -62,15 +77,43 @@ std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaf
   ENDOSCALE_CHECK(mask.labels.type() == CV_8U, "labels must be CV_8U");
   const cv::Mat tool = mask.labels > 0;
   cv::Mat components;
+  // connectedComponentsWithStats costs four times as much as the labelling itself: the
+  // bounding boxes are collected in one pass of our own.
   const int n = cv::connectedComponents(tool, components, 8, CV_32S);
-  const cv::Mat shaft_all = mask.labels == 1;
+  std::vector<std::array<int, 4>> extent(n, {INT_MAX, INT_MAX, -1, -1});  // u0, v0, u1, v1
+  for (int v = 0; v < components.rows; ++v) {
+    const int* row = components.ptr<int>(v);
+    const uint8_t* tool_row = tool.ptr<uint8_t>(v);
+    for (int u = 0; u < components.cols; ++u) {
+      // Skip eight background pixels at a time: most of a frame is not tool.
+      uint64_t eight = 0;
+      if (u + 8 <= components.cols) std::memcpy(&eight, tool_row + u, 8);
+      if (u + 8 <= components.cols && eight == 0) {
+        u += 7;
+        continue;
+      }
+      if (!row[u]) continue;
+      auto& e = extent[row[u]];
+      e[0] = std::min(e[0], u);
+      e[1] = std::min(e[1], v);
+      e[2] = std::max(e[2], u);
+      e[3] = std::max(e[3], v);
+    }
+  }
+  const cv::Rect image_rect(0, 0, mask.labels.cols, mask.labels.rows);
+  // The margin keeps every outside neighbour of a tool pixel inside the crop.
+  constexpr int kMarginPx = 2;
   std::vector<InstrumentMask> out;
   for (int c = 1; c < n; ++c) {
     InstrumentMask inst;
     inst.kind = mask.kind;
-    inst.labels = mask.labels;
-    inst.tool = components == c;
-    inst.shaft = inst.tool & shaft_all;
+    inst.image_size = mask.labels.size();
+    const auto& e = extent[c];
+    inst.roi = cv::Rect(cv::Point(e[0] - kMarginPx, e[1] - kMarginPx),
+                        cv::Point(e[2] + 1 + kMarginPx, e[3] + 1 + kMarginPx)) &
+               image_rect;
+    inst.tool = components(inst.roi) == c;
+    inst.shaft = inst.tool & (mask.labels(inst.roi) == 1);
     inst.shaft_area = cv::countNonZero(inst.shaft);
     if (inst.shaft_area >= min_shaft_area) out.push_back(std::move(inst));
   }

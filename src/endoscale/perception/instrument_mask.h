@@ -23,11 +23,15 @@ struct LabelMask {
 // (other values, unequal colour channels, a depth other than 8 bits, an empty image).
 LabelMask InterpretMask(const cv::Mat& raw, const std::string& source);
 
-// One instrument of a mask: a connected component (8-connected) of tool pixels.
+// One instrument of a mask: a connected component (8-connected) of tool pixels. Its masks
+// cover only `roi`, the component's bounding box grown by a small margin and clipped to the
+// image, so that per-instrument work scales with the instrument, not the image: pixel (u, v)
+// of `shaft` is pixel (u + roi.x, v + roi.y) of the image.
 struct InstrumentMask {
-  cv::Mat shaft;   // CV_8U 0/255: the shaft pixels (all tool pixels for a binary mask)
-  cv::Mat tool;    // CV_8U 0/255: every pixel of the instrument (shaft, wrist, jaws)
-  cv::Mat labels;  // the mask's labels, shared (not copied) between instruments
+  cv::Mat shaft;  // CV_8U 0/255 over roi: the shaft pixels (all tool pixels for a binary mask)
+  cv::Mat tool;   // CV_8U 0/255 over roi: every pixel of the instrument (shaft, wrist, jaws)
+  cv::Rect roi;   // where shaft / tool lie in the image (pixels)
+  cv::Size image_size;
   MaskKind kind = MaskKind::kPartLabels;
   int shaft_area = 0;
 };

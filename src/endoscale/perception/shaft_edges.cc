@@ -25,41 +25,74 @@ struct Boundary {
   std::vector<Eigen::Vector2d> edge_candidates_px;
   std::vector<Eigen::Vector2d> rim_px;
   std::vector<Eigen::Vector2d> border_touch_px;  // shaft pixels at the image border
+  int distal_parts_area = 0;                     // wrist and jaw pixels
+  Eigen::Vector2d distal_parts_centroid_px = Eigen::Vector2d::Zero();
 };
 
 Boundary CollectBoundary(const InstrumentMask& inst, const ShaftEdgeOptions& options) {
   const cv::Mat& shaft = inst.shaft;
-  const int W = shaft.cols, H = shaft.rows, m = options.border_margin_px;
-  // Distance to the nearest wrist / jaw pixel of this instrument.
-  cv::Mat distal_parts = inst.tool & ~inst.shaft;
+  const cv::Mat& tool = inst.tool;
+  const int W = inst.image_size.width, H = inst.image_size.height, m = options.border_margin_px;
+  const int u0 = inst.roi.x, v0 = inst.roi.y;
+  const auto in_image_interior = [&](int u, int v) {
+    return u >= m && v >= m && u < W - m && v < H - m;
+  };
+  // Distance to the nearest wrist / jaw pixel of this instrument, computed only in a window
+  // around them grown by the junction margin: farther pixels are outside the margin anyway.
+  const cv::Mat distal_parts = tool & ~shaft;
+  const cv::Rect distal_box = cv::boundingRect(distal_parts);
+  const bool has_distal = distal_box.area() > 0;
+  const int grow = static_cast<int>(std::ceil(options.junction_margin_px)) + 1;
+  const cv::Rect window =
+      has_distal ? (distal_box - cv::Point(grow, grow) + cv::Size(2 * grow, 2 * grow)) &
+                       cv::Rect(0, 0, tool.cols, tool.rows)
+                 : cv::Rect();
   cv::Mat junction_distance;
-  const bool has_distal = cv::countNonZero(distal_parts) > 0;
-  if (has_distal) cv::distanceTransform(~distal_parts, junction_distance, cv::DIST_L2, 3);
+  if (has_distal) {
+    cv::distanceTransform(~distal_parts(window), junction_distance, cv::DIST_L2, cv::DIST_MASK_3);
+  }
+  const auto near_junction = [&](int u, int v) {
+    if (!has_distal || !window.contains(cv::Point(u, v))) return false;
+    return junction_distance.at<float>(v - window.y, u - window.x) < options.junction_margin_px;
+  };
 
   Boundary b;
   const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
-  for (int v = 0; v < H; ++v) {
+  for (int v = 0; v < shaft.rows; ++v) {
     const uint8_t* row = shaft.ptr<uint8_t>(v);
-    for (int u = 0; u < W; ++u) {
+    const uint8_t* above = v > 0 ? shaft.ptr<uint8_t>(v - 1) : nullptr;
+    const uint8_t* below = v + 1 < shaft.rows ? shaft.ptr<uint8_t>(v + 1) : nullptr;
+    for (int u = 0; u < shaft.cols; ++u) {
       if (!row[u]) continue;
-      const bool at_border = u < m || v < m || u >= W - m || v >= H - m;
-      if (at_border) {
-        b.border_touch_px.emplace_back(u, v);
+      // Fast path: most shaft pixels are surrounded by shaft pixels.
+      const bool interior = above && below && u > 0 && u + 1 < shaft.cols && row[u - 1] &&
+                            row[u + 1] && above[u] && below[u];
+      if (interior && in_image_interior(u + u0, v + v0)) continue;
+      if (!in_image_interior(u + u0, v + v0)) {
+        b.border_touch_px.emplace_back(u + u0, v + v0);
         continue;
       }
       for (int k = 0; k < 4; ++k) {
         const int nu = u + du[k], nv = v + dv[k];
-        if (shaft.at<uint8_t>(nv, nu)) continue;
-        if (nu < m || nv < m || nu >= W - m || nv >= H - m) continue;
-        const Eigen::Vector2d mid(u + 0.5 * du[k], v + 0.5 * dv[k]);
-        if (inst.tool.at<uint8_t>(nv, nu)) {
+        if (!in_image_interior(nu + u0, nv + v0)) continue;
+        // A neighbour outside the crop is outside the tool (the crop has a margin).
+        const bool inside_crop = nu >= 0 && nv >= 0 && nu < shaft.cols && nv < shaft.rows;
+        if (inside_crop && shaft.at<uint8_t>(nv, nu)) continue;
+        const Eigen::Vector2d mid(u + u0 + 0.5 * du[k], v + v0 + 0.5 * dv[k]);
+        if (inside_crop && tool.at<uint8_t>(nv, nu)) {
           b.rim_px.push_back(mid);  // the neighbour is this tool's wrist or jaw
           continue;
         }
-        if (has_distal && junction_distance.at<float>(v, u) < options.junction_margin_px) continue;
+        if (near_junction(u, v)) continue;
         b.edge_candidates_px.push_back(mid);
       }
     }
+  }
+  if (has_distal) {
+    const cv::Moments md = cv::moments(distal_parts(distal_box), true);
+    b.distal_parts_area = static_cast<int>(md.m00);
+    b.distal_parts_centroid_px =
+        Eigen::Vector2d(md.m10 / md.m00 + distal_box.x + u0, md.m01 / md.m00 + distal_box.y + v0);
   }
   return b;
 }
@@ -69,18 +102,18 @@ Boundary CollectBoundary(const InstrumentMask& inst, const ShaftEdgeOptions& opt
 Expected<ShaftEdges> ExtractShaftEdges(const InstrumentMask& inst, const Camera& camera,
                                        const ShaftEdgeOptions& options) {
   options.Check();
-  if (inst.shaft.size() != cv::Size(camera.width(), camera.height())) {
+  if (inst.image_size != cv::Size(camera.width(), camera.height())) {
     throw InputError(
-        "mask", "size " + std::to_string(inst.shaft.cols) + "x" + std::to_string(inst.shaft.rows) +
-                    " differs from the calibration's " + std::to_string(camera.width()) + "x" +
-                    std::to_string(camera.height()));
+        "mask", "size " + std::to_string(inst.image_size.width) + "x" +
+                    std::to_string(inst.image_size.height) + " differs from the calibration's " +
+                    std::to_string(camera.width()) + "x" + std::to_string(camera.height()));
   }
   // Principal axis of the shaft pixels: the boundary points on either side of it belong to
   // either edge.
   const cv::Moments mo = cv::moments(inst.shaft, true);
   if (mo.m00 < 3) return Fail(Status::kNoTool, "no shaft pixels");
   ShaftEdges out;
-  out.centroid_px = Eigen::Vector2d(mo.m10 / mo.m00, mo.m01 / mo.m00);
+  out.centroid_px = Eigen::Vector2d(mo.m10 / mo.m00 + inst.roi.x, mo.m01 / mo.m00 + inst.roi.y);
   Eigen::Matrix2d cov;
   cov << mo.mu20, mo.mu11, mo.mu11, mo.mu02;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
@@ -95,12 +128,10 @@ Expected<ShaftEdges> ExtractShaftEdges(const InstrumentMask& inst, const Camera&
 
   // Distal direction along the principal axis: towards the wrist / jaws when the mask shows
   // them, else away from the end that leaves the image.
-  const Eigen::Vector2d distal_parts_dir = [&]() -> Eigen::Vector2d {
-    const cv::Mat distal_parts = inst.tool & ~inst.shaft;
-    const cv::Moments md = cv::moments(distal_parts, true);
-    if (md.m00 < 1) return Eigen::Vector2d::Zero();
-    return Eigen::Vector2d(md.m10 / md.m00, md.m01 / md.m00) - out.centroid_px;
-  }();
+  const Eigen::Vector2d distal_parts_dir =
+      boundary.distal_parts_area > 0
+          ? Eigen::Vector2d(boundary.distal_parts_centroid_px - out.centroid_px)
+          : Eigen::Vector2d::Zero();
   if (distal_parts_dir.norm() > 0) {
     out.distal_direction_px = principal.dot(distal_parts_dir) >= 0 ? principal : -principal;
     out.distal_known = true;

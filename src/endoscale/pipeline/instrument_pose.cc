@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/statistics.h"
 
 namespace endoscale {
 
@@ -39,12 +40,6 @@ void InstrumentPoseOptions::Check() const {
 }
 
 namespace {
-
-double Median(std::vector<double> v) {
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
 
 // Axial coordinate of the shaft surface point seen along each rim ray (the rim of the shaft's
 // end lies on the cylinder's near side, so the first intersection is the rim point).
