@@ -11,7 +11,9 @@ packages=(
   libeigen3-dev
   libopencv-dev libopencv-contrib-dev
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev libexpected-dev
+  libtorch-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  python3-numpy python3-torch python3-torchvision
   clang-format
 )
 

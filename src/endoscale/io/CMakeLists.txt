@@ -1,7 +1,8 @@
 endoscale_library(NAME io
-  SRCS files.cc
-  HDRS files.h
+  SRCS files.cc npy.cc
+  HDRS files.h npy.h
   DEPS endoscale::core opencv_core
   PRIVATE_DEPS opencv_imgcodecs)
 
 endoscale_test(NAME io_files_test SRCS files_test.cc DEPS endoscale::io)
+endoscale_test(NAME io_npy_test SRCS npy_test.cc DEPS endoscale::io)

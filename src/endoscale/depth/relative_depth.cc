@@ -1,0 +1,256 @@
+#include "endoscale/depth/relative_depth.h"
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+#include <spdlog/spdlog.h>
+#include <torch/script.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <opencv2/dnn.hpp>
+#include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/depth/monodepth2_network.h"
+
+namespace endoscale {
+
+void RelativeDepthOptions::Check() const {
+  if (threads < 0) throw InputError("--threads", "must be >= 0 (0 = all cores)");
+  at::Device parsed(at::kCPU);
+  try {
+    parsed = at::Device(device);
+  } catch (const c10::Error&) {
+    throw InputError("--device", "'" + device + "' is not a device (cpu, cuda, cuda:N)");
+  }
+  if (parsed.is_cuda() && !at::hasCUDA()) {
+    throw InputError("--device", "'" + device + "' requested but this LibTorch has no CUDA");
+  }
+}
+
+namespace {
+
+void CheckNetworkSize(cv::Size size) {
+  if (size.width <= 0 || size.height <= 0 || size.width % 32 || size.height % 32) {
+    throw InputError("--size", "network input " + std::to_string(size.width) + "x" +
+                                   std::to_string(size.height) +
+                                   ": both sides must be positive multiples of 32");
+  }
+}
+
+void SetThreads(int threads) {
+  const int n =
+      threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  at::set_num_threads(n);  // LibTorch's default is one thread
+}
+
+at::Tensor BlobToTensor(const cv::Mat& blob) {
+  return at::from_blob(const_cast<float*>(blob.ptr<float>()),
+                       {blob.size[0], blob.size[1], blob.size[2], blob.size[3]}, at::kFloat);
+}
+
+std::vector<RelativeDepth> SplitBatch(const at::Tensor& out, RelativeDepthKind kind) {
+  // out: N x 1 x H x W (or N x H x W) float32 on the CPU
+  const at::Tensor t = out.to(at::kCPU, at::kFloat).contiguous();
+  const int64_t n = t.size(0), h = t.size(t.dim() - 2), w = t.size(t.dim() - 1);
+  std::vector<RelativeDepth> result;
+  for (int64_t i = 0; i < n; ++i) {
+    RelativeDepth r;
+    r.kind = kind;
+    r.values = cv::Mat(static_cast<int>(h), static_cast<int>(w), CV_32F,
+                       const_cast<float*>(t.data_ptr<float>() + i * h * w))
+                   .clone();
+    result.push_back(std::move(r));
+  }
+  return result;
+}
+
+class Monodepth2Model final : public RelativeDepthModel {
+ public:
+  Monodepth2Model(const std::string& dir, const RelativeDepthOptions& options)
+      : network_(Monodepth2Network::FromDirectory(dir, options)), dir_(dir) {}
+
+  std::vector<RelativeDepth> Predict(const std::vector<cv::Mat>& images,
+                                     cv::Size size) const override {
+    CheckNetworkSize(size);
+    const cv::Mat blob = ImagesToBlob(images, size);
+    c10::InferenceMode guard;
+    return SplitBatch(network_.Forward(BlobToTensor(blob)).front(), RelativeDepthKind::kDisparity);
+  }
+  cv::Size TrainedSize() const override {
+    return {network_.trained_width(), network_.trained_height()};
+  }
+  std::string Describe() const override { return "Monodepth2 (ResNet18) from " + dir_; }
+
+ private:
+  Monodepth2Network network_;
+  std::string dir_;
+};
+
+class TorchScriptModel final : public RelativeDepthModel {
+ public:
+  TorchScriptModel(const std::string& path, const RelativeDepthOptions& options)
+      : options_(options), path_(path) {
+    try {
+      module_ = torch::jit::load(path, at::Device(options.device));
+    } catch (const c10::Error& e) {
+      throw InputError(
+          path, std::string("cannot load TorchScript module: ") + e.what_without_backtrace());
+    }
+    module_.eval();
+  }
+
+  std::vector<RelativeDepth> Predict(const std::vector<cv::Mat>& images,
+                                     cv::Size size) const override {
+    CheckNetworkSize(size);
+    const cv::Mat blob = ImagesToBlob(images, size);
+    c10::InferenceMode guard;
+    at::Tensor x = BlobToTensor(blob).to(at::Device(options_.device));
+    if (options_.normalization == InputNormalization::kMonodepth2) x = (x - 0.45) / 0.225;
+    const c10::IValue out = const_cast<torch::jit::Module&>(module_).forward({x});
+    return SplitBatch(FirstTensor(out), options_.model_output);
+  }
+  std::string Describe() const override { return "TorchScript module " + path_; }
+
+ private:
+  // Networks return a tensor, a tuple / list (the finest scale first) or a dict.
+  at::Tensor FirstTensor(const c10::IValue& v) const {
+    if (v.isTensor()) return v.toTensor();
+    if (v.isTuple() && !v.toTupleRef().elements().empty()) {
+      return FirstTensor(v.toTupleRef().elements()[0]);
+    }
+    if (v.isList() && v.toListRef().size() > 0) return FirstTensor(v.toListRef()[0]);
+    if (v.isGenericDict() && v.toGenericDict().size() > 0) {
+      return FirstTensor(v.toGenericDict().begin()->value());
+    }
+    throw InputError(path_, "the module's output holds no tensor");
+  }
+
+  torch::jit::Module module_;
+  RelativeDepthOptions options_;
+  std::string path_;
+};
+
+class OnnxModel final : public RelativeDepthModel {
+ public:
+  OnnxModel(const std::string& path, const RelativeDepthOptions& options)
+      : options_(options), path_(path) {
+    try {
+      net_ = cv::dnn::readNetFromONNX(path);
+    } catch (const cv::Exception& e) {
+      throw InputError(path, std::string("cannot load ONNX model: ") + e.what());
+    }
+  }
+  std::vector<RelativeDepth> Predict(const std::vector<cv::Mat>& images,
+                                     cv::Size size) const override {
+    CheckNetworkSize(size);
+    cv::Mat blob = ImagesToBlob(images, size);
+    if (options_.normalization == InputNormalization::kMonodepth2) {
+      blob = (blob - 0.45) / 0.225;
+    }
+    net_.setInput(blob);
+    const cv::Mat out = net_.forward();  // N x 1 x H x W
+    std::vector<RelativeDepth> result;
+    const int h = out.size[out.dims - 2], w = out.size[out.dims - 1];
+    for (int i = 0; i < out.size[0]; ++i) {
+      RelativeDepth r;
+      r.kind = options_.model_output;
+      r.values = cv::Mat(h, w, CV_32F, const_cast<float*>(out.ptr<float>(i))).clone();
+      result.push_back(std::move(r));
+    }
+    return result;
+  }
+  std::string Describe() const override { return "ONNX model " + path_ + " (OpenCV DNN)"; }
+
+ private:
+  mutable cv::dnn::Net net_;
+  RelativeDepthOptions options_;
+  std::string path_;
+};
+
+}  // namespace
+
+cv::Mat ImagesToBlob(const std::vector<cv::Mat>& bgr_images, cv::Size size) {
+  if (bgr_images.empty()) throw InputError("images", "no image to predict on");
+  const int n = static_cast<int>(bgr_images.size());
+  const int dims[4] = {n, 3, size.height, size.width};
+  cv::Mat blob(4, dims, CV_32F);
+  for (int i = 0; i < n; ++i) {
+    const cv::Mat& bgr = bgr_images[i];
+    if (bgr.empty() || bgr.type() != CV_8UC3) {
+      throw InputError("image " + std::to_string(i), "must be a non-empty 8-bit BGR image");
+    }
+    cv::Mat resized = bgr;
+    if (bgr.size() != size) {
+      const bool shrink = size.width < bgr.cols && size.height < bgr.rows;
+      cv::resize(bgr, resized, size, 0, 0, shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
+    }
+    std::vector<cv::Mat> planes(3);
+    for (int c = 0; c < 3; ++c) {
+      // RGB plane c is BGR channel 2 - c.
+      planes[c] = cv::Mat(size, CV_32F, blob.ptr<float>(i, c));
+    }
+    std::vector<cv::Mat> channels;
+    cv::split(resized, channels);
+    for (int c = 0; c < 3; ++c) channels[2 - c].convertTo(planes[c], CV_32F, 1.0 / 255.0);
+  }
+  return blob;
+}
+
+std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& weights,
+                                                           const RelativeDepthOptions& options) {
+  options.Check();
+  SetThreads(options.threads);
+  namespace fs = std::filesystem;
+  if (!fs::exists(weights)) throw InputError(weights, "weights not found");
+  if (fs::is_directory(weights)) {
+    for (const char* f : {"encoder.pth", "depth.pth"}) {
+      if (!fs::exists(fs::path(weights) / f)) {
+        throw InputError(weights, std::string("a Monodepth2 weights folder needs ") + f);
+      }
+    }
+    return std::make_unique<Monodepth2Model>(weights, options);
+  }
+  const std::string ext = fs::path(weights).extension().string();
+  if (ext == ".onnx") return std::make_unique<OnnxModel>(weights, options);
+  if (ext == ".pt" || ext == ".ts" || ext == ".torchscript" || ext == ".pth") {
+    return std::make_unique<TorchScriptModel>(weights, options);
+  }
+  throw InputError(weights,
+                   "unknown weights: expected a Monodepth2 folder (encoder.pth + "
+                   "depth.pth), a TorchScript file (.pt) or an ONNX file (.onnx)");
+}
+
+namespace {
+void CheckDepthRange(double min_depth, double max_depth) {
+  if (!(min_depth > 0 && max_depth > min_depth)) {
+    throw InputError("--min-depth/--max-depth", "need 0 < min < max, got " +
+                                                    std::to_string(min_depth) + " and " +
+                                                    std::to_string(max_depth));
+  }
+}
+}  // namespace
+
+cv::Mat ToDepth(const RelativeDepth& prediction, double min_depth, double max_depth) {
+  CheckDepthRange(min_depth, max_depth);
+  if (prediction.kind == RelativeDepthKind::kDepth) return prediction.values.clone();
+  const double min_disp = 1.0 / max_depth, max_disp = 1.0 / min_depth;
+  cv::Mat scaled = min_disp + (max_disp - min_disp) * prediction.values;
+  cv::Mat depth;
+  cv::divide(1.0, scaled, depth);
+  return depth;
+}
+
+cv::Mat ToDisparity(const RelativeDepth& prediction, double min_depth, double max_depth) {
+  CheckDepthRange(min_depth, max_depth);
+  if (prediction.kind == RelativeDepthKind::kDisparity) return prediction.values.clone();
+  const double min_disp = 1.0 / max_depth, max_disp = 1.0 / min_depth;
+  cv::Mat inverse;
+  cv::divide(1.0, cv::max(prediction.values, min_depth), inverse);
+  cv::Mat disp = (inverse - min_disp) / (max_disp - min_disp);
+  return cv::min(cv::max(disp, 0.0), 1.0);
+}
+
+}  // namespace endoscale

@@ -1,0 +1,76 @@
+#pragma once
+
+// Relative depth networks behind one interface: Monodepth2 (official checkpoint files, read
+// without Python), any TorchScript module, and ONNX through OpenCV DNN. Light header: no
+// LibTorch include.
+
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+namespace endoscale {
+
+enum class InputNormalization {
+  kMonodepth2,  // (x - 0.45) / 0.225 inside the encoder: the official weights expect it
+  kNone,        // AF-SfMLearner's endoscopic models drop it
+};
+enum class RelativeDepthKind { kDisparity, kDepth };
+enum class InferencePrecision { kFloat32, kBFloat16 };
+
+struct RelativeDepthOptions {
+  InputNormalization normalization = InputNormalization::kMonodepth2;
+  // What a TorchScript / ONNX model outputs (Monodepth2 is always a sigmoid disparity).
+  RelativeDepthKind model_output = RelativeDepthKind::kDisparity;
+  int threads = 0;             // intra-op threads; 0 = every core of the machine
+  bool fold_batchnorm = true;  // fold batch norm into the convolutions at load time
+  bool channels_last = true;   // NHWC tensors, the layout oneDNN's convolutions prefer
+  InferencePrecision precision = InferencePrecision::kFloat32;
+  std::string device = "cpu";  // "cpu", "cuda", "cuda:1" (with a CUDA build of LibTorch)
+
+  // Throws InputError naming the field for a negative thread count or a device that is not
+  // one or not available. (bf16 runs anywhere; it is fast only on CPUs with AVX512-BF16/AMX.)
+  void Check() const;
+};
+
+// One prediction at the network's input size.
+struct RelativeDepth {
+  cv::Mat values;  // CV_32F, H x W
+  RelativeDepthKind kind = RelativeDepthKind::kDisparity;
+};
+
+class RelativeDepthModel {
+ public:
+  virtual ~RelativeDepthModel() = default;
+
+  // Predicts relative depth for each BGR image (CV_8UC3, as cv::imread gives it), resized to
+  // `size` (sides multiples of 32; InputError otherwise) and fed as RGB in [0, 1]. The images
+  // run as one batch. The result is at `size`.
+  virtual std::vector<RelativeDepth> Predict(const std::vector<cv::Mat>& bgr_images,
+                                             cv::Size size) const = 0;
+
+  // The size the weights were trained at, when the checkpoint records it (else 0 x 0).
+  virtual cv::Size TrainedSize() const { return {}; }
+  virtual std::string Describe() const = 0;
+};
+
+// Loads a model: a directory holding Monodepth2's encoder.pth and depth.pth, a TorchScript
+// file (.pt, .ts, .torchscript), or an ONNX file (.onnx). Sets the LibTorch thread count.
+// Throws InputError naming the path for anything missing or unreadable.
+std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& weights,
+                                                           const RelativeDepthOptions& options);
+
+// Monodepth2's disp_to_depth: depth = 1 / (1/max + (1/min - 1/max) * disp), for a sigmoid
+// disparity in [0, 1] (Monodepth2: min 0.1, max 100; AF-SfMLearner: 0.1, 150). A depth output
+// passes through. Throws InputError unless 0 < min_depth < max_depth.
+cv::Mat ToDepth(const RelativeDepth& prediction, double min_depth, double max_depth);
+
+// The inverse: a depth becomes the matching sigmoid disparity (values outside [min, max] clip).
+cv::Mat ToDisparity(const RelativeDepth& prediction, double min_depth, double max_depth);
+
+// The input tensor a network is fed: BGR CV_8UC3 images resized to `size` (INTER_AREA when
+// shrinking, bilinear otherwise), RGB, [0, 1], as one N x 3 x H x W float32 blob in a cv::Mat
+// of N*3*H*W floats (4-D). Throws InputError for an empty or non-8-bit image.
+cv::Mat ImagesToBlob(const std::vector<cv::Mat>& bgr_images, cv::Size size);
+
+}  // namespace endoscale
