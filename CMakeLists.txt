@@ -28,6 +28,16 @@ if(ENDOSCALE_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
+  # Reference data for parity tests comes from python3-torch / torchvision (Debian's, in
+  # /usr/bin: a python3 earlier on PATH, e.g. pyenv's, usually lacks them).
+  find_program(ENDOSCALE_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  find_program(ENDOSCALE_PYTHON3 NAMES python3)
+  execute_process(COMMAND ${ENDOSCALE_PYTHON3} -c "import torch, torchvision, numpy, PIL"
+                  RESULT_VARIABLE torch_missing OUTPUT_QUIET ERROR_QUIET)
+  if(torch_missing)
+    message(FATAL_ERROR "${ENDOSCALE_PYTHON3} cannot import torch/torchvision/numpy/PIL, which "
+                        "the tests use to make reference data: run scripts/install-deps.sh")
+  endif()
 endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")

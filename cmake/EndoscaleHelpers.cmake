@@ -18,16 +18,24 @@ function(endoscale_library)
   install(FILES ${ARG_HDRS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/endoscale/${ARG_NAME})
 endfunction()
 
-# endoscale_test(NAME <name> SRCS ... DEPS ...)
-#   A GoogleTest executable next to the code it tests, registered with CTest.
+# endoscale_test(NAME <name> SRCS ... DEPS ... [FIXTURE <ctest fixture>] [DEFINITIONS NAME="value" ...])
+#   A GoogleTest executable next to the code it tests, registered with CTest; FIXTURE names a
+#   CTest fixture (a set-up test, e.g. one generating reference data with python3-torch) that
+#   runs first.
 function(endoscale_test)
   if(NOT ENDOSCALE_BUILD_TESTS)
     return()
   endif()
-  cmake_parse_arguments(ARG "" "NAME" "SRCS;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "NAME;FIXTURE" "SRCS;DEPS;DEFINITIONS" ${ARGN})
   add_executable(${ARG_NAME} ${ARG_SRCS})
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
   target_compile_options(${ARG_NAME} PRIVATE -Wall -Wextra)
+  target_compile_definitions(${ARG_NAME} PRIVATE ${ARG_DEFINITIONS})
+  set(fixture_props)
+  if(ARG_FIXTURE)
+    set(fixture_props FIXTURES_REQUIRED ${ARG_FIXTURE})
+  endif()
   gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60
-                       PROPERTIES ENVIRONMENT "ENDOSCALE_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                       PROPERTIES ENVIRONMENT "ENDOSCALE_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+                                  ${fixture_props})
 endfunction()

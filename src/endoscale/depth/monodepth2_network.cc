@@ -52,6 +52,15 @@ int ExtraInt(const StateDict& s, const std::string& key) {
              : 0;
 }
 
+// One pixel of reflection padding. LibTorch 1.13 has no CPU reflection_pad2d kernel for bf16,
+// so that precision pads by concatenating the mirrored rows and columns.
+at::Tensor ReflectionPad1(const at::Tensor& x) {
+  if (x.scalar_type() != at::kBFloat16 || x.is_cuda()) return at::reflection_pad2d(x, {1, 1, 1, 1});
+  const int64_t h = x.size(2), w = x.size(3);
+  const at::Tensor rows = at::cat({x.narrow(2, 1, 1), x, x.narrow(2, h - 2, 1)}, 2);
+  return at::cat({rows.narrow(3, 1, 1), rows, rows.narrow(3, w - 2, 1)}, 3);
+}
+
 }  // namespace
 
 Monodepth2Network::Monodepth2Network(const StateDict& encoder, const StateDict& decoder,
@@ -177,7 +186,7 @@ std::vector<at::Tensor> Monodepth2Network::Forward(const at::Tensor& rgb, int nu
   }
 
   const auto conv3x3 = [](const Conv& c, const at::Tensor& in) {
-    return at::conv2d(at::reflection_pad2d(in, {1, 1, 1, 1}), c.weight, c.bias);
+    return at::conv2d(ReflectionPad1(in), c.weight, c.bias);
   };
   std::vector<at::Tensor> disparities(num_scales);
   x = features[4];

@@ -1,0 +1,189 @@
+#include "endoscale/depth/monodepth2_network.h"
+
+#include <ATen/ATen.h>
+#include <c10/core/InferenceMode.h>
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/depth/relative_depth.h"
+#include "endoscale/io/npy.h"
+
+namespace endoscale {
+namespace {
+
+// Written by the CTest fixture depth_make_monodepth2_fixture (python3-torch), which runs first.
+std::string FixtureDir() { return ENDOSCALE_MONODEPTH2_FIXTURE; }
+
+cv::Mat Image(cv::Size size) {
+  const std::string path = FixtureDir() + "/image_" + std::to_string(size.width) + "x" +
+                           std::to_string(size.height) + ".png";
+  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  EXPECT_FALSE(bgr.empty()) << path;
+  return bgr;
+}
+
+cv::Mat Reference(cv::Size size, int scale) {
+  const std::string path = FixtureDir() + "/disp_" + std::to_string(size.width) + "x" +
+                           std::to_string(size.height) + "_scale" + std::to_string(scale) + ".npy";
+  return NpyToMat(ReadNpy(path), path);
+}
+
+cv::Mat TensorToMat(const at::Tensor& t) {  // 1 x 1 x H x W
+  const at::Tensor c = t.contiguous();
+  return cv::Mat(static_cast<int>(c.size(2)), static_cast<int>(c.size(3)), CV_32F,
+                 c.data_ptr<float>())
+      .clone();
+}
+
+double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) {
+  EXPECT_EQ(a.size(), b.size());
+  return cv::norm(a, b, cv::NORM_INF);
+}
+
+struct Variant {
+  std::string format;
+  bool fold_batchnorm;
+  bool channels_last;
+};
+
+void PrintTo(const Variant& v, std::ostream* os) {
+  *os << v.format << (v.fold_batchnorm ? " folded" : " batchnorm")
+      << (v.channels_last ? " nhwc" : " nchw");
+}
+
+class Monodepth2Parity : public ::testing::TestWithParam<Variant> {};
+
+TEST_P(Monodepth2Parity, MatchesPyTorchAtEveryScaleAndSize) {
+  RelativeDepthOptions options;
+  options.fold_batchnorm = GetParam().fold_batchnorm;
+  options.channels_last = GetParam().channels_last;
+  const Monodepth2Network net =
+      Monodepth2Network::FromDirectory(FixtureDir() + "/" + GetParam().format, options);
+  EXPECT_EQ(net.trained_width(), 320);
+  EXPECT_EQ(net.trained_height(), 256);
+  c10::InferenceMode guard;
+  for (const cv::Size size : {cv::Size(320, 256), cv::Size(480, 384)}) {
+    const cv::Mat blob = ImagesToBlob({Image(size)}, size);
+    const at::Tensor x = at::from_blob(const_cast<float*>(blob.ptr<float>()),
+                                       {1, 3, size.height, size.width}, at::kFloat);
+    const auto disparities = net.Forward(x, 4);
+    for (int s = 0; s < 4; ++s) {
+      EXPECT_LT(MaxAbsDiff(TensorToMat(disparities[s]), Reference(size, s)), 1e-5)
+          << size << " scale " << s;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(FormatsAndOptimisations, Monodepth2Parity,
+                         ::testing::Values(Variant{"zip", false, false},
+                                           Variant{"legacy", false, false},
+                                           Variant{"zip", true, true},
+                                           Variant{"legacy", true, false}),
+                         [](const auto& info) {
+                           return info.param.format +
+                                  (info.param.fold_batchnorm ? "_folded" : "_batchnorm") +
+                                  (info.param.channels_last ? "_nhwc" : "_nchw");
+                         });
+
+TEST(RelativeDepthModel, Monodepth2FolderPredictsTheScaleZeroDisparity) {
+  const auto model = LoadRelativeDepthModel(FixtureDir() + "/zip", {});
+  EXPECT_EQ(model->TrainedSize(), cv::Size(320, 256));
+  const cv::Size size(320, 256);
+  const auto out = model->Predict({Image(size), Image(size)}, size);  // a batch of two
+  ASSERT_EQ(out.size(), 2u);
+  for (const auto& r : out) {
+    EXPECT_EQ(r.kind, RelativeDepthKind::kDisparity);
+    EXPECT_LT(MaxAbsDiff(r.values, Reference(size, 0)), 1e-5);
+  }
+}
+
+TEST(RelativeDepthModel, TorchScriptBackEndMatches) {
+  RelativeDepthOptions options;  // the exported module expects normalised input
+  const auto model = LoadRelativeDepthModel(FixtureDir() + "/monodepth2.pt", options);
+  const cv::Size size(320, 256);
+  EXPECT_LT(MaxAbsDiff(model->Predict({Image(size)}, size)[0].values, Reference(size, 0)), 1e-5);
+}
+
+TEST(RelativeDepthModel, OnnxBackEndMatches) {
+  const std::string path = FixtureDir() + "/monodepth2.onnx";
+  if (!std::filesystem::exists(path)) {
+    std::ifstream why(FixtureDir() + "/onnx_unavailable.txt");
+    GTEST_SKIP() << "torch.onnx.export failed: "
+                 << std::string(std::istreambuf_iterator<char>(why), {});
+  }
+  const auto model = LoadRelativeDepthModel(path, {});
+  const cv::Size size(320, 256);
+  EXPECT_LT(MaxAbsDiff(model->Predict({Image(size)}, size)[0].values, Reference(size, 0)), 1e-4);
+}
+
+TEST(RelativeDepthModel, BFloat16StaysCloseToFloat32) {
+  RelativeDepthOptions options;
+  options.precision = InferencePrecision::kBFloat16;
+  const auto model = LoadRelativeDepthModel(FixtureDir() + "/zip", options);
+  const cv::Size size(320, 256);
+  const cv::Mat bf16 = model->Predict({Image(size)}, size)[0].values;
+  const cv::Mat fp32 = Reference(size, 0);
+  // Relative to the disparity's spread over the image: bf16 keeps 8 bits of mantissa.
+  cv::Scalar mean, std;
+  cv::meanStdDev(fp32, mean, std);
+  EXPECT_LT(MaxAbsDiff(bf16, fp32) / std[0], 0.5);
+  EXPECT_LT(cv::norm(bf16, fp32, cv::NORM_L1) / fp32.total() / std[0], 0.1);
+}
+
+TEST(Monodepth2Network, NamesAMissingOrMisshapenParameter) {
+  const StateDictOptions plain{{}, ""};
+  StateDict encoder = ExtractStateDict(LoadCheckpoint(FixtureDir() + "/zip/encoder.pth"), plain);
+  const StateDict decoder =
+      ExtractStateDict(LoadCheckpoint(FixtureDir() + "/zip/depth.pth"), plain);
+  StateDict missing = encoder;
+  missing.tensors.erase("encoder.layer3.1.bn2.running_var");
+  try {
+    Monodepth2Network(missing, decoder, {});
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("encoder.layer3.1.bn2.running_var is missing"),
+              std::string::npos)
+        << e.what();
+  }
+  StateDict wrong = decoder;
+  wrong.tensors["decoder.10.conv.weight"] = at::zeros({1, 32, 3, 3});
+  try {
+    Monodepth2Network(encoder, wrong, {});
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("decoder.10.conv.weight has shape [1, 32, 3, 3], "
+                                         "expected [1, 16, 3, 3]"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(RelativeDepthModel, RejectsBadSizesAndPaths) {
+  const auto model = LoadRelativeDepthModel(FixtureDir() + "/zip", {});
+  EXPECT_THROW(model->Predict({Image({320, 256})}, cv::Size(330, 256)), InputError);
+  EXPECT_THROW(LoadRelativeDepthModel("/nonexistent/weights", {}), InputError);
+  EXPECT_THROW(LoadRelativeDepthModel(FixtureDir() + "/image_320x256.png", {}), InputError);
+  RelativeDepthOptions bad;
+  bad.device = "toaster";
+  EXPECT_THROW(LoadRelativeDepthModel(FixtureDir() + "/zip", bad), InputError);
+}
+
+TEST(DisparityConversion, FollowsMonodepth2AndInverts) {
+  RelativeDepth d;
+  d.values = (cv::Mat_<float>(1, 3) << 0.f, 0.5f, 1.f);
+  const cv::Mat depth = ToDepth(d, 0.1, 100);
+  EXPECT_NEAR(depth.at<float>(0), 100, 1e-3);
+  EXPECT_NEAR(depth.at<float>(2), 0.1, 1e-6);
+  EXPECT_NEAR(depth.at<float>(1), 1 / (0.01 + 0.5 * (10 - 0.01)), 1e-6);
+  const cv::Mat back = ToDisparity({depth, RelativeDepthKind::kDepth}, 0.1, 100);
+  EXPECT_LT(cv::norm(back, d.values, cv::NORM_INF), 1e-5);
+  EXPECT_THROW(ToDepth(d, 1, 0.5), InputError);
+}
+
+}  // namespace
+}  // namespace endoscale
