@@ -1,5 +1,5 @@
-add_executable(endoscale main.cc pose_command.cc demo_command.cc)
-target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::eval endoscale::synth
+add_executable(endoscale main.cc pose_command.cc depth_command.cc demo_command.cc)
+target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::depth endoscale::eval endoscale::synth
                       endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
                       opencv_imgcodecs opencv_imgproc)
 target_compile_options(endoscale PRIVATE -Wall -Wextra)
@@ -23,4 +23,29 @@ if(ENDOSCALE_BUILD_TESTS)
                    --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml)
   set_tests_properties(cli_pose_bad_radius PROPERTIES
                        PASS_REGULAR_EXPRESSION "--radius-mm: must be a positive number")
+
+  # `depth` end to end: the raw scale-0 disparity at the image's size equals PyTorch's.
+  set(md2 ${PROJECT_BINARY_DIR}/src/endoscale/depth/monodepth2_fixture)
+  add_test(NAME cli_depth_matches_pytorch
+           COMMAND sh -c "$<TARGET_FILE:endoscale> depth --input ${md2}/image_480x384.png \
+                            --weights ${md2}/legacy --size 480x384 --output ${md2}/cli.npy && \
+                          ${ENDOSCALE_PYTHON3} -c \"import numpy as n; a=n.load('${md2}/cli.npy'); \
+b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b).max()<1e-5, abs(a-b).max(); print('max diff', abs(a-b).max())\"")
+  set_tests_properties(cli_depth_matches_pytorch PROPERTIES FIXTURES_REQUIRED monodepth2
+                       PASS_REGULAR_EXPRESSION "max diff")
+  add_test(NAME cli_depth_folder_with_fusion
+           COMMAND sh -c "mkdir -p ${md2}/in && cp ${md2}/image_*.png ${md2}/in/ && \
+                          $<TARGET_FILE:endoscale> depth --input ${md2}/in --weights ${md2}/zip \
+                            --fuse-size 480x384 --output-kind depth --format tiff --output ${md2}/out && \
+                          test -s ${md2}/out/image_320x256.tiff && test -s ${md2}/out/image_480x384.tiff")
+  set_tests_properties(cli_depth_folder_with_fusion PROPERTIES FIXTURES_REQUIRED monodepth2)
+  add_test(NAME cli_depth_bad_size
+           COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
+                   --size 300x256 --output x.npy)
+  set_tests_properties(cli_depth_bad_size PROPERTIES FIXTURES_REQUIRED monodepth2
+                       PASS_REGULAR_EXPRESSION "--size: 300x256: both sides must be positive multiples of 32")
+  add_test(NAME cli_depth_missing_weights
+           COMMAND endoscale depth --input ${md2}/image_320x256.png --weights /nonexistent --output x.npy)
+  set_tests_properties(cli_depth_missing_weights PROPERTIES FIXTURES_REQUIRED monodepth2
+                       PASS_REGULAR_EXPRESSION "/nonexistent: weights not found")
 endif()

@@ -19,6 +19,7 @@ struct Command {
 };
 
 Command PoseCommand();
+Command DepthCommand();
 Command DemoCommand();
 
 }  // namespace endoscale::app

@@ -5,7 +5,6 @@
 
 #include <cstring>
 #include <fstream>
-#include <iterator>
 #include <unordered_map>
 
 #include "endoscale/core/errors.h"
@@ -40,9 +39,14 @@ StorageId ParseStorageId(const PickleList& pid, const std::string& source) {
 }
 
 std::vector<uint8_t> ReadWholeFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw InputError(path, "cannot open the checkpoint file");
-  return std::vector<uint8_t>(std::istreambuf_iterator<char>(in), {});
+  std::vector<uint8_t> bytes(static_cast<size_t>(in.tellg()));
+  in.seekg(0);
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()))) {
+    throw InputError(path, "cannot read the checkpoint file");
+  }
+  return bytes;
 }
 
 Checkpoint LoadZip(const std::string& path) {
@@ -152,8 +156,12 @@ Checkpoint LoadLegacy(const std::string& path, const std::vector<uint8_t>& bytes
 }  // namespace
 
 Checkpoint LoadCheckpoint(const std::string& path) {
+  {
+    std::ifstream in(path, std::ios::binary);
+    char magic[4] = {};
+    if (in && in.read(magic, 4) && std::memcmp(magic, "PK\x03\x04", 4) == 0) return LoadZip(path);
+  }
   const std::vector<uint8_t> bytes = ReadWholeFile(path);
-  if (bytes.size() >= 4 && std::memcmp(bytes.data(), "PK\x03\x04", 4) == 0) return LoadZip(path);
   if (bytes.size() > 262 && std::memcmp(bytes.data() + 257, "ustar", 5) == 0) {
     throw InputError(path, "tar checkpoints (PyTorch < 0.4) are not supported; re-save it");
   }

@@ -17,19 +17,13 @@ void GuidedFusionOptions::Check() const {
 
 namespace {
 
-// Median of a float map's finite positive values, by histogram-free selection on a copy.
-double MapMedian(const cv::Mat& m, const char* what) {
-  std::vector<float> v;
-  v.reserve(m.total());
-  for (int r = 0; r < m.rows; ++r) {
-    const float* p = m.ptr<float>(r);
-    for (int c = 0; c < m.cols; ++c) {
-      if (std::isfinite(p[c]) && p[c] > 0) v.push_back(p[c]);
-    }
+// The mean of a map, to bring it to unit scale; it must be positive (a disparity or a depth).
+double MapScale(const cv::Mat& m, const char* what) {
+  const double mean = cv::mean(m)[0];
+  if (!(mean > 0) || !std::isfinite(mean)) {
+    throw InputError(what, "has no positive mean to normalise by");
   }
-  if (v.empty()) throw InputError(what, "has no positive value to normalise by");
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
+  return mean;
 }
 
 cv::Mat ToSize(const cv::Mat& m, cv::Size size) {
@@ -52,9 +46,9 @@ cv::Mat FuseMultiResolution(const cv::Mat& low, const cv::Mat& high,
   const bool low_guides = options.guide == FusionGuide::kLowGuidesHigh;
   const cv::Mat guide = ToSize(low_guides ? low : high, size);
   const cv::Mat src = ToSize(low_guides ? high : low, size);
-  // Normalised to unit median, eps means the same for any network's output scale.
-  const double guide_scale = MapMedian(guide, "fusion guide");
-  const double src_scale = MapMedian(src, "fusion input");
+  // Normalised to unit mean, eps means the same for any network's output scale.
+  const double guide_scale = MapScale(guide, "fusion guide");
+  const double src_scale = MapScale(src, "fusion input");
   cv::Mat fused;
   cv::ximgproc::guidedFilter(guide / guide_scale, src / src_scale, fused, options.radius,
                              options.eps);

@@ -16,7 +16,7 @@ enum class FusionGuide {
 
 struct GuidedFusionOptions {
   int radius = 8;     // window radius in output pixels
-  double eps = 1e-3;  // regulariser, relative: both maps are divided by their median first
+  double eps = 1e-3;  // regulariser, relative: both maps are divided by their mean first
   FusionGuide guide = FusionGuide::kLowGuidesHigh;
   cv::Size output_size;  // 0 x 0: the high-resolution map's size
 
@@ -25,9 +25,9 @@ struct GuidedFusionOptions {
 };
 
 // Fuses two relative-depth maps of one frame (CV_32F, any sizes; both resized bilinearly to the
-// output size). The result is in the filtered map's units (its median is preserved), so a
+// output size). The result is in the filtered map's units (its mean is preserved), so a
 // disparity stays a disparity. Uses OpenCV contrib's guidedFilter. Throws InputError for empty
-// or non-float maps or maps whose median is not positive.
+// or non-float maps or maps whose mean is not positive.
 cv::Mat FuseMultiResolution(const cv::Mat& low, const cv::Mat& high,
                             const GuidedFusionOptions& options = {});
 

@@ -52,10 +52,10 @@ int ExtraInt(const StateDict& s, const std::string& key) {
              : 0;
 }
 
-// One pixel of reflection padding. LibTorch 1.13 has no CPU reflection_pad2d kernel for bf16,
-// so that precision pads by concatenating the mirrored rows and columns.
+// One pixel of reflection padding, by concatenating the mirrored rows and columns: exact, and
+// in LibTorch 1.13 2-3 times faster than reflection_pad2d on NCHW tensors (much more on
+// channels-last ones), which also has no CPU kernel for bf16.
 at::Tensor ReflectionPad1(const at::Tensor& x) {
-  if (x.scalar_type() != at::kBFloat16 || x.is_cuda()) return at::reflection_pad2d(x, {1, 1, 1, 1});
   const int64_t h = x.size(2), w = x.size(3);
   const at::Tensor rows = at::cat({x.narrow(2, 1, 1), x, x.narrow(2, h - 2, 1)}, 2);
   return at::cat({rows.narrow(3, 1, 1), rows, rows.narrow(3, w - 2, 1)}, 3);
@@ -191,10 +191,12 @@ std::vector<at::Tensor> Monodepth2Network::Forward(const at::Tensor& rgb, int nu
   std::vector<at::Tensor> disparities(num_scales);
   x = features[4];
   for (int i = 4, n = 0; i >= 0; --i) {
-    x = at::elu(conv3x3(upconvs_[n++], x));
+    x = conv3x3(upconvs_[n++], x);
+    at::elu_(x);
     x = at::upsample_nearest2d(x, {2 * x.size(2), 2 * x.size(3)});
     if (i > 0) x = at::cat({x, features[i - 1]}, 1);
-    x = at::elu(conv3x3(upconvs_[n++], x));
+    x = conv3x3(upconvs_[n++], x);
+    at::elu_(x);
     if (i < num_scales) {
       disparities[i] = at::sigmoid(conv3x3(dispconvs_[i], x)).to(at::kCPU, at::kFloat).contiguous();
     }

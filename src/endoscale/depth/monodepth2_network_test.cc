@@ -8,8 +8,10 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
 #include "endoscale/io/npy.h"
 
@@ -183,6 +185,46 @@ TEST(DisparityConversion, FollowsMonodepth2AndInverts) {
   const cv::Mat back = ToDisparity({depth, RelativeDepthKind::kDepth}, 0.1, 100);
   EXPECT_LT(cv::norm(back, d.values, cv::NORM_INF), 1e-5);
   EXPECT_THROW(ToDepth(d, 1, 0.5), InputError);
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+TEST(EstimateRelativeDepth, OnePassAtImageSizeIsTheRawDisparity) {
+  const auto model = LoadRelativeDepthModel(FixtureDir() + "/zip", {});
+  DepthEstimatorOptions options;
+  options.size = {480, 384};
+  const DepthEstimate e = EstimateRelativeDepth(*model, Image({480, 384}), options);
+  EXPECT_EQ(e.kind, RelativeDepthKind::kDisparity);
+  EXPECT_LT(MaxAbsDiff(e.values, Reference({480, 384}, 0)), 1e-5);
+}
+
+TEST(EstimateRelativeDepth, FusedPairComesBackAtTheImageSizeAsDepth) {
+  const auto model = LoadRelativeDepthModel(FixtureDir() + "/legacy", {});
+  cv::Mat image;
+  cv::resize(Image({480, 384}), image, cv::Size(640, 512));
+  DepthEstimatorOptions options;
+  options.fuse_size = {480, 384};
+  options.output_kind = RelativeDepthKind::kDepth;
+  const DepthEstimate e = EstimateRelativeDepth(*model, image, options);
+  EXPECT_EQ(e.values.size(), image.size());
+  EXPECT_EQ(e.kind, RelativeDepthKind::kDepth);
+  double lo, hi;
+  cv::minMaxLoc(e.values, &lo, &hi);
+  EXPECT_GT(lo, 0.1 - 1e-6);
+  EXPECT_LT(hi, 100 + 1e-3);
+  EXPECT_GT(e.fusion_ms, 0);
+}
+
+TEST(EstimateRelativeDepth, RejectsBadOptions) {
+  DepthEstimatorOptions options;
+  options.fuse_size = {500, 384};
+  EXPECT_THROW(options.Check(), InputError);
+  EXPECT_THROW(ParseSize("480by384", "--size"), InputError);
+  EXPECT_EQ(ParseSize("480x384", "--size"), cv::Size(480, 384));
 }
 
 }  // namespace

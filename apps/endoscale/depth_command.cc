@@ -1,0 +1,159 @@
+#include <CLI/CLI.hpp>
+#include <filesystem>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "commands.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/depth/depth_estimator.h"
+#include "endoscale/io/files.h"
+#include "endoscale/io/npy.h"
+
+namespace endoscale::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct DepthArgs {
+  std::string input, weights, output;
+  std::string size, fuse_size;
+  std::string normalize = "monodepth2";
+  std::string output_kind = "disparity";
+  std::string model_output = "disparity";
+  std::string format = "npy";
+  std::string precision = "fp32";
+  std::string device = "cpu";
+  std::string fusion_guide = "low";
+  int threads = 0, fusion_radius = 8;
+  double fusion_eps = 1e-3, min_depth = 0.1, max_depth = 100;
+};
+
+bool IsImageFile(const fs::path& p) {
+  std::string ext = p.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" ||
+         ext == ".tiff";
+}
+
+void WriteMap(const std::string& path, const cv::Mat& map) {
+  const std::string ext = fs::path(path).extension().string();
+  if (ext == ".npy") {
+    WriteNpy(path, map);
+  } else if (ext == ".tiff" || ext == ".tif") {
+    WriteImageAtomic(path, map);  // float32 TIFF
+  } else {
+    throw InputError(path, "output must end in .npy or .tiff");
+  }
+}
+
+int RunDepth(const DepthArgs& a) {
+  RelativeDepthOptions model_options;
+  model_options.normalization =
+      a.normalize == "none" ? InputNormalization::kNone : InputNormalization::kMonodepth2;
+  model_options.model_output =
+      a.model_output == "depth" ? RelativeDepthKind::kDepth : RelativeDepthKind::kDisparity;
+  model_options.threads = a.threads;
+  model_options.precision =
+      a.precision == "bf16" ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32;
+  model_options.device = a.device;
+
+  DepthEstimatorOptions options;
+  if (!a.fuse_size.empty()) options.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
+  options.output_kind =
+      a.output_kind == "depth" ? RelativeDepthKind::kDepth : RelativeDepthKind::kDisparity;
+  options.min_depth = a.min_depth;
+  options.max_depth = a.max_depth;
+  options.fusion.radius = a.fusion_radius;
+  options.fusion.eps = a.fusion_eps;
+  options.fusion.guide =
+      a.fusion_guide == "high" ? FusionGuide::kHighGuidesLow : FusionGuide::kLowGuidesHigh;
+
+  std::vector<fs::path> inputs;
+  const bool folder = fs::is_directory(a.input);
+  if (folder) {
+    for (const auto& entry : fs::directory_iterator(a.input)) {
+      if (entry.is_regular_file() && IsImageFile(entry.path())) inputs.push_back(entry.path());
+    }
+    std::sort(inputs.begin(), inputs.end());
+    if (inputs.empty()) throw InputError(a.input, "folder holds no image (png, jpg, bmp, tiff)");
+    fs::create_directories(a.output);
+  } else {
+    if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
+    inputs.push_back(a.input);
+  }
+
+  const auto model = LoadRelativeDepthModel(a.weights, model_options);  // loaded once
+  if (a.size.empty()) {
+    // The encoder's recorded training size when it has one, else the paper's 320x256.
+    options.size = model->TrainedSize().area() > 0 ? model->TrainedSize() : cv::Size(320, 256);
+  } else {
+    options.size = ParseSize(a.size, "--size");
+  }
+  options.Check();
+  std::cerr << model->Describe() << ", input " << options.size.width << "x" << options.size.height;
+  if (options.fuse_size.area() > 0) {
+    std::cerr << " fused with " << options.fuse_size.width << "x" << options.fuse_size.height;
+  }
+  std::cerr << "\n";
+
+  double total_network_ms = 0, total_fusion_ms = 0;
+  for (const fs::path& in : inputs) {
+    const cv::Mat bgr = ReadImageFile(in.string(), cv::IMREAD_COLOR);
+    const DepthEstimate estimate = EstimateRelativeDepth(*model, bgr, options);
+    total_network_ms += estimate.network_ms;
+    total_fusion_ms += estimate.fusion_ms;
+    const std::string out =
+        folder ? (fs::path(a.output) / (in.stem().string() + "." + a.format)).string() : a.output;
+    WriteMap(out, estimate.values);
+  }
+  const double n = static_cast<double>(inputs.size());
+  std::cerr << "wrote " << inputs.size() << " " << a.output_kind << " map(s) to " << a.output
+            << "; network " << total_network_ms / n << " ms/frame";
+  if (options.fuse_size.area() > 0) std::cerr << ", fusion " << total_fusion_ms / n << " ms/frame";
+  std::cerr << "\n";
+  return 0;
+}
+
+}  // namespace
+
+Command DepthCommand() {
+  return {"depth", "relative depth (disparity or depth) of images with a Monodepth2-type network",
+          [](CLI::App& sub) -> std::function<int()> {
+            auto a = std::make_shared<DepthArgs>();
+            sub.add_option("--input", a->input, "an image or a folder of images")->required();
+            sub.add_option("--weights", a->weights,
+                           "Monodepth2 folder (encoder.pth + depth.pth), TorchScript .pt or .onnx")
+                ->required();
+            sub.add_option("--output", a->output, "OUT.npy / OUT.tiff, or a folder for a folder")
+                ->required();
+            sub.add_option("--size", a->size,
+                           "network input WxH, multiples of 32 (default: the encoder's training "
+                           "size, else 320x256)");
+            sub.add_option("--fuse-size", a->fuse_size,
+                           "second, high-resolution pass WxH fused by the guided filter "
+                           "(the paper: 480x384)");
+            sub.add_option("--normalize", a->normalize, "input normalisation")
+                ->check(CLI::IsMember({"monodepth2", "none"}));
+            sub.add_option("--output-kind", a->output_kind, "what to write")
+                ->check(CLI::IsMember({"disparity", "depth"}));
+            sub.add_option("--model-output", a->model_output,
+                           "what a TorchScript / ONNX model outputs")
+                ->check(CLI::IsMember({"disparity", "depth"}));
+            sub.add_option("--format", a->format, "file type in an output folder")
+                ->check(CLI::IsMember({"npy", "tiff"}));
+            sub.add_option("--min-depth", a->min_depth, "disparity-to-depth range (Monodepth2)");
+            sub.add_option("--max-depth", a->max_depth, "(AF-SfMLearner uses 150)");
+            sub.add_option("--threads", a->threads, "intra-op threads, 0 = all cores");
+            sub.add_option("--precision", a->precision, "fp32, or bf16 (fast with AVX512-BF16)")
+                ->check(CLI::IsMember({"fp32", "bf16"}));
+            sub.add_option("--device", a->device, "cpu, cuda, cuda:N");
+            sub.add_option("--fusion-radius", a->fusion_radius, "guided filter radius (px)");
+            sub.add_option("--fusion-eps", a->fusion_eps, "guided filter eps (relative)");
+            sub.add_option("--fusion-guide", a->fusion_guide,
+                           "low: the low-res pass guides (the paper); high: the opposite")
+                ->check(CLI::IsMember({"low", "high"}));
+            return [a] { return RunDepth(*a); };
+          }};
+}
+
+}  // namespace endoscale::app

@@ -1,0 +1,83 @@
+#include "endoscale/depth/depth_estimator.h"
+
+#include <chrono>
+#include <opencv2/imgproc.hpp>
+#include <regex>
+
+#include "endoscale/core/errors.h"
+
+namespace endoscale {
+namespace {
+
+void CheckNetworkSize(cv::Size s, const std::string& option) {
+  if (s.width <= 0 || s.height <= 0 || s.width % 32 || s.height % 32) {
+    throw InputError(option, std::to_string(s.width) + "x" + std::to_string(s.height) +
+                                 ": both sides must be positive multiples of 32");
+  }
+}
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+cv::Mat ResizedTo(const cv::Mat& m, cv::Size size) {
+  if (m.size() == size) return m;
+  cv::Mat out;
+  cv::resize(m, out, size, 0, 0, cv::INTER_LINEAR);
+  return out;
+}
+
+}  // namespace
+
+void DepthEstimatorOptions::Check() const {
+  CheckNetworkSize(size, "--size");
+  if (fuse_size.area() > 0) CheckNetworkSize(fuse_size, "--fuse-size");
+  if (!(min_depth > 0 && max_depth > min_depth)) {
+    throw InputError("--min-depth/--max-depth", "need 0 < min < max");
+  }
+  fusion.Check();
+}
+
+cv::Size ParseSize(const std::string& text, const std::string& option) {
+  std::smatch m;
+  if (!std::regex_match(text, m, std::regex("(\\d{1,5})x(\\d{1,5})"))) {
+    throw InputError(option, "'" + text + "' is not a size WxH (e.g. 480x384)");
+  }
+  return {std::stoi(m[1]), std::stoi(m[2])};
+}
+
+DepthEstimate EstimateRelativeDepth(const RelativeDepthModel& model, const cv::Mat& bgr,
+                                    const DepthEstimatorOptions& options) {
+  options.Check();
+  if (bgr.empty() || bgr.type() != CV_8UC3) throw InputError("image", "must be 8-bit BGR");
+  DepthEstimate out;
+  const auto start = std::chrono::steady_clock::now();
+  const RelativeDepth low = model.Predict({bgr}, options.size).front();
+  if (options.fuse_size.area() == 0) {
+    out.network_ms = MsSince(start);
+    RelativeDepth at_image{ResizedTo(low.values, bgr.size()), low.kind};
+    out.kind = options.output_kind;
+    out.values = options.output_kind == RelativeDepthKind::kDisparity
+                     ? ToDisparity(at_image, options.min_depth, options.max_depth)
+                     : ToDepth(at_image, options.min_depth, options.max_depth);
+    return out;
+  }
+  const RelativeDepth high = model.Predict({bgr}, options.fuse_size).front();
+  out.network_ms = MsSince(start);
+  const auto fusion_start = std::chrono::steady_clock::now();
+  GuidedFusionOptions fusion = options.fusion;
+  fusion.output_size = bgr.size();
+  const cv::Mat low_disp = ToDisparity(low, options.min_depth, options.max_depth);
+  const cv::Mat high_disp = ToDisparity(high, options.min_depth, options.max_depth);
+  const RelativeDepth fused{FuseMultiResolution(low_disp, high_disp, fusion),
+                            RelativeDepthKind::kDisparity};
+  out.fusion_ms = MsSince(fusion_start);
+  out.kind = options.output_kind;
+  out.values = options.output_kind == RelativeDepthKind::kDisparity
+                   ? fused.values
+                   : ToDepth(fused, options.min_depth, options.max_depth);
+  return out;
+}
+
+}  // namespace endoscale
