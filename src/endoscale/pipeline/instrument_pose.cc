@@ -219,6 +219,7 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
     pose.id = static_cast<int>(i);
     estimate.instruments.push_back(std::move(pose));
   }
+  estimate.masks = instruments;
   const auto ok = std::find_if(estimate.instruments.begin(), estimate.instruments.end(),
                                [](const InstrumentPose& p) { return p.status == Status::kOk; });
   if (ok != estimate.instruments.end()) {

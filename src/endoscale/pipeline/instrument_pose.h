@@ -59,6 +59,9 @@ struct PoseEstimate {
   Status status = Status::kNoTool;  // ok if any instrument is ok
   std::string reason;
   std::vector<InstrumentPose> instruments;
+  // The instruments' masks (cropped to their boxes), one per entry of `instruments`: what
+  // later stages sample the shaft's pixels from.
+  std::vector<InstrumentMask> masks;
 };
 
 // Pose of every instrument in a mask (DESIGN.md labels or binary, at the calibration's size):

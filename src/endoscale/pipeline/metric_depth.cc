@@ -1,0 +1,199 @@
+#include "endoscale/pipeline/metric_depth.h"
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/core/statistics.h"
+
+namespace endoscale {
+
+void ShaftSamplingOptions::Check() const {
+  if (stride_px < 1) throw InputError("ShaftSamplingOptions", "stride_px must be >= 1");
+  if (erode_px < 0) throw InputError("ShaftSamplingOptions", "erode_px must be >= 0");
+  if (!(quality_deg > 0)) throw InputError("ShaftSamplingOptions", "quality_deg must be > 0");
+}
+
+void ScaleTrackerOptions::Check() const {
+  if (!(time_constant_frames >= 0)) {
+    throw InputError("--scale-time-constant", "must be >= 0 frames");
+  }
+  if (!(outlier_fraction > 0)) throw InputError("ScaleTrackerOptions", "outlier_fraction > 0");
+  if (restart_after_outliers < 1) {
+    throw InputError("ScaleTrackerOptions", "restart_after_outliers must be >= 1");
+  }
+}
+
+void FrameScaleOptions::Check() const {
+  pose.Check();
+  sampling.Check();
+  fit.Check();
+}
+
+FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
+                           bool relative_is_disparity, const Camera& camera,
+                           const FrameScaleOptions& options) {
+  options.Check();
+  FrameScale out;
+  out.poses = EstimateInstrumentPoses(mask, camera, image, options.pose);
+  if (out.poses.status != Status::kOk) {
+    out.failure = out.poses.reason;
+    // Still checks the relative map, so that a wrong size is reported on every frame.
+    SampleShaftDepths(out.poses, camera, relative, options.sampling);
+    return out;
+  }
+  out.samples = SampleShaftDepths(out.poses, camera, relative, options.sampling);
+  if (!out.samples.empty()) {
+    std::vector<double> d;
+    d.reserve(out.samples.size());
+    for (const auto& s : out.samples) d.push_back(s.relative);
+    out.median_relative = Median(d);
+  }
+  ScaleFitOptions fit_options = options.fit;
+  fit_options.space = relative_is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth;
+  auto fit = FitScale(out.samples, fit_options);
+  if (fit) {
+    out.fit = *fit;
+  } else {
+    out.failure = fit.error().reason;
+  }
+  return out;
+}
+
+std::string_view ToString(ScaleSource source) {
+  switch (source) {
+    case ScaleSource::kThisFrame:
+      return "this_frame";
+    case ScaleSource::kCarried:
+      return "carried";
+    case ScaleSource::kNone:
+      return "none";
+  }
+  return "none";
+}
+
+std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Camera& camera,
+                                           const cv::Mat& relative,
+                                           const ShaftSamplingOptions& options) {
+  options.Check();
+  if (relative.type() != CV_32F || relative.cols != camera.width() ||
+      relative.rows != camera.height()) {
+    throw InputError("relative depth", "must be a float map of the calibration's size " +
+                                           std::to_string(camera.width()) + "x" +
+                                           std::to_string(camera.height()) + ", got " +
+                                           std::to_string(relative.cols) + "x" +
+                                           std::to_string(relative.rows));
+  }
+  ENDOSCALE_CHECK(poses.masks.size() == poses.instruments.size(), "one mask per instrument");
+  std::vector<ScaleSample> samples;
+  for (size_t i = 0; i < poses.instruments.size(); ++i) {
+    const InstrumentPose& pose = poses.instruments[i];
+    if (pose.status != Status::kOk || !pose.axis_solved) continue;
+    const InstrumentMask& mask = poses.masks[i];
+    cv::Mat inner = mask.shaft;
+    if (options.erode_px > 0) {
+      cv::erode(mask.shaft, inner,
+                cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * options.erode_px + 1,
+                                                                      2 * options.erode_px + 1)));
+    }
+    std::vector<Eigen::Vector2d> px;
+    for (int v = 0; v < inner.rows; v += options.stride_px) {
+      const uint8_t* row = inner.ptr<uint8_t>(v);
+      for (int u = 0; u < inner.cols; u += options.stride_px) {
+        if (row[u]) px.emplace_back(u + mask.roi.x, v + mask.roi.y);
+      }
+    }
+    const double weight =
+        1.0 / (1.0 + std::pow(pose.uncertainty.direction_std_deg / options.quality_deg, 2));
+    const bool has_tip = pose.tip_cam.has_value();
+    const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
+    const std::vector<Eigen::Vector2d> rays = camera.PixelsToNormalized(px);
+    for (size_t k = 0; k < px.size(); ++k) {
+      const auto z = CylinderSurfaceDepth(pose.axis, rays[k]);
+      if (!z || !(*z > 0)) continue;
+      if (has_tip) {
+        // The axis direction points from the tip back along the shaft.
+        const Eigen::Vector3d p = *z * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
+        if (pose.axis.AxialCoordinate(p) < s_tip + options.behind_tip_mm) continue;
+      }
+      const float d = relative.at<float>(static_cast<int>(px[k].y()), static_cast<int>(px[k].x()));
+      if (!std::isfinite(d) || !(d > 0)) continue;
+      samples.push_back({d, *z, weight});
+    }
+  }
+  return samples;
+}
+
+cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_depth_mm) {
+  ENDOSCALE_CHECK(relative.type() == CV_32F, "relative depth must be CV_32F");
+  cv::Mat depth(relative.size(), CV_32F);
+  for (int v = 0; v < relative.rows; ++v) {
+    const float* d = relative.ptr<float>(v);
+    float* z = depth.ptr<float>(v);
+    for (int u = 0; u < relative.cols; ++u) {
+      const double m = std::isfinite(d[u]) ? fit.MetricDepth(d[u]) : 0.0;
+      z[u] = (m > 0 && m <= max_depth_mm) ? static_cast<float>(m) : 0.f;
+    }
+  }
+  return depth;
+}
+
+ScaleTracker::ScaleTracker(const ScaleTrackerOptions& options, const ScaleTrackerState& state)
+    : options_(options), state_(state) {
+  options_.Check();
+}
+
+TrackedScale ScaleTracker::Update(const std::optional<ScaleFit>& frame_fit,
+                                  double median_relative) {
+  TrackedScale out;
+  const auto filtered_fit = [&] {
+    ScaleFit f;
+    f.eta = state_.eta;
+    f.gamma = state_.gamma;
+    f.space = state_.space;
+    f.model = state_.gamma == 0 ? ScaleModel::kScaleOnly : ScaleModel::kAffine;
+    return f;
+  };
+  const bool independent = options_.time_constant_frames == 0;
+  if (!frame_fit) {
+    if (!state_.initialised || independent) return out;  // kNone
+    out.source = ScaleSource::kCarried;
+    out.fit = filtered_fit();
+    return out;
+  }
+  const auto restart = [&] {
+    state_.initialised = true;
+    state_.eta = frame_fit->eta;
+    state_.gamma = frame_fit->gamma;
+    state_.space = frame_fit->space;
+    state_.consecutive_outliers = 0;
+    out.source = ScaleSource::kThisFrame;
+    out.fit = *frame_fit;
+    return out;
+  };
+  if (independent || !state_.initialised || state_.space != frame_fit->space) return restart();
+
+  // Outlier test where this frame's samples are: does its fit agree with the filtered scale?
+  const double z_filtered = filtered_fit().MetricDepth(median_relative);
+  const double z_frame = frame_fit->MetricDepth(median_relative);
+  const bool outlier = !(z_filtered > 0 && z_frame > 0) ||
+                       std::abs(z_frame / z_filtered - 1) > options_.outlier_fraction;
+  if (outlier) {
+    if (++state_.consecutive_outliers >= options_.restart_after_outliers) return restart();
+    out.source = ScaleSource::kCarried;
+    out.outlier = true;
+    out.fit = filtered_fit();
+    return out;
+  }
+  const double alpha = 1 - std::exp(-1 / options_.time_constant_frames);
+  state_.eta += alpha * (frame_fit->eta - state_.eta);
+  state_.gamma += alpha * (frame_fit->gamma - state_.gamma);
+  state_.consecutive_outliers = 0;
+  out.source = ScaleSource::kThisFrame;
+  out.fit = *frame_fit;  // keeps the frame's samples / residual / note
+  out.fit.eta = state_.eta;
+  out.fit.gamma = state_.gamma;
+  return out;
+}
+
+}  // namespace endoscale

@@ -1,0 +1,115 @@
+#pragma once
+
+// From a relative depth map and the instruments' poses to metric depth (mm): the shaft's
+// surface depths, known from the closed-form geometry, are the samples of the fit
+// D = eta * f(z) + gamma (geometry/scale_fit.h), and every pixel's depth follows from D.
+
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "endoscale/core/camera.h"
+#include "endoscale/geometry/scale_fit.h"
+#include "endoscale/pipeline/instrument_pose.h"
+
+namespace endoscale {
+
+struct ShaftSamplingOptions {
+  int stride_px = 2;         // every n-th shaft pixel in u and v
+  int erode_px = 2;          // stay this far inside the shaft mask (its edge pixels mix tissue)
+  double behind_tip_mm = 0;  // keep surface points at least this far behind the tip
+  // Weight of an instrument's samples: 1 / (1 + (direction_std / quality_deg)^2), so a pose
+  // whose axis is uncertain to quality_deg counts half.
+  double quality_deg = 1.0;
+  void Check() const;  // throws InputError naming the field
+};
+
+// Scale samples from the shaft of each solved instrument (status ok): for each sampled shaft
+// pixel, the ray/cylinder depth z of its undistorted ray (mm) and the relative value D of
+// `relative` (CV_32F, the camera's size) there. Pixels whose ray misses the cylinder, lie
+// beyond the tip, or whose D is not finite and positive are skipped. Throws InputError when
+// `relative` is not CV_32F of the camera's size.
+std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Camera& camera,
+                                           const cv::Mat& relative,
+                                           const ShaftSamplingOptions& options = {});
+
+// The metric depth map: z = fit.MetricDepth(D) per pixel (CV_32F, mm), 0 where unknown (D not
+// finite, or z outside (0, max_depth_mm]).
+cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_depth_mm);
+
+// One frame's own scale: poses from the mask, shaft samples, the fit.
+struct FrameScaleOptions {
+  InstrumentPoseOptions pose;
+  ShaftSamplingOptions sampling;
+  ScaleFitOptions fit;  // fit.space is set from the relative map's kind by SolveFrameScale
+  void Check() const;   // throws InputError naming the field
+};
+
+struct FrameScale {
+  PoseEstimate poses;
+  std::vector<ScaleSample> samples;
+  std::optional<ScaleFit> fit;  // absent when no instrument gave a usable scale...
+  std::string failure;          // ...and why
+  double median_relative = 0;   // of the samples (0 without samples)
+};
+
+// Solves the instruments' poses on `mask` (and `image` for edge refinement when not empty),
+// samples their shafts in `relative` and fits the scale, in inverse-depth space for a
+// disparity-like map (`relative_is_disparity`), depth space otherwise. Expected failures (no
+// tool, degenerate poses, too few samples, a non-positive eta) leave `fit` empty with a
+// reason. Throws InputError for sizes that differ from the calibration's.
+FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
+                           bool relative_is_disparity, const Camera& camera,
+                           const FrameScaleOptions& options = {});
+
+// Where a frame's scale came from.
+enum class ScaleSource {
+  kThisFrame,  // fitted on this frame (and filtered with the frames before it)
+  kCarried,    // this frame gave none (or an outlier): the last good one
+  kNone,       // no scale yet: the depth is relative only
+};
+std::string_view ToString(ScaleSource source);  // "this_frame", "carried", "none"
+
+struct ScaleTrackerOptions {
+  // Exponential smoothing over frames: a new fit moves the scale by 1 - exp(-1 / T). 0 makes
+  // frames independent (each frame's own fit, nothing carried).
+  double time_constant_frames = 5;
+  // A fit that moves the metric depth of the frame's median sample by more than this fraction
+  // from the filtered scale is an outlier: rejected, and the filtered scale is carried...
+  double outlier_fraction = 0.2;
+  // ...unless this many outliers come in a row: then the scene has changed and the tracker
+  // restarts from the new fit.
+  int restart_after_outliers = 3;
+  void Check() const;  // throws InputError naming the field
+};
+
+// The filter's state: what a resumed run restores from the last finished frame's record.
+struct ScaleTrackerState {
+  bool initialised = false;
+  double eta = 0, gamma = 0;
+  DepthSpace space = DepthSpace::kInverseDepth;
+  int consecutive_outliers = 0;
+};
+
+struct TrackedScale {
+  ScaleSource source = ScaleSource::kNone;
+  ScaleFit fit;          // the scale to apply (filtered), when source != kNone
+  bool outlier = false;  // this frame's own fit was rejected as an outlier
+};
+
+class ScaleTracker {
+ public:
+  explicit ScaleTracker(const ScaleTrackerOptions& options = {},
+                        const ScaleTrackerState& state = {});
+  // Feeds one frame: its own fit (if any) and the median relative value of its samples (where
+  // the outlier test compares the two scales).
+  TrackedScale Update(const std::optional<ScaleFit>& frame_fit, double median_relative);
+  const ScaleTrackerState& state() const { return state_; }
+
+ private:
+  ScaleTrackerOptions options_;
+  ScaleTrackerState state_;
+};
+
+}  // namespace endoscale
