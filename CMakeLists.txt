@@ -16,7 +16,7 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn ximgproc)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn ximgproc videoio)
 # LibTorch: Debian's libtorch-dev, or another build (a CUDA one) through -DTorch_DIR=...
 find_package(Torch REQUIRED)
 find_package(tl-expected REQUIRED)

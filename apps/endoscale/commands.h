@@ -20,6 +20,7 @@ struct Command {
 
 Command PoseCommand();
 Command DepthCommand();
+Command RunCommand();
 Command DemoCommand();
 
 }  // namespace endoscale::app

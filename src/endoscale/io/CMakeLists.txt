@@ -1,6 +1,6 @@
 endoscale_library(NAME io
-  SRCS files.cc npy.cc
-  HDRS files.h npy.h
+  SRCS files.cc npy.cc ply.cc relative_map.cc
+  HDRS files.h npy.h ply.h relative_map.h
   DEPS endoscale::core opencv_core
   PRIVATE_DEPS opencv_imgcodecs)
 

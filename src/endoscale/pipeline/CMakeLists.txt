@@ -9,3 +9,12 @@ endoscale_test(NAME pipeline_instrument_pose_test SRCS instrument_pose_test.cc
                DEPS endoscale::pipeline endoscale::synth endoscale::eval)
 endoscale_test(NAME pipeline_metric_depth_test SRCS metric_depth_test.cc
                DEPS endoscale::pipeline endoscale::synth endoscale::eval)
+
+# The whole per-frame / per-video pipeline (links the depth networks: LibTorch).
+endoscale_library(NAME run
+  SRCS frame_outputs.cc run_pipeline.cc
+  HDRS frame_outputs.h run_pipeline.h
+  DEPS endoscale::pipeline endoscale::depth endoscale::io opencv_core
+  PRIVATE_DEPS opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
+endoscale_test(NAME pipeline_run_test SRCS run_pipeline_test.cc
+               DEPS endoscale::run endoscale::synth endoscale::eval opencv_imgcodecs)

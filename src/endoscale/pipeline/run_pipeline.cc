@@ -1,0 +1,463 @@
+#include "endoscale/pipeline/run_pipeline.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+#include <ostream>
+#include <sstream>
+
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/io/files.h"
+#include "endoscale/io/ply.h"
+#include "endoscale/io/relative_map.h"
+#include "endoscale/pipeline/frame_outputs.h"
+#include "endoscale/pipeline/pose_record.h"
+
+namespace endoscale {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+bool IsImageFile(const fs::path& p) {
+  std::string ext = p.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" ||
+         ext == ".tiff";
+}
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// The frames of the input, in order, each with its stem and a way to read it.
+class FrameSource {
+ public:
+  explicit FrameSource(const RunOptions& o) : options_(o) {
+    if (!fs::exists(o.input)) throw InputError(o.input, "input not found");
+    if (fs::is_directory(o.input)) {
+      std::vector<fs::path> files;
+      for (const auto& e : fs::directory_iterator(o.input)) {
+        const std::string name = e.path().filename().string();
+        // Masks and our own outputs kept beside the frames are not frames.
+        if (!e.is_regular_file() || !IsImageFile(e.path()) || EndsWith(name, ".mask.png") ||
+            EndsWith(name, ".depth.png") || EndsWith(name, ".overlay.png") ||
+            EndsWith(name, ".depth.tiff")) {
+          continue;
+        }
+        files.push_back(e.path());
+      }
+      std::sort(files.begin(), files.end());
+      if (files.empty()) throw InputError(o.input, "folder holds no image");
+      for (size_t i = 0; i < files.size(); ++i) {
+        if (Selected(static_cast<int>(i))) files_.push_back(files[i]);
+      }
+      ordered_ = true;
+    } else if (IsImageFile(o.input)) {
+      files_.push_back(o.input);
+    } else {
+      video_.open(o.input);
+      if (!video_.isOpened()) throw InputError(o.input, "neither an image nor a readable video");
+      is_video_ = true;
+      ordered_ = true;
+    }
+  }
+
+  bool ordered() const { return ordered_; }
+  // The number of frames when known (-1 for a video).
+  int size_hint() const {
+    if (!is_video_) return static_cast<int>(files_.size());
+    const int n = static_cast<int>(video_.get(cv::CAP_PROP_FRAME_COUNT));
+    if (n <= 0) return -1;
+    const int end = options_.end < 0 ? n : std::min(n, options_.end);
+    return std::max(0, (end - options_.start + options_.every - 1) / options_.every);
+  }
+
+  // Next selected frame: false at the end. `image` is empty when the frame could not be read
+  // (the reason in `error`).
+  bool Next(std::string& stem, cv::Mat& image, std::string& error) {
+    error.clear();
+    if (!is_video_) {
+      if (next_ >= files_.size()) return false;
+      const fs::path& p = files_[next_++];
+      stem = p.stem().string();
+      try {
+        image = ReadImageFile(p.string(), cv::IMREAD_COLOR);
+      } catch (const InputError& e) {
+        image = cv::Mat();
+        error = e.what();
+      }
+      return true;
+    }
+    while (true) {
+      if (options_.end >= 0 && video_index_ >= options_.end) return false;
+      cv::Mat frame;
+      if (!video_.read(frame)) {
+        if (options_.end >= 0 && video_index_ < options_.end) {
+          ended_early_at_ = video_index_;
+        }
+        return false;
+      }
+      const int index = video_index_++;
+      if (!Selected(index)) continue;
+      char name[32];
+      std::snprintf(name, sizeof(name), "frame_%06d", index);
+      stem = name;
+      image = frame;
+      return true;
+    }
+  }
+  int ended_early_at() const { return ended_early_at_; }
+
+ private:
+  bool Selected(int index) const {
+    if (index < options_.start) return false;
+    if (options_.end >= 0 && index >= options_.end) return false;
+    return (index - options_.start) % options_.every == 0;
+  }
+
+  const RunOptions& options_;
+  std::vector<fs::path> files_;
+  size_t next_ = 0;
+  cv::VideoCapture video_;
+  bool is_video_ = false, ordered_ = false;
+  int video_index_ = 0, ended_early_at_ = -1;
+};
+
+// A per-frame file: `spec` itself when it is a file, else <spec>/<stem><suffix> for the first
+// suffix that exists.
+std::string FindByStem(const std::string& spec, const std::string& stem,
+                       const std::vector<std::string>& suffixes, const std::string& what) {
+  if (!fs::is_directory(spec)) {
+    if (!fs::exists(spec)) throw InputError(spec, what + " not found");
+    return spec;
+  }
+  std::string tried;
+  for (const auto& suffix : suffixes) {
+    const fs::path p = fs::path(spec) / (stem + suffix);
+    if (fs::exists(p)) return p.string();
+    tried += (tried.empty() ? "" : ", ") + p.filename().string();
+  }
+  throw InputError(stem, "no " + what + " in " + spec + " (looked for " + tried + ")");
+}
+
+nlohmann::json ScaleJson(const TrackedScale& t, const FrameScale& fs) {
+  nlohmann::json j;
+  j["source"] = std::string(ToString(t.source));
+  if (t.source != ScaleSource::kNone) {
+    j["eta"] = t.fit.eta;
+    j["gamma"] = t.fit.gamma;
+    j["space"] = std::string(ToString(t.fit.space));
+    j["model"] = std::string(ToString(t.fit.model));
+  }
+  j["samples"] = fs.samples.size();
+  if (fs.fit) {
+    j["frame_fit"] = {{"eta", fs.fit->eta},
+                      {"gamma", fs.fit->gamma},
+                      {"residual", fs.fit->residual},
+                      {"inliers", fs.fit->inliers},
+                      {"relative_spread", fs.fit->relative_spread},
+                      {"note", fs.fit->note}};
+  }
+  j["residual"] = fs.fit ? fs.fit->residual : 0.0;
+  j["outlier_rejected"] = t.outlier;
+  if (!fs.fit) j["reason"] = fs.failure;
+  return j;
+}
+
+nlohmann::json StateJson(const ScaleTrackerState& s) {
+  return {{"initialised", s.initialised},
+          {"eta", s.eta},
+          {"gamma", s.gamma},
+          {"space", std::string(ToString(s.space))},
+          {"consecutive_outliers", s.consecutive_outliers}};
+}
+
+ScaleTrackerState StateFromJson(const nlohmann::json& j) {
+  ScaleTrackerState s;
+  s.initialised = j.at("initialised").get<bool>();
+  s.eta = j.at("eta").get<double>();
+  s.gamma = j.at("gamma").get<double>();
+  s.space =
+      j.at("space").get<std::string>() == "depth" ? DepthSpace::kDepth : DepthSpace::kInverseDepth;
+  s.consecutive_outliers = j.at("consecutive_outliers").get<int>();
+  return s;
+}
+
+RunFrameRow RowFromRecord(const nlohmann::json& j) {
+  RunFrameRow r;
+  r.frame = j.value("frame", "");
+  r.status = j.value("status", "");
+  r.reason = j.value("reason", "");
+  if (j.contains("scale")) {
+    const auto& s = j["scale"];
+    r.scale_source = s.value("source", "none");
+    r.eta = s.value("eta", 0.0);
+    r.gamma = s.value("gamma", 0.0);
+    r.samples = s.value("samples", 0);
+  }
+  if (j.contains("instruments")) {
+    for (const auto& i : j["instruments"]) r.instruments_ok += i.value("status", "") == "ok";
+  }
+  if (j.contains("timings_ms")) r.total_ms = j["timings_ms"].value("total", 0.0);
+  return r;
+}
+
+class Progress {
+ public:
+  Progress(std::ostream& log, Verbosity v, int total)
+      : log_(log), enabled_(v == Verbosity::kNormal && isatty(STDERR_FILENO)), total_(total) {}
+  void Tick(int done) {
+    if (!enabled_) return;
+    const double s = std::chrono::duration<double>(Clock::now() - start_).count();
+    const double fps = s > 0 ? done / s : 0;
+    log_ << "\r[" << done;
+    if (total_ > 0) log_ << "/" << total_;
+    log_ << "] " << std::fixed << std::setprecision(1) << fps << " fps";
+    if (total_ > 0 && fps > 0)
+      log_ << ", " << std::setprecision(0) << (total_ - done) / fps << " s left";
+    log_ << "   " << std::flush;
+  }
+  void Done() {
+    if (enabled_) log_ << "\n";
+  }
+
+ private:
+  std::ostream& log_;
+  bool enabled_;
+  int total_;
+  Clock::time_point start_ = Clock::now();
+};
+
+}  // namespace
+
+void RunOptions::Check() const {
+  if (input.empty()) throw InputError("--input", "is required");
+  if (camera_path.empty()) throw InputError("--camera", "is required (the calibration file)");
+  if (output_dir.empty()) throw InputError("--output", "is required");
+  if (mask.empty()) {
+    throw InputError("--mask",
+                     "is required: instrument segmentation is not built yet, so the "
+                     "instruments' masks must be given (a file, or a folder by stem)");
+  }
+  if (relative_depth.empty() && weights.empty()) {
+    throw InputError("--relative-depth",
+                     "or --weights is required: no default depth model "
+                     "ships yet");
+  }
+  if (start < 0) throw InputError("--start", "must be >= 0");
+  if (end >= 0 && end <= start) throw InputError("--end", "must be greater than --start");
+  if (every < 1) throw InputError("--every", "must be >= 1");
+  if (ply_stride < 1) throw InputError("--ply-stride", "must be >= 1");
+  if (!(max_depth_mm > 0)) throw InputError("--max-depth-mm", "must be > 0");
+  frame.Check();
+  tracker.Check();
+}
+
+RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
+  options.Check();
+  const Camera camera = LoadCamera(options.camera_path);
+  std::error_code ec;
+  fs::create_directories(options.output_dir, ec);
+  if (!fs::is_directory(options.output_dir)) {
+    throw InputError(options.output_dir, "cannot create the output folder");
+  }
+  FrameSource source(options);
+  std::unique_ptr<RelativeDepthModel> model;
+  if (options.relative_depth.empty()) {
+    model = LoadRelativeDepthModel(options.weights, options.model);
+  }
+  ScaleTrackerOptions tracker_options = options.tracker;
+  if (!source.ordered()) tracker_options.time_constant_frames = 0;  // one image: its own scale
+  ScaleTracker tracker(tracker_options);
+
+  RunSummary summary;
+  std::map<std::string, double> stage_totals;
+  int processed = 0;
+  Progress progress(log, options.verbosity, source.size_hint());
+  std::string stem, read_error;
+  cv::Mat image;
+  while (source.Next(stem, image, read_error)) {
+    const fs::path base = fs::path(options.output_dir) / stem;
+    const std::string json_path = base.string() + ".json";
+    if (options.resume && fs::exists(json_path)) {
+      try {
+        std::ifstream in(json_path);
+        const nlohmann::json record = nlohmann::json::parse(in);
+        if (record.contains("filter_state")) {
+          tracker = ScaleTracker(tracker_options, StateFromJson(record["filter_state"]));
+        }
+        RunFrameRow row = RowFromRecord(record);
+        row.resumed = true;
+        summary.rows.push_back(row);
+        progress.Tick(static_cast<int>(summary.rows.size()));
+        continue;
+      } catch (const std::exception&) {
+        // An unreadable record: the frame is done again.
+      }
+    }
+    RunFrameRow row;
+    row.frame = stem;
+    const auto frame_start = Clock::now();
+    std::map<std::string, double> ms;
+    try {
+      if (image.empty()) throw InputError(stem, read_error);
+      if (image.cols != camera.width() || image.rows != camera.height()) {
+        throw InputError(stem, "frame is " + std::to_string(image.cols) + "x" +
+                                   std::to_string(image.rows) + ", the calibration " +
+                                   std::to_string(camera.width()) + "x" +
+                                   std::to_string(camera.height()));
+      }
+      auto t = Clock::now();
+      const std::string mask_path = FindByStem(options.mask, stem, {".png", ".mask.png"}, "mask");
+      const cv::Mat mask = ReadImageFile(mask_path, cv::IMREAD_UNCHANGED);
+      ms["read"] = MsSince(t);
+
+      t = Clock::now();
+      cv::Mat relative;
+      bool is_disparity = true;
+      if (model) {
+        DepthEstimatorOptions depth = options.depth;
+        depth.output_kind = RelativeDepthKind::kDisparity;
+        const DepthEstimate e = EstimateRelativeDepth(*model, image, depth);
+        relative = e.values;
+        ms["fusion"] = e.fusion_ms;
+      } else {
+        const std::string path = FindByStem(options.relative_depth, stem,
+                                            {".tiff", ".tif", ".npy", ".png"}, "relative depth");
+        relative = ReadRelativeMap(path);
+        is_disparity = options.relative_kind == RelativeDepthKind::kDisparity;
+        if (relative.size() != image.size()) {
+          throw InputError(path, "relative depth map is " + std::to_string(relative.cols) + "x" +
+                                     std::to_string(relative.rows) + ", the frame " +
+                                     std::to_string(image.cols) + "x" + std::to_string(image.rows));
+        }
+      }
+      ms["relative_depth"] = MsSince(t);
+
+      t = Clock::now();
+      const FrameScale frame_scale =
+          SolveFrameScale(mask, options.refine_edges_on_image ? image : cv::Mat(), relative,
+                          is_disparity, camera, options.frame);
+      ms["pose_and_scale"] = MsSince(t);
+      const TrackedScale tracked = tracker.Update(frame_scale.fit, frame_scale.median_relative);
+
+      t = Clock::now();
+      std::string caption;
+      if (tracked.source != ScaleSource::kNone) {
+        const cv::Mat depth = ApplyScale(relative, tracked.fit, options.max_depth_mm);
+        WriteImageAtomic(base.string() + ".depth.tiff", depth);
+        WriteImageAtomic(base.string() + ".depth.png", ColorizeDepth(depth));
+        if (options.ply) {
+          WritePointCloudPly(base.string() + ".ply", depth, image, camera, options.ply_stride);
+        }
+        std::ostringstream c;
+        c << stem << "  scale " << ToString(tracked.source) << "  eta " << std::setprecision(4)
+          << tracked.fit.eta << "  gamma " << tracked.fit.gamma;
+        caption = c.str();
+      } else {
+        // No scale at all: the map is written as what it is, relative.
+        WriteImageAtomic(base.string() + ".relative.tiff", relative);
+        caption = stem + "  no scale: depth is relative only";
+      }
+      WriteImageAtomic(base.string() + ".overlay.png",
+                       DrawOverlay(image, frame_scale.poses, camera, caption));
+      ms["write"] = MsSince(t);
+      ms["total"] = MsSince(frame_start);
+
+      nlohmann::json record = PoseRecordJson(stem, frame_scale.poses, ms);
+      if (tracked.source == ScaleSource::kNone) {
+        record["status"] = frame_scale.poses.status == Status::kOk
+                               ? "no_scale"
+                               : record["status"].get<std::string>();
+        record["reason"] = frame_scale.failure;
+      } else if (!frame_scale.fit) {
+        record["reason"] = frame_scale.failure + " (scale carried from an earlier frame)";
+      }
+      record["scale"] = ScaleJson(tracked, frame_scale);
+      record["depth_unit"] = tracked.source == ScaleSource::kNone ? "relative" : "mm";
+      record["filter_state"] = StateJson(tracker.state());
+      WriteFileAtomic(json_path, record.dump(2) + "\n");  // last: marks the frame complete
+      row = RowFromRecord(record);
+      for (const auto& [k, v] : ms) stage_totals[k] += v;
+      ++processed;
+      if (options.verbosity == Verbosity::kVerbose) {
+        log << stem << ": " << row.status << ", scale " << row.scale_source << ", "
+            << std::setprecision(3) << ms["total"] << " ms\n";
+      }
+    } catch (const InputError& e) {
+      row.status = "error";
+      row.reason = e.what();
+      row.total_ms = MsSince(frame_start);
+      if (options.verbosity != Verbosity::kQuiet) log << "\n" << stem << ": " << e.what() << "\n";
+    }
+    summary.rows.push_back(row);
+    progress.Tick(static_cast<int>(summary.rows.size()));
+  }
+  progress.Done();
+  if (source.ended_early_at() >= 0 && options.verbosity != Verbosity::kQuiet) {
+    log << options.input << ": the video ended after " << source.ended_early_at()
+        << " frames, before --end " << options.end << "\n";
+  }
+
+  for (const auto& r : summary.rows) {
+    if (r.status == "error") {
+      ++summary.frames_failed;
+    } else if (r.scale_source == "this_frame") {
+      ++summary.frames_with_scale;
+    } else if (r.scale_source == "carried") {
+      ++summary.frames_carried;
+    } else {
+      ++summary.frames_without_scale;
+    }
+  }
+  for (const auto& [k, v] : stage_totals) summary.mean_stage_ms[k] = processed ? v / processed : 0;
+
+  nlohmann::json frames = nlohmann::json::array();
+  std::ostringstream csv;
+  csv << "frame,status,scale_source,eta,gamma,samples,instruments_ok,total_ms,reason\n";
+  for (const auto& r : summary.rows) {
+    frames.push_back({{"frame", r.frame},
+                      {"status", r.status},
+                      {"reason", r.reason},
+                      {"scale_source", r.scale_source},
+                      {"eta", r.eta},
+                      {"gamma", r.gamma},
+                      {"samples", r.samples},
+                      {"instruments_ok", r.instruments_ok},
+                      {"total_ms", r.total_ms}});
+    std::string reason = r.reason;
+    for (char& c : reason) {
+      if (c == '"') c = '\'';
+    }
+    csv << r.frame << "," << r.status << "," << r.scale_source << "," << std::setprecision(10)
+        << r.eta << "," << r.gamma << "," << r.samples << "," << r.instruments_ok << ","
+        << std::setprecision(4) << r.total_ms << ",\"" << reason << "\"\n";
+  }
+  const nlohmann::json summary_json = {{"input", options.input},
+                                       {"camera", options.camera_path},
+                                       {"frames", frames},
+                                       {"frames_with_scale", summary.frames_with_scale},
+                                       {"frames_carried", summary.frames_carried},
+                                       {"frames_without_scale", summary.frames_without_scale},
+                                       {"frames_failed", summary.frames_failed},
+                                       {"mean_stage_ms", summary.mean_stage_ms}};
+  WriteFileAtomic((fs::path(options.output_dir) / "summary.json").string(),
+                  summary_json.dump(2) + "\n");
+  WriteFileAtomic((fs::path(options.output_dir) / "summary.csv").string(), csv.str());
+  return summary;
+}
+
+}  // namespace endoscale

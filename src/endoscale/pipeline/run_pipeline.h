@@ -1,0 +1,71 @@
+#pragma once
+
+// `endoscale run`: metric depth for every frame of an image, a folder of images or a video.
+// Per frame (named by its stem) it writes <stem>.depth.tiff (float32 mm, 0 unknown),
+// <stem>.depth.png (colour map), <stem>.overlay.png, <stem>.json (the record of DESIGN.md with
+// "scale" and the scale filter's state) and optionally <stem>.ply; the JSON is written last, so
+// a frame is complete when its JSON exists (what --resume checks). Per run: summary.json and
+// summary.csv. A frame without any scale gets <stem>.relative.tiff instead of a depth in mm.
+
+#include <iosfwd>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "endoscale/depth/depth_estimator.h"
+#include "endoscale/depth/relative_depth.h"
+#include "endoscale/pipeline/metric_depth.h"
+
+namespace endoscale {
+
+enum class Verbosity { kQuiet, kNormal, kVerbose };
+
+struct RunOptions {
+  std::string input;        // an image, a folder of images, or a video file
+  std::string camera_path;  // calibration (core/calibration_io.h formats)
+  std::string output_dir;
+  std::string mask;            // FILE or DIR: known instrument masks (matched by stem)
+  std::string relative_depth;  // FILE or DIR: relative maps from another network (by stem)
+  RelativeDepthKind relative_kind = RelativeDepthKind::kDisparity;
+  std::string weights;  // the built-in network, used when relative_depth is empty
+  RelativeDepthOptions model;
+  DepthEstimatorOptions depth;  // network sizes and fusion (its output kind is ignored)
+  FrameScaleOptions frame;
+  ScaleTrackerOptions tracker;
+  bool refine_edges_on_image = false;
+  int start = 0, end = -1, every = 1;  // frame selection: indices [start, end), every n-th
+  bool ply = false;
+  int ply_stride = 2;
+  bool resume = false;
+  double max_depth_mm = 300;
+  Verbosity verbosity = Verbosity::kNormal;
+  // Throws InputError naming the option: missing input / calibration / output, no mask source,
+  // no relative-depth source, a bad frame range.
+  void Check() const;
+};
+
+struct RunFrameRow {
+  std::string frame;
+  std::string status;  // ok, no_tool, degenerate, no_scale, error, ...
+  std::string reason;
+  std::string scale_source;  // this_frame, carried, none
+  double eta = 0, gamma = 0;
+  int samples = 0, instruments_ok = 0;
+  double total_ms = 0;
+  bool resumed = false;  // taken from a previous run's record
+};
+
+struct RunSummary {
+  std::vector<RunFrameRow> rows;
+  int frames_with_scale = 0, frames_carried = 0, frames_without_scale = 0, frames_failed = 0;
+  std::map<std::string, double> mean_stage_ms;  // over the frames processed in this run
+};
+
+// Runs the pipeline; progress and per-frame problems go to `log`. A frame that fails (an
+// unreadable image, a missing mask, a map of the wrong size) is reported with its name and
+// reason and the run goes on. Throws InputError only for problems with the run itself (the
+// options, the calibration, an input that does not exist, an output folder that cannot be
+// made).
+RunSummary RunPipeline(const RunOptions& options, std::ostream& log);
+
+}  // namespace endoscale

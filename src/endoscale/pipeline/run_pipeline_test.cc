@@ -1,0 +1,183 @@
+#include "endoscale/pipeline/run_pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/synth/analytic_scene.h"
+
+namespace endoscale {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A short "video" as an ordered folder: a tool moving slowly, withdrawn in frame 2; relative
+// depth = 37 / z + 0.05 with 1 % noise (one unknown affine map in inverse depth, as a
+// scale-consistent network would give).
+struct Sequence {
+  fs::path dir;
+  std::vector<cv::Mat> depth_mm;
+};
+
+Sequence MakeSequence(const std::string& name, int frames) {
+  Sequence seq;
+  seq.dir = fs::path(::testing::TempDir()) / name;
+  fs::remove_all(seq.dir);
+  fs::create_directories(seq.dir / "frames");
+  fs::create_directories(seq.dir / "masks");
+  fs::create_directories(seq.dir / "relative");
+  const AnalyticScene base = RandomAnalyticScene({}, 1000003);
+  SaveCamera(base.camera, (seq.dir / "camera.yaml").string());
+  RenderOptions render;
+  render.supersampling = 1;
+  for (int i = 0; i < frames; ++i) {
+    AnalyticScene scene = base;
+    for (auto& tool : scene.instruments) tool.tip_cam += Eigen::Vector3d(0.4 * i, 0.2 * i, 0);
+    if (i == 2) scene.instruments.clear();
+    const RenderedFrame f = RenderAnalyticScene(scene, render);
+    char stem[16];
+    std::snprintf(stem, sizeof(stem), "%04d", i);
+    cv::imwrite((seq.dir / "frames" / (std::string(stem) + ".png")).string(), f.image);
+    cv::imwrite((seq.dir / "masks" / (std::string(stem) + ".png")).string(), f.labels);
+    cv::Mat rel(f.depth_mm.size(), CV_32F);
+    cv::RNG rng(100 + i);
+    for (int k = 0; k < rel.rows * rel.cols; ++k) {
+      rel.at<float>(k) =
+          static_cast<float>((37.0 / f.depth_mm.at<float>(k) + 0.05) * (1 + rng.gaussian(0.01)));
+    }
+    cv::imwrite((seq.dir / "relative" / (std::string(stem) + ".tiff")).string(), rel);
+    seq.depth_mm.push_back(f.depth_mm);
+  }
+  return seq;
+}
+
+RunOptions Options(const Sequence& seq, const std::string& out) {
+  RunOptions o;
+  o.input = (seq.dir / "frames").string();
+  o.camera_path = (seq.dir / "camera.yaml").string();
+  o.output_dir = (seq.dir / out).string();
+  o.mask = (seq.dir / "masks").string();
+  o.relative_depth = (seq.dir / "relative").string();
+  o.relative_kind = RelativeDepthKind::kDisparity;
+  o.verbosity = Verbosity::kQuiet;
+  return o;
+}
+
+nlohmann::json Record(const fs::path& p) {
+  std::ifstream in(p);
+  nlohmann::json j = nlohmann::json::parse(in);
+  j.erase("timings_ms");
+  return j;
+}
+
+std::string Bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
+  const Sequence seq = MakeSequence("run_sequence", 5);
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(Options(seq, "out"), log);
+  ASSERT_EQ(s.rows.size(), 5u);
+  EXPECT_EQ(s.frames_with_scale, 4);
+  EXPECT_EQ(s.frames_carried, 1);
+  EXPECT_EQ(s.rows[2].scale_source, "carried");
+  for (int i = 0; i < 5; ++i) {
+    SCOPED_TRACE(i);
+    const fs::path base = seq.dir / "out" / s.rows[i].frame;
+    const cv::Mat depth = cv::imread(base.string() + ".depth.tiff", cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(depth.type(), CV_32F);
+    DepthMetricsOptions m;
+    m.max_depth_mm = 1000;
+    const auto metrics = ComputeDepthMetrics(
+        std::vector<float>(depth.begin<float>(), depth.end<float>()),
+        std::vector<float>(seq.depth_mm[i].begin<float>(), seq.depth_mm[i].end<float>()), m);
+    ASSERT_TRUE(metrics);
+    EXPECT_LE(metrics->abs_rel, 0.03);
+    EXPECT_TRUE(fs::exists(base.string() + ".depth.png"));
+    EXPECT_TRUE(fs::exists(base.string() + ".overlay.png"));
+    EXPECT_EQ(Record(base.string() + ".json")["depth_unit"], "mm");
+  }
+  EXPECT_TRUE(fs::exists(seq.dir / "out" / "summary.json"));
+  EXPECT_TRUE(fs::exists(seq.dir / "out" / "summary.csv"));
+}
+
+TEST(RunPipeline, ResumeAfterAnInterruptionGivesTheSameOutputs) {
+  const Sequence seq = MakeSequence("run_resume", 5);
+  std::ostringstream log;
+  RunPipeline(Options(seq, "whole"), log);
+  RunOptions first = Options(seq, "resumed");
+  first.end = 3;  // "interrupted" after three frames
+  RunPipeline(first, log);
+  RunOptions rest = Options(seq, "resumed");
+  rest.resume = true;
+  const RunSummary s = RunPipeline(rest, log);
+  int resumed = 0;
+  for (const auto& r : s.rows) resumed += r.resumed;
+  EXPECT_EQ(resumed, 3);
+  for (const auto& r : s.rows) {
+    SCOPED_TRACE(r.frame);
+    EXPECT_EQ(Record(seq.dir / "whole" / (r.frame + ".json")),
+              Record(seq.dir / "resumed" / (r.frame + ".json")));
+    EXPECT_EQ(Bytes(seq.dir / "whole" / (r.frame + ".depth.tiff")),
+              Bytes(seq.dir / "resumed" / (r.frame + ".depth.tiff")));
+  }
+}
+
+TEST(RunPipeline, WithoutAnyScaleTheDepthStaysRelative) {
+  const Sequence seq = MakeSequence("run_noscale", 3);
+  RunOptions o = Options(seq, "out");
+  o.start = 2;  // the frame without a tool, first
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 1u);
+  EXPECT_EQ(s.rows[0].scale_source, "none");
+  const fs::path base = seq.dir / "out" / s.rows[0].frame;
+  EXPECT_FALSE(fs::exists(base.string() + ".depth.tiff"));
+  EXPECT_TRUE(fs::exists(base.string() + ".relative.tiff"));
+  EXPECT_EQ(Record(base.string() + ".json")["depth_unit"], "relative");
+}
+
+TEST(RunPipeline, BadFramesAreReportedAndTheRunGoesOn) {
+  const Sequence seq = MakeSequence("run_bad", 4);
+  std::ofstream(seq.dir / "frames" / "0001.png") << "not a png";
+  cv::imwrite((seq.dir / "relative" / "0003.tiff").string(), cv::Mat(10, 10, CV_32F, 1.f));
+  RunOptions o = Options(seq, "out");
+  o.verbosity = Verbosity::kNormal;
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 4u);
+  EXPECT_EQ(s.frames_failed, 2);
+  EXPECT_EQ(s.rows[1].status, "error");
+  EXPECT_NE(s.rows[1].reason.find("0001.png"), std::string::npos) << s.rows[1].reason;
+  EXPECT_EQ(s.rows[3].status, "error");
+  EXPECT_NE(s.rows[3].reason.find("relative depth map is 10x10"), std::string::npos)
+      << s.rows[3].reason;
+  EXPECT_NE(log.str().find("0003"), std::string::npos);
+  EXPECT_TRUE(fs::exists(seq.dir / "out" / "0000.depth.tiff"));  // finished frames stay
+}
+
+TEST(RunPipeline, RunLevelProblemsAreInputErrors) {
+  const Sequence seq = MakeSequence("run_errors", 1);
+  std::ostringstream log;
+  RunOptions o = Options(seq, "out");
+  o.camera_path = (seq.dir / "missing.yaml").string();
+  EXPECT_THROW(RunPipeline(o, log), InputError);
+  o = Options(seq, "out");
+  o.mask.clear();
+  EXPECT_THROW(RunPipeline(o, log), InputError);
+  o = Options(seq, "out");
+  o.input = (seq.dir / "nothing").string();
+  EXPECT_THROW(RunPipeline(o, log), InputError);
+}
+
+}  // namespace
+}  // namespace endoscale
