@@ -1,6 +1,9 @@
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -10,9 +13,13 @@
 #include "commands.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/eval/pose_errors.h"
 #include "endoscale/eval/pose_protocol.h"
 #include "endoscale/io/files.h"
+#include "endoscale/pipeline/frame_outputs.h"
 #include "endoscale/pipeline/pose_record.h"
+#include "endoscale/pipeline/run_pipeline.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale::app {
@@ -21,39 +28,10 @@ namespace {
 
 struct DemoArgs {
   std::string output = "endoscale-demo";
-  int scenes = 40;
+  int scenes = 20;
+  int frames = 12;
   uint64_t seed = 1;
 };
-
-// Draws each solved instrument: its two edges (ideal lines mapped back through the
-// distortion), the projected axis and the tip.
-cv::Mat DrawOverlay(const cv::Mat& image, const Camera& camera, const PoseEstimate& estimate) {
-  cv::Mat out = image.clone();
-  for (const auto& p : estimate.instruments) {
-    if (!p.axis_solved) continue;
-    for (const auto& l : p.edges_ideal_px) {
-      std::vector<cv::Point> pts;
-      const Eigen::Vector2d dir(-l.y(), l.x());
-      const Eigen::Vector2d foot = -l.z() * l.head<2>();
-      const double span = camera.width() + camera.height();
-      for (double t = -span; t <= span; t += 2) {
-        const Eigen::Vector2d q = foot + t * dir;
-        if (q.x() < -50 || q.y() < -50 || q.x() > camera.width() + 50 ||
-            q.y() > camera.height() + 50)
-          continue;
-        const Eigen::Vector2d px = camera.NormalizedToPixel(camera.IdealToNormalized(q));
-        pts.emplace_back(static_cast<int>(std::lround(px.x())),
-                         static_cast<int>(std::lround(px.y())));
-      }
-      if (pts.size() > 1) cv::polylines(out, pts, false, cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
-    }
-    if (p.tip_px) {
-      cv::circle(out, cv::Point2d(p.tip_px->x(), p.tip_px->y()), 5, cv::Scalar(0, 255, 0), 2,
-                 cv::LINE_AA);
-    }
-  }
-  return out;
-}
 
 void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, int count) {
   std::filesystem::create_directories(dir);
@@ -81,17 +59,166 @@ void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, 
     }
     record["ground_truth"] = truth;
     WriteFileAtomic(base + ".pose.json", record.dump(2) + "\n");
-    WriteImageAtomic(base + ".overlay.png", DrawOverlay(frame.image, scene.camera, estimate));
+    WriteImageAtomic(base + ".overlay.png",
+                     DrawOverlay(frame.image, estimate, scene.camera, std::string(stem)));
   }
+}
+
+// A short sequence with known truth: an instrument moving across smooth tissue, withdrawn
+// for two frames. The relative depth stands in for a network (none is trained yet): the true
+// inverse depth through an affine map the pipeline does not know, with 2 % pixel noise and a
+// 3 % smooth error across the image, so that the scale recovery is what is measured.
+struct DemoSequence {
+  std::vector<cv::Mat> depth_mm;
+  std::vector<AnalyticScene> scenes;
+};
+
+DemoSequence WriteSequence(const DemoArgs& args, const std::filesystem::path& dir) {
+  namespace fs = std::filesystem;
+  for (const char* sub : {"frames", "masks", "relative"}) fs::create_directories(dir / sub);
+  RandomSceneOptions scene_options;
+  scene_options.distortion = true;
+  const AnalyticScene base = RandomAnalyticScene(scene_options, 1000003 + args.seed);
+  SaveCamera(base.camera, (dir / "camera.yaml").string());
+  DemoSequence seq;
+  RenderOptions render;
+  render.supersampling = 2;
+  render.noise_std = 2;
+  for (int i = 0; i < args.frames; ++i) {
+    AnalyticScene scene = base;
+    for (auto& tool : scene.instruments) {
+      tool.tip_cam += Eigen::Vector3d(0.6 * i, 0.3 * std::sin(0.5 * i), 0.8 * i);
+    }
+    if (i == args.frames / 2 || i == args.frames / 2 + 1) scene.instruments.clear();
+    render.noise_seed = 17 + i;
+    const RenderedFrame f = RenderAnalyticScene(scene, render);
+    char stem[16];
+    std::snprintf(stem, sizeof(stem), "%06d", i);
+    WriteImageAtomic((dir / "frames" / (std::string(stem) + ".png")).string(), f.image);
+    WriteImageAtomic((dir / "masks" / (std::string(stem) + ".png")).string(), f.labels);
+    cv::Mat rel(f.depth_mm.size(), CV_32F);
+    cv::RNG rng(args.seed * 31 + i);
+    for (int v = 0; v < rel.rows; ++v) {
+      for (int u = 0; u < rel.cols; ++u) {
+        const double smooth = 1 + 0.03 * std::sin(u / 90.0 + 0.4 * i) * std::cos(v / 70.0);
+        rel.at<float>(v, u) = static_cast<float>((40.0 / f.depth_mm.at<float>(v, u) + 0.02) *
+                                                 smooth * (1 + rng.gaussian(0.02)));
+      }
+    }
+    WriteImageAtomic((dir / "relative" / (std::string(stem) + ".tiff")).string(), rel);
+    seq.depth_mm.push_back(f.depth_mm);
+    seq.scenes.push_back(scene);
+  }
+  return seq;
+}
+
+void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
+  namespace fs = std::filesystem;
+  const fs::path dir = out / "sequence";
+  const DemoSequence seq = WriteSequence(args, dir);
+  RunOptions run;
+  run.input = (dir / "frames").string();
+  run.camera_path = (dir / "camera.yaml").string();
+  run.output_dir = (dir / "output").string();
+  run.mask = (dir / "masks").string();
+  run.relative_depth = (dir / "relative").string();
+  run.relative_kind = RelativeDepthKind::kDisparity;
+  run.ply = true;
+  run.ply_stride = 4;
+  run.verbosity = Verbosity::kQuiet;
+  const RunSummary summary = RunPipeline(run, std::cerr);
+
+  // Depth against the truth: metric (the recovered scale, no median scaling) and the usual
+  // median-scaled protocol; the scale factor median(gt) / median(pred) per frame.
+  std::vector<double> abs_rel, rmse, mae, delta1, abs_rel_median, ratio;
+  std::vector<PoseErrors> pose_errors;
+  for (size_t i = 0; i < summary.rows.size(); ++i) {
+    const RunFrameRow& row = summary.rows[i];
+    const fs::path depth_path = dir / "output" / (row.frame + ".depth.tiff");
+    if (row.status == "error" || !fs::exists(depth_path)) continue;
+    const cv::Mat depth = ReadImageFile(depth_path.string(), cv::IMREAD_UNCHANGED);
+    const std::vector<float> pred(depth.begin<float>(), depth.end<float>());
+    const std::vector<float> gt(seq.depth_mm[i].begin<float>(), seq.depth_mm[i].end<float>());
+    DepthMetricsOptions metric;
+    metric.max_depth_mm = 300;
+    if (auto m = ComputeDepthMetrics(pred, gt, metric)) {
+      abs_rel.push_back(m->abs_rel);
+      rmse.push_back(m->rmse);
+      mae.push_back(m->mae);
+      delta1.push_back(m->a1);
+    }
+    metric.median_scaling = true;
+    if (auto m = ComputeDepthMetrics(pred, gt, metric)) {
+      abs_rel_median.push_back(m->abs_rel);
+      ratio.push_back(m->ratio);
+    }
+    std::ifstream in((dir / "output" / (row.frame + ".json")).string());
+    const nlohmann::json record = nlohmann::json::parse(in);
+    for (const auto& inst : record["instruments"]) {
+      if (inst.value("status", "") != "ok" || inst["tip_mm"].is_null()) continue;
+      const auto& truth = seq.scenes[i].instruments.front();
+      const auto v = [](const nlohmann::json& a) { return Eigen::Vector3d(a[0], a[1], a[2]); };
+      pose_errors.push_back(ComputePoseErrors(v(inst["axis_direction"]), v(inst["tip_mm"]),
+                                              truth.axis_direction_cam, truth.tip_cam));
+    }
+  }
+  const auto mean = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return v.empty() ? 0.0 : s / v.size();
+  };
+  const auto stdev = [&](const std::vector<double>& v) {
+    const double m = mean(v);
+    double s = 0;
+    for (double x : v) s += (x - m) * (x - m);
+    return v.size() > 1 ? std::sqrt(s / (v.size() - 1)) : 0.0;
+  };
+  std::vector<double> ori_x, ori_y, tip_x, tip_y, tip_z;
+  for (const auto& e : pose_errors) {
+    ori_x.push_back(e.ori_x_deg);
+    ori_y.push_back(e.ori_y_deg);
+    tip_x.push_back(e.tip_abs_mm.x());
+    tip_y.push_back(e.tip_abs_mm.y());
+    tip_z.push_back(e.tip_abs_mm.z());
+  }
+  std::printf(
+      "Metric depth on a %d-frame synthetic sequence (640x512, k1 distortion, the tool\n"
+      "withdrawn in two frames), true masks, a stand-in relative depth (see below):\n",
+      args.frames);
+  std::printf("  frames: %d with their own scale, %d carried, %d without, %d failed\n",
+              summary.frames_with_scale, summary.frames_carried, summary.frames_without_scale,
+              summary.frames_failed);
+  std::printf(
+      "  metric (no median scaling): Abs Rel %.4f  RMSE %.2f mm  MAE %.2f mm  d<1.25 %.3f\n",
+      mean(abs_rel), mean(rmse), mean(mae), mean(delta1));
+  std::printf("  scale factor median(gt)/median(pred): %.4f +- %.4f; median-scaled Abs Rel %.4f\n",
+              mean(ratio), stdev(ratio), mean(abs_rel_median));
+  std::printf(
+      "  instrument pose (%zu solved): Ori X %.3f  Ori Y %.3f deg; tip %.2f / %.2f / %.2f mm\n",
+      pose_errors.size(), mean(ori_x), mean(ori_y), mean(tip_x), mean(tip_y), mean(tip_z));
+  std::printf("  time per frame (ms):");
+  for (const auto& [stage, ms] : summary.mean_stage_ms) std::printf(" %s %.1f", stage.c_str(), ms);
+  std::printf("\n  Paper (real data, its recovered scale): scale 0.959 +- 0.043, Abs Rel 0.110.\n");
+  std::printf(
+      "  The relative depth is not a network's: no depth model is trained yet, so it is the\n"
+      "  true inverse depth through an unknown affine map with 2 %% noise and a 3 %% smooth\n"
+      "  error; this measures the geometry and the scale recovery, not a network.\n"
+      "  Segmentation is not built yet either: the masks are the renderer's.\n\n");
+  std::printf(
+      "wrote %s/ (frames, masks, relative maps, camera.yaml; output/ with depth TIFF/PNG,\n"
+      "overlays, JSON records, PLY point clouds, summary.json / summary.csv)\n",
+      dir.string().c_str());
 }
 
 int RunDemo(const DemoArgs& args) {
   if (args.scenes < 1) throw InputError("--scenes", "must be >= 1");
+  if (args.frames < 4) throw InputError("--frames", "must be >= 4");
   const std::filesystem::path out(args.output);
-  std::cout << "endoscale demo: instrument pose from synthetic endoscope frames with known truth\n"
-            << "Depth (Monodepth2 + fusion + metric scale) is not in this build yet: this demo\n"
-            << "measures the closed-form shaft geometry only, on the analytic scene generator.\n\n";
+  std::cout << "endoscale demo: metric depth and instrument pose on synthetic endoscope frames\n"
+            << "with known truth (the analytic scene generator)\n\n";
   const auto start = std::chrono::steady_clock::now();
+  RunSequenceDemo(args, out);
+  std::cout << "\nInstrument pose alone, from masks (and images), on random scenes:\n";
   WriteExampleFrames(args, out / "frames", 6);
 
   std::vector<std::pair<std::string, PoseProtocolResult>> rows;
@@ -135,6 +262,8 @@ Command DemoCommand() {
             sub.add_option("--scenes", args->scenes, "random scenes per table row")
                 ->capture_default_str();
             sub.add_option("--seed", args->seed, "seed of the scenes")->capture_default_str();
+            sub.add_option("--frames", args->frames, "frames of the metric-depth sequence")
+                ->capture_default_str();
             return [args]() { return RunDemo(*args); };
           }};
 }

@@ -6,3 +6,4 @@ endoscale_library(NAME io
 
 endoscale_test(NAME io_files_test SRCS files_test.cc DEPS endoscale::io)
 endoscale_test(NAME io_npy_test SRCS npy_test.cc DEPS endoscale::io)
+endoscale_test(NAME io_ply_test SRCS ply_test.cc DEPS endoscale::io)

@@ -38,8 +38,12 @@ void WriteFileAtomic(const std::string& path, const std::string& content) {
 void WriteImageAtomic(const std::string& path, const cv::Mat& image) {
   std::vector<uchar> bytes;
   const std::string ext = std::filesystem::path(path).extension().string();
+  // Float TIFF barely compresses: stored raw, which writes fastest. (OpenCV's PNG default, zlib
+  // level 1 with the RLE strategy, is already its fastest: setting a level drops the RLE.)
+  std::vector<int> params;
+  if (ext == ".tiff" || ext == ".tif") params = {cv::IMWRITE_TIFF_COMPRESSION, 1};
   try {
-    if (!cv::imencode(ext, image, bytes)) throw InputError(path, "cannot encode image");
+    if (!cv::imencode(ext, image, bytes, params)) throw InputError(path, "cannot encode image");
   } catch (const cv::Exception& e) {
     throw InputError(path, std::string("cannot encode image: ") + e.err);
   }

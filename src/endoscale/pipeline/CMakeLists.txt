@@ -17,4 +17,4 @@ endoscale_library(NAME run
   DEPS endoscale::pipeline endoscale::depth endoscale::io opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
 endoscale_test(NAME pipeline_run_test SRCS run_pipeline_test.cc
-               DEPS endoscale::run endoscale::synth endoscale::eval opencv_imgcodecs)
+               DEPS endoscale::run endoscale::synth endoscale::eval opencv_imgcodecs opencv_videoio)

@@ -288,7 +288,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   int processed = 0;
   Progress progress(log, options.verbosity, source.size_hint());
   std::string stem, read_error;
-  cv::Mat image;
+  cv::Mat image, ray_grid;
   while (source.Next(stem, image, read_error)) {
     const fs::path base = fs::path(options.output_dir) / stem;
     const std::string json_path = base.string() + ".json";
@@ -361,7 +361,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         WriteImageAtomic(base.string() + ".depth.tiff", depth);
         WriteImageAtomic(base.string() + ".depth.png", ColorizeDepth(depth));
         if (options.ply) {
-          WritePointCloudPly(base.string() + ".ply", depth, image, camera, options.ply_stride);
+          if (ray_grid.empty()) ray_grid = RayGrid(camera, options.ply_stride);
+          WritePointCloudPly(base.string() + ".ply", depth, image, ray_grid, options.ply_stride);
         }
         std::ostringstream c;
         c << stem << "  scale " << ToString(tracked.source) << "  eta " << std::setprecision(4)

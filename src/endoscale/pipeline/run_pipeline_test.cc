@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <sstream>
 
 #include "endoscale/core/calibration_io.h"
@@ -163,6 +164,41 @@ TEST(RunPipeline, BadFramesAreReportedAndTheRunGoesOn) {
       << s.rows[3].reason;
   EXPECT_NE(log.str().find("0003"), std::string::npos);
   EXPECT_TRUE(fs::exists(seq.dir / "out" / "0000.depth.tiff"));  // finished frames stay
+}
+
+TEST(RunPipeline, VideoFramesAreSelectedAndAnEarlyEndIsReported) {
+  const Sequence seq = MakeSequence("run_video", 4);
+  const fs::path video = seq.dir / "clip.avi";
+  {
+    cv::VideoWriter writer(video.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10,
+                           cv::Size(640, 512));
+    ASSERT_TRUE(writer.isOpened());
+    for (int i = 0; i < 4; ++i) {
+      char stem[16];
+      std::snprintf(stem, sizeof(stem), "%04d", i);
+      writer.write(cv::imread((seq.dir / "frames" / (std::string(stem) + ".png")).string()));
+      // Video frames are named frame_NNNNNN: the masks and maps follow.
+      char video_stem[32];
+      std::snprintf(video_stem, sizeof(video_stem), "frame_%06d", i);
+      fs::copy_file(seq.dir / "masks" / (std::string(stem) + ".png"),
+                    seq.dir / "masks" / (std::string(video_stem) + ".mask.png"));
+      fs::copy_file(seq.dir / "relative" / (std::string(stem) + ".tiff"),
+                    seq.dir / "relative" / (std::string(video_stem) + ".tiff"));
+    }
+  }
+  RunOptions o = Options(seq, "video_out");
+  o.input = video.string();
+  o.start = 1;
+  o.every = 2;
+  o.end = 9;
+  o.verbosity = Verbosity::kNormal;
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 2u);  // frames 1 and 3
+  EXPECT_EQ(s.rows[0].frame, "frame_000001");
+  EXPECT_EQ(s.rows[1].frame, "frame_000003");
+  EXPECT_EQ(s.rows[1].status, "ok");
+  EXPECT_NE(log.str().find("ended after 4 frames, before --end 9"), std::string::npos) << log.str();
 }
 
 TEST(RunPipeline, RunLevelProblemsAreInputErrors) {
