@@ -4,3 +4,9 @@ target_link_libraries(pose_bench PRIVATE endoscale::eval endoscale::pipeline end
 
 add_executable(depth_bench depth_bench.cc)
 target_link_libraries(depth_bench PRIVATE endoscale::depth benchmark::benchmark)
+
+add_executable(pipeline_bench pipeline_bench.cc)
+target_link_libraries(pipeline_bench PRIVATE endoscale::run endoscale::synth opencv_imgcodecs)
+
+add_executable(segment_quality segment_quality.cc)
+target_link_libraries(segment_quality PRIVATE endoscale::perception opencv_imgcodecs)

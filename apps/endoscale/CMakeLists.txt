@@ -49,3 +49,17 @@ b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b)
   set_tests_properties(cli_depth_missing_weights PROPERTIES FIXTURES_REQUIRED monodepth2
                        PASS_REGULAR_EXPRESSION "/nonexistent: weights not found")
 endif()
+
+if(ENDOSCALE_BUILD_TESTS)
+  add_test(NAME cli_run_requires_mask
+           COMMAND endoscale run --input ${PROJECT_SOURCE_DIR}/README.md --output run_out
+                   --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml
+                   --relative-depth x.tiff)
+  set_tests_properties(cli_run_requires_mask PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--mask: is required: instrument segmentation is not built yet")
+  add_test(NAME cli_run_missing_calibration
+           COMMAND endoscale run --input ${PROJECT_SOURCE_DIR}/README.md --output run_out
+                   --camera missing.yaml --mask m.png --relative-depth x.tiff)
+  set_tests_properties(cli_run_missing_calibration PROPERTIES
+                       PASS_REGULAR_EXPRESSION "missing.yaml: ")
+endif()

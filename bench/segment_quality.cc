@@ -1,0 +1,46 @@
+// IoU of the colour segmenter against reference masks: a development tool for images that
+// cannot ship with the project (the EndoVis sample), and a check on synthetic ones.
+//
+//   build/bench/segment_quality IMAGE MASK [MASK ...] [--out PRED.png]
+//   (mask pixels > 0 are instrument; several masks are united; 10/20/30 EndoVis part values
+//    give the shaft IoU too, from the pixels equal to 10)
+#include <cstdio>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "endoscale/perception/color_segmenter.h"
+
+int main(int argc, char** argv) {
+  if (argc < 3) {
+    std::fprintf(stderr, "usage: segment_quality IMAGE MASK [MASK ...] [--out PRED.png]\n");
+    return 2;
+  }
+  const cv::Mat image = cv::imread(argv[1], cv::IMREAD_COLOR);
+  cv::Mat truth, shaft;
+  std::string out;
+  for (int i = 2; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--out") && i + 1 < argc) {
+      out = argv[++i];
+      continue;
+    }
+    const cv::Mat m = cv::imread(argv[i], cv::IMREAD_GRAYSCALE);
+    truth = truth.empty() ? (m > 0) : (truth | (m > 0));
+    shaft = shaft.empty() ? (m == 10) : (shaft | (m == 10));
+  }
+  const cv::Mat pred = endoscale::SegmentInstrumentsByColor(image);
+  const auto iou = [](const cv::Mat& a, const cv::Mat& b) {
+    const double inter = cv::countNonZero(a & b), uni = cv::countNonZero(a | b);
+    return uni > 0 ? inter / uni : 1.0;
+  };
+  std::printf("instrument IoU %.3f (predicted %d px, true %d px)", iou(pred, truth),
+              cv::countNonZero(pred), cv::countNonZero(truth));
+  if (cv::countNonZero(shaft) > 0) {
+    std::printf("; shaft recall %.3f",
+                cv::countNonZero(pred & shaft) / double(cv::countNonZero(shaft)));
+  }
+  std::printf("\n");
+  if (!out.empty()) cv::imwrite(out, pred);
+  return 0;
+}

@@ -1,0 +1,116 @@
+#include "endoscale/perception/color_segmenter.h"
+
+#include <algorithm>
+#include <opencv2/imgproc.hpp>
+
+#include "endoscale/core/errors.h"
+
+namespace endoscale {
+
+void ColorSegmenterOptions::Check() const {
+  const auto unit = [](double v, const char* name) {
+    if (!(v >= 0 && v <= 1))
+      throw InputError("ColorSegmenterOptions", std::string(name) + " must be in [0, 1]");
+  };
+  unit(max_saturation, "max_saturation");
+  unit(dark_value, "dark_value");
+  unit(border_value, "border_value");
+  unit(highlight_value, "highlight_value");
+  unit(highlight_saturation, "highlight_saturation");
+  if (!(dark_min_red_ratio > 1))
+    throw InputError("ColorSegmenterOptions", "dark_min_red_ratio must be > 1");
+  if (open_radius_px < 0 || close_radius_px < 0) {
+    throw InputError("ColorSegmenterOptions", "morphology radii must be >= 0");
+  }
+  if (!(min_area_fraction >= 0 && min_area_fraction < 1)) {
+    throw InputError("ColorSegmenterOptions", "min_area_fraction must be in [0, 1)");
+  }
+}
+
+namespace {
+
+cv::Mat Disk(int radius) {
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
+}
+
+// Background pixels reachable from the image border through dark pixels.
+cv::Mat DarkBorder(const cv::Mat& dark) {
+  cv::Mat labels;
+  const int n = cv::connectedComponents(dark, labels, 8, CV_32S);
+  std::vector<uint8_t> touches(n, 0);
+  for (int u = 0; u < labels.cols; ++u) {
+    touches[labels.at<int>(0, u)] = touches[labels.at<int>(labels.rows - 1, u)] = 1;
+  }
+  for (int v = 0; v < labels.rows; ++v) {
+    touches[labels.at<int>(v, 0)] = touches[labels.at<int>(v, labels.cols - 1)] = 1;
+  }
+  touches[0] = 0;  // label 0 is "not dark"
+  cv::Mat out(dark.size(), CV_8U);
+  for (int v = 0; v < labels.rows; ++v) {
+    const int* l = labels.ptr<int>(v);
+    uint8_t* o = out.ptr<uint8_t>(v);
+    for (int u = 0; u < labels.cols; ++u) o[u] = touches[l[u]] ? 255 : 0;
+  }
+  return out;
+}
+
+void FillHoles(cv::Mat& mask) {
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(mask.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+  cv::drawContours(mask, contours, -1, cv::Scalar(255), cv::FILLED);
+}
+
+void RemoveSmallComponents(cv::Mat& mask, int min_area) {
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  std::vector<uint8_t> keep(n, 0);
+  for (int c = 1; c < n; ++c) keep[c] = stats.at<int>(c, cv::CC_STAT_AREA) >= min_area;
+  for (int v = 0; v < mask.rows; ++v) {
+    const int* l = labels.ptr<int>(v);
+    uint8_t* m = mask.ptr<uint8_t>(v);
+    for (int u = 0; u < mask.cols; ++u) m[u] = keep[l[u]] ? 255 : 0;
+  }
+}
+
+}  // namespace
+
+cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOptions& options) {
+  options.Check();
+  if (bgr.empty() || bgr.type() != CV_8UC3) {
+    throw InputError("image", "the colour segmenter needs an 8-bit BGR image");
+  }
+  cv::Mat tool(bgr.size(), CV_8U), dark(bgr.size(), CV_8U);
+  const float s_max = static_cast<float>(options.max_saturation);
+  for (int v = 0; v < bgr.rows; ++v) {
+    const cv::Vec3b* p = bgr.ptr<cv::Vec3b>(v);
+    uint8_t *t = tool.ptr<uint8_t>(v), *d = dark.ptr<uint8_t>(v);
+    for (int u = 0; u < bgr.cols; ++u) {
+      const float b = p[u][0], g = p[u][1], r = p[u][2];
+      const float mx = std::max({r, g, b}), mn = std::min({r, g, b});
+      const float value = mx / 255.f;
+      const float saturation = mx > 0 ? (mx - mn) / mx : 0.f;
+      const bool is_highlight =
+          value >= options.highlight_value && saturation <= options.highlight_saturation;
+      const bool red = r >= options.dark_min_red_ratio * std::max(g, b) && r > g && r > b;
+      const bool grey = saturation <= s_max;
+      const bool dark_not_red = value <= options.dark_value && !red;
+      d[u] = value <= options.border_value ? 255 : 0;
+      t[u] = !is_highlight && (grey || dark_not_red) ? 255 : 0;
+    }
+  }
+  // The dark frame border and vignetted corners are not instruments.
+  tool.setTo(0, DarkBorder(dark));
+
+  const double scale = bgr.cols / 640.0;
+  const int open_r = static_cast<int>(std::lround(options.open_radius_px * scale));
+  const int close_r = static_cast<int>(std::lround(options.close_radius_px * scale));
+  if (open_r > 0) cv::morphologyEx(tool, tool, cv::MORPH_OPEN, Disk(open_r));
+  // Highlights next to instrument pixels are filled by the closing; isolated ones (on tissue)
+  // stay background.
+  if (close_r > 0) cv::morphologyEx(tool, tool, cv::MORPH_CLOSE, Disk(close_r));
+  RemoveSmallComponents(tool, static_cast<int>(options.min_area_fraction * bgr.total()));
+  FillHoles(tool);
+  return tool;
+}
+
+}  // namespace endoscale

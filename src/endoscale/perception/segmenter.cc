@@ -1,0 +1,119 @@
+#include "endoscale/perception/segmenter.h"
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+
+#include <filesystem>
+#include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/perception/color_segmenter.h"
+#include "endoscale/perception/unet11_network.h"
+
+namespace endoscale {
+
+SegmentationHead ParseSegmentationHead(const std::string& name) {
+  if (name == "binary") return SegmentationHead::kBinary;
+  if (name == "parts") return SegmentationHead::kParts;
+  if (name == "instruments") return SegmentationHead::kInstruments;
+  throw InputError("--head", "'" + name + "' is not binary, parts or instruments");
+}
+
+void SegmenterOptions::Check() const {
+  if (name != "color" && name != "unet11") {
+    throw InputError("--segmenter", "'" + name + "' is not a segmenter (color, unet11)");
+  }
+  if (name == "unet11" && weights.empty()) {
+    throw InputError("--weights", "the unet11 segmenter needs its checkpoint");
+  }
+  if (threads < 0) throw InputError("--threads", "must be >= 0");
+}
+
+namespace {
+
+void CheckBgr(const cv::Mat& bgr) {
+  if (bgr.empty() || bgr.type() != CV_8UC3) {
+    throw InputError("image", "segmentation needs a non-empty 8-bit BGR image");
+  }
+}
+
+class ColorSegmenter final : public Segmenter {
+ public:
+  Segmentation Segment(const cv::Mat& bgr) const override {
+    CheckBgr(bgr);
+    return {SegmentInstrumentsByColor(bgr), cv::Mat()};
+  }
+  std::string Describe() const override { return "colour segmenter (no weights)"; }
+};
+
+class Unet11Segmenter final : public Segmenter {
+ public:
+  explicit Unet11Segmenter(const SegmenterOptions& o)
+      : network_(Unet11Network::FromCheckpoint(o.weights, o.device)), options_(o) {
+    const int expected = o.head == SegmentationHead::kBinary  ? 1
+                         : o.head == SegmentationHead::kParts ? 4
+                                                              : 8;
+    if (network_.num_classes() != expected) {
+      throw InputError(o.weights, "has " + std::to_string(network_.num_classes()) +
+                                      " output classes; the requested head needs " +
+                                      std::to_string(expected));
+    }
+  }
+
+  Segmentation Segment(const cv::Mat& bgr) const override {
+    CheckBgr(bgr);
+    // The network takes sides that are multiples of 32: the image is resized to the nearest.
+    const auto round32 = [](int v) { return std::max(32, (v + 16) / 32 * 32); };
+    const cv::Size size(round32(bgr.cols), round32(bgr.rows));
+    cv::Mat resized = bgr;
+    if (size != bgr.size()) cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
+    cv::Mat rgb;
+    cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
+    rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+    c10::InferenceMode guard;
+    const at::Tensor x =
+        at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
+            .permute({0, 3, 1, 2})
+            .contiguous();
+    const at::Tensor out = network_.Forward(x)[0];  // classes x H x W
+    const int classes = static_cast<int>(out.size(0));
+    Segmentation seg;
+    // Scores as an H x W x classes Mat, written as (classes, H, W) by WriteNpy.
+    const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();
+    seg.scores = cv::Mat(size, CV_32FC(classes), hwc.data_ptr<float>()).clone();
+    cv::Mat labels;
+    if (classes == 1) {
+      labels = cv::Mat(size, CV_32F, out.data_ptr<float>()) > 0;  // 255 where the logit > 0
+    } else {
+      const at::Tensor arg = out.argmax(0).to(at::kByte).contiguous();
+      labels = cv::Mat(size, CV_8U, arg.data_ptr<uint8_t>()).clone();
+    }
+    if (size != bgr.size()) cv::resize(labels, labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
+    seg.labels = labels;
+    return seg;
+  }
+  std::string Describe() const override { return "UNet11 (TernausNet) from " + options_.weights; }
+
+ private:
+  Unet11Network network_;
+  SegmenterOptions options_;
+};
+
+}  // namespace
+
+std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options) {
+  options.Check();
+  if (options.name == "color") return std::make_unique<ColorSegmenter>();
+  if (!std::filesystem::exists(options.weights)) {
+    throw InputError(options.weights, "segmenter weights not found");
+  }
+  const int n = options.threads > 0
+                    ? options.threads
+                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  at::set_num_threads(n);
+  return std::make_unique<Unet11Segmenter>(options);
+}
+
+}  // namespace endoscale

@@ -1,0 +1,48 @@
+#pragma once
+
+// Instrument segmentation behind one interface, chosen by name: "color" (no weights: a
+// colour-space classifier) or "unet11" (TernausNet-11 in LibTorch, from its checkpoints).
+// Light header: no LibTorch include.
+
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+
+namespace endoscale {
+
+enum class SegmentationHead {
+  kBinary,       // 1 logit: instrument / background
+  kParts,        // 4 classes: background, shaft, wrist, claspers (DESIGN.md's labels)
+  kInstruments,  // 8 classes: background and 7 instrument types
+};
+
+struct Segmentation {
+  cv::Mat labels;  // CV_8U at the input's size: 0/255 (binary), 0..3 (parts), 0..7 (types)
+  // The network's raw output at its input size, classes x H x W float32 (log-softmax for
+  // parts / instruments, the logit for binary); empty for the colour segmenter.
+  cv::Mat scores;
+};
+
+class Segmenter {
+ public:
+  virtual ~Segmenter() = default;
+  // Segments a BGR image (CV_8UC3). Throws InputError for an empty or non-BGR image.
+  virtual Segmentation Segment(const cv::Mat& bgr) const = 0;
+  virtual std::string Describe() const = 0;
+};
+
+struct SegmenterOptions {
+  std::string name = "color";  // color | unet11
+  std::string weights;         // unet11: the checkpoint (.pt / .pth)
+  SegmentationHead head = SegmentationHead::kParts;
+  int threads = 0;  // unet11 intra-op threads, 0 = all cores
+  std::string device = "cpu";
+  void Check() const;  // throws InputError naming the option
+};
+
+// Throws InputError for an unknown name, missing weights, or weights that do not load.
+std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options);
+
+SegmentationHead ParseSegmentationHead(const std::string& name);  // binary | parts | instruments
+
+}  // namespace endoscale
