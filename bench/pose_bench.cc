@@ -1,6 +1,7 @@
 // Accuracy and speed of `endoscale pose` in one run (PoseLib style): for each input kind, the
 // time per 640x512 frame of EstimateInstrumentPoses, its success rate and its errors against
-// the analytic generator's ground truth, over the same seeded scenes.
+// the analytic generator's ground truth, over the same seeded scenes. "color_segmented": the
+// mask is the colour segmenter's prediction on the rendered image, its edges refined on it.
 //
 //   build/bench/pose_bench [--benchmark_filter=...] [--scenes=N]
 //
@@ -13,7 +14,9 @@
 #include <string>
 #include <vector>
 
+#include "endoscale/core/statistics.h"
 #include "endoscale/eval/pose_errors.h"
+#include "endoscale/perception/color_segmenter.h"
 #include "endoscale/pipeline/instrument_pose.h"
 #include "endoscale/synth/analytic_scene.h"
 
@@ -29,7 +32,9 @@ struct Case {
   cv::Mat image;
 };
 
-std::vector<Case> MakeCases(bool distortion, bool binary, bool image) {
+enum class MaskSource { kLabels, kBinary, kColorSegmented };
+
+std::vector<Case> MakeCases(bool distortion, MaskSource source, bool image) {
   std::vector<Case> cases;
   RandomSceneOptions options;
   options.distortion = distortion;
@@ -37,24 +42,30 @@ std::vector<Case> MakeCases(bool distortion, bool binary, bool image) {
     Case c;
     c.scene = RandomAnalyticScene(options, 1000003ULL + i);
     RenderOptions render;
-    render.render_image = image;
+    render.render_image = image || source == MaskSource::kColorSegmented;
     const RenderedFrame frame = RenderAnalyticScene(c.scene, render);
-    c.mask = binary ? cv::Mat((frame.labels > 0) / 255) : frame.labels;
-    c.image = frame.image;
+    switch (source) {
+      case MaskSource::kLabels:
+        c.mask = frame.labels;
+        break;
+      case MaskSource::kBinary:
+        c.mask = cv::Mat((frame.labels > 0) / 255);
+        break;
+      case MaskSource::kColorSegmented:  // predicted: the edges are refined on the image
+        c.mask = SegmentInstrumentsByColor(frame.image);
+        break;
+    }
+    c.image = image ? frame.image : cv::Mat();
     cases.push_back(std::move(c));
   }
   return cases;
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
+double MedianOrZero(const std::vector<double>& v) { return v.empty() ? 0 : Median(v); }
 
-void BM_Pose(benchmark::State& state, bool distortion, bool binary, bool image) {
+void BM_Pose(benchmark::State& state, bool distortion, MaskSource source, bool image) {
   cv::setNumThreads(1);
-  const std::vector<Case> cases = MakeCases(distortion, binary, image);
+  const std::vector<Case> cases = MakeCases(distortion, source, image);
   size_t i = 0;
   for (auto _ : state) {
     const Case& c = cases[i++ % cases.size()];
@@ -85,7 +96,7 @@ void BM_Pose(benchmark::State& state, bool distortion, bool binary, bool image) 
     return v.empty() ? 0 : s / v.size();
   };
   state.counters["success"] = static_cast<double>(angle.size()) / cases.size();
-  state.counters["angle_med_deg"] = Median(angle);
+  state.counters["angle_med_deg"] = MedianOrZero(angle);
   state.counters["oriX_deg"] = mean(ori_x);
   state.counters["oriY_deg"] = mean(ori_y);
   state.counters["tip_dx_mm"] = mean(tx);
@@ -95,12 +106,28 @@ void BM_Pose(benchmark::State& state, bool distortion, bool binary, bool image) 
 
 }  // namespace
 
-BENCHMARK_CAPTURE(BM_Pose, labels, false, false, false)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Pose, labels_distortion, true, false, false)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Pose, binary, false, true, false)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Pose, labels_image, false, false, true)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Pose, labels_image_distortion, true, false, true)
+void BM_ColorSegmenter(benchmark::State& state) {
+  cv::setNumThreads(1);
+  RenderOptions render;
+  render.supersampling = 2;
+  const RenderedFrame frame = RenderAnalyticScene(RandomAnalyticScene({}, 1000003), render);
+  for (auto _ : state) benchmark::DoNotOptimize(SegmentInstrumentsByColor(frame.image));
+}
+
+constexpr auto kLabels = MaskSource::kLabels;
+constexpr auto kBinary = MaskSource::kBinary;
+constexpr auto kColor = MaskSource::kColorSegmented;
+
+BENCHMARK_CAPTURE(BM_Pose, labels, false, kLabels, false)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Pose, labels_distortion, true, kLabels, false)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Pose, binary, false, kBinary, false)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Pose, labels_image, false, kLabels, true)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Pose, labels_image_distortion, true, kLabels, true)
     ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Pose, color_segmented, false, kColor, true)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Pose, color_segmented_distortion, true, kColor, true)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ColorSegmenter)->Name("ColorSegmenter/640x512")->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {
   std::vector<char*> rest;

@@ -1,5 +1,6 @@
-add_executable(endoscale main.cc pose_command.cc depth_command.cc run_command.cc demo_command.cc)
-target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::run endoscale::depth endoscale::eval endoscale::synth
+add_executable(endoscale main.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
+                         demo_command.cc)
+target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
                       endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
                       opencv_imgcodecs opencv_imgproc)
 target_compile_options(endoscale PRIVATE -Wall -Wextra)
@@ -51,15 +52,26 @@ b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b)
 endif()
 
 if(ENDOSCALE_BUILD_TESTS)
-  add_test(NAME cli_run_requires_mask
-           COMMAND endoscale run --input ${PROJECT_SOURCE_DIR}/README.md --output run_out
-                   --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml
-                   --relative-depth x.tiff)
-  set_tests_properties(cli_run_requires_mask PROPERTIES
-                       PASS_REGULAR_EXPRESSION "--mask: is required: instrument segmentation is not built yet")
   add_test(NAME cli_run_missing_calibration
            COMMAND endoscale run --input ${PROJECT_SOURCE_DIR}/README.md --output run_out
                    --camera missing.yaml --mask m.png --relative-depth x.tiff)
   set_tests_properties(cli_run_missing_calibration PROPERTIES
                        PASS_REGULAR_EXPRESSION "missing.yaml: ")
+endif()
+
+if(ENDOSCALE_BUILD_TESTS)
+  # `segment` with UNet11: the scores file equals PyTorch's; and `pose --image` without a mask.
+  set(unet ${PROJECT_BINARY_DIR}/src/endoscale/perception/unet11_fixture)
+  add_test(NAME cli_segment_unet11_scores
+           COMMAND sh -c "$<TARGET_FILE:endoscale> segment --input ${unet}/image.png \
+                            --segmenter unet11 --weights ${unet}/unet11_parts_legacy.pt \
+                            --output ${unet}/cli_mask.png --scores ${unet}/cli_scores.npy && \
+                          ${ENDOSCALE_PYTHON3} -c \"import numpy as n; a=n.load('${unet}/cli_scores.npy'); \
+b=n.load('${unet}/scores_parts.npy'); d=abs(a-b).max()/(b.max()-b.min()); assert a.shape==b.shape and d<1e-4, d; print('relative diff', d)\"")
+  set_tests_properties(cli_segment_unet11_scores PROPERTIES FIXTURES_REQUIRED unet11
+                       PASS_REGULAR_EXPRESSION "relative diff")
+  add_test(NAME cli_segment_color_rejects_scores
+           COMMAND endoscale segment --input ${unet}/image.png --output x.png --scores s.npy)
+  set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED unet11
+                       PASS_REGULAR_EXPRESSION "the colour segmenter has no scores")
 endif()

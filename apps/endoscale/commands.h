@@ -21,6 +21,7 @@ struct Command {
 Command PoseCommand();
 Command DepthCommand();
 Command RunCommand();
+Command SegmentCommand();
 Command DemoCommand();
 
 }  // namespace endoscale::app

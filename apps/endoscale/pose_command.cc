@@ -10,6 +10,7 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/io/files.h"
+#include "endoscale/perception/segmenter.h"
 #include "endoscale/pipeline/instrument_pose.h"
 #include "endoscale/pipeline/pose_record.h"
 
@@ -23,26 +24,42 @@ struct PoseArgs {
   std::string image_path;
   std::string json_path;
   double radius_mm = 4.5;
+  SegmenterOptions segmenter;
+  std::string head = "parts";
 };
 
 int RunPose(const PoseArgs& args) {
   InstrumentPoseOptions options;
   options.radius_mm = args.radius_mm;
   options.Check();
+  if (args.mask_path.empty() && args.image_path.empty()) {
+    throw InputError("--mask", "give --mask, or --image to segment the frame first");
+  }
   const Camera camera = LoadCamera(args.camera_path);
-  const cv::Mat mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
   cv::Mat image;
   if (!args.image_path.empty()) image = ReadImageFile(args.image_path, cv::IMREAD_COLOR);
+  cv::Mat mask;
+  std::string mask_source = args.mask_path;
+  if (args.mask_path.empty()) {
+    // No mask: segment the image first; the edges of a predicted mask are then refined on the
+    // image (its boundary is biased by the shading where tool meets tissue).
+    SegmenterOptions segmenter = args.segmenter;
+    segmenter.head = ParseSegmentationHead(args.head);
+    mask = MakeSegmenter(segmenter)->Segment(image).labels;
+    mask_source = args.image_path + " (segmented: " + segmenter.name + ")";
+  } else {
+    mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
+  }
   if (mask.cols != camera.width() || mask.rows != camera.height()) {
-    throw InputError(args.mask_path, "mask is " + std::to_string(mask.cols) + "x" +
-                                         std::to_string(mask.rows) + " but " + args.camera_path +
-                                         " is calibrated for " + std::to_string(camera.width()) +
-                                         "x" + std::to_string(camera.height()));
+    throw InputError(mask_source, "mask is " + std::to_string(mask.cols) + "x" +
+                                      std::to_string(mask.rows) + " but " + args.camera_path +
+                                      " is calibrated for " + std::to_string(camera.width()) + "x" +
+                                      std::to_string(camera.height()));
   }
   if (!image.empty() && image.size() != mask.size()) {
     throw InputError(args.image_path, "image size differs from the mask's");
   }
-  LabelMask checked = InterpretMask(mask, args.mask_path);  // names the file on bad content
+  LabelMask checked = InterpretMask(mask, mask_source);  // names the file on bad content
   (void)checked;
 
   const auto start = std::chrono::steady_clock::now();
@@ -50,7 +67,10 @@ int RunPose(const PoseArgs& args) {
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   const nlohmann::json record = PoseRecordJson(
-      std::filesystem::path(args.mask_path).filename().string(), estimate, {{"pose", ms}});
+      std::filesystem::path(args.mask_path.empty() ? args.image_path : args.mask_path)
+          .filename()
+          .string(),
+      estimate, {{"pose", ms}});
   const std::string text = record.dump(2) + "\n";
   if (args.json_path.empty()) {
     std::cout << text;
@@ -70,8 +90,8 @@ Command PoseCommand() {
       [](CLI::App& sub) {
         auto args = std::make_shared<PoseArgs>();
         sub.add_option("--mask", args->mask_path,
-                       "label mask PNG (0 tissue, 1 shaft, 2 wrist, 3 jaws) or binary mask")
-            ->required();
+                       "label mask PNG (0 tissue, 1 shaft, 2 wrist, 3 jaws) or binary mask; "
+                       "without it --image is segmented first");
         sub.add_option("--camera", args->camera_path,
                        "calibration (OpenCV YAML/JSON, SCARED stereo JSON, ROS camera_info)")
             ->required();
@@ -79,6 +99,11 @@ Command PoseCommand() {
         sub.add_option("--image", args->image_path,
                        "the frame: refines each edge on its intensity gradient");
         sub.add_option("--json", args->json_path, "write the record here (default: stdout)");
+        sub.add_option("--segmenter", args->segmenter.name, "without --mask: color or unet11")
+            ->check(CLI::IsMember({"color", "unet11"}));
+        sub.add_option("--seg-weights", args->segmenter.weights, "unet11 checkpoint");
+        sub.add_option("--head", args->head, "unet11 head: binary, parts, instruments")
+            ->check(CLI::IsMember({"binary", "parts", "instruments"}));
         return [args]() { return RunPose(*args); };
       }};
 }

@@ -12,12 +12,13 @@ namespace {
 struct RunArgs {
   RunOptions options;
   std::string relative_kind = "disparity";
-  std::string size, fuse_size, normalize = "monodepth2", precision = "fp32";
+  std::string size, fuse_size, normalize = "monodepth2", precision = "fp32", head = "parts";
   bool verbose = false, quiet = false;
 };
 
 int RunRun(RunArgs& a) {
   RunOptions& o = a.options;
+  o.segmenter.head = ParseSegmentationHead(a.head);
   o.relative_kind =
       a.relative_kind == "depth" ? RelativeDepthKind::kDepth : RelativeDepthKind::kDisparity;
   if (!a.size.empty()) o.depth.size = ParseSize(a.size, "--size");
@@ -54,7 +55,7 @@ Command RunCommand() {
             sub.add_option("--radius-mm", o.frame.pose.radius_mm, "instrument shaft radius");
             sub.add_option("--mask", o.mask,
                            "instrument masks: FILE, or DIR with <stem>.png / "
-                           "<stem>.mask.png (required: no segmenter yet)");
+                           "<stem>.mask.png (else each frame is segmented)");
             sub.add_option("--relative-depth", o.relative_depth,
                            "relative maps from any network: FILE or DIR with <stem>.tiff / .npy "
                            "/ 16-bit .png");
@@ -72,8 +73,9 @@ Command RunCommand() {
             sub.add_option("--device", o.model.device, "cpu, cuda, cuda:N");
             sub.add_option("--scale-time-constant", o.tracker.time_constant_frames,
                            "temporal smoothing of the scale, frames (0: each frame its own)");
-            sub.add_flag("--refine-edges", o.refine_edges_on_image,
-                         "refine the shaft edges on the image gradient");
+            sub.add_flag(
+                "--refine-edges", o.refine_edges_on_image,
+                "refine the shaft edges on the image gradient (always, for segmented masks)");
             sub.add_option("--start", o.start, "first frame index");
             sub.add_option("--end", o.end, "stop before this frame index");
             sub.add_option("--every", o.every, "every n-th frame");

@@ -14,7 +14,7 @@ endoscale_test(NAME pipeline_metric_depth_test SRCS metric_depth_test.cc
 endoscale_library(NAME run
   SRCS frame_outputs.cc run_pipeline.cc
   HDRS frame_outputs.h run_pipeline.h
-  DEPS endoscale::pipeline endoscale::depth endoscale::io opencv_core
+  DEPS endoscale::pipeline endoscale::depth endoscale::segmentation endoscale::io opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
 endoscale_test(NAME pipeline_run_test SRCS run_pipeline_test.cc
                DEPS endoscale::run endoscale::synth endoscale::eval opencv_imgcodecs opencv_videoio)

@@ -59,13 +59,17 @@ std::vector<double> RimAxialCoordinates(const CylinderAxis& axis, const Camera& 
 
 // Axial coordinate of each inlier edge point's tangent point: for a ray tangent to the
 // cylinder the closest axis point is the foot of the tangent point.
+// `mask_fits` are the fits of the mask's edge points (their inlier flags index
+// edges.points_ideal), which image refinement replaces in edges.fits.
 std::vector<double> EdgeAxialCoordinates(const CylinderAxis& axis, const Camera& camera,
-                                         const ShaftEdges& edges) {
+                                         const ShaftEdges& edges,
+                                         const std::array<LineFit, 2>& mask_fits) {
   std::vector<double> s;
   for (int side = 0; side < 2; ++side) {
     const auto& pts = edges.points_ideal[side];
+    ENDOSCALE_CHECK(mask_fits[side].inliers.size() == pts.size(), "one flag per edge point");
     for (size_t i = 0; i < pts.size(); ++i) {
-      if (!edges.fits[side].inliers[i]) continue;
+      if (!mask_fits[side].inliers[i]) continue;
       if (auto closest = ClosestAxisPointToRay(axis, camera.IdealToNormalized(pts[i]))) {
         s.push_back(axis.AxialCoordinate(*closest));
       }
@@ -102,6 +106,7 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
   auto edges = ExtractShaftEdges(instrument, camera, options.edges);
   if (!edges) return fail(edges.error());
 
+  const std::array<LineFit, 2> mask_fits = edges->fits;
   if (!gray.empty()) {
     bool all_refined = true;
     std::array<LineFit, 2> refined;
@@ -142,7 +147,7 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
     }
   }
   if (!s_tip && !edges->distal_end_at_border) {
-    auto s = EdgeAxialCoordinates(pose.axis, camera, *edges);
+    auto s = EdgeAxialCoordinates(pose.axis, camera, *edges, mask_fits);
     if (s.size() >= 10) {
       // A low quantile, not the minimum: one stray inlier must not move the tip.
       std::nth_element(s.begin(), s.begin() + s.size() / 100, s.end());

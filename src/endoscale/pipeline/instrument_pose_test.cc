@@ -151,3 +151,28 @@ TEST(InstrumentPose, RecordHasTheDesignKeys) {
 
 }  // namespace
 }  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+// Regression: with image refinement the refined fits' inlier flags belong to the image samples,
+// not to the mask's edge points, which place the tip of a binary mask.
+TEST(InstrumentPose, BinaryMaskWithImageRefinementKeepsTheTip) {
+  RenderOptions render;
+  render.supersampling = 2;
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    const AnalyticScene scene = RandomAnalyticScene({}, seed);
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+    const cv::Mat binary = (frame.labels > 0) / 255;
+    const PoseEstimate e = EstimateInstrumentPoses(binary, scene.camera, frame.image);
+    ASSERT_EQ(e.status, Status::kOk) << seed;
+    const auto& p = e.instruments.front();
+    ASSERT_TRUE(p.tip_cam) << seed;
+    EXPECT_TRUE(p.refined_on_image);
+    EXPECT_EQ(p.tip_source, TipSource::kEdgeEnd);
+    EXPECT_LT((*p.tip_cam - scene.instruments.front().tip_cam).norm(), 4.0) << seed;
+  }
+}
+
+}  // namespace
+}  // namespace endoscale

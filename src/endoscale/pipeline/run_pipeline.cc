@@ -247,11 +247,7 @@ void RunOptions::Check() const {
   if (input.empty()) throw InputError("--input", "is required");
   if (camera_path.empty()) throw InputError("--camera", "is required (the calibration file)");
   if (output_dir.empty()) throw InputError("--output", "is required");
-  if (mask.empty()) {
-    throw InputError("--mask",
-                     "is required: instrument segmentation is not built yet, so the "
-                     "instruments' masks must be given (a file, or a folder by stem)");
-  }
+  if (mask.empty()) segmenter.Check();
   if (relative_depth.empty() && weights.empty()) {
     throw InputError("--relative-depth",
                      "or --weights is required: no default depth model "
@@ -275,6 +271,11 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     throw InputError(options.output_dir, "cannot create the output folder");
   }
   FrameSource source(options);
+  std::unique_ptr<Segmenter> segmenter;
+  if (options.mask.empty()) segmenter = MakeSegmenter(options.segmenter);
+  // A predicted mask's boundary is biased where the tool's shading meets the tissue (a pixel or
+  // so on the darker side): its edges are then refined on the image.
+  const bool refine_edges = options.refine_edges_on_image || segmenter != nullptr;
   std::unique_ptr<RelativeDepthModel> model;
   if (options.relative_depth.empty()) {
     model = LoadRelativeDepthModel(options.weights, options.model);
@@ -321,9 +322,17 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
                                    std::to_string(camera.height()));
       }
       auto t = Clock::now();
-      const std::string mask_path = FindByStem(options.mask, stem, {".png", ".mask.png"}, "mask");
-      const cv::Mat mask = ReadImageFile(mask_path, cv::IMREAD_UNCHANGED);
-      ms["read"] = MsSince(t);
+      cv::Mat mask;
+      if (segmenter) {
+        ms["read"] = MsSince(t);
+        t = Clock::now();
+        mask = segmenter->Segment(image).labels;
+        ms["segmentation"] = MsSince(t);
+      } else {
+        const std::string mask_path = FindByStem(options.mask, stem, {".png", ".mask.png"}, "mask");
+        mask = ReadImageFile(mask_path, cv::IMREAD_UNCHANGED);
+        ms["read"] = MsSince(t);
+      }
 
       t = Clock::now();
       cv::Mat relative;
@@ -348,9 +357,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       ms["relative_depth"] = MsSince(t);
 
       t = Clock::now();
-      const FrameScale frame_scale =
-          SolveFrameScale(mask, options.refine_edges_on_image ? image : cv::Mat(), relative,
-                          is_disparity, camera, options.frame);
+      const FrameScale frame_scale = SolveFrameScale(mask, refine_edges ? image : cv::Mat(),
+                                                     relative, is_disparity, camera, options.frame);
       ms["pose_and_scale"] = MsSince(t);
       const TrackedScale tracked = tracker.Update(frame_scale.fit, frame_scale.median_relative);
 

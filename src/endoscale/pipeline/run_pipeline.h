@@ -14,6 +14,7 @@
 
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
+#include "endoscale/perception/segmenter.h"
 #include "endoscale/pipeline/metric_depth.h"
 
 namespace endoscale {
@@ -24,7 +25,8 @@ struct RunOptions {
   std::string input;        // an image, a folder of images, or a video file
   std::string camera_path;  // calibration (core/calibration_io.h formats)
   std::string output_dir;
-  std::string mask;            // FILE or DIR: known instrument masks (matched by stem)
+  std::string mask;            // FILE or DIR: known instrument masks (matched by stem)...
+  SegmenterOptions segmenter;  // ...else each frame is segmented (the colour one by default)
   std::string relative_depth;  // FILE or DIR: relative maps from another network (by stem)
   RelativeDepthKind relative_kind = RelativeDepthKind::kDisparity;
   std::string weights;  // the built-in network, used when relative_depth is empty
@@ -32,15 +34,15 @@ struct RunOptions {
   DepthEstimatorOptions depth;  // network sizes and fusion (its output kind is ignored)
   FrameScaleOptions frame;
   ScaleTrackerOptions tracker;
-  bool refine_edges_on_image = false;
+  bool refine_edges_on_image = false;  // always on when the masks come from the segmenter
   int start = 0, end = -1, every = 1;  // frame selection: indices [start, end), every n-th
   bool ply = false;
   int ply_stride = 2;
   bool resume = false;
   double max_depth_mm = 300;
   Verbosity verbosity = Verbosity::kNormal;
-  // Throws InputError naming the option: missing input / calibration / output, no mask source,
-  // no relative-depth source, a bad frame range.
+  // Throws InputError naming the option: missing input / calibration / output, no
+  // relative-depth source, a bad frame range, bad segmenter options.
   void Check() const;
 };
 

@@ -166,6 +166,26 @@ TEST(RunPipeline, BadFramesAreReportedAndTheRunGoesOn) {
   EXPECT_TRUE(fs::exists(seq.dir / "out" / "0000.depth.tiff"));  // finished frames stay
 }
 
+TEST(RunPipeline, WithoutMasksTheColourSegmenterFindsTheTool) {
+  const Sequence seq = MakeSequence("run_segmented", 2);
+  RunOptions o = Options(seq, "out");
+  o.mask.clear();  // segment each frame with the colour segmenter
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 2u);
+  EXPECT_EQ(s.rows[0].scale_source, "this_frame") << s.rows[0].reason;
+  const cv::Mat depth =
+      cv::imread((seq.dir / "out" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
+  DepthMetricsOptions m;
+  m.max_depth_mm = 1000;
+  const auto metrics = ComputeDepthMetrics(
+      std::vector<float>(depth.begin<float>(), depth.end<float>()),
+      std::vector<float>(seq.depth_mm[0].begin<float>(), seq.depth_mm[0].end<float>()), m);
+  ASSERT_TRUE(metrics);
+  EXPECT_LE(metrics->abs_rel, 0.05);
+  EXPECT_GT(s.mean_stage_ms.at("segmentation"), 0);
+}
+
 TEST(RunPipeline, VideoFramesAreSelectedAndAnEarlyEndIsReported) {
   const Sequence seq = MakeSequence("run_video", 4);
   const fs::path video = seq.dir / "clip.avi";
@@ -209,6 +229,7 @@ TEST(RunPipeline, RunLevelProblemsAreInputErrors) {
   EXPECT_THROW(RunPipeline(o, log), InputError);
   o = Options(seq, "out");
   o.mask.clear();
+  o.segmenter.name = "unet11";  // without weights
   EXPECT_THROW(RunPipeline(o, log), InputError);
   o = Options(seq, "out");
   o.input = (seq.dir / "nothing").string();

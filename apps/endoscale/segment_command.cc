@@ -1,0 +1,61 @@
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "commands.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/io/files.h"
+#include "endoscale/io/npy.h"
+#include "endoscale/perception/segmenter.h"
+
+namespace endoscale::app {
+namespace {
+
+struct SegmentArgs {
+  std::string input, output, scores;
+  std::string head = "parts";
+  SegmenterOptions segmenter;
+};
+
+int RunSegment(SegmentArgs& a) {
+  a.segmenter.head = ParseSegmentationHead(a.head);
+  if (!a.scores.empty() && a.segmenter.name == "color") {
+    throw InputError("--scores", "the colour segmenter has no scores (use --segmenter unet11)");
+  }
+  const auto segmenter = MakeSegmenter(a.segmenter);
+  const cv::Mat image = ReadImageFile(a.input, cv::IMREAD_COLOR);
+  const auto start = std::chrono::steady_clock::now();
+  const Segmentation seg = segmenter->Segment(image);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  WriteImageAtomic(a.output, seg.labels);
+  if (!a.scores.empty()) WriteNpy(a.scores, seg.scores);
+  std::cerr << segmenter->Describe() << ": " << cv::countNonZero(seg.labels)
+            << " instrument pixels in " << ms << " ms; wrote " << a.output
+            << (a.scores.empty() ? "" : " and " + a.scores) << "\n";
+  return 0;
+}
+
+}  // namespace
+
+Command SegmentCommand() {
+  return {"segment", "instrument label mask of an image (colour classifier or UNet11)",
+          [](CLI::App& sub) -> std::function<int()> {
+            auto a = std::make_shared<SegmentArgs>();
+            sub.add_option("--input", a->input, "the image")->required();
+            sub.add_option("--output", a->output, "the mask PNG (DESIGN.md labels)")->required();
+            sub.add_option("--segmenter", a->segmenter.name, "color (default) or unet11")
+                ->check(CLI::IsMember({"color", "unet11"}));
+            sub.add_option("--weights", a->segmenter.weights, "unet11: TernausNet checkpoint");
+            sub.add_option("--head", a->head, "unet11 head")
+                ->check(CLI::IsMember({"binary", "parts", "instruments"}));
+            sub.add_option("--scores", a->scores,
+                           "unet11: raw output as .npy (classes, H, W) at the network's input");
+            sub.add_option("--threads", a->segmenter.threads, "threads, 0 = all cores");
+            sub.add_option("--device", a->segmenter.device, "cpu, cuda, cuda:N");
+            return [a] { return RunSegment(*a); };
+          }};
+}
+
+}  // namespace endoscale::app
