@@ -10,3 +10,6 @@ target_link_libraries(pipeline_bench PRIVATE endoscale::run endoscale::synth ope
 
 add_executable(segment_quality segment_quality.cc)
 target_link_libraries(segment_quality PRIVATE endoscale::perception opencv_imgcodecs)
+
+add_executable(segment_bench segment_bench.cc)
+target_link_libraries(segment_bench PRIVATE endoscale::segmentation benchmark::benchmark)
