@@ -120,7 +120,7 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   run.input = (dir / "frames").string();
   run.camera_path = (dir / "camera.yaml").string();
   run.output_dir = (dir / "output").string();
-  run.mask = (dir / "masks").string();
+  run.mask.clear();  // segmented by the colour segmenter (the true masks are in masks/)
   run.relative_depth = (dir / "relative").string();
   run.relative_kind = RelativeDepthKind::kDisparity;
   run.ply = true;
@@ -183,7 +183,7 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   }
   std::printf(
       "Metric depth on a %d-frame synthetic sequence (640x512, k1 distortion, the tool\n"
-      "withdrawn in two frames), true masks, a stand-in relative depth (see below):\n",
+      "withdrawn in two frames), the colour segmenter, a stand-in relative depth:\n",
       args.frames);
   std::printf("  frames: %d with their own scale, %d carried, %d without, %d failed\n",
               summary.frames_with_scale, summary.frames_carried, summary.frames_without_scale,
@@ -202,8 +202,8 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   std::printf(
       "  The relative depth is not a network's: no depth model is trained yet, so it is the\n"
       "  true inverse depth through an unknown affine map with 2 %% noise and a 3 %% smooth\n"
-      "  error; this measures the geometry and the scale recovery, not a network.\n"
-      "  Segmentation is not built yet either: the masks are the renderer's.\n\n");
+      "  error; this measures segmentation (the colour segmenter, no weights), geometry and\n"
+      "  scale recovery, not a depth network.\n\n");
   std::printf(
       "wrote %s/ (frames, masks, relative maps, camera.yaml; output/ with depth TIFF/PNG,\n"
       "overlays, JSON records, PLY point clouds, summary.json / summary.csv)\n",

@@ -61,10 +61,16 @@ void FillHoles(cv::Mat& mask) {
 }
 
 void RemoveSmallComponents(cv::Mat& mask, int min_area) {
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  // connectedComponentsWithStats costs several times the labelling: areas are counted here.
+  cv::Mat labels;
+  const int n = cv::connectedComponents(mask, labels, 8, CV_32S);
+  std::vector<int> area(n, 0);
+  for (int v = 0; v < labels.rows; ++v) {
+    const int* l = labels.ptr<int>(v);
+    for (int u = 0; u < labels.cols; ++u) ++area[l[u]];
+  }
   std::vector<uint8_t> keep(n, 0);
-  for (int c = 1; c < n; ++c) keep[c] = stats.at<int>(c, cv::CC_STAT_AREA) >= min_area;
+  for (int c = 1; c < n; ++c) keep[c] = area[c] >= min_area;
   for (int v = 0; v < mask.rows; ++v) {
     const int* l = labels.ptr<int>(v);
     uint8_t* m = mask.ptr<uint8_t>(v);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
 
@@ -159,6 +160,45 @@ TEST(ScaleTracker, ZeroTimeConstantMakesFramesIndependent) {
   tracker.Update(Fit(0.01, 0), 1.0);
   EXPECT_DOUBLE_EQ(tracker.Update(Fit(0.02, 0), 1.0).fit.eta, 0.02);
   EXPECT_EQ(tracker.Update(std::nullopt, 0).source, ScaleSource::kNone);
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+// Several instruments contribute samples together, each weighted by its pose quality.
+TEST(MetricDepth, EveryInstrumentContributesWeightedByItsQuality) {
+  RandomSceneOptions options;
+  options.num_instruments = 2;
+  for (uint64_t seed = 1000003; seed < 1000013; ++seed) {
+    const AnalyticScene scene = RandomAnalyticScene(options, seed);
+    RenderOptions render;
+    render.render_image = false;
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+    const PoseEstimate poses = EstimateInstrumentPoses(frame.labels, scene.camera);
+    int ok = 0;
+    for (const auto& p : poses.instruments) ok += p.status == Status::kOk;
+    if (ok < 2) continue;  // this seed's tools overlap or leave the image: try the next
+    const std::vector<ScaleSample> samples = SampleShaftDepths(poses, scene.camera, frame.depth_mm);
+    std::vector<double> weights;
+    for (const auto& s : samples) {
+      if (std::find(weights.begin(), weights.end(), s.weight) == weights.end()) {
+        weights.push_back(s.weight);
+      }
+    }
+    EXPECT_EQ(weights.size(), 2u) << "one weight per instrument";
+    for (size_t i = 0; i < poses.instruments.size(); ++i) {
+      const double std_deg = poses.instruments[i].uncertainty.direction_std_deg;
+      const double expected = 1.0 / (1.0 + std_deg * std_deg);  // quality_deg = 1
+      EXPECT_NE(std::find_if(weights.begin(), weights.end(),
+                             [&](double w) { return std::abs(w - expected) < 1e-12; }),
+                weights.end());
+    }
+    return;
+  }
+  FAIL() << "no seed gave two solved instruments";
 }
 
 }  // namespace
