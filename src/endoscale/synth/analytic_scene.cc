@@ -124,7 +124,7 @@ Eigen::Vector3d Shade(const RayHit& hit, const Eigen::Vector3d& r) {
   const Eigen::Vector3d to_light = -p / dist;
   const double cos_i = std::max(0.0, hit.normal_cam.dot(to_light));
   const double falloff = std::min(1.6, (70.0 * 70.0) / (dist * dist));
-  Eigen::Vector3d albedo;  // BGR
+  Eigen::Vector3d albedo = Eigen::Vector3d::Zero();  // BGR, set for every part below
   double specular = 0, shininess = 1;
   switch (hit.label) {
     case PartLabel::kBackground: {
