@@ -1,6 +1,7 @@
 #include "endoscale/perception/color_segmenter.h"
 
 #include <algorithm>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
@@ -85,27 +86,33 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
   if (bgr.empty() || bgr.type() != CV_8UC3) {
     throw InputError("image", "the colour segmenter needs an 8-bit BGR image");
   }
-  cv::Mat tool(bgr.size(), CV_8U), dark(bgr.size(), CV_8U);
-  const float s_max = static_cast<float>(options.max_saturation);
+  cv::Mat tool(bgr.size(), CV_8U), dark_mask(bgr.size(), CV_8U);
+  // Integer tests, no division: saturation (mx - mn) / mx <= s is (mx - mn) <= s mx, with the
+  // thresholds scaled by 256 (value in 0..255).
+  const int s_max = static_cast<int>(std::lround(options.max_saturation * 256));
+  const int h_sat = static_cast<int>(std::lround(options.highlight_saturation * 256));
+  const int h_value = static_cast<int>(std::ceil(options.highlight_value * 255));
+  const int dark = static_cast<int>(std::floor(options.dark_value * 255));
+  const int border = static_cast<int>(std::floor(options.border_value * 255));
+  const int red_ratio = static_cast<int>(std::lround(options.dark_min_red_ratio * 256));
   for (int v = 0; v < bgr.rows; ++v) {
-    const cv::Vec3b* p = bgr.ptr<cv::Vec3b>(v);
-    uint8_t *t = tool.ptr<uint8_t>(v), *d = dark.ptr<uint8_t>(v);
-    for (int u = 0; u < bgr.cols; ++u) {
-      const float b = p[u][0], g = p[u][1], r = p[u][2];
-      const float mx = std::max({r, g, b}), mn = std::min({r, g, b});
-      const float value = mx / 255.f;
-      const float saturation = mx > 0 ? (mx - mn) / mx : 0.f;
-      const bool is_highlight =
-          value >= options.highlight_value && saturation <= options.highlight_saturation;
-      const bool red = r >= options.dark_min_red_ratio * std::max(g, b) && r > g && r > b;
-      const bool grey = saturation <= s_max;
-      const bool dark_not_red = value <= options.dark_value && !red;
-      d[u] = value <= options.border_value ? 255 : 0;
+    const uint8_t* p = bgr.ptr<uint8_t>(v);
+    uint8_t *t = tool.ptr<uint8_t>(v), *d = dark_mask.ptr<uint8_t>(v);
+    for (int u = 0; u < bgr.cols; ++u, p += 3) {
+      const int b = p[0], g = p[1], r = p[2];
+      const int gb = std::max(g, b);
+      const int mx = std::max(r, gb), mn = std::min(r, std::min(g, b));
+      const int chroma256 = (mx - mn) * 256;
+      const bool is_highlight = mx >= h_value && chroma256 <= h_sat * mx;
+      const bool red = r * 256 >= red_ratio * gb && r > gb;
+      const bool grey = chroma256 <= s_max * mx;
+      const bool dark_not_red = mx <= dark && !red;
+      d[u] = mx <= border ? 255 : 0;
       t[u] = !is_highlight && (grey || dark_not_red) ? 255 : 0;
     }
   }
   // The dark frame border and vignetted corners are not instruments.
-  tool.setTo(0, DarkBorder(dark));
+  tool.setTo(0, DarkBorder(dark_mask));
 
   const double scale = bgr.cols / 640.0;
   const int open_r = static_cast<int>(std::lround(options.open_radius_px * scale));
