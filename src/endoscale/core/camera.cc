@@ -35,9 +35,11 @@ std::vector<Eigen::Vector2d> FromCv(const std::vector<cv::Point2d>& pts) {
 }
 
 // OpenCV's default of 5 fixed-point iterations leaves errors of pixels near the corners of a
-// strongly distorted (k1 ~ -0.35) image; iterate until the step is negligible instead.
+// strongly distorted (k1 ~ -0.35) image; iterate until the reprojection error, in normalised
+// coordinates, is below 1e-10 (about 1e-7 px): 1e-14 cost a fifth of the pose solve for nothing
+// (the round trip stays below 1e-6 px, tested).
 const cv::TermCriteria kUndistortCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200,
-                                          1e-14);
+                                          1e-10);
 
 }  // namespace
 
