@@ -1,4 +1,6 @@
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
@@ -27,13 +29,6 @@ struct DepthArgs {
   int threads = 0, fusion_radius = 8;
   double fusion_eps = 1e-3, min_depth = 0.1, max_depth = 100;
 };
-
-bool IsImageFile(const fs::path& p) {
-  std::string ext = p.extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" ||
-         ext == ".tiff";
-}
 
 void WriteMap(const std::string& path, const cv::Mat& map) {
   const std::string ext = fs::path(path).extension().string();
@@ -72,7 +67,8 @@ int RunDepth(const DepthArgs& a) {
   const bool folder = fs::is_directory(a.input);
   if (folder) {
     for (const auto& entry : fs::directory_iterator(a.input)) {
-      if (entry.is_regular_file() && IsImageFile(entry.path())) inputs.push_back(entry.path());
+      if (entry.is_regular_file() && HasImageExtension(entry.path().string()))
+        inputs.push_back(entry.path());
     }
     std::sort(inputs.begin(), inputs.end());
     if (inputs.empty()) throw InputError(a.input, "folder holds no image (png, jpg, bmp, tiff)");

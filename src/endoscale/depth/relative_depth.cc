@@ -3,7 +3,6 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
-#include <spdlog/spdlog.h>
 #include <torch/script.h>
 
 #include <algorithm>

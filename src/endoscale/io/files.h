@@ -13,6 +13,10 @@ cv::Mat ReadImageFile(const std::string& path, int flags);
 // a crash never leaves a half-written file. Throws InputError when it cannot.
 void WriteFileAtomic(const std::string& path, const std::string& content);
 
+// Whether a file name has an image extension this project reads as a frame (png, jpg, jpeg,
+// bmp, tif, tiff; any case).
+bool HasImageExtension(const std::string& path);
+
 // Writes an image atomically (encoded by the extension of `path`).
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 

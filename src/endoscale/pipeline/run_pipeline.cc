@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -30,13 +32,6 @@ double MsSince(Clock::time_point t) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
 }
 
-bool IsImageFile(const fs::path& p) {
-  std::string ext = p.extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" ||
-         ext == ".tiff";
-}
-
 bool EndsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() &&
          s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -52,9 +47,9 @@ class FrameSource {
       for (const auto& e : fs::directory_iterator(o.input)) {
         const std::string name = e.path().filename().string();
         // Masks and our own outputs kept beside the frames are not frames.
-        if (!e.is_regular_file() || !IsImageFile(e.path()) || EndsWith(name, ".mask.png") ||
-            EndsWith(name, ".depth.png") || EndsWith(name, ".overlay.png") ||
-            EndsWith(name, ".depth.tiff")) {
+        if (!e.is_regular_file() || !HasImageExtension(e.path().string()) ||
+            EndsWith(name, ".mask.png") || EndsWith(name, ".depth.png") ||
+            EndsWith(name, ".overlay.png") || EndsWith(name, ".depth.tiff")) {
           continue;
         }
         files.push_back(e.path());
@@ -65,7 +60,7 @@ class FrameSource {
         if (Selected(static_cast<int>(i))) files_.push_back(files[i]);
       }
       ordered_ = true;
-    } else if (IsImageFile(o.input)) {
+    } else if (HasImageExtension(o.input)) {
       files_.push_back(o.input);
     } else {
       video_.open(o.input);
