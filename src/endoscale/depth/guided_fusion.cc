@@ -46,13 +46,16 @@ cv::Mat FuseMultiResolution(const cv::Mat& low, const cv::Mat& high,
   const bool low_guides = options.guide == FusionGuide::kLowGuidesHigh;
   const cv::Mat guide = ToSize(low_guides ? low : high, size);
   const cv::Mat src = ToSize(low_guides ? high : low, size);
-  // Normalised to unit mean, eps means the same for any network's output scale.
+  // eps is relative: it means the same for any network's output scale. The filter is linear in
+  // the filtered map and, with eps scaled by the square of the guide's scale, invariant to the
+  // guide's scale, so filtering (I / s, p / t) with eps equals filtering (I, p) with eps s^2,
+  // divided by t: no normalised copies are needed.
   const double guide_scale = MapScale(guide, "fusion guide");
-  const double src_scale = MapScale(src, "fusion input");
+  MapScale(src, "fusion input");  // checks that the filtered map is positive too
   cv::Mat fused;
-  cv::ximgproc::guidedFilter(guide / guide_scale, src / src_scale, fused, options.radius,
-                             options.eps);
-  return fused * src_scale;
+  cv::ximgproc::guidedFilter(guide, src, fused, options.radius,
+                             options.eps * guide_scale * guide_scale);
+  return fused;
 }
 
 }  // namespace endoscale
