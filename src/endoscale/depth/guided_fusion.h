@@ -16,7 +16,7 @@ enum class FusionGuide {
 
 struct GuidedFusionOptions {
   int radius = 8;     // window radius in output pixels
-  double eps = 1e-3;  // regulariser, relative: both maps are divided by their mean first
+  double eps = 1e-3;  // regulariser, relative to the guide's mean squared (scale-free)
   FusionGuide guide = FusionGuide::kLowGuidesHigh;
   cv::Size output_size;  // 0 x 0: the high-resolution map's size
 
