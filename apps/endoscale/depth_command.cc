@@ -43,19 +43,15 @@ void WriteMap(const std::string& path, const cv::Mat& map) {
 
 int RunDepth(const DepthArgs& a) {
   RelativeDepthOptions model_options;
-  model_options.normalization =
-      a.normalize == "none" ? InputNormalization::kNone : InputNormalization::kMonodepth2;
-  model_options.model_output =
-      a.model_output == "depth" ? RelativeDepthKind::kDepth : RelativeDepthKind::kDisparity;
+  model_options.normalization = ParseInputNormalization(a.normalize, "--normalize");
+  model_options.model_output = ParseRelativeDepthKind(a.model_output, "--model-output");
   model_options.threads = a.threads;
-  model_options.precision =
-      a.precision == "bf16" ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32;
+  model_options.precision = ParseInferencePrecision(a.precision, "--precision");
   model_options.device = a.device;
 
   DepthEstimatorOptions options;
   if (!a.fuse_size.empty()) options.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
-  options.output_kind =
-      a.output_kind == "depth" ? RelativeDepthKind::kDepth : RelativeDepthKind::kDisparity;
+  options.output_kind = ParseRelativeDepthKind(a.output_kind, "--output-kind");
   options.min_depth = a.min_depth;
   options.max_depth = a.max_depth;
   options.fusion.radius = a.fusion_radius;

@@ -19,14 +19,11 @@ struct RunArgs {
 int RunRun(RunArgs& a) {
   RunOptions& o = a.options;
   o.segmenter.head = ParseSegmentationHead(a.head);
-  o.relative_kind =
-      a.relative_kind == "depth" ? RelativeDepthKind::kDepth : RelativeDepthKind::kDisparity;
+  o.relative_kind = ParseRelativeDepthKind(a.relative_kind, "--relative-kind");
   if (!a.size.empty()) o.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) o.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
-  o.model.normalization =
-      a.normalize == "none" ? InputNormalization::kNone : InputNormalization::kMonodepth2;
-  o.model.precision =
-      a.precision == "bf16" ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32;
+  o.model.normalization = ParseInputNormalization(a.normalize, "--normalize");
+  o.model.precision = ParseInferencePrecision(a.precision, "--precision");
   o.verbosity = a.quiet ? Verbosity::kQuiet : a.verbose ? Verbosity::kVerbose : Verbosity::kNormal;
   const RunSummary s = RunPipeline(o, std::cerr);
   if (!a.quiet) {

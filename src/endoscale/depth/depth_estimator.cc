@@ -9,13 +9,6 @@
 namespace endoscale {
 namespace {
 
-void CheckNetworkSize(cv::Size s, const std::string& option) {
-  if (s.width <= 0 || s.height <= 0 || s.width % 32 || s.height % 32) {
-    throw InputError(option, std::to_string(s.width) + "x" + std::to_string(s.height) +
-                                 ": both sides must be positive multiples of 32");
-  }
-}
-
 double MsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
       .count();
@@ -31,8 +24,8 @@ cv::Mat ResizedTo(const cv::Mat& m, cv::Size size) {
 }  // namespace
 
 void DepthEstimatorOptions::Check() const {
-  CheckNetworkSize(size, "--size");
-  if (fuse_size.area() > 0) CheckNetworkSize(fuse_size, "--fuse-size");
+  CheckNetworkInputSize(size, "--size");
+  if (fuse_size.area() > 0) CheckNetworkInputSize(fuse_size, "--fuse-size");
   if (!(min_depth > 0 && max_depth > min_depth)) {
     throw InputError("--min-depth/--max-depth", "need 0 < min < max");
   }

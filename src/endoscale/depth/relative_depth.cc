@@ -9,9 +9,9 @@
 #include <filesystem>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/threads.h"
 #include "endoscale/depth/monodepth2_network.h"
 
 namespace endoscale {
@@ -31,19 +31,7 @@ void RelativeDepthOptions::Check() const {
 
 namespace {
 
-void CheckNetworkSize(cv::Size size) {
-  if (size.width <= 0 || size.height <= 0 || size.width % 32 || size.height % 32) {
-    throw InputError("--size", "network input " + std::to_string(size.width) + "x" +
-                                   std::to_string(size.height) +
-                                   ": both sides must be positive multiples of 32");
-  }
-}
-
-void SetThreads(int threads) {
-  const int n =
-      threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  at::set_num_threads(n);  // LibTorch's default is one thread
-}
+void CheckNetworkSize(cv::Size size) { CheckNetworkInputSize(size, "network input"); }
 
 at::Tensor BlobToTensor(const cv::Mat& blob) {
   return at::from_blob(const_cast<float*>(blob.ptr<float>()),
@@ -171,6 +159,31 @@ class OnnxModel final : public RelativeDepthModel {
 
 }  // namespace
 
+void CheckNetworkInputSize(cv::Size size, const std::string& option) {
+  if (size.width <= 0 || size.height <= 0 || size.width % 32 || size.height % 32) {
+    throw InputError(option, std::to_string(size.width) + "x" + std::to_string(size.height) +
+                                 ": both sides must be positive multiples of 32");
+  }
+}
+
+InputNormalization ParseInputNormalization(const std::string& name, const std::string& option) {
+  if (name == "monodepth2") return InputNormalization::kMonodepth2;
+  if (name == "none") return InputNormalization::kNone;
+  throw InputError(option, "'" + name + "' is not monodepth2 or none");
+}
+
+InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option) {
+  if (name == "fp32") return InferencePrecision::kFloat32;
+  if (name == "bf16") return InferencePrecision::kBFloat16;
+  throw InputError(option, "'" + name + "' is not fp32 or bf16");
+}
+
+RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option) {
+  if (name == "disparity") return RelativeDepthKind::kDisparity;
+  if (name == "depth") return RelativeDepthKind::kDepth;
+  throw InputError(option, "'" + name + "' is not disparity or depth");
+}
+
 cv::Mat ImagesToBlob(const std::vector<cv::Mat>& bgr_images, cv::Size size) {
   if (bgr_images.empty()) throw InputError("images", "no image to predict on");
   const int n = static_cast<int>(bgr_images.size());
@@ -201,7 +214,7 @@ cv::Mat ImagesToBlob(const std::vector<cv::Mat>& bgr_images, cv::Size size) {
 std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& weights,
                                                            const RelativeDepthOptions& options) {
   options.Check();
-  SetThreads(options.threads);
+  at::set_num_threads(ResolveThreadCount(options.threads));  // LibTorch's default is one thread
   namespace fs = std::filesystem;
   if (!fs::exists(weights)) throw InputError(weights, "weights not found");
   if (fs::is_directory(weights)) {

@@ -68,6 +68,16 @@ cv::Mat ToDepth(const RelativeDepth& prediction, double min_depth, double max_de
 // The inverse: a depth becomes the matching sigmoid disparity (values outside [min, max] clip).
 cv::Mat ToDisparity(const RelativeDepth& prediction, double min_depth, double max_depth);
 
+// Throws InputError "<option>: WxH: both sides must be positive multiples of 32" unless both
+// sides of a network input size are positive multiples of 32.
+void CheckNetworkInputSize(cv::Size size, const std::string& option);
+
+// The command-line spellings: "monodepth2" | "none", "fp32" | "bf16", "disparity" | "depth".
+// Throw InputError naming `option` for anything else.
+InputNormalization ParseInputNormalization(const std::string& name, const std::string& option);
+InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option);
+RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
+
 // The input tensor a network is fed: BGR CV_8UC3 images resized to `size` (INTER_AREA when
 // shrinking, bilinear otherwise), RGB, [0, 1], as one N x 3 x H x W float32 blob in a cv::Mat
 // of N*3*H*W floats (4-D). Throws InputError for an empty or non-8-bit image.

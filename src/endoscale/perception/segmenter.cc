@@ -6,9 +6,9 @@
 
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/threads.h"
 #include "endoscale/perception/color_segmenter.h"
 #include "endoscale/perception/unet11_network.h"
 
@@ -109,10 +109,7 @@ std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options) {
   if (!std::filesystem::exists(options.weights)) {
     throw InputError(options.weights, "segmenter weights not found");
   }
-  const int n = options.threads > 0
-                    ? options.threads
-                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  at::set_num_threads(n);
+  at::set_num_threads(ResolveThreadCount(options.threads));
   return std::make_unique<Unet11Segmenter>(options);
 }
 

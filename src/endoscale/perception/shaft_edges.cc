@@ -64,22 +64,25 @@ Boundary CollectBoundary(const InstrumentMask& inst, const ShaftEdgeOptions& opt
     const uint8_t* below = v + 1 < shaft.rows ? shaft.ptr<uint8_t>(v + 1) : nullptr;
     for (int u = 0; u < shaft.cols; ++u) {
       if (!row[u]) continue;
-      // Fast path: most shaft pixels are surrounded by shaft pixels.
-      const bool interior = above && below && u > 0 && u + 1 < shaft.cols && row[u - 1] &&
-                            row[u + 1] && above[u] && below[u];
-      if (interior && in_image_interior(u + u0, v + v0)) continue;
       if (!in_image_interior(u + u0, v + v0)) {
         b.border_touch_px.emplace_back(u + u0, v + v0);
+        continue;
+      }
+      // Fast path: most shaft pixels are surrounded by shaft pixels.
+      if (above && below && u > 0 && u + 1 < shaft.cols && row[u - 1] && row[u + 1] && above[u] &&
+          below[u]) {
         continue;
       }
       for (int k = 0; k < 4; ++k) {
         const int nu = u + du[k], nv = v + dv[k];
         if (!in_image_interior(nu + u0, nv + v0)) continue;
-        // A neighbour outside the crop is outside the tool (the crop has a margin).
-        const bool inside_crop = nu >= 0 && nv >= 0 && nu < shaft.cols && nv < shaft.rows;
-        if (inside_crop && shaft.at<uint8_t>(nv, nu)) continue;
+        // The crop is the tool's box grown by a margin and clipped only at the image border,
+        // so every neighbour inside the image lies in the crop.
+        ENDOSCALE_CHECK(nu >= 0 && nv >= 0 && nu < shaft.cols && nv < shaft.rows,
+                        "neighbour outside the instrument's crop");
+        if (shaft.at<uint8_t>(nv, nu)) continue;
         const Eigen::Vector2d mid(u + u0 + 0.5 * du[k], v + v0 + 0.5 * dv[k]);
-        if (inside_crop && tool.at<uint8_t>(nv, nu)) {
+        if (tool.at<uint8_t>(nv, nu)) {
           b.rim_px.push_back(mid);  // the neighbour is this tool's wrist or jaw
           continue;
         }

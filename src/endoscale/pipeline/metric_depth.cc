@@ -24,6 +24,21 @@ void ScaleTrackerOptions::Check() const {
   }
 }
 
+namespace {
+
+void CheckRelativeMap(const cv::Mat& relative, const Camera& camera) {
+  if (relative.type() != CV_32F || relative.cols != camera.width() ||
+      relative.rows != camera.height()) {
+    throw InputError("relative depth", "must be a float map of the calibration's size " +
+                                           std::to_string(camera.width()) + "x" +
+                                           std::to_string(camera.height()) + ", got " +
+                                           std::to_string(relative.cols) + "x" +
+                                           std::to_string(relative.rows));
+  }
+}
+
+}  // namespace
+
 void FrameScaleOptions::Check() const {
   pose.Check();
   sampling.Check();
@@ -34,12 +49,11 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
                            bool relative_is_disparity, const Camera& camera,
                            const FrameScaleOptions& options) {
   options.Check();
+  CheckRelativeMap(relative, camera);  // on every frame, whether or not it has a tool
   FrameScale out;
   out.poses = EstimateInstrumentPoses(mask, camera, image, options.pose);
   if (out.poses.status != Status::kOk) {
     out.failure = out.poses.reason;
-    // Still checks the relative map, so that a wrong size is reported on every frame.
-    SampleShaftDepths(out.poses, camera, relative, options.sampling);
     return out;
   }
   out.samples = SampleShaftDepths(out.poses, camera, relative, options.sampling);
@@ -76,14 +90,7 @@ std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Came
                                            const cv::Mat& relative,
                                            const ShaftSamplingOptions& options) {
   options.Check();
-  if (relative.type() != CV_32F || relative.cols != camera.width() ||
-      relative.rows != camera.height()) {
-    throw InputError("relative depth", "must be a float map of the calibration's size " +
-                                           std::to_string(camera.width()) + "x" +
-                                           std::to_string(camera.height()) + ", got " +
-                                           std::to_string(relative.cols) + "x" +
-                                           std::to_string(relative.rows));
-  }
+  CheckRelativeMap(relative, camera);
   ENDOSCALE_CHECK(poses.masks.size() == poses.instruments.size(), "one mask per instrument");
   std::vector<ScaleSample> samples;
   for (size_t i = 0; i < poses.instruments.size(); ++i) {
