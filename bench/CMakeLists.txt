@@ -13,3 +13,6 @@ target_link_libraries(segment_quality PRIVATE endoscale::perception opencv_imgco
 
 add_executable(segment_bench segment_bench.cc)
 target_link_libraries(segment_bench PRIVATE endoscale::segmentation benchmark::benchmark)
+
+add_executable(synth_bench synth_bench.cc)
+target_link_libraries(synth_bench PRIVATE endoscale::synth endoscale::io benchmark::benchmark)

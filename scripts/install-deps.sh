@@ -14,6 +14,7 @@ packages=(
   libtorch-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch python3-torchvision
+  libembree-dev
   clang-format
 )
 

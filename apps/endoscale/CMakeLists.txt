@@ -1,5 +1,5 @@
 add_executable(endoscale main.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
-                         demo_command.cc)
+                         synth_command.cc demo_command.cc)
 target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
                       endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
                       opencv_imgcodecs opencv_imgproc)
@@ -74,4 +74,22 @@ b=n.load('${unet}/scores_parts.npy'); d=abs(a-b).max()/(b.max()-b.min()); assert
            COMMAND endoscale segment --input ${unet}/image.png --output x.png --scores s.npy)
   set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED unet11
                        PASS_REGULAR_EXPRESSION "the colour segmenter has no scores")
+endif()
+
+if(ENDOSCALE_BUILD_TESTS)
+  # `synth`: a seed gives the same bytes twice (every file of the dataset), and bad options
+  # are named.
+  set(syn ${PROJECT_BINARY_DIR}/apps/endoscale/synth_test)
+  add_test(NAME cli_synth_same_seed_same_bytes
+           COMMAND sh -c "rm -rf ${syn} && \
+                          $<TARGET_FILE:endoscale> synth --out ${syn}/a --sequences 2 --frames 2 --size 192x160 --seed 9 && \
+                          $<TARGET_FILE:endoscale> synth --out ${syn}/b --sequences 2 --frames 2 --size 192x160 --seed 9 --threads 1 && \
+                          $<TARGET_FILE:endoscale> synth --out ${syn}/c --sequences 2 --frames 2 --size 192x160 --seed 10 && \
+                          diff -r ${syn}/a ${syn}/b && ! diff -q ${syn}/a/seq_000/000000.png ${syn}/c/seq_000/000000.png >/dev/null && \
+                          test -s ${syn}/a/seq_001/000001.depth.tiff && test -s ${syn}/a/splits.json && echo identical")
+  set_tests_properties(cli_synth_same_seed_same_bytes PROPERTIES PASS_REGULAR_EXPRESSION "identical")
+  add_test(NAME cli_synth_bad_distortion
+           COMMAND endoscale synth --out ${syn}/bad --distortion 0.1,x)
+  set_tests_properties(cli_synth_bad_distortion PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--distortion: '0.1,x': expected none, random or k1,k2,p1,p2")
 endif()

@@ -23,5 +23,6 @@ Command DepthCommand();
 Command RunCommand();
 Command SegmentCommand();
 Command DemoCommand();
+Command SynthCommand();
 
 }  // namespace endoscale::app

@@ -11,8 +11,9 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("endoscale 0.1.0"));
   const std::vector<endoscale::app::Command> commands = {
-      endoscale::app::PoseCommand(), endoscale::app::SegmentCommand(),
-      endoscale::app::DepthCommand(), endoscale::app::RunCommand(), endoscale::app::DemoCommand()};
+      endoscale::app::PoseCommand(),  endoscale::app::SegmentCommand(),
+      endoscale::app::DepthCommand(), endoscale::app::RunCommand(),
+      endoscale::app::SynthCommand(), endoscale::app::DemoCommand()};
   std::map<std::string, std::function<int()>> runners;
   for (const auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command.name, command.description);

@@ -1,7 +1,7 @@
 add_subdirectory(core)
 add_subdirectory(geometry)
-add_subdirectory(synth)
 add_subdirectory(io)
+add_subdirectory(synth)
 add_subdirectory(checkpoint)
 add_subdirectory(depth)
 add_subdirectory(perception)

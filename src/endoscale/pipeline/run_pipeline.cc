@@ -16,6 +16,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/progress.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/ply.h"
 #include "endoscale/io/relative_map.h"
@@ -210,32 +211,6 @@ RunFrameRow RowFromRecord(const nlohmann::json& j) {
   return r;
 }
 
-class Progress {
- public:
-  Progress(std::ostream& log, Verbosity v, int total)
-      : log_(log), enabled_(v == Verbosity::kNormal && isatty(STDERR_FILENO)), total_(total) {}
-  void Tick(int done) {
-    if (!enabled_) return;
-    const double s = std::chrono::duration<double>(Clock::now() - start_).count();
-    const double fps = s > 0 ? done / s : 0;
-    log_ << "\r[" << done;
-    if (total_ > 0) log_ << "/" << total_;
-    log_ << "] " << std::fixed << std::setprecision(1) << fps << " fps";
-    if (total_ > 0 && fps > 0)
-      log_ << ", " << std::setprecision(0) << (total_ - done) / fps << " s left";
-    log_ << "   " << std::flush;
-  }
-  void Done() {
-    if (enabled_) log_ << "\n";
-  }
-
- private:
-  std::ostream& log_;
-  bool enabled_;
-  int total_;
-  Clock::time_point start_ = Clock::now();
-};
-
 }  // namespace
 
 void RunOptions::Check() const {
@@ -282,7 +257,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   RunSummary summary;
   std::map<std::string, double> stage_totals;
   int processed = 0;
-  Progress progress(log, options.verbosity, source.size_hint());
+  ProgressBar progress(log, options.verbosity == Verbosity::kNormal && isatty(STDERR_FILENO),
+                       source.size_hint());
   std::string stem, read_error;
   cv::Mat image, ray_grid;
   while (source.Next(stem, image, read_error)) {

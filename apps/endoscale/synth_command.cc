@@ -1,0 +1,143 @@
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <iostream>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "commands.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/core/progress.h"
+#include "endoscale/depth/depth_estimator.h"
+#include "endoscale/io/files.h"
+#include "endoscale/pipeline/frame_outputs.h"
+#include "endoscale/synth/synth_dataset.h"
+
+namespace endoscale::app {
+namespace {
+
+struct SynthArgs {
+  SynthDatasetOptions dataset;
+  std::string size = "640x512";
+  std::string distortion = "random";
+  std::string contact_sheet;
+  bool quiet = false;
+};
+
+void ParseDistortion(const std::string& text, SynthSequenceOptions& o) {
+  if (text == "none") {
+    o.distortion = SynthDistortion::kNone;
+  } else if (text == "random") {
+    o.distortion = SynthDistortion::kRandom;
+  } else {
+    o.distortion = SynthDistortion::kFixed;
+    o.distortion_coefficients.clear();
+    std::istringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+      try {
+        size_t used = 0;
+        o.distortion_coefficients.push_back(std::stod(item, &used));
+        if (used != item.size()) throw std::invalid_argument(item);
+      } catch (const std::exception&) {
+        throw InputError("--distortion",
+                         "'" + text + "': expected none, random or k1,k2,p1,p2[,k3]");
+      }
+    }
+    if (o.distortion_coefficients.size() < 4 || o.distortion_coefficients.size() > 5) {
+      throw InputError("--distortion", "'" + text + "': expected none, random or k1,k2,p1,p2[,k3]");
+    }
+  }
+}
+
+// Labels as colours a reader can tell apart: tissue black, shaft blue, wrist green, jaws red.
+cv::Mat ColorizeLabels(const cv::Mat& labels) {
+  const cv::Vec3b colours[4] = {{0, 0, 0}, {255, 128, 0}, {0, 200, 0}, {0, 0, 255}};
+  cv::Mat out(labels.size(), CV_8UC3);
+  for (int v = 0; v < labels.rows; ++v) {
+    for (int u = 0; u < labels.cols; ++u)
+      out.at<cv::Vec3b>(v, u) = colours[std::min<int>(labels.at<uint8_t>(v, u), 3)];
+  }
+  return out;
+}
+
+// One row per sequence (its first frame): image | depth | labels, at half size.
+void WriteContactSheet(const SynthDatasetOptions& o, const std::string& path) {
+  std::vector<cv::Mat> rows;
+  const int count = std::min(o.sequences, 6);
+  for (int s = 0; s < count; ++s) {
+    const SynthSequence sequence(o.sequence, SequenceSeed(o.seed, s));
+    const EndoscopeRenderer renderer(sequence, o.render);
+    const RenderedFrame frame = renderer.Render(0);
+    std::vector<cv::Mat> tiles = {frame.image, ColorizeDepth(frame.depth_mm),
+                                  ColorizeLabels(frame.labels)};
+    for (cv::Mat& t : tiles) cv::resize(t, t, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    cv::Mat row;
+    cv::hconcat(tiles, row);
+    rows.push_back(row);
+  }
+  cv::Mat sheet;
+  cv::vconcat(rows, sheet);
+  WriteImageAtomic(path, sheet);
+}
+
+int RunSynth(SynthArgs& a) {
+  const cv::Size size = ParseSize(a.size, "--size");
+  a.dataset.sequence.width = size.width;
+  a.dataset.sequence.height = size.height;
+  ParseDistortion(a.distortion, a.dataset.sequence);
+  a.dataset.Check();
+  ProgressBar progress(std::cerr, !a.quiet && isatty(STDERR_FILENO),
+                       a.dataset.sequences * a.dataset.frames);
+  const SynthDatasetSummary summary =
+      WriteSynthDataset(a.dataset, [&](int done, int) { progress.Tick(done); });
+  progress.Done();
+  std::cout << "synth: wrote " << summary.frames_written << " frames of " << a.dataset.sequences
+            << " sequences (" << summary.train.size() << " train, " << summary.val.size()
+            << " val, " << summary.test.size() << " test) to " << a.dataset.out_dir
+            << "; rendering " << summary.render_ms_per_frame << " ms/frame, writing "
+            << summary.write_ms_per_frame << " ms/frame\n";
+  if (!a.contact_sheet.empty()) {
+    WriteContactSheet(a.dataset, a.contact_sheet);
+    std::cout << "synth: contact sheet " << a.contact_sheet << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command SynthCommand() {
+  return {
+      "synth", "render a synthetic endoscopic dataset with ground truth (depth, labels, poses)",
+      [](CLI::App& sub) -> std::function<int()> {
+        auto a = std::make_shared<SynthArgs>();
+        SynthDatasetOptions& d = a->dataset;
+        sub.add_option("--out", d.out_dir, "output directory")->required();
+        sub.add_option("--sequences", d.sequences, "number of sequences")->capture_default_str();
+        sub.add_option("--frames", d.frames, "frames per sequence")->capture_default_str();
+        sub.add_option("--size", a->size, "WIDTHxHEIGHT")->capture_default_str();
+        sub.add_option("--seed", d.seed, "random seed (same seed, same bytes)")
+            ->capture_default_str();
+        sub.add_option("--radius-mm", d.sequence.radius_mm, "shaft radius")->capture_default_str();
+        sub.add_option("--distortion", a->distortion, "none, random, or k1,k2,p1,p2[,k3]")
+            ->capture_default_str();
+        sub.add_option("--min-instruments", d.sequence.min_instruments)->capture_default_str();
+        sub.add_option("--max-instruments", d.sequence.max_instruments)->capture_default_str();
+        sub.add_option("--smoke-probability", d.sequence.smoke_probability)->capture_default_str();
+        sub.add_option("--motion-blur-probability", d.sequence.motion_blur_probability,
+                       "motion blur renders 3 sub-frames")
+            ->capture_default_str();
+        sub.add_option("--camera-speed", d.sequence.camera_speed)->capture_default_str();
+        sub.add_option("--val-fraction", d.val_fraction)->capture_default_str();
+        sub.add_option("--test-fraction", d.test_fraction)->capture_default_str();
+        sub.add_flag(
+            "--no-noise", [a](int64_t) { a->dataset.render.noise = false; }, "no sensor noise");
+        sub.add_option("--threads", d.render.threads, "threads, 0 = all cores");
+        sub.add_option("--contact-sheet", a->contact_sheet,
+                       "also write a PNG of each sequence's first frame: image | depth | labels");
+        sub.add_flag("--quiet", a->quiet, "no progress bar");
+        return [a] { return RunSynth(*a); };
+      }};
+}
+
+}  // namespace endoscale::app

@@ -1,0 +1,298 @@
+#include "endoscale/synth/endoscope_renderer.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/synth/psm_meshes.h"
+
+namespace endoscale {
+namespace {
+
+SynthSequenceOptions SmallOptions() {
+  SynthSequenceOptions o;
+  o.width = 320;
+  o.height = 256;
+  return o;
+}
+
+// Depth z of the ray t (x, y, 1) on the infinite cylinder, DESIGN.md's formula, written again
+// here so that the renderer is checked against an independent implementation.
+double CylinderDepth(const Eigen::Vector3d& r, const SynthInstrument& s) {
+  const Eigen::Vector3d a = s.axis_direction_cam.normalized();
+  const Eigen::Vector3d r_perp = r - r.dot(a) * a;
+  const Eigen::Vector3d p_perp = s.tip_cam - s.tip_cam.dot(a) * a;
+  const double A = r_perp.squaredNorm(), B = r_perp.dot(p_perp);
+  const double C = p_perp.squaredNorm() - s.radius_mm * s.radius_mm;
+  const double disc = B * B - A * C;
+  return disc < 0 ? NAN : (B - std::sqrt(disc)) / A;
+}
+
+Eigen::Vector3d PixelRay(const Camera& camera, int u, int v) {
+  return camera.PixelToNormalized(Eigen::Vector2d(u, v)).homogeneous();
+}
+
+TEST(EndoscopeRenderer, ShaftPixelsHaveTheRecordedCylindersDepth) {
+  long checked = 0;
+  for (uint64_t seed : {1, 2, 3, 4}) {
+    const SynthSequence sequence(SmallOptions(), seed);  // random distortion, 1-3 instruments
+    EndoscopeRenderOptions render;
+    render.render_image = false;
+    const EndoscopeRenderer renderer(sequence, render);
+    for (int frame : {0, 7}) {
+      const RenderedFrame f = renderer.Render(frame);
+      const SynthFrameState state = sequence.State(frame);
+      double worst = 0;
+      for (int v = 0; v < f.labels.rows; ++v) {
+        for (int u = 0; u < f.labels.cols; ++u) {
+          if (f.labels.at<uint8_t>(v, u) != static_cast<uint8_t>(PartLabel::kShaft)) continue;
+          const int id = f.instance_ids.at<uint8_t>(v, u) - 1;
+          ASSERT_GE(id, 0);
+          ASSERT_LT(id, static_cast<int>(state.instruments.size()));
+          const SynthInstrument& s = state.instruments[id];
+          const Eigen::Vector3d r = PixelRay(sequence.camera(), u, v);
+          const double expected = CylinderDepth(r, s);
+          ASSERT_TRUE(std::isfinite(expected))
+              << "shaft label off the cylinder at " << u << "," << v;
+          worst = std::max(worst, std::abs(f.depth_mm.at<float>(v, u) - expected));
+          // On the shaft's side of the tip, not beyond it.
+          EXPECT_GE((expected * r - s.tip_cam).dot(s.axis_direction_cam), -1e-6);
+          ++checked;
+        }
+      }
+      EXPECT_LT(worst, 0.01) << "seed " << seed << " frame " << frame;
+    }
+  }
+  EXPECT_GT(checked, 5000);  // the check saw shafts
+}
+
+TEST(EndoscopeRenderer, LabelsAgreeWithTheGeometry) {
+  for (uint64_t seed : {5, 6, 7}) {
+    const SynthSequence sequence(SmallOptions(), seed);
+    EndoscopeRenderOptions render;
+    render.render_image = false;
+    const EndoscopeRenderer renderer(sequence, render);
+    const int frame = 3;
+    const RenderedFrame f = renderer.Render(frame);
+    const SynthFrameState state = sequence.State(frame);
+    int tissue = 0, tissue_off_wall = 0, parts = 0, parts_misplaced = 0, hidden_shaft = 0;
+    for (int v = 0; v < f.labels.rows; ++v) {
+      for (int u = 0; u < f.labels.cols; ++u) {
+        const float depth = f.depth_mm.at<float>(v, u);
+        if (depth <= 0) continue;  // outside the field stop
+        const Eigen::Vector3d r = PixelRay(sequence.camera(), u, v);
+        const Eigen::Vector3d p_cam = depth * r;
+        const auto label = static_cast<PartLabel>(f.labels.at<uint8_t>(v, u));
+        // Nothing is drawn behind a shaft that the ray meets in front of it.
+        for (const SynthInstrument& s : state.instruments) {
+          const double t = CylinderDepth(r, s);
+          if (std::isfinite(t) && t > 0 && (t * r - s.tip_cam).dot(s.axis_direction_cam) > 0.01 &&
+              t < depth - 1e-3) {
+            ++hidden_shaft;
+          }
+        }
+        if (label == PartLabel::kBackground) {
+          ASSERT_EQ(f.instance_ids.at<uint8_t>(v, u), 0);
+          ++tissue;
+          const Eigen::Vector3d p_world = state.world_from_cam * p_cam;
+          const double wall = sequence.cavity().Radius(p_world.normalized());
+          tissue_off_wall += std::abs(p_world.norm() - wall) > 0.5;
+        } else if (label != PartLabel::kShaft) {
+          const int id = f.instance_ids.at<uint8_t>(v, u) - 1;
+          ASSERT_GE(id, 0);
+          const SynthInstrument& s = state.instruments[id];
+          const double along = (p_cam - s.tip_cam).dot(s.axis_direction_cam);
+          const double radial = (p_cam - s.tip_cam - along * s.axis_direction_cam).norm();
+          ++parts;
+          // Wrist and jaws lie beyond the tip, within the tool's distal length and reach.
+          parts_misplaced += along > 0.05 || along < -DistalLengthMm(s.radius_mm) - 0.5 ||
+                             radial > 2.5 * s.radius_mm;
+        }
+      }
+    }
+    EXPECT_GT(tissue, 1000);
+    EXPECT_EQ(tissue_off_wall, 0) << "seed " << seed;
+    EXPECT_GT(parts, 50) << "seed " << seed;
+    EXPECT_EQ(parts_misplaced, 0) << "seed " << seed;
+    EXPECT_EQ(hidden_shaft, 0) << "seed " << seed;
+  }
+}
+
+// Mean absolute grey-level difference between frame a and frame b warped onto it through
+// a's depth and the relative pose cam_b_from_cam_a, over tissue pixels seen in both.
+double PhotometricError(const SynthSequence& sequence, const RenderedFrame& a,
+                        const RenderedFrame& b, const Eigen::Isometry3d& cam_b_from_cam_a,
+                        double* depth_error = nullptr) {
+  const Camera& camera = sequence.camera();
+  double sum = 0;
+  long n = 0;
+  std::vector<double> depth_errors;
+  for (int v = 0; v < a.labels.rows; v += 2) {
+    for (int u = 0; u < a.labels.cols; u += 2) {
+      const float depth = a.depth_mm.at<float>(v, u);
+      if (depth <= 0 || a.labels.at<uint8_t>(v, u) != 0) continue;
+      const Eigen::Vector3d p_b = cam_b_from_cam_a * (depth * PixelRay(camera, u, v));
+      const Eigen::Vector2d px = camera.ProjectToPixel(p_b);
+      const int ub = static_cast<int>(std::lround(px.x())),
+                vb = static_cast<int>(std::lround(px.y()));
+      if (ub < 1 || vb < 1 || ub >= b.labels.cols - 2 || vb >= b.labels.rows - 2) continue;
+      if (b.labels.at<uint8_t>(vb, ub) != 0 || b.depth_mm.at<float>(vb, ub) <= 0) continue;
+      cv::Mat patch;
+      cv::getRectSubPix(b.image, cv::Size(1, 1),
+                        cv::Point2f(static_cast<float>(px.x()), static_cast<float>(px.y())), patch);
+      const cv::Vec3b pa = a.image.at<cv::Vec3b>(v, u), pb = patch.at<cv::Vec3b>(0, 0);
+      for (int c = 0; c < 3; ++c) sum += std::abs(pa[c] - pb[c]) / 3.0;
+      ++n;
+      cv::Mat depth_b;
+      cv::getRectSubPix(b.depth_mm, cv::Size(1, 1),
+                        cv::Point2f(static_cast<float>(px.x()), static_cast<float>(px.y())),
+                        depth_b);
+      depth_errors.push_back(std::abs(p_b.z() - depth_b.at<float>(0, 0)));
+    }
+  }
+  if (depth_error) {
+    std::nth_element(depth_errors.begin(), depth_errors.begin() + depth_errors.size() / 2,
+                     depth_errors.end());
+    *depth_error = depth_errors[depth_errors.size() / 2];
+  }
+  EXPECT_GT(n, 2000);
+  return sum / n;
+}
+
+TEST(EndoscopeRenderer, RecordedCameraMotionReprojectsOneFrameOntoTheNext) {
+  SynthSequenceOptions o = SmallOptions();
+  o.smoke_probability = 0;  // smoke drifts independently of the camera
+  for (uint64_t seed : {11, 12}) {
+    const SynthSequence sequence(o, seed);
+    EndoscopeRenderOptions render;
+    render.noise = false;
+    const EndoscopeRenderer renderer(sequence, render);
+    const int t = 10;
+    const RenderedFrame a = renderer.Render(t), b = renderer.Render(t + 1);
+    const Eigen::Isometry3d world_from_a = sequence.State(t).world_from_cam;
+    const Eigen::Isometry3d world_from_b = sequence.State(t + 1).world_from_cam;
+    const Eigen::Isometry3d b_from_a = world_from_b.inverse() * world_from_a;
+    ASSERT_GT(b_from_a.translation().norm(), 0.2)
+        << "the camera must move for the test to mean anything";
+    double depth_error = 0;
+    const double right = PhotometricError(sequence, a, b, b_from_a, &depth_error);
+    EXPECT_LT(depth_error, 0.05);  // mm: the depth maps agree through the recorded motion
+    Eigen::Isometry3d shifted = b_from_a;
+    shifted.translation() += Eigen::Vector3d(2.0, 0, 0);  // mm
+    Eigen::Isometry3d turned = b_from_a;
+    turned.linear() = Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitY()) * b_from_a.linear();
+    const double wrong = std::min({PhotometricError(sequence, a, b, Eigen::Isometry3d::Identity()),
+                                   PhotometricError(sequence, a, b, b_from_a.inverse()),
+                                   PhotometricError(sequence, a, b, shifted),
+                                   PhotometricError(sequence, a, b, turned)});
+    EXPECT_LT(right, 0.5 * wrong) << "seed " << seed << ": right " << right << ", wrong " << wrong;
+    std::cout << "seed " << seed << ": photometric error " << right
+              << " grey levels with the recorded "
+              << "motion, " << wrong << " with the best wrong pose; depth agreement " << depth_error
+              << " mm (median)\n";
+  }
+}
+
+TEST(EndoscopeRenderer, SameSequenceAndFrameGiveTheSameBytesWhateverTheThreadCount) {
+  SynthSequenceOptions o = SmallOptions();
+  o.smoke_probability = 1;
+  o.motion_blur_probability = 1;
+  const SynthSequence one(o, 21), again(o, 21), other(o, 22);
+  EndoscopeRenderOptions single, dual;
+  single.threads = 1;
+  dual.threads = 2;
+  const RenderedFrame a = EndoscopeRenderer(one, single).Render(4);
+  const RenderedFrame b = EndoscopeRenderer(again, dual).Render(4);
+  const RenderedFrame c = EndoscopeRenderer(other, dual).Render(4);
+  EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(a.depth_mm, b.depth_mm, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(a.labels, b.labels, cv::NORM_INF), 0);
+  EXPECT_GT(cv::norm(a.image, c.image, cv::NORM_L1), 0);
+}
+
+TEST(EndoscopeRenderer, NoInstrumentsMeansOnlyTissue) {
+  SynthSequenceOptions o = SmallOptions();
+  o.min_instruments = o.max_instruments = 0;
+  const SynthSequence sequence(o, 3);
+  const RenderedFrame f = EndoscopeRenderer(sequence).Render(0);
+  EXPECT_EQ(cv::countNonZero(f.labels), 0);
+  EXPECT_EQ(sequence.State(0).instruments.size(), 0u);
+  EXPECT_GT(cv::countNonZero(f.depth_mm > 0), f.depth_mm.total() / 2);
+}
+
+TEST(EndoscopeRenderer, StrongDistortionKeepsShaftDepthsExact) {
+  SynthSequenceOptions o = SmallOptions();
+  o.distortion = SynthDistortion::kFixed;
+  o.distortion_coefficients = {-0.4, 0.144, 0.001, -0.001};
+  o.min_instruments = o.max_instruments = 3;
+  const SynthSequence sequence(o, 8);
+  EndoscopeRenderOptions render;
+  render.render_image = false;
+  const RenderedFrame f = EndoscopeRenderer(sequence, render).Render(2);
+  const SynthFrameState state = sequence.State(2);
+  int n = 0;
+  for (int v = 0; v < f.labels.rows; ++v) {
+    for (int u = 0; u < f.labels.cols; ++u) {
+      if (f.labels.at<uint8_t>(v, u) != 1) continue;
+      const SynthInstrument& s = state.instruments[f.instance_ids.at<uint8_t>(v, u) - 1];
+      ASSERT_NEAR(f.depth_mm.at<float>(v, u), CylinderDepth(PixelRay(sequence.camera(), u, v), s),
+                  0.01);
+      ++n;
+    }
+  }
+  EXPECT_GT(n, 500);
+}
+
+TEST(EndoscopeRenderer, InstrumentsEnterFromTheBordersWithTipsInView) {
+  int shafts_at_border = 0, instruments = 0;
+  SynthSequenceOptions o = SmallOptions();
+  o.field_stop_probability = 0;  // with one, shafts leave the lit circle instead
+  for (uint64_t seed = 30; seed < 36; ++seed) {
+    const SynthSequence sequence(o, seed);
+    EndoscopeRenderOptions render;
+    render.render_image = false;
+    const RenderedFrame f = EndoscopeRenderer(sequence, render).Render(0);
+    for (const SynthInstrument& s : sequence.State(0).instruments) {
+      ++instruments;
+      EXPECT_GT(s.tip_cam.z(), 0);
+      cv::Mat shaft = (f.instance_ids == s.id + 1) & (f.labels == 1);
+      const cv::Rect inner(1, 1, shaft.cols - 2, shaft.rows - 2);
+      const bool at_border = cv::countNonZero(shaft) - cv::countNonZero(shaft(inner)) > 0;
+      if (!at_border)
+        std::cout << "seed " << seed << " instrument " << s.id << ": " << cv::countNonZero(shaft)
+                  << " shaft px, tip " << s.tip_cam.transpose() << " axis "
+                  << s.axis_direction_cam.transpose() << "\n";
+      shafts_at_border += at_border;
+    }
+  }
+  EXPECT_GE(shafts_at_border, instruments - 1);  // one may hide behind another
+}
+
+TEST(SynthSequenceOptions, NamesTheBadField) {
+  SynthSequenceOptions o;
+  o.width = 10;
+  EXPECT_THROW(
+      try { o.Check(); } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("size"), std::string::npos);
+        throw;
+      },
+      InputError);
+  o = {};
+  o.radius_mm = -1;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.max_instruments = 4;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.distortion = SynthDistortion::kFixed;
+  o.distortion_coefficients = {0.1};
+  EXPECT_THROW(o.Check(), InputError);
+  EXPECT_THROW(SynthSequence(o, 1), InputError);
+}
+
+}  // namespace
+}  // namespace endoscale

@@ -1,0 +1,134 @@
+#include "endoscale/synth/synth_dataset.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/io/files.h"
+
+namespace endoscale {
+namespace {
+
+nlohmann::json Vector(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+std::string SequenceName(int index) {
+  std::ostringstream name;
+  name << "seq_" << std::setw(3) << std::setfill('0') << index;
+  return name.str();
+}
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+}  // namespace
+
+void SynthDatasetOptions::Check() const {
+  if (out_dir.empty()) throw InputError("--out", "an output directory is required");
+  if (sequences < 1 || sequences > 10000) throw InputError("--sequences", "must be in [1, 10000]");
+  if (frames < 1 || frames > 1000000) throw InputError("--frames", "must be in [1, 1000000]");
+  if (!(val_fraction >= 0 && test_fraction >= 0 && val_fraction + test_fraction < 1)) {
+    throw InputError("splits", "val and test fractions must be >= 0 and sum to less than 1");
+  }
+  sequence.Check();
+  render.Check();
+}
+
+uint64_t SequenceSeed(uint64_t seed, int index) {
+  // splitmix64 of (seed, index): neighbouring seeds give unrelated sequences.
+  uint64_t z = seed * 0x9E3779B97F4A7C15ULL + static_cast<uint64_t>(index) + 0x632BE59BD9B4E019ULL;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+std::string FrameStem(int frame) {
+  std::ostringstream stem;
+  stem << std::setw(6) << std::setfill('0') << frame;
+  return stem.str();
+}
+
+std::string FrameTruthJson(const SynthFrameState& state) {
+  nlohmann::json record;
+  record["instruments"] = nlohmann::json::array();
+  for (const SynthInstrument& instrument : state.instruments) {
+    record["instruments"].push_back({{"id", instrument.id},
+                                     {"tip_mm", Vector(instrument.tip_cam)},
+                                     {"axis_direction", Vector(instrument.axis_direction_cam)},
+                                     {"radius_mm", instrument.radius_mm},
+                                     {"roll_rad", instrument.roll_rad},
+                                     {"jaw_opening_rad", instrument.jaw_opening_rad}});
+  }
+  nlohmann::json pose = nlohmann::json::array();
+  const Eigen::Matrix4d m = state.world_from_cam.matrix();
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) pose.push_back(m(r, c));
+  }
+  record["world_from_cam"] = pose;
+  return record.dump(1) + "\n";
+}
+
+SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
+                                      const std::function<void(int, int)>& progress) {
+  options.Check();
+  namespace fs = std::filesystem;
+  std::error_code error;
+  fs::create_directories(options.out_dir, error);
+  if (error) throw InputError(options.out_dir, "cannot create the directory: " + error.message());
+
+  SynthDatasetSummary summary;
+  const int S = options.sequences;
+  int n_test = static_cast<int>(std::lround(S * options.test_fraction));
+  int n_val = static_cast<int>(std::lround(S * options.val_fraction));
+  if (S >= 3) {
+    n_test = std::max(n_test, options.test_fraction > 0 ? 1 : 0);
+    n_val = std::max(n_val, options.val_fraction > 0 ? 1 : 0);
+  }
+  const int total = S * options.frames;
+  double render_ms = 0, write_ms = 0;
+  for (int s = 0; s < S; ++s) {
+    const std::string name = SequenceName(s);
+    (s >= S - n_test           ? summary.test
+     : s >= S - n_test - n_val ? summary.val
+                               : summary.train)
+        .push_back(name);
+    const fs::path dir = fs::path(options.out_dir) / name;
+    fs::create_directories(dir, error);
+    if (error) throw InputError(dir.string(), "cannot create the directory: " + error.message());
+    const SynthSequence sequence(options.sequence, SequenceSeed(options.seed, s));
+    const EndoscopeRenderer renderer(sequence, options.render);
+    SaveCamera(sequence.camera(), (dir / "camera.yaml").string());
+    for (int f = 0; f < options.frames; ++f) {
+      auto start = std::chrono::steady_clock::now();
+      const RenderedFrame frame = renderer.Render(f);
+      render_ms += MsSince(start);
+      start = std::chrono::steady_clock::now();
+      const std::string stem = (dir / FrameStem(f)).string();
+      if (!frame.image.empty()) WriteImageAtomic(stem + ".png", frame.image);
+      WriteImageAtomic(stem + ".depth.tiff", frame.depth_mm);
+      WriteImageAtomic(stem + ".mask.png", frame.labels);
+      WriteImageAtomic(stem + ".instances.png", frame.instance_ids);
+      WriteFileAtomic(stem + ".json", FrameTruthJson(sequence.State(f)));
+      write_ms += MsSince(start);
+      ++summary.frames_written;
+      if (progress) progress(summary.frames_written, total);
+    }
+  }
+  nlohmann::json splits = {{"train", summary.train},
+                           {"val", summary.val},
+                           {"test", summary.test},
+                           {"frames_per_sequence", options.frames},
+                           {"seed", options.seed}};
+  WriteFileAtomic((fs::path(options.out_dir) / "splits.json").string(), splits.dump(1) + "\n");
+  summary.render_ms_per_frame = render_ms / summary.frames_written;
+  summary.write_ms_per_frame = write_ms / summary.frames_written;
+  return summary;
+}
+
+}  // namespace endoscale

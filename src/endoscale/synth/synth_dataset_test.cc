@@ -1,0 +1,101 @@
+#include "endoscale/synth/synth_dataset.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/errors.h"
+
+namespace endoscale {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json ReadJson(const fs::path& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+TEST(WriteSynthDataset, WritesTheLayoutTheOtherCommandsRead) {
+  const fs::path out = fs::temp_directory_path() / "endoscale_synth_dataset_test";
+  fs::remove_all(out);
+  SynthDatasetOptions o;
+  o.out_dir = out.string();
+  o.sequences = 3;
+  o.frames = 2;
+  o.sequence.width = 160;
+  o.sequence.height = 128;
+  o.sequence.min_instruments = o.sequence.max_instruments = 2;
+  int last = 0;
+  const SynthDatasetSummary summary = WriteSynthDataset(o, [&](int done, int total) {
+    EXPECT_EQ(total, 6);
+    last = done;
+  });
+  EXPECT_EQ(last, 6);
+  EXPECT_EQ(summary.frames_written, 6);
+  const nlohmann::json splits = ReadJson(out / "splits.json");
+  EXPECT_EQ(splits["train"].size() + splits["val"].size() + splits["test"].size(), 3u);
+  EXPECT_EQ(splits["test"].size(), 1u);
+  EXPECT_EQ(splits["val"].size(), 1u);
+
+  const fs::path seq = out / "seq_001";
+  const Camera camera = LoadCamera((seq / "camera.yaml").string());
+  EXPECT_EQ(camera.width(), 160);
+  const cv::Mat image = cv::imread((seq / "000001.png").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat depth = cv::imread((seq / "000001.depth.tiff").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat mask = cv::imread((seq / "000001.mask.png").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat ids = cv::imread((seq / "000001.instances.png").string(), cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(image.type(), CV_8UC3);
+  EXPECT_EQ(depth.type(), CV_32F);
+  EXPECT_EQ(mask.type(), CV_8U);
+  EXPECT_EQ(ids.type(), CV_8U);
+  double max_label = 0;
+  cv::minMaxLoc(mask, nullptr, &max_label);
+  EXPECT_LE(max_label, 3);
+
+  // The record is the sequence's state: same tip and axis, unit axis, 4x4 pose.
+  const nlohmann::json record = ReadJson(seq / "000001.json");
+  const SynthSequence sequence(o.sequence, SequenceSeed(o.seed, 1));
+  const SynthFrameState state = sequence.State(1);
+  ASSERT_EQ(record["instruments"].size(), 2u);
+  for (int i = 0; i < 2; ++i) {
+    const auto& j = record["instruments"][i];
+    EXPECT_EQ(j["id"], i);
+    EXPECT_DOUBLE_EQ(j["radius_mm"].get<double>(), 4.5);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(j["tip_mm"][k].get<double>(), state.instruments[i].tip_cam[k], 1e-9);
+      EXPECT_NEAR(j["axis_direction"][k].get<double>(), state.instruments[i].axis_direction_cam[k],
+                  1e-12);
+    }
+  }
+  ASSERT_EQ(record["world_from_cam"].size(), 16u);
+  EXPECT_EQ(record["world_from_cam"][15].get<double>(), 1.0);
+  fs::remove_all(out);
+}
+
+TEST(WriteSynthDataset, RejectsBadOptionsByName) {
+  SynthDatasetOptions o;
+  EXPECT_THROW(WriteSynthDataset(o), InputError);  // no --out
+  o.out_dir = "/tmp/x";
+  o.frames = 0;
+  try {
+    WriteSynthDataset(o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--frames"), std::string::npos);
+  }
+}
+
+TEST(SequenceSeed, DiffersBetweenSequencesAndSeeds) {
+  EXPECT_NE(SequenceSeed(1, 0), SequenceSeed(1, 1));
+  EXPECT_NE(SequenceSeed(1, 0), SequenceSeed(2, 0));
+  EXPECT_EQ(SequenceSeed(5, 3), SequenceSeed(5, 3));
+  EXPECT_EQ(FrameStem(42), "000042");
+}
+
+}  // namespace
+}  // namespace endoscale

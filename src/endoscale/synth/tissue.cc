@@ -1,0 +1,208 @@
+#include "endoscale/synth/tissue.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "endoscale/core/errors.h"
+
+namespace endoscale {
+namespace {
+
+double Uniform(std::mt19937_64& rng, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(rng);
+}
+
+Eigen::Vector3d RandomUnitVector(std::mt19937_64& rng) {
+  std::normal_distribution<double> normal;
+  Eigen::Vector3d v(normal(rng), normal(rng), normal(rng));
+  return v.normalized();
+}
+
+// Smooth random field in [-1, 1]-ish: white noise on a coarse grid, enlarged bicubically.
+cv::Mat SmoothNoise(std::mt19937_64& rng, int width, int height, int cells_x) {
+  const int cells_y = std::max(2, cells_x * height / width);
+  cv::Mat coarse(cells_y + 3, cells_x + 3, CV_32F);
+  std::uniform_real_distribution<float> uniform(-1.f, 1.f);
+  for (int y = 0; y < coarse.rows; ++y) {
+    for (int x = 0; x < coarse.cols; ++x) coarse.at<float>(y, x) = uniform(rng);
+  }
+  cv::Mat fine;
+  cv::resize(coarse, fine, cv::Size(width, height), 0, 0, cv::INTER_CUBIC);
+  return fine;
+}
+
+// Sum of octaves of SmoothNoise, amplitude halving as the frequency doubles.
+cv::Mat FractalNoise(std::mt19937_64& rng, int width, int height, int base_cells, int octaves) {
+  cv::Mat sum = cv::Mat::zeros(height, width, CV_32F);
+  float amplitude = 1.f, total = 0.f;
+  for (int o = 0, cells = base_cells; o < octaves; ++o, cells *= 2) {
+    sum += amplitude * SmoothNoise(rng, width, height, cells);
+    total += amplitude;
+    amplitude *= 0.5f;
+  }
+  return sum / total;
+}
+
+// Branching random walks drawn into a mask (1 on vessels), thick trunks and thin branches.
+void DrawVessels(std::mt19937_64& rng, cv::Mat& mask, int count) {
+  struct Walker {
+    cv::Point2d p;
+    double heading, width;
+    int steps;
+  };
+  std::vector<Walker> walkers;
+  for (int i = 0; i < count; ++i) {
+    walkers.push_back({{Uniform(rng, 0, mask.cols), Uniform(rng, 0, mask.rows)},
+                       Uniform(rng, 0, 2 * M_PI),
+                       Uniform(rng, 2.0, 7.0),
+                       static_cast<int>(Uniform(rng, 40, 160))});
+  }
+  while (!walkers.empty()) {
+    Walker w = walkers.back();
+    walkers.pop_back();
+    for (int s = 0; s < w.steps && w.width >= 0.8; ++s) {
+      w.heading += Uniform(rng, -0.35, 0.35);
+      const cv::Point2d next = w.p + 4.0 * cv::Point2d(std::cos(w.heading), std::sin(w.heading));
+      cv::line(mask, w.p, next, cv::Scalar(1.0), static_cast<int>(std::lround(w.width)),
+               cv::LINE_AA);
+      w.p = next;
+      w.width *= 0.993;
+      if (Uniform(rng, 0, 1) < 0.03 && walkers.size() < 400) {
+        walkers.push_back({w.p, w.heading + Uniform(rng, -1.2, 1.2), w.width * 0.6,
+                           static_cast<int>(w.steps * 0.6)});
+      }
+    }
+  }
+}
+
+}  // namespace
+
+double CavityModel::Radius(const Eigen::Vector3d& d) const {
+  const double ellipsoid = 1.0 / d.cwiseQuotient(radii).norm();
+  double relief = 1.0;
+  for (const Wave& w : undulations) {
+    relief += w.amplitude * std::sin(w.frequency * w.direction.dot(d) + w.phase);
+  }
+  for (const Wave& f : folds) {
+    const double c = std::cos(f.frequency * f.direction.dot(d) + f.phase);
+    const double c2 = c * c;
+    relief -= f.amplitude * c2 * c2 * c2 * c2;
+  }
+  return ellipsoid * relief;
+}
+
+Eigen::Vector3d CavityModel::Direction(double u, double v) {
+  const double phi = 2 * M_PI * u, theta = M_PI * v;
+  return {-std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
+}
+
+double CavityModel::DistanceToWall(const Eigen::Vector3d& origin,
+                                   const Eigen::Vector3d& direction) const {
+  // Inside where |p| < r(p / |p|). March until outside, then bisect.
+  auto outside = [&](double t) {
+    const Eigen::Vector3d p = origin + t * direction;
+    const double n = p.norm();
+    return n > 1e-9 && n >= Radius(p / n);
+  };
+  ENDOSCALE_CHECK(!outside(0), "DistanceToWall: the origin is outside the cavity");
+  double lo = 0, hi = 1;
+  while (!outside(hi)) {
+    lo = hi;
+    hi += 1;
+    ENDOSCALE_CHECK(hi < 1e4, "DistanceToWall: no wall within 10 m");
+  }
+  for (int i = 0; i < 40; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (outside(mid) ? hi : lo) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+CavityModel RandomCavity(std::mt19937_64& rng) {
+  CavityModel c;
+  c.radii = {Uniform(rng, 55, 75), Uniform(rng, 45, 65), Uniform(rng, 70, 100)};
+  const int undulations = static_cast<int>(Uniform(rng, 3, 6));
+  for (int k = 0; k < undulations; ++k) {
+    c.undulations.push_back({RandomUnitVector(rng), Uniform(rng, 2, 7), Uniform(rng, 0, 2 * M_PI),
+                             Uniform(rng, 0.01, 0.06)});
+  }
+  const int folds = static_cast<int>(Uniform(rng, 2, 6));
+  for (int k = 0; k < folds; ++k) {
+    c.folds.push_back({RandomUnitVector(rng), Uniform(rng, 1.5, 4), Uniform(rng, 0, 2 * M_PI),
+                       Uniform(rng, 0.04, 0.12)});
+  }
+  return c;
+}
+
+TriangleMesh CavityMesh(const CavityModel& cavity, int rings, int segments) {
+  ENDOSCALE_CHECK(rings >= 4 && segments >= 8, "CavityMesh: too coarse");
+  TriangleMesh mesh;
+  for (int i = 0; i <= rings; ++i) {
+    for (int j = 0; j <= segments; ++j) {
+      const double u = static_cast<double>(j) / segments, v = static_cast<double>(i) / rings;
+      mesh.vertices.push_back(cavity.SurfacePoint(u, v).cast<float>());
+      mesh.texcoords.emplace_back(static_cast<float>(u), static_cast<float>(v));
+    }
+  }
+  const int row = segments + 1;
+  for (int i = 0; i < rings; ++i) {
+    for (int j = 0; j < segments; ++j) {
+      const int a = i * row + j, b = a + 1, c = a + row, d = c + 1;
+      mesh.triangles.emplace_back(a, c, b);
+      mesh.triangles.emplace_back(b, c, d);
+    }
+  }
+  ComputeVertexNormals(mesh);
+  // The seam's duplicated vertices got half the neighbourhood each: share their sums; then
+  // orient every normal into the cavity (towards the origin).
+  for (int i = 0; i <= rings; ++i) {
+    const Eigen::Vector3f n =
+        (mesh.normals[i * row] + mesh.normals[i * row + segments]).normalized();
+    mesh.normals[i * row] = mesh.normals[i * row + segments] = n;
+  }
+  for (size_t k = 0; k < mesh.vertices.size(); ++k) {
+    if (mesh.normals[k].dot(mesh.vertices[k]) > 0) mesh.normals[k] = -mesh.normals[k];
+  }
+  mesh.Check("cavity");
+  return mesh;
+}
+
+TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width, int height) {
+  ENDOSCALE_CHECK(width >= 64 && height >= 32, "RandomTissueTexture: too small");
+  // Base colour (BGR, linear): red to pink, varied per sequence.
+  const cv::Vec3f base(static_cast<float>(Uniform(rng, 0.08, 0.28)),
+                       static_cast<float>(Uniform(rng, 0.08, 0.26)),
+                       static_cast<float>(Uniform(rng, 0.65, 0.95)));
+  const cv::Mat brightness = FractalNoise(rng, width, height, 12, 5);
+  const cv::Mat fat = FractalNoise(rng, width, height, 6, 3);
+  const cv::Mat redness = FractalNoise(rng, width, height, 24, 3);
+  cv::Mat vessels = cv::Mat::zeros(height, width, CV_32F);
+  DrawVessels(rng, vessels, static_cast<int>(Uniform(rng, 20, 70)));
+  cv::GaussianBlur(vessels, vessels, cv::Size(0, 0), 1.2);
+  const float vessel_strength = static_cast<float>(Uniform(rng, 0.35, 0.75));
+  const float fat_amount = static_cast<float>(Uniform(rng, 0.0, 0.6));
+
+  cv::Mat bumps = FractalNoise(rng, width, height, 96, 3);
+  bumps += 0.6 * vessels;  // vessels stand slightly proud of the surface
+  TissueTexture texture;
+  texture.texels.create(height, width, CV_8UC4);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const float b = 1.f + 0.18f * brightness.at<float>(y, x);
+      const float yellow = std::max(0.f, fat.at<float>(y, x) - 0.3f) * fat_amount * 2.f;
+      const float red = 0.08f * redness.at<float>(y, x);
+      cv::Vec3f c(base[0] * b, (base[1] + 0.35f * yellow) * b, (base[2] + red) * b);
+      // Vessels absorb green and blue more than red: darker, deeper red.
+      const float v = std::min(1.f, vessels.at<float>(y, x)) * vessel_strength;
+      c = cv::Vec3f(c[0] * (1.f - 0.7f * v), c[1] * (1.f - 0.85f * v), c[2] * (1.f - 0.25f * v));
+      const float h = 0.5f + 0.4f * bumps.at<float>(y, x);
+      texture.texels.at<cv::Vec4b>(y, x) =
+          cv::Vec4b(cv::saturate_cast<uint8_t>(255 * c[0]), cv::saturate_cast<uint8_t>(255 * c[1]),
+                    cv::saturate_cast<uint8_t>(255 * c[2]), cv::saturate_cast<uint8_t>(255 * h));
+    }
+  }
+  return texture;
+}
+
+}  // namespace endoscale

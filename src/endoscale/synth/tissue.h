@@ -1,0 +1,55 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+#include <random>
+#include <vector>
+
+#include "endoscale/synth/mesh.h"
+
+namespace endoscale {
+
+// The wall of a body cavity around the world origin (mm), seen from inside: a star-shaped
+// surface whose radius along the unit direction d is
+//   r(d) = e(d) * (1 + sum_k A_k sin(w_k (c_k . d) + p_k) - sum_j F_j cos^8(v_j (f_j . d) + q_j))
+// with e(d) the radius of an ellipsoid of semi-axes `radii`: gentle undulations (the A terms)
+// and folds, narrow ridges where the wall bulges into the cavity (the F terms).
+// Directions are parametrised by (u, v) in [0, 1]^2, the texture coordinates:
+//   phi = 2 pi u (longitude about the world y axis; u = 0.5 faces +z), theta = pi v (from +y).
+struct CavityModel {
+  struct Wave {
+    Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
+    double frequency = 1, phase = 0, amplitude = 0;
+  };
+  Eigen::Vector3d radii = Eigen::Vector3d(70, 60, 90);
+  std::vector<Wave> undulations, folds;
+
+  double Radius(const Eigen::Vector3d& unit_direction) const;
+  static Eigen::Vector3d Direction(double u, double v);
+  Eigen::Vector3d SurfacePoint(double u, double v) const {
+    return Radius(Direction(u, v)) * Direction(u, v);
+  }
+  // Distance t > 0 along origin + t * unit_direction to the wall, found by bisection on the
+  // analytic surface (not the mesh, which is within its tessellation error of it), for an
+  // origin inside the cavity. Used to place instruments near the wall.
+  double DistanceToWall(const Eigen::Vector3d& origin, const Eigen::Vector3d& unit_direction) const;
+};
+
+// A random cavity: semi-axes in [55, 75] x [45, 65] x [70, 100] mm, 3-5 undulations of up to 6 %,
+// 2-5 folds of up to 12 %.
+CavityModel RandomCavity(std::mt19937_64& rng);
+
+// The wall as a mesh of `rings` x `segments` quads (texture coordinates per vertex; the seam at
+// u = 0 / 1 is duplicated so that they are continuous), normals pointing into the cavity.
+TriangleMesh CavityMesh(const CavityModel& cavity, int rings, int segments);
+
+// Wet-tissue texture over (u, v), CV_8UC4: the albedo (B, G, R, linear, x 255) of red-pink
+// tissue with multi-scale colour variation, yellowish patches and branching blood vessels; and
+// (A) a fine bump height field whose gradient makes the highlights glint. Eight bits a channel
+// keep the texture (8 MB at 2048 x 1024) in cache: sampling it is most of the shading time.
+struct TissueTexture {
+  cv::Mat texels;
+};
+TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width = 2048, int height = 1024);
+
+}  // namespace endoscale
