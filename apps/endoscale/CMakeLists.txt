@@ -1,5 +1,5 @@
 add_executable(endoscale main.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
-                         synth_command.cc demo_command.cc)
+                         synth_command.cc eval_command.cc demo_command.cc)
 target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
                       endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
                       opencv_imgcodecs opencv_imgproc)
@@ -92,4 +92,25 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND endoscale synth --out ${syn}/bad --distortion 0.1,x)
   set_tests_properties(cli_synth_bad_distortion PROPERTIES
                        PASS_REGULAR_EXPRESSION "--distortion: '0.1,x': expected none, random or k1,k2,p1,p2")
+endif()
+
+if(ENDOSCALE_BUILD_TESTS)
+  # `eval`: every metric, its std over frames, the ratios and the unknown fraction agree with an
+  # independent NumPy implementation to 1e-6.
+  add_test(NAME cli_eval_matches_numpy
+           COMMAND ${ENDOSCALE_PYTHON3} ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/check_eval_metrics.py
+                   $<TARGET_FILE:endoscale> ${PROJECT_BINARY_DIR}/apps/endoscale/eval_test)
+  set_tests_properties(cli_eval_matches_numpy PROPERTIES PASS_REGULAR_EXPRESSION "largest relative difference")
+  add_test(NAME cli_eval_nothing_matches
+           COMMAND endoscale eval --pred ${PROJECT_SOURCE_DIR}/docs --gt ${PROJECT_SOURCE_DIR}/docs)
+  set_tests_properties(cli_eval_nothing_matches PROPERTIES
+                       PASS_REGULAR_EXPRESSION "no <name>.depth.tiff here matches one under")
+endif()
+
+if(ENDOSCALE_BUILD_TESTS)
+  # synth -> run -> eval on one rendered sequence, pose errors from the records included.
+  add_test(NAME cli_synth_run_eval
+           COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/synth_run_eval.sh
+                   $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/synth_run_eval)
+  set_tests_properties(cli_synth_run_eval PROPERTIES PASS_REGULAR_EXPRESSION "synth-run-eval metric abs_rel")
 endif()

@@ -24,5 +24,6 @@ Command RunCommand();
 Command SegmentCommand();
 Command DemoCommand();
 Command SynthCommand();
+Command EvalCommand();
 
 }  // namespace endoscale::app

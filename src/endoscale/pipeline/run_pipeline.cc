@@ -47,10 +47,11 @@ class FrameSource {
       std::vector<fs::path> files;
       for (const auto& e : fs::directory_iterator(o.input)) {
         const std::string name = e.path().filename().string();
-        // Masks and our own outputs kept beside the frames are not frames.
+        // Masks, our own outputs and synth's ground truth kept beside the frames are not frames.
         if (!e.is_regular_file() || !HasImageExtension(e.path().string()) ||
             EndsWith(name, ".mask.png") || EndsWith(name, ".depth.png") ||
-            EndsWith(name, ".overlay.png") || EndsWith(name, ".depth.tiff")) {
+            EndsWith(name, ".overlay.png") || EndsWith(name, ".depth.tiff") ||
+            EndsWith(name, ".instances.png") || EndsWith(name, ".relative.tiff")) {
           continue;
         }
         files.push_back(e.path());
@@ -300,7 +301,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         mask = segmenter->Segment(image).labels;
         ms["segmentation"] = MsSince(t);
       } else {
-        const std::string mask_path = FindByStem(options.mask, stem, {".png", ".mask.png"}, "mask");
+        const std::string mask_path = FindByStem(options.mask, stem, {".mask.png", ".png"}, "mask");
         mask = ReadImageFile(mask_path, cv::IMREAD_UNCHANGED);
         ms["read"] = MsSince(t);
       }

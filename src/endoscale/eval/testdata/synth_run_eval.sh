@@ -1,0 +1,39 @@
+#!/bin/sh
+# synth -> run -> eval end to end: renders a sequence, gives `run` the true inverse depth as the
+# "relative" depth (an ideal network, so that what is measured is the geometry: segmentation,
+# shaft edges, pose and scale from the rendered image) and evaluates against the ground truth.
+#   synth_run_eval.sh ENDOSCALE PYTHON3 WORKDIR [SEED]
+set -eu
+endoscale=$1 python=$2 work=$3 seed=${4:-2}
+rm -rf "$work" && mkdir -p "$work"
+"$endoscale" synth --out "$work/data" --sequences 1 --frames 4 --size 320x256 --seed "$seed" --quiet \
+  --min-instruments 1 --max-instruments 1 --smoke-probability 0
+"$python" - "$work/data/seq_000" "$work/relative" <<'PY'
+import os, sys
+import numpy as np
+from PIL import Image
+src, dst = sys.argv[1], sys.argv[2]
+os.makedirs(dst)
+for name in sorted(os.listdir(src)):
+    if name.endswith(".depth.tiff"):
+        z = np.array(Image.open(os.path.join(src, name)), dtype=np.float32)
+        disparity = np.where(z > 0, 1.0 / np.maximum(z, 1e-6), 0).astype(np.float32)
+        np.save(os.path.join(dst, name.replace(".depth.tiff", ".npy")), disparity)
+PY
+"$endoscale" run --input "$work/data/seq_000" --camera "$work/data/seq_000/camera.yaml" \
+  --relative-depth "$work/relative" --relative-kind disparity --output "$work/pred" --quiet
+"$endoscale" eval --pred "$work/pred" --gt "$work/data/seq_000" --json "$work/eval.json"
+"$python" - "$work/eval.json" <<'PY'
+import json, sys
+e = json.load(open(sys.argv[1]))
+assert e["metric"]["frames"] == 4, e
+# Loose bounds: the relative depth is ideal, but the scale comes from the colour segmenter's
+# binary mask, whose tip lands at the clevis or the jaws, not the shaft's end (see
+# docs/results.md); over seeds 1, 2, 3, 5: metric Abs Rel 0.005-0.12, axis angle 0.7-4.3 deg.
+assert e["median_scaled"]["abs_rel"] < 0.05, e["median_scaled"]
+assert e["metric"]["abs_rel"] < 0.15, e["metric"]
+assert e["pose"]["instruments"] == 4 and e["pose"]["angle"] < 10, e["pose"]
+print("synth-run-eval metric abs_rel %.4f, scale ratio %.4f, pose angle %.2f deg, tip %.2f/%.2f/%.2f mm"
+      % (e["metric"]["abs_rel"], e["median_scaling_ratio"]["mean"], e["pose"]["angle"],
+         e["pose"]["tip_x"], e["pose"]["tip_y"], e["pose"]["tip_z"]))
+PY
