@@ -16,3 +16,6 @@ target_link_libraries(segment_bench PRIVATE endoscale::segmentation benchmark::b
 
 add_executable(synth_bench synth_bench.cc)
 target_link_libraries(synth_bench PRIVATE endoscale::synth endoscale::io benchmark::benchmark)
+
+add_executable(rendered_pose_table rendered_pose_table.cc)
+target_link_libraries(rendered_pose_table PRIVATE endoscale::eval)

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <tuple>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
+#include "endoscale/synth/endoscope_renderer.h"
 
 namespace endoscale {
 void PoseProtocolOptions::Check() const {
@@ -15,11 +17,85 @@ void PoseProtocolOptions::Check() const {
   pose.Check();
 }
 
+namespace {
+
+struct TrueInstrument {
+  Eigen::Vector3d axis_direction_cam, tip_cam;
+};
+
+// Collects the errors frame by frame, true instruments paired with solved estimates by nearest
+// tips, and the means and medians at the end.
+class ProtocolAccumulator {
+ public:
+  void AddFrame(const std::vector<TrueInstrument>& truths, const PoseEstimate& estimate,
+                double solve_ms) {
+    total_ms_ += solve_ms;
+    ++frames_;
+    // Globally nearest pairs first (truth tip, estimated tip), each used once: an instrument
+    // left unsolved must not take its neighbour's estimate.
+    std::vector<std::tuple<double, size_t, size_t>> pairs;
+    for (size_t t = 0; t < truths.size(); ++t) {
+      for (size_t k = 0; k < estimate.instruments.size(); ++k) {
+        const InstrumentPose& p = estimate.instruments[k];
+        if (p.status != Status::kOk || !p.tip_cam) continue;
+        pairs.emplace_back((*p.tip_cam - truths[t].tip_cam).norm(), t, k);
+      }
+    }
+    std::sort(pairs.begin(), pairs.end());
+    result_.scenes += static_cast<int>(truths.size());
+    std::vector<bool> truth_used(truths.size(), false),
+        estimate_used(estimate.instruments.size(), false);
+    for (const auto& [distance, t, k] : pairs) {
+      if (truth_used[t] || estimate_used[k]) continue;
+      truth_used[t] = estimate_used[k] = true;
+      const TrueInstrument& truth = truths[t];
+      const InstrumentPose& p = estimate.instruments[k];
+      ++result_.solved;
+      const PoseErrors e =
+          ComputePoseErrors(p.axis.direction, *p.tip_cam, truth.axis_direction_cam, truth.tip_cam);
+      result_.errors.push_back(e);
+      angles_.push_back(e.angle_deg);
+      tip_x_.push_back(e.tip_abs_mm.x());
+      tip_y_.push_back(e.tip_abs_mm.y());
+      tip_z_.push_back(e.tip_abs_mm.z());
+      result_.mean_angle_deg += e.angle_deg;
+      result_.mean_ori_x_deg += e.ori_x_deg;
+      result_.mean_ori_y_deg += e.ori_y_deg;
+      result_.mean_tip_abs_mm += e.tip_abs_mm;
+    }
+  }
+
+  PoseProtocolResult Result() const {
+    PoseProtocolResult r = result_;
+    if (r.solved > 0) {
+      r.mean_angle_deg /= r.solved;
+      r.mean_ori_x_deg /= r.solved;
+      r.mean_ori_y_deg /= r.solved;
+      r.mean_tip_abs_mm /= r.solved;
+      r.median_angle_deg = Median(angles_);
+      r.median_tip_abs_mm = Eigen::Vector3d(Median(tip_x_), Median(tip_y_), Median(tip_z_));
+    }
+    r.mean_solve_ms = frames_ > 0 ? total_ms_ / frames_ : 0;
+    return r;
+  }
+
+ private:
+  PoseProtocolResult result_;
+  std::vector<double> angles_, tip_x_, tip_y_, tip_z_;
+  double total_ms_ = 0;
+  int frames_ = 0;
+};
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+}  // namespace
+
 PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options) {
   options.Check();
-  PoseProtocolResult result;
-  double total_ms = 0;
-  std::vector<double> angles, tip_x, tip_y, tip_z;
+  ProtocolAccumulator accumulator;
   for (int i = 0; i < options.num_scenes; ++i) {
     const AnalyticScene scene = RandomAnalyticScene(options.scene, options.seed * 100003 + i);
     RenderOptions render;
@@ -27,51 +103,58 @@ PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options) {
     render.supersampling = options.supersampling;
     const RenderedFrame frame = RenderAnalyticScene(scene, render);
     const cv::Mat mask = options.binary_mask ? cv::Mat((frame.labels > 0) / 255) : frame.labels;
-
     const auto start = std::chrono::steady_clock::now();
     const PoseEstimate estimate =
         EstimateInstrumentPoses(mask, scene.camera, frame.image, options.pose);
-    total_ms +=
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    ++result.scenes;
-    // Match each true instrument with the estimate whose tip is nearest.
-    for (const InstrumentModel& truth : scene.instruments) {
-      const InstrumentPose* best = nullptr;
-      double best_distance = 1e300;
-      for (const auto& p : estimate.instruments) {
-        if (p.status != Status::kOk || !p.tip_cam) continue;
-        const double d = (*p.tip_cam - truth.tip_cam).norm();
-        if (d < best_distance) {
-          best_distance = d;
-          best = &p;
-        }
+    std::vector<TrueInstrument> truths;
+    for (const InstrumentModel& m : scene.instruments)
+      truths.push_back({m.axis_direction_cam, m.tip_cam});
+    accumulator.AddFrame(truths, estimate, MsSince(start));
+  }
+  return accumulator.Result();
+}
+
+void RenderedPoseProtocolOptions::Check() const {
+  if (num_sequences < 1 || frames_per_sequence < 1 || frame_step < 1) {
+    throw InputError("RenderedPoseProtocolOptions", "sequences, frames and step must be >= 1");
+  }
+  sequence.Check();
+  pose.Check();
+  color.Check();
+}
+
+PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& options) {
+  options.Check();
+  ProtocolAccumulator accumulator;
+  for (int s = 0; s < options.num_sequences; ++s) {
+    const SynthSequence sequence(options.sequence, options.seed * 1000003 + s);
+    const EndoscopeRenderer renderer(sequence);
+    for (int f = 0; f < options.frames_per_sequence; ++f) {
+      const int frame_index = f * options.frame_step;
+      const RenderedFrame frame = renderer.Render(frame_index);
+      const auto start = std::chrono::steady_clock::now();
+      cv::Mat mask;
+      switch (options.masks) {
+        case RenderedMaskSource::kTrueLabels:
+          mask = frame.labels;
+          break;
+        case RenderedMaskSource::kTrueBinary:
+          mask = (frame.labels > 0) / 255;
+          break;
+        case RenderedMaskSource::kColorSegmenter:
+          mask = SegmentInstrumentsByColor(frame.image, options.color) / 255;
+          break;
       }
-      if (!best) continue;
-      ++result.solved;
-      const PoseErrors e = ComputePoseErrors(best->axis.direction, *best->tip_cam,
-                                             truth.axis_direction_cam, truth.tip_cam);
-      result.errors.push_back(e);
-      angles.push_back(e.angle_deg);
-      tip_x.push_back(e.tip_abs_mm.x());
-      tip_y.push_back(e.tip_abs_mm.y());
-      tip_z.push_back(e.tip_abs_mm.z());
-      result.mean_angle_deg += e.angle_deg;
-      result.mean_ori_x_deg += e.ori_x_deg;
-      result.mean_ori_y_deg += e.ori_y_deg;
-      result.mean_tip_abs_mm += e.tip_abs_mm;
+      const PoseEstimate estimate = EstimateInstrumentPoses(
+          mask, sequence.camera(), options.use_image ? frame.image : cv::Mat(), options.pose);
+      std::vector<TrueInstrument> truths;
+      for (const SynthInstrument& i : sequence.State(frame_index).instruments) {
+        truths.push_back({i.axis_direction_cam, i.tip_cam});
+      }
+      accumulator.AddFrame(truths, estimate, MsSince(start));
     }
-    result.scenes += static_cast<int>(scene.instruments.size()) - 1;
   }
-  if (result.solved > 0) {
-    result.mean_angle_deg /= result.solved;
-    result.mean_ori_x_deg /= result.solved;
-    result.mean_ori_y_deg /= result.solved;
-    result.mean_tip_abs_mm /= result.solved;
-    result.median_angle_deg = Median(angles);
-    result.median_tip_abs_mm = Eigen::Vector3d(Median(tip_x), Median(tip_y), Median(tip_z));
-  }
-  result.mean_solve_ms = total_ms / options.num_scenes;
-  return result;
+  return accumulator.Result();
 }
 
 std::string FormatPoseProtocolTable(

@@ -6,8 +6,10 @@
 #include <vector>
 
 #include "endoscale/eval/pose_errors.h"
+#include "endoscale/perception/color_segmenter.h"
 #include "endoscale/pipeline/instrument_pose.h"
 #include "endoscale/synth/analytic_scene.h"
+#include "endoscale/synth/synth_sequence.h"
 
 namespace endoscale {
 
@@ -39,6 +41,26 @@ struct PoseProtocolResult {
 };
 
 PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options);
+
+// The same protocol on the Embree renderer's sequences (synth_sequence.h): `frames_per_sequence`
+// frames `frame_step` apart of each of `num_sequences` seeded sequences, every instrument of a
+// frame matched with the solved estimate nearest its tip. The masks are the true labels, the
+// true tool / not-tool mask, or the colour segmenter's on the rendered image; with use_image
+// the edges are refined on the image. solve times include the colour segmenter.
+enum class RenderedMaskSource { kTrueLabels, kTrueBinary, kColorSegmenter };
+struct RenderedPoseProtocolOptions {
+  int num_sequences = 10;
+  int frames_per_sequence = 3;
+  int frame_step = 10;
+  uint64_t seed = 1;
+  SynthSequenceOptions sequence;
+  InstrumentPoseOptions pose;
+  RenderedMaskSource masks = RenderedMaskSource::kTrueLabels;
+  ColorSegmenterOptions color;
+  bool use_image = false;
+  void Check() const;
+};
+PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& options);
 
 // A Markdown table, one row per (label, result).
 std::string FormatPoseProtocolTable(

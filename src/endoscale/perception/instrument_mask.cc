@@ -5,6 +5,7 @@
 #include <climits>
 #include <cstdint>
 #include <cstring>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <set>
 
@@ -72,6 +73,69 @@ LabelMask InterpretMask(const cv::Mat& raw, const std::string& source) {
   return out;
 }
 
+namespace {
+
+// Instruments whose wrists or jaws touch (tips together, as in surgery) form one connected
+// tool region, but their shafts stay apart: with part labels, one instrument per shaft
+// component of at least min_shaft_area pixels, each wrist / jaw pixel going to the nearest
+// shaft. A region with one shaft is returned as it is.
+std::vector<InstrumentMask> SplitTouchingInstruments(const InstrumentMask& region,
+                                                     int min_shaft_area) {
+  cv::Mat shaft_components;
+  const int n = cv::connectedComponents(region.shaft, shaft_components, 8, CV_32S);
+  std::vector<int> area(n, 0);
+  for (int v = 0; v < shaft_components.rows; ++v) {
+    const int* row = shaft_components.ptr<int>(v);
+    for (int u = 0; u < shaft_components.cols; ++u) ++area[row[u]];
+  }
+  std::vector<int> large;
+  for (int c = 1; c < n; ++c) {
+    if (area[c] >= min_shaft_area) large.push_back(c);
+  }
+  if (large.size() <= 1) return {region};
+  // For each pixel, the label of the nearest shaft region (distanceTransform labels the
+  // connected zero regions of its input, here the shaft); which label is which component is
+  // read off the shaft pixels themselves.
+  cv::Mat distance, nearest;
+  cv::distanceTransform(~region.shaft, distance, nearest, cv::DIST_L2, cv::DIST_MASK_5,
+                        cv::DIST_LABEL_CCOMP);
+  std::map<int, int> component_of_label;
+  for (int v = 0; v < region.shaft.rows; ++v) {
+    const uint8_t* s = region.shaft.ptr<uint8_t>(v);
+    const int* comp = shaft_components.ptr<int>(v);
+    const int* l = nearest.ptr<int>(v);
+    for (int u = 0; u < region.shaft.cols; ++u) {
+      if (s[u]) component_of_label[l[u]] = comp[u];
+    }
+  }
+  std::vector<InstrumentMask> out;
+  for (int c : large) {
+    // Fresh masks: assigning an expression to a copy of region's headers would write into
+    // region's own pixels.
+    InstrumentMask inst;
+    inst.kind = region.kind;
+    inst.roi = region.roi;
+    inst.image_size = region.image_size;
+    inst.shaft = shaft_components == c;
+    inst.tool = cv::Mat(region.tool.size(), CV_8U, cv::Scalar(0));
+    for (int v = 0; v < region.tool.rows; ++v) {
+      const uint8_t* t = region.tool.ptr<uint8_t>(v);
+      const int* l = nearest.ptr<int>(v);
+      uint8_t* o = inst.tool.ptr<uint8_t>(v);
+      for (int u = 0; u < region.tool.cols; ++u) {
+        if (!t[u]) continue;
+        const auto it = component_of_label.find(l[u]);
+        o[u] = it != component_of_label.end() && it->second == c ? 255 : 0;
+      }
+    }
+    inst.shaft_area = area[c];
+    out.push_back(std::move(inst));
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaft_area,
                                              int max_instruments) {
   ENDOSCALE_CHECK(mask.labels.type() == CV_8U, "labels must be CV_8U");
@@ -115,7 +179,13 @@ std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaf
     inst.tool = components(inst.roi) == c;
     inst.shaft = inst.tool & (mask.labels(inst.roi) == 1);
     inst.shaft_area = cv::countNonZero(inst.shaft);
-    if (inst.shaft_area >= min_shaft_area) out.push_back(std::move(inst));
+    if (inst.shaft_area < min_shaft_area) continue;
+    if (mask.kind == MaskKind::kPartLabels) {
+      std::vector<InstrumentMask> parts = SplitTouchingInstruments(inst, min_shaft_area);
+      for (InstrumentMask& part : parts) out.push_back(std::move(part));
+    } else {
+      out.push_back(std::move(inst));
+    }
   }
   std::sort(out.begin(), out.end(), [](const InstrumentMask& a, const InstrumentMask& b) {
     return a.shaft_area > b.shaft_area;

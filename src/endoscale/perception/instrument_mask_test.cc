@@ -53,5 +53,21 @@ TEST(SplitInstruments, ComponentsLargestFirstSmallOnesDropped) {
   EXPECT_TRUE(SplitInstruments({cv::Mat::zeros(10, 10, CV_8U), MaskKind::kBinary}, 1, 3).empty());
 }
 
+TEST(SplitInstruments, ToolsWhoseWristsTouchAreSplitByTheirShafts) {
+  cv::Mat labels = cv::Mat::zeros(100, 120, CV_8U);
+  labels(cv::Rect(0, 10, 50, 10)) = 1;   // left shaft, 500 px
+  labels(cv::Rect(50, 8, 10, 14)) = 2;   // its wrist
+  labels(cv::Rect(70, 10, 50, 10)) = 1;  // right shaft, 500 px
+  labels(cv::Rect(60, 8, 10, 14)) = 3;   // its jaws, touching the left wrist
+  const auto parts = SplitInstruments({labels, MaskKind::kPartLabels}, 50, 3);
+  ASSERT_EQ(parts.size(), 2u);
+  for (const InstrumentMask& p : parts) {
+    EXPECT_EQ(p.shaft_area, 500);
+    EXPECT_EQ(cv::countNonZero(p.tool), 500 + 140);  // its shaft and the parts nearest to it
+  }
+  // With a binary mask nothing tells the two apart: one region.
+  EXPECT_EQ(SplitInstruments({cv::Mat((labels > 0) / 255), MaskKind::kBinary}, 50, 3).size(), 1u);
+}
+
 }  // namespace
 }  // namespace endoscale

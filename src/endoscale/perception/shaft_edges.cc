@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "endoscale/core/errors.h"
 
@@ -117,14 +118,24 @@ Expected<ShaftEdges> ExtractShaftEdges(const InstrumentMask& inst, const Camera&
   if (mo.m00 < 3) return Fail(Status::kNoTool, "no shaft pixels");
   ShaftEdges out;
   out.centroid_px = Eigen::Vector2d(mo.m10 / mo.m00 + inst.roi.x, mo.m01 / mo.m00 + inst.roi.y);
-  Eigen::Matrix2d cov;
-  cov << mo.mu20, mo.mu11, mo.mu11, mo.mu02;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
-  const Eigen::Vector2d principal = eig.eigenvectors().col(1);
-  if (eig.eigenvalues()(1) < 4 * eig.eigenvalues()(0)) {
+  // A short visible shaft (a close tool cut by the image border) is no longer than it is
+  // wide: then the whole instrument's axis, shaft plus wrist and jaws along it, serves to
+  // split the boundary, when that is elongated.
+  auto principal_axis = [](const cv::Moments& m) -> std::optional<Eigen::Vector2d> {
+    Eigen::Matrix2d cov;
+    cov << m.mu20, m.mu11, m.mu11, m.mu02;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    if (eig.eigenvalues()(1) < 4 * eig.eigenvalues()(0)) return std::nullopt;
+    return Eigen::Vector2d(eig.eigenvectors().col(1));
+  };
+  std::optional<Eigen::Vector2d> axis_px = principal_axis(mo);
+  if (!axis_px && inst.kind == MaskKind::kPartLabels)
+    axis_px = principal_axis(cv::moments(inst.tool, true));
+  if (!axis_px) {
     return Fail(Status::kDegenerate,
                 "shaft region is not elongated (tool seen end-on or mostly hidden)");
   }
+  const Eigen::Vector2d principal = *axis_px;
 
   const Boundary boundary = CollectBoundary(inst, options);
   out.rim_points_px = boundary.rim_px;

@@ -161,13 +161,16 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
            uv.y() >= margin * height && uv.y() <= (1 - margin) * height;
   };
   for (int i = 0; i < count; ++i) {
-    InstrumentPath path;
-    // A few draws until the shaft's tip is in view and its port out of view, as in surgery.
-    for (int attempt = 0; attempt < 50; ++attempt) {
+    InstrumentPath path, best;
+    double best_score = -1e9;
+    // Draws until the shaft's tip is in view, its port out of view and the tool a few
+    // centimetres away, as in surgery; when no draw does it all (a camera close to the wall),
+    // the draw that comes nearest.
+    for (int attempt = 0; attempt < 100; ++attempt) {
       // The shaft runs from the jaws towards its border (azimuth, in the image) and towards
       // the camera (elevation out of the image plane), as through a port beside the endoscope.
       const double azimuth = sides[i] + Uniform(rng, -0.4, 0.4);
-      const double elevation = Uniform(rng, 10, 55) * M_PI / 180;
+      const double elevation = Uniform(rng, 10, 45) * M_PI / 180;
       const Eigen::Vector2d toward_border(std::cos(azimuth), std::sin(azimuth));
       const Eigen::Vector2d across(-toward_border.y(), toward_border.x());
       // Jaws on the far side of the centre from the entry border: the tool crosses the view.
@@ -180,7 +183,7 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
           (world_from_cam0.linear() * (K_inv * px.homogeneous())).normalized();
       const Eigen::Vector3d origin = world_from_cam0.translation();
       const double wall = cavity_.DistanceToWall(origin, ray_world);
-      path.jaw_end_world = origin + std::max(25.0, wall - Uniform(rng, 3, 10)) * ray_world;
+      path.jaw_end_world = origin + std::max(35.0, wall - Uniform(rng, 3, 10)) * ray_world;
       const Eigen::Vector3d axis_cam(std::cos(elevation) * toward_border.x(),
                                      std::cos(elevation) * toward_border.y(), -std::sin(elevation));
       const Eigen::Vector3d axis_world = world_from_cam0.linear() * axis_cam;
@@ -189,8 +192,16 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
           path.jaw_end_world + cavity_.DistanceToWall(path.jaw_end_world, axis_world) * axis_world;
       const Eigen::Vector3d tip_world =
           path.jaw_end_world + DistalLengthMm(options_.radius_mm) * axis_world;
-      if (in_view(tip_world, 0.1) && !in_view(path.trocar_world, -0.05)) break;
+      const double tip_depth = (cam0_from_world * tip_world).z();
+      const double score = (in_view(tip_world, 0.1) ? 100 : 0) +
+                           (in_view(path.trocar_world, -0.05) ? 0 : 50) + std::min(tip_depth, 35.0);
+      if (score > best_score) {
+        best_score = score;
+        best = path;
+      }
+      if (score >= 185) break;  // all three: tip in view, port out of view, tip >= 35 mm away
     }
+    path = best;
     const double si = options_.instrument_speed;
     path.jaw_end_motion = oscillation(2, 4 * si, 30, 90);
     path.roll_motion = oscillation(1, 0.6 * si, 40, 120);

@@ -1,0 +1,38 @@
+// The pose accuracy table on the Embree renderer's sequences (RunRenderedPoseProtocol): pose
+// from the true label masks, from the true tool / not-tool masks, and from the colour
+// segmenter's masks with the edges refined on the image, without and with lens distortion.
+//
+//   build/bench/rendered_pose_table [--sequences=N] [--frames=N]
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <opencv2/core.hpp>
+
+#include "endoscale/eval/pose_protocol.h"
+
+int main(int argc, char** argv) {
+  using namespace endoscale;
+  cv::setNumThreads(1);
+  RenderedPoseProtocolOptions base;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--sequences=", 12) == 0)
+      base.num_sequences = std::atoi(argv[i] + 12);
+    if (std::strncmp(argv[i], "--frames=", 9) == 0)
+      base.frames_per_sequence = std::atoi(argv[i] + 9);
+  }
+  std::vector<std::pair<std::string, PoseProtocolResult>> rows;
+  for (bool distortion : {false, true}) {
+    base.sequence.distortion = distortion ? SynthDistortion::kRandom : SynthDistortion::kNone;
+    const std::string suffix = distortion ? " (distortion)" : "";
+    RenderedPoseProtocolOptions o = base;
+    o.masks = RenderedMaskSource::kTrueLabels;
+    rows.emplace_back("true labels" + suffix, RunRenderedPoseProtocol(o));
+    o.masks = RenderedMaskSource::kTrueBinary;
+    rows.emplace_back("true binary" + suffix, RunRenderedPoseProtocol(o));
+    o.masks = RenderedMaskSource::kColorSegmenter;
+    o.use_image = true;
+    rows.emplace_back("colour segmenter + image" + suffix, RunRenderedPoseProtocol(o));
+  }
+  std::printf("%s", FormatPoseProtocolTable(rows).c_str());
+  return 0;
+}
