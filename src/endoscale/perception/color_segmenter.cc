@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
@@ -47,10 +48,11 @@ cv::Mat DarkBorder(const cv::Mat& dark) {
   }
   touches[0] = 0;  // label 0 is "not dark"
   cv::Mat out(dark.size(), CV_8U);
-  for (int v = 0; v < labels.rows; ++v) {
+  const int rows = labels.rows, cols = labels.cols;  // locals: byte stores would reload them
+  for (int v = 0; v < rows; ++v) {
     const int* l = labels.ptr<int>(v);
     uint8_t* o = out.ptr<uint8_t>(v);
-    for (int u = 0; u < labels.cols; ++u) o[u] = touches[l[u]] ? 255 : 0;
+    for (int u = 0; u < cols; ++u) o[u] = touches[l[u]] ? 255 : 0;
   }
   return out;
 }
@@ -65,17 +67,30 @@ void RemoveSmallComponents(cv::Mat& mask, int min_area) {
   // connectedComponentsWithStats costs several times the labelling: areas are counted here.
   cv::Mat labels;
   const int n = cv::connectedComponents(mask, labels, 8, CV_32S);
+  // Counted by runs of one label: incrementing area[l[u]] pixel by pixel chains every
+  // increment on the one before (the same counter, through memory) and was a third of the
+  // segmenter's time.
   std::vector<int> area(n, 0);
-  for (int v = 0; v < labels.rows; ++v) {
+  const int rows = labels.rows, cols = labels.cols;  // locals: byte stores would reload them
+  for (int v = 0; v < rows; ++v) {
     const int* l = labels.ptr<int>(v);
-    for (int u = 0; u < labels.cols; ++u) ++area[l[u]];
+    int run_label = l[0], run = 0;
+    for (int u = 0; u < cols; ++u) {
+      if (l[u] != run_label) {
+        area[run_label] += run;
+        run_label = l[u];
+        run = 0;
+      }
+      ++run;
+    }
+    area[run_label] += run;
   }
   std::vector<uint8_t> keep(n, 0);
   for (int c = 1; c < n; ++c) keep[c] = area[c] >= min_area;
-  for (int v = 0; v < mask.rows; ++v) {
+  for (int v = 0; v < rows; ++v) {
     const int* l = labels.ptr<int>(v);
     uint8_t* m = mask.ptr<uint8_t>(v);
-    for (int u = 0; u < mask.cols; ++u) m[u] = keep[l[u]] ? 255 : 0;
+    for (int u = 0; u < cols; ++u) m[u] = keep[l[u]] ? 255 : 0;
   }
 }
 
@@ -95,27 +110,43 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
   const int dark = static_cast<int>(std::floor(options.dark_value * 255));
   const int border = static_cast<int>(std::floor(options.border_value * 255));
   const int red_ratio = static_cast<int>(std::lround(options.dark_min_red_ratio * 256));
-  // Planar channels and branch-free integer tests over whole rows: the compiler vectorises
-  // this loop, which it cannot do over interleaved BGR (twice as fast at 640x512).
+  // Planar channels and branch-free integer tests: a loop the compiler vectorises.
   cv::Mat planes[3];
   cv::split(bgr, planes);
-  for (int v = 0; v < bgr.rows; ++v) {
-    const uint8_t *pb = planes[0].ptr<uint8_t>(v), *pg = planes[1].ptr<uint8_t>(v),
-                  *pr = planes[2].ptr<uint8_t>(v);
-    uint8_t *t = tool.ptr<uint8_t>(v), *d = dark_mask.ptr<uint8_t>(v);
-    for (int u = 0; u < bgr.cols; ++u) {
-      const int b = pb[u], g = pg[u], r = pr[u];
-      const int gb = std::max(g, b);
-      const int mx = std::max(r, gb), mn = std::min(r, std::min(g, b));
-      const int chroma256 = (mx - mn) * 256;
-      const bool is_highlight = (mx >= h_value) & (chroma256 <= h_sat * mx);
-      const bool red = (r * 256 >= red_ratio * gb) & (r > gb);
-      const bool grey = chroma256 <= s_max * mx;
-      const bool dark_not_red = (mx <= dark) & !red;
-      d[u] = static_cast<uint8_t>(-static_cast<int>(mx <= border));
-      t[u] = static_cast<uint8_t>(-static_cast<int>((!is_highlight) & (grey | dark_not_red)));
-    }
-  }
+  // Rows in parallel (OpenCV's threads: cv::setNumThreads); within a row, locals for the
+  // bounds and __restrict row pointers, without which byte stores (which may alias anything)
+  // keep the compiler from knowing the trip count and vectorising.
+  const int cols = bgr.cols;
+  const int thresholds[6] = {s_max, h_sat, h_value, dark, border, red_ratio};
+  cv::parallel_for_(
+      cv::Range(0, bgr.rows),
+      [&](const cv::Range& range) {
+        // Locals, not captures: the byte stores could alias a capture, and the compiler would
+        // reload it at every pixel instead of vectorising.
+        const int n = cols, s_max_ = thresholds[0], h_sat_ = thresholds[1],
+                  h_value_ = thresholds[2], dark_ = thresholds[3], border_ = thresholds[4],
+                  red_ratio_ = thresholds[5];
+        for (int v = range.start; v < range.end; ++v) {
+          const uint8_t* __restrict pb = planes[0].ptr<uint8_t>(v);
+          const uint8_t* __restrict pg = planes[1].ptr<uint8_t>(v);
+          const uint8_t* __restrict pr = planes[2].ptr<uint8_t>(v);
+          uint8_t* __restrict t = tool.ptr<uint8_t>(v);
+          uint8_t* __restrict d = dark_mask.ptr<uint8_t>(v);
+          for (int u = 0; u < n; ++u) {
+            const int b = pb[u], g = pg[u], r = pr[u];
+            const int gb = std::max(g, b);
+            const int mx = std::max(r, gb), mn = std::min(r, std::min(g, b));
+            const int chroma256 = (mx - mn) * 256;
+            const bool is_highlight = (mx >= h_value_) & (chroma256 <= h_sat_ * mx);
+            const bool red = (r * 256 >= red_ratio_ * gb) & (r > gb);
+            const bool grey = chroma256 <= s_max_ * mx;
+            const bool dark_not_red = (mx <= dark_) & !red;
+            d[u] = static_cast<uint8_t>(-static_cast<int>(mx <= border_));
+            t[u] = static_cast<uint8_t>(-static_cast<int>((!is_highlight) & (grey | dark_not_red)));
+          }
+        }
+      },
+      4);
   // The dark frame border and vignetted corners are not instruments.
   tool.setTo(0, DarkBorder(dark_mask));
 
