@@ -1,0 +1,17 @@
+endoscale_library(NAME train
+  SRCS losses.cc
+  HDRS losses.h
+  DEPS endoscale::core torch)
+
+if(ENDOSCALE_BUILD_TESTS)
+  # Reference values from PyTorch (python3-torch), generated at test time (a few kB, 1 s).
+  set(losses_fixture ${CMAKE_CURRENT_BINARY_DIR}/losses_fixture)
+  add_test(NAME train_make_losses_fixture
+           COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/testdata/make_losses_fixture.py
+                   ${losses_fixture})
+  set_tests_properties(train_make_losses_fixture PROPERTIES FIXTURES_SETUP train_losses)
+endif()
+endoscale_test(NAME train_losses_test SRCS losses_test.cc
+               DEPS endoscale::train endoscale::io
+               FIXTURE train_losses
+               DEFINITIONS ENDOSCALE_LOSSES_FIXTURE="${CMAKE_CURRENT_BINARY_DIR}/losses_fixture")
