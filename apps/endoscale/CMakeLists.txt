@@ -1,6 +1,6 @@
 add_executable(endoscale main.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
-                         synth_command.cc eval_command.cc demo_command.cc)
-target_link_libraries(endoscale PRIVATE endoscale::pipeline endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
+                         synth_command.cc eval_command.cc train_command.cc demo_command.cc)
+target_link_libraries(endoscale PRIVATE endoscale::train endoscale::pipeline endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
                       endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
                       opencv_imgcodecs opencv_imgproc)
 target_compile_options(endoscale PRIVATE -Wall -Wextra)

@@ -25,5 +25,6 @@ Command SegmentCommand();
 Command DemoCommand();
 Command SynthCommand();
 Command EvalCommand();
+Command TrainCommand();
 
 }  // namespace endoscale::app

@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
       endoscale::app::PoseCommand(),  endoscale::app::SegmentCommand(),
       endoscale::app::DepthCommand(), endoscale::app::RunCommand(),
       endoscale::app::SynthCommand(), endoscale::app::EvalCommand(),
-      endoscale::app::DemoCommand()};
+      endoscale::app::TrainCommand(), endoscale::app::DemoCommand()};
   std::map<std::string, std::function<int()>> runners;
   for (const auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command.name, command.description);

@@ -11,8 +11,8 @@ endoscale_test(NAME perception_shaft_edges_test SRCS shaft_edges_test.cc
 
 # Segmentation back-ends behind one interface (links LibTorch for UNet11).
 endoscale_library(NAME segmentation
-  SRCS segmenter.cc unet11_network.cc
-  HDRS segmenter.h unet11_network.h
+  SRCS segmenter.cc unet11_network.cc lite_unet.cc
+  HDRS segmenter.h unet11_network.h lite_unet.h
   DEPS endoscale::perception endoscale::checkpoint opencv_core
   PRIVATE_DEPS opencv_imgproc)
 

@@ -10,6 +10,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/perception/color_segmenter.h"
+#include "endoscale/perception/lite_unet.h"
 #include "endoscale/perception/unet11_network.h"
 
 namespace endoscale {
@@ -22,11 +23,11 @@ SegmentationHead ParseSegmentationHead(const std::string& name) {
 }
 
 void SegmenterOptions::Check() const {
-  if (name != "color" && name != "unet11") {
-    throw InputError("--segmenter", "'" + name + "' is not a segmenter (color, unet11)");
+  if (name != "color" && name != "unet11" && name != "lite") {
+    throw InputError("--segmenter", "'" + name + "' is not a segmenter (color, unet11, lite)");
   }
-  if (name == "unet11" && weights.empty()) {
-    throw InputError("--weights", "the unet11 segmenter needs its checkpoint");
+  if (name != "color" && weights.empty()) {
+    throw InputError("--weights", "the " + name + " segmenter needs its weights");
   }
   if (threads < 0) throw InputError("--threads", "must be >= 0");
 }
@@ -101,6 +102,46 @@ class Unet11Segmenter final : public Segmenter {
   SegmenterOptions options_;
 };
 
+// The project's small U-Net (lite_unet.h), run at the size it was trained at.
+class LiteUnetSegmenter final : public Segmenter {
+ public:
+  explicit LiteUnetSegmenter(const SegmenterOptions& o)
+      : network_(LoadLiteUnet(o.weights)), options_(o) {
+    if (o.head != SegmentationHead::kParts || network_->classes() != 4) {
+      throw InputError(o.weights, "the lite segmenter has a 4-class parts head only (" +
+                                      std::to_string(network_->classes()) + " classes here)");
+    }
+  }
+
+  Segmentation Segment(const cv::Mat& bgr) const override {
+    CheckBgr(bgr);
+    const cv::Size size = network_->input_size();
+    cv::Mat resized;
+    cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
+    cv::Mat rgb;
+    cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
+    rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+    c10::InferenceMode guard;
+    const at::Tensor x =
+        at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
+            .permute({0, 3, 1, 2})
+            .contiguous();
+    const at::Tensor out = at::log_softmax(network_->forward(NormalizeImageNet(x)), 1)[0];
+    Segmentation seg;
+    const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();
+    seg.scores = cv::Mat(size, CV_32FC(4), hwc.data_ptr<float>()).clone();
+    const at::Tensor arg = out.argmax(0).to(at::kByte).contiguous();
+    cv::Mat labels = cv::Mat(size, CV_8U, arg.data_ptr<uint8_t>()).clone();
+    cv::resize(labels, seg.labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
+    return seg;
+  }
+  std::string Describe() const override { return "lite U-Net from " + options_.weights; }
+
+ private:
+  mutable LiteUnet network_;  // forward() is not const in LibTorch's module API
+  SegmenterOptions options_;
+};
+
 }  // namespace
 
 std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options) {
@@ -110,6 +151,7 @@ std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options) {
     throw InputError(options.weights, "segmenter weights not found");
   }
   at::set_num_threads(ResolveThreadCount(options.threads));
+  if (options.name == "lite") return std::make_unique<LiteUnetSegmenter>(options);
   return std::make_unique<Unet11Segmenter>(options);
 }
 

@@ -1,7 +1,8 @@
 #pragma once
 
 // Instrument segmentation behind one interface, chosen by name: "color" (no weights: a
-// colour-space classifier) or "unet11" (TernausNet-11 in LibTorch, from its checkpoints).
+// colour-space classifier), "unet11" (TernausNet-11 in LibTorch, from its checkpoints) or
+// "lite" (the project's small U-Net, lite_unet.h, trained by `endoscale train seg`).
 // Light header: no LibTorch include.
 
 #include <memory>
@@ -32,8 +33,8 @@ class Segmenter {
 };
 
 struct SegmenterOptions {
-  std::string name = "color";  // color | unet11
-  std::string weights;         // unet11: the checkpoint (.pt / .pth)
+  std::string name = "color";  // color | unet11 | lite
+  std::string weights;         // unet11: the checkpoint (.pt / .pth); lite: its weights file
   SegmentationHead head = SegmentationHead::kParts;
   int threads = 0;  // unet11 intra-op threads, 0 = all cores
   std::string device = "cpu";

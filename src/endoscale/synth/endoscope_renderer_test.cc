@@ -272,6 +272,19 @@ TEST(EndoscopeRenderer, InstrumentsEnterFromTheBordersWithTipsInView) {
   EXPECT_GE(shafts_at_border, instruments - 1);  // one may hide behind another
 }
 
+TEST(SynthSequence, AnySeedGivesAValidSequence) {
+  SynthSequenceOptions o;
+  o.width = 64;
+  o.height = 64;
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    const SynthSequence sequence(o, seed * 7919 + 13);
+    for (const SynthInstrument& s : sequence.State(0).instruments) {
+      EXPECT_NEAR(s.axis_direction_cam.norm(), 1, 1e-9);
+      EXPECT_GT(s.tip_cam.z(), 0) << "seed " << seed;
+    }
+  }
+}
+
 TEST(SynthSequenceOptions, NamesTheBadField) {
   SynthSequenceOptions o;
   o.width = 10;

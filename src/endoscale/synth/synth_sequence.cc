@@ -183,7 +183,10 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
           (world_from_cam0.linear() * (K_inv * px.homogeneous())).normalized();
       const Eigen::Vector3d origin = world_from_cam0.translation();
       const double wall = cavity_.DistanceToWall(origin, ray_world);
-      path.jaw_end_world = origin + std::max(35.0, wall - Uniform(rng, 3, 10)) * ray_world;
+      // A few mm off the wall, at least 35 mm away when the wall allows (never beyond it).
+      double jaw_distance = wall - Uniform(rng, 3, 10);
+      if (jaw_distance < 35) jaw_distance = std::min(35.0, 0.9 * wall);
+      path.jaw_end_world = origin + jaw_distance * ray_world;
       const Eigen::Vector3d axis_cam(std::cos(elevation) * toward_border.x(),
                                      std::cos(elevation) * toward_border.y(), -std::sin(elevation));
       const Eigen::Vector3d axis_world = world_from_cam0.linear() * axis_cam;

@@ -1,7 +1,8 @@
 endoscale_library(NAME train
-  SRCS losses.cc
-  HDRS losses.h
-  DEPS endoscale::core torch)
+  SRCS losses.cc seg_training.cc
+  HDRS losses.h seg_training.h
+  DEPS endoscale::core torch opencv_core
+  PRIVATE_DEPS endoscale::segmentation opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 
 if(ENDOSCALE_BUILD_TESTS)
   # Reference values from PyTorch (python3-torch), generated at test time (a few kB, 1 s).
@@ -15,3 +16,5 @@ endoscale_test(NAME train_losses_test SRCS losses_test.cc
                DEPS endoscale::train endoscale::io
                FIXTURE train_losses
                DEFINITIONS ENDOSCALE_LOSSES_FIXTURE="${CMAKE_CURRENT_BINARY_DIR}/losses_fixture")
+endoscale_test(NAME train_seg_training_test SRCS seg_training_test.cc
+               DEPS endoscale::train endoscale::segmentation endoscale::synth opencv_imgcodecs)

@@ -1,0 +1,52 @@
+#pragma once
+
+// A small U-Net for instrument part segmentation, the project's own default segmenter
+// (UNet11 is 20x larger and takes 1.7 s a frame on this 2-core machine; this one is meant to
+// run in tens of milliseconds and to be trained here, on synthetic data). LibTorch header:
+// include only where the network is built or trained.
+//
+//   encoder: 4 levels of two 3x3 conv + batch norm + ReLU blocks (16, 32, 64, 128 channels),
+//            2x2 max pooling between them, a 128-channel bottleneck at 1/16;
+//   decoder: bilinear 2x upsampling, concatenation with the encoder level, a two-conv block
+//            (64, 32, 16, 16 channels); a 1x1 head with `classes` outputs (logits).
+// Input: RGB in [0, 1] normalised with ImageNet's mean and std, sides multiples of 16.
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/batchnorm.h>
+#include <torch/nn/modules/container/sequential.h>
+#include <torch/nn/modules/conv.h>
+
+#include <opencv2/core/types.hpp>
+#include <string>
+
+namespace endoscale {
+
+struct LiteUnetImpl : torch::nn::Module {
+  explicit LiteUnetImpl(int classes = 4);
+  // x: (B, 3, H, W) normalised RGB; returns logits (B, classes, H, W).
+  at::Tensor forward(const at::Tensor& x);
+  int classes() const { return classes_; }
+  // The input size it was trained at (width, height), which inference resizes to.
+  cv::Size input_size() const;
+  void set_input_size(cv::Size size);
+
+ private:
+  int classes_;
+  torch::nn::Sequential enc1{nullptr}, enc2{nullptr}, enc3{nullptr}, enc4{nullptr},
+      bottleneck{nullptr};
+  torch::nn::Sequential dec4{nullptr}, dec3{nullptr}, dec2{nullptr}, dec1{nullptr};
+  torch::nn::Conv2d head{nullptr};
+};
+TORCH_MODULE(LiteUnet);
+
+// ImageNet normalisation of a (B, 3, H, W) RGB tensor in [0, 1].
+at::Tensor NormalizeImageNet(const at::Tensor& rgb01);
+
+// Saves the parameters and buffers (as float16 when `half`, halving the file) with LibTorch's
+// archive format; the class count is stored with them. Throws InputError if unwritable.
+void SaveLiteUnet(LiteUnet& net, const std::string& path, bool half);
+// Loads what SaveLiteUnet wrote (float32 in memory, eval mode). Throws InputError naming the
+// path for a missing or foreign file.
+LiteUnet LoadLiteUnet(const std::string& path);
+
+}  // namespace endoscale

@@ -1,0 +1,53 @@
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <opencv2/core/types.hpp>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace endoscale::train {
+
+// Training of the lite U-Net (perception/lite_unet.h) for the parts labels on a dataset in
+// `endoscale synth`'s layout (splits.json, <sequence>/NNNNNN.png and NNNNNN.mask.png).
+struct SegTrainingOptions {
+  std::string data_dir, out_dir;
+  int epochs = 10;
+  int batch = 4;
+  cv::Size size{320, 256};  // training (and inference) size, sides multiples of 16
+  double learning_rate = 1e-3;
+  int lr_step_epochs = 0;  // halve the learning rate every this many epochs (0: never)
+  int threads = 0;         // 0: all cores
+  uint64_t seed = 1;
+  int max_frames = 0;   // 0: every training frame; else the first N (quick runs)
+  bool resume = false;  // continue from out_dir/checkpoint.pt
+  void Check() const;   // throws InputError naming the option
+};
+
+struct SegEpochLog {
+  int epoch = 0;
+  double train_loss = 0, val_loss = 0;
+  std::array<double, 4> val_iou{};  // background, shaft, wrist, jaws
+  double val_miou = 0;              // mean over the four classes
+  double seconds = 0, samples_per_second = 0;
+};
+
+struct SegTrainingResult {
+  std::vector<SegEpochLog> epochs;  // this run's (after a resume: the new ones)
+  std::string weights;              // out_dir/lite_unet_parts.pt: the best epoch's, float16
+  int train_frames = 0, val_frames = 0;
+};
+
+// Adam on class-weighted cross-entropy (weights 1 / sqrt(class frequency) of the training
+// labels), with flips and colour augmentation (brightness, contrast, per-channel gain,
+// gamma) drawn from (seed, epoch), so that a run resumed at an epoch boundary continues
+// exactly as an uninterrupted one. Validates on the "val" split (the training frames when it
+// is empty) after each epoch: loss and per-class IoU. Writes out_dir/log.csv (one row per
+// epoch), out_dir/checkpoint.pt (model, optimiser, epoch) after every epoch and the best
+// epoch's weights. Progress to `log`. Throws InputError for bad options, a dataset without
+// frames or unreadable files.
+SegTrainingResult TrainSegmenter(const SegTrainingOptions& options, std::ostream& log,
+                                 bool progress_bar);
+
+}  // namespace endoscale::train
