@@ -65,3 +65,6 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfigVers
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/endoscaleConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/endoscale)
+
+# Shipped models (models/<name> with their model cards), found by the commands at run time.
+install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/endoscale/models OPTIONAL)

@@ -19,3 +19,6 @@ target_link_libraries(synth_bench PRIVATE endoscale::synth endoscale::io benchma
 
 add_executable(rendered_pose_table rendered_pose_table.cc)
 target_link_libraries(rendered_pose_table PRIVATE endoscale::eval)
+
+add_executable(segment_dataset_quality segment_dataset_quality.cc)
+target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation nlohmann_json::nlohmann_json opencv_imgcodecs)

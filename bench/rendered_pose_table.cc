@@ -2,7 +2,8 @@
 // from the true label masks, from the true tool / not-tool masks, and from the colour
 // segmenter's masks with the edges refined on the image, without and with lens distortion.
 //
-//   build/bench/rendered_pose_table [--sequences=N] [--frames=N]
+//   build/bench/rendered_pose_table [--sequences=N] [--frames=N] [--lite=WEIGHTS]
+// With --lite, also from the lite U-Net's part labels (edges refined on the image).
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -19,6 +20,10 @@ int main(int argc, char** argv) {
       base.num_sequences = std::atoi(argv[i] + 12);
     if (std::strncmp(argv[i], "--frames=", 9) == 0)
       base.frames_per_sequence = std::atoi(argv[i] + 9);
+    if (std::strncmp(argv[i], "--lite=", 7) == 0) {
+      base.segmenter.name = "lite";
+      base.segmenter.weights = argv[i] + 7;
+    }
   }
   std::vector<std::pair<std::string, PoseProtocolResult>> rows;
   for (bool distortion : {false, true}) {
@@ -32,6 +37,10 @@ int main(int argc, char** argv) {
     o.masks = RenderedMaskSource::kColorSegmenter;
     o.use_image = true;
     rows.emplace_back("colour segmenter + image" + suffix, RunRenderedPoseProtocol(o));
+    if (!base.segmenter.weights.empty()) {
+      o.masks = RenderedMaskSource::kSegmenter;
+      rows.emplace_back("lite U-Net + image" + suffix, RunRenderedPoseProtocol(o));
+    }
   }
   std::printf("%s", FormatPoseProtocolTable(rows).c_str());
   return 0;

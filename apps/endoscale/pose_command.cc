@@ -99,12 +99,14 @@ Command PoseCommand() {
         sub.add_option("--image", args->image_path,
                        "the frame: refines each edge on its intensity gradient");
         sub.add_option("--json", args->json_path, "write the record here (default: stdout)");
-        sub.add_option("--segmenter", args->segmenter.name, "without --mask: color or unet11")
-            ->check(CLI::IsMember({"color", "unet11"}));
-        sub.add_option("--seg-weights", args->segmenter.weights, "unet11 checkpoint");
+        sub.add_option("--segmenter", args->segmenter.name,
+                       "without --mask: color, unet11 or lite (default color)")
+            ->check(CLI::IsMember({"color", "unet11", "lite"}));
+        sub.add_option("--seg-weights", args->segmenter.weights,
+                       "unet11 checkpoint / lite weights");
         sub.add_option("--head", args->head, "unet11 head: binary, parts, instruments")
             ->check(CLI::IsMember({"binary", "parts", "instruments"}));
-        return [args]() { return RunPose(*args); };
+        return [args] { return RunPose(*args); };
       }};
 }
 

@@ -41,49 +41,53 @@ int RunRun(RunArgs& a) {
 }  // namespace
 
 Command RunCommand() {
-  return {"run", "metric depth (mm) for an image, a folder of images or a video",
-          [](CLI::App& sub) -> std::function<int()> {
-            auto a = std::make_shared<RunArgs>();
-            RunOptions& o = a->options;
-            sub.add_option("--input", o.input, "IMAGE, DIR or VIDEO")->required();
-            sub.add_option("--camera", o.camera_path, "calibration (OpenCV YAML/JSON, ROS)")
-                ->required();
-            sub.add_option("--output", o.output_dir, "output folder")->required();
-            sub.add_option("--radius-mm", o.frame.pose.radius_mm, "instrument shaft radius");
-            sub.add_option("--mask", o.mask,
-                           "instrument masks: FILE, or DIR with <stem>.png / "
-                           "<stem>.mask.png (else each frame is segmented)");
-            sub.add_option("--relative-depth", o.relative_depth,
-                           "relative maps from any network: FILE or DIR with <stem>.tiff / .npy "
-                           "/ 16-bit .png");
-            sub.add_option("--relative-kind", a->relative_kind, "what those maps hold")
-                ->check(CLI::IsMember({"disparity", "depth"}));
-            sub.add_option("--weights", o.weights,
-                           "built-in network (as `depth --weights`), when no --relative-depth");
-            sub.add_option("--size", a->size, "network input WxH (default 320x256)");
-            sub.add_option("--fuse-size", a->fuse_size, "high-resolution pass WxH (fusion)");
-            sub.add_option("--normalize", a->normalize, "network input normalisation")
-                ->check(CLI::IsMember({"monodepth2", "none"}));
-            sub.add_option("--precision", a->precision, "fp32 or bf16")
-                ->check(CLI::IsMember({"fp32", "bf16"}));
-            sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores");
-            sub.add_option("--device", o.model.device, "cpu, cuda, cuda:N");
-            sub.add_option("--scale-time-constant", o.tracker.time_constant_frames,
-                           "temporal smoothing of the scale, frames (0: each frame its own)");
-            sub.add_flag(
-                "--refine-edges", o.refine_edges_on_image,
-                "refine the shaft edges on the image gradient (always, for segmented masks)");
-            sub.add_option("--start", o.start, "first frame index");
-            sub.add_option("--end", o.end, "stop before this frame index");
-            sub.add_option("--every", o.every, "every n-th frame");
-            sub.add_flag("--ply", o.ply, "write <stem>.ply point clouds");
-            sub.add_option("--ply-stride", o.ply_stride, "every n-th pixel in the point cloud");
-            sub.add_option("--max-depth-mm", o.max_depth_mm, "depths beyond are unknown (0)");
-            sub.add_flag("--resume", o.resume, "skip frames whose outputs are complete");
-            sub.add_flag("--verbose", a->verbose, "a line per frame");
-            sub.add_flag("--quiet", a->quiet, "errors only");
-            return [a] { return RunRun(*a); };
-          }};
+  return {
+      "run", "metric depth (mm) for an image, a folder of images or a video",
+      [](CLI::App& sub) -> std::function<int()> {
+        auto a = std::make_shared<RunArgs>();
+        RunOptions& o = a->options;
+        sub.add_option("--input", o.input, "IMAGE, DIR or VIDEO")->required();
+        sub.add_option("--camera", o.camera_path, "calibration (OpenCV YAML/JSON, ROS)")
+            ->required();
+        sub.add_option("--output", o.output_dir, "output folder")->required();
+        sub.add_option("--radius-mm", o.frame.pose.radius_mm, "instrument shaft radius");
+        sub.add_option("--mask", o.mask,
+                       "instrument masks: FILE, or DIR with <stem>.png / "
+                       "<stem>.mask.png (else each frame is segmented)");
+        sub.add_option("--relative-depth", o.relative_depth,
+                       "relative maps from any network: FILE or DIR with <stem>.tiff / .npy "
+                       "/ 16-bit .png");
+        sub.add_option("--relative-kind", a->relative_kind, "what those maps hold")
+            ->check(CLI::IsMember({"disparity", "depth"}));
+        sub.add_option("--weights", o.weights,
+                       "built-in network (as `depth --weights`), when no --relative-depth");
+        sub.add_option("--segmenter", o.segmenter.name,
+                       "without --mask: color (default), unet11 or lite")
+            ->check(CLI::IsMember({"color", "unet11", "lite"}));
+        sub.add_option("--seg-weights", o.segmenter.weights, "unet11 checkpoint / lite weights");
+        sub.add_option("--size", a->size, "network input WxH (default 320x256)");
+        sub.add_option("--fuse-size", a->fuse_size, "high-resolution pass WxH (fusion)");
+        sub.add_option("--normalize", a->normalize, "network input normalisation")
+            ->check(CLI::IsMember({"monodepth2", "none"}));
+        sub.add_option("--precision", a->precision, "fp32 or bf16")
+            ->check(CLI::IsMember({"fp32", "bf16"}));
+        sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores");
+        sub.add_option("--device", o.model.device, "cpu, cuda, cuda:N");
+        sub.add_option("--scale-time-constant", o.tracker.time_constant_frames,
+                       "temporal smoothing of the scale, frames (0: each frame its own)");
+        sub.add_flag("--refine-edges", o.refine_edges_on_image,
+                     "refine the shaft edges on the image gradient (always, for segmented masks)");
+        sub.add_option("--start", o.start, "first frame index");
+        sub.add_option("--end", o.end, "stop before this frame index");
+        sub.add_option("--every", o.every, "every n-th frame");
+        sub.add_flag("--ply", o.ply, "write <stem>.ply point clouds");
+        sub.add_option("--ply-stride", o.ply_stride, "every n-th pixel in the point cloud");
+        sub.add_option("--max-depth-mm", o.max_depth_mm, "depths beyond are unknown (0)");
+        sub.add_flag("--resume", o.resume, "skip frames whose outputs are complete");
+        sub.add_flag("--verbose", a->verbose, "a line per frame");
+        sub.add_flag("--quiet", a->quiet, "errors only");
+        return [a] { return RunRun(*a); };
+      }};
 }
 
 }  // namespace endoscale::app

@@ -21,7 +21,8 @@ struct SegmentArgs {
 int RunSegment(SegmentArgs& a) {
   a.segmenter.head = ParseSegmentationHead(a.head);
   if (!a.scores.empty() && a.segmenter.name == "color") {
-    throw InputError("--scores", "the colour segmenter has no scores (use --segmenter unet11)");
+    throw InputError("--scores",
+                     "the colour segmenter has no scores (use --segmenter unet11 or lite)");
   }
   const auto segmenter = MakeSegmenter(a.segmenter);
   const cv::Mat image = ReadImageFile(a.input, cv::IMREAD_COLOR);
@@ -45,9 +46,11 @@ Command SegmentCommand() {
             auto a = std::make_shared<SegmentArgs>();
             sub.add_option("--input", a->input, "the image")->required();
             sub.add_option("--output", a->output, "the mask PNG (DESIGN.md labels)")->required();
-            sub.add_option("--segmenter", a->segmenter.name, "color (default) or unet11")
-                ->check(CLI::IsMember({"color", "unet11"}));
-            sub.add_option("--weights", a->segmenter.weights, "unet11: TernausNet checkpoint");
+            sub.add_option("--segmenter", a->segmenter.name, "color (default), unet11 or lite")
+                ->check(CLI::IsMember({"color", "unet11", "lite"}));
+            sub.add_option(
+                "--weights", a->segmenter.weights,
+                "unet11: TernausNet checkpoint; lite: weights (default: the shipped model)");
             sub.add_option("--head", a->head, "unet11 head")
                 ->check(CLI::IsMember({"binary", "parts", "instruments"}));
             sub.add_option("--scores", a->scores,

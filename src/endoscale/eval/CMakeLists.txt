@@ -1,7 +1,7 @@
 endoscale_library(NAME eval
   SRCS depth_metrics.cc depth_evaluation.cc pose_errors.cc pose_protocol.cc
   HDRS depth_metrics.h depth_evaluation.h pose_errors.h pose_protocol.h
-  DEPS endoscale::core endoscale::pipeline endoscale::perception endoscale::synth Eigen3::Eigen
+  DEPS endoscale::core endoscale::pipeline endoscale::perception endoscale::segmentation endoscale::synth Eigen3::Eigen
   PRIVATE_DEPS opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)
 
 endoscale_test(NAME eval_depth_metrics_test SRCS depth_metrics_test.cc DEPS endoscale::eval opencv_core)

@@ -126,6 +126,8 @@ void RenderedPoseProtocolOptions::Check() const {
 PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& options) {
   options.Check();
   ProtocolAccumulator accumulator;
+  std::unique_ptr<Segmenter> segmenter;
+  if (options.masks == RenderedMaskSource::kSegmenter) segmenter = MakeSegmenter(options.segmenter);
   for (int s = 0; s < options.num_sequences; ++s) {
     const SynthSequence sequence(options.sequence, options.seed * 1000003 + s);
     const EndoscopeRenderer renderer(sequence);
@@ -140,6 +142,9 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
           break;
         case RenderedMaskSource::kTrueBinary:
           mask = (frame.labels > 0) / 255;
+          break;
+        case RenderedMaskSource::kSegmenter:
+          mask = segmenter->Segment(frame.image).labels;
           break;
         case RenderedMaskSource::kColorSegmenter:
           mask = SegmentInstrumentsByColor(frame.image, options.color) / 255;

@@ -7,6 +7,7 @@
 
 #include "endoscale/eval/pose_errors.h"
 #include "endoscale/perception/color_segmenter.h"
+#include "endoscale/perception/segmenter.h"
 #include "endoscale/pipeline/instrument_pose.h"
 #include "endoscale/synth/analytic_scene.h"
 #include "endoscale/synth/synth_sequence.h"
@@ -45,9 +46,10 @@ PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options);
 // The same protocol on the Embree renderer's sequences (synth_sequence.h): `frames_per_sequence`
 // frames `frame_step` apart of each of `num_sequences` seeded sequences, every instrument of a
 // frame matched with the solved estimate nearest its tip. The masks are the true labels, the
-// true tool / not-tool mask, or the colour segmenter's on the rendered image; with use_image
+// true tool / not-tool mask, the colour segmenter's on the rendered image, or those of
+// `segmenter` (MakeSegmenter: a network's part labels); with use_image
 // the edges are refined on the image. solve times include the colour segmenter.
-enum class RenderedMaskSource { kTrueLabels, kTrueBinary, kColorSegmenter };
+enum class RenderedMaskSource { kTrueLabels, kTrueBinary, kColorSegmenter, kSegmenter };
 struct RenderedPoseProtocolOptions {
   int num_sequences = 10;
   int frames_per_sequence = 3;
@@ -57,6 +59,7 @@ struct RenderedPoseProtocolOptions {
   InstrumentPoseOptions pose;
   RenderedMaskSource masks = RenderedMaskSource::kTrueLabels;
   ColorSegmenterOptions color;
+  SegmenterOptions segmenter;  // kSegmenter: e.g. the lite U-Net's part labels
   bool use_image = false;
   void Check() const;
 };

@@ -4,6 +4,7 @@
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
 
@@ -26,7 +27,7 @@ void SegmenterOptions::Check() const {
   if (name != "color" && name != "unet11" && name != "lite") {
     throw InputError("--segmenter", "'" + name + "' is not a segmenter (color, unet11, lite)");
   }
-  if (name != "color" && weights.empty()) {
+  if (name == "unet11" && weights.empty()) {
     throw InputError("--weights", "the " + name + " segmenter needs its weights");
   }
   if (threads < 0) throw InputError("--threads", "must be >= 0");
@@ -144,15 +145,35 @@ class LiteUnetSegmenter final : public Segmenter {
 
 }  // namespace
 
-std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options) {
-  options.Check();
-  if (options.name == "color") return std::make_unique<ColorSegmenter>();
+std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& requested) {
+  requested.Check();
+  if (requested.name == "color") return std::make_unique<ColorSegmenter>();
+  SegmenterOptions options = requested;
+  if (options.name == "lite" && options.weights.empty()) {
+    options.weights = ShippedSegmenterWeights();
+    if (options.weights.empty()) {
+      throw InputError("--segmenter lite",
+                       "no --weights given and no shipped model found (models/lite_unet_parts.pt)");
+    }
+  }
   if (!std::filesystem::exists(options.weights)) {
     throw InputError(options.weights, "segmenter weights not found");
   }
   at::set_num_threads(ResolveThreadCount(options.threads));
   if (options.name == "lite") return std::make_unique<LiteUnetSegmenter>(options);
   return std::make_unique<Unet11Segmenter>(options);
+}
+
+std::string ShippedSegmenterWeights() {
+  const char* file = "lite_unet_parts.pt";
+  std::vector<std::filesystem::path> dirs;
+  if (const char* env = std::getenv("ENDOSCALE_MODELS_DIR")) dirs.emplace_back(env);
+  dirs.emplace_back(ENDOSCALE_INSTALLED_MODELS_DIR);
+  dirs.emplace_back(ENDOSCALE_SOURCE_MODELS_DIR);
+  for (const auto& dir : dirs) {
+    if (std::filesystem::exists(dir / file)) return (dir / file).string();
+  }
+  return {};
 }
 
 }  // namespace endoscale

@@ -34,16 +34,22 @@ class Segmenter {
 
 struct SegmenterOptions {
   std::string name = "color";  // color | unet11 | lite
-  std::string weights;         // unet11: the checkpoint (.pt / .pth); lite: its weights file
+  std::string weights;  // unet11: the checkpoint (.pt / .pth); lite: weights (default: shipped)
   SegmentationHead head = SegmentationHead::kParts;
   int threads = 0;  // unet11 intra-op threads, 0 = all cores
   std::string device = "cpu";
   void Check() const;  // throws InputError naming the option
 };
 
-// Throws InputError for an unknown name, missing weights, or weights that do not load.
+// Throws InputError for an unknown name, missing weights (lite: and no shipped model), or
+// weights that do not load.
 std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& options);
 
 SegmentationHead ParseSegmentationHead(const std::string& name);  // binary | parts | instruments
+
+// The shipped lite U-Net weights (models/lite_unet_parts.pt): looked for in $ENDOSCALE_MODELS_DIR,
+// then the installed share/endoscale/models, then the source tree's models/. Empty when none
+// is found. MakeSegmenter uses them for "lite" without weights.
+std::string ShippedSegmenterWeights();
 
 }  // namespace endoscale

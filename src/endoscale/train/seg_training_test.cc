@@ -15,10 +15,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A tiny rendered dataset, made once for the tests of this file.
+// A tiny rendered dataset, made once per test process: CTest runs the tests of this file as
+// separate processes, perhaps at the same time, so each gets its own folder.
 const std::string& TinyDataset() {
   static const std::string dir = [] {
-    const fs::path d = fs::temp_directory_path() / "endoscale_seg_training_test_data";
+    const fs::path d =
+        fs::temp_directory_path() /
+        ("endoscale_seg_training_test_data_" +
+         std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(d);
     SynthDatasetOptions o;
     o.out_dir = d.string();

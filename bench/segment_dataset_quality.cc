@@ -1,0 +1,87 @@
+// Segmentation quality over a split of a dataset in `endoscale synth`'s layout: for the colour
+// segmenter and (with --lite W) the lite U-Net, the instrument-vs-tissue IoU and, for the
+// lite U-Net, the IoU of each part class, summed over the split's frames; and the time per
+// frame. Development tool for the model card and docs/results.md.
+//
+//   build/bench/segment_dataset_quality DATASET [--split test] [--lite WEIGHTS]
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "endoscale/perception/segmenter.h"
+
+int main(int argc, char** argv) {
+  using namespace endoscale;
+  namespace fs = std::filesystem;
+  if (argc < 2) {
+    std::fprintf(stderr,
+                 "usage: segment_dataset_quality DATASET [--split test] [--lite WEIGHTS]\n");
+    return 2;
+  }
+  const std::string data = argv[1];
+  std::string split = "test", lite;
+  for (int i = 2; i + 1 < argc; ++i) {
+    if (!std::strcmp(argv[i], "--split"))
+      split = argv[++i];
+    else if (!std::strcmp(argv[i], "--lite"))
+      lite = argv[++i];
+  }
+  std::ifstream in(fs::path(data) / "splits.json");
+  const nlohmann::json splits = nlohmann::json::parse(in);
+  std::vector<std::pair<std::string, std::unique_ptr<Segmenter>>> segmenters;
+  segmenters.emplace_back("color", MakeSegmenter({}));
+  if (!lite.empty()) {
+    SegmenterOptions o;
+    o.name = "lite";
+    o.weights = lite;
+    segmenters.emplace_back("lite", MakeSegmenter(o));
+  }
+  for (auto& [name, segmenter] : segmenters) {
+    double tool_i = 0, tool_u = 0, ms = 0;
+    double part_i[4] = {0, 0, 0, 0}, part_u[4] = {0, 0, 0, 0};
+    int frames = 0;
+    for (const auto& sequence : splits[split]) {
+      const fs::path dir = fs::path(data) / sequence.get<std::string>();
+      std::vector<fs::path> images;
+      for (const auto& e : fs::directory_iterator(dir)) {
+        const std::string f = e.path().filename().string();
+        if (f.size() == 10 && f.substr(6) == ".png") images.push_back(e.path());
+      }
+      std::sort(images.begin(), images.end());
+      for (const fs::path& p : images) {
+        const cv::Mat image = cv::imread(p.string());
+        const cv::Mat truth = cv::imread(p.string().substr(0, p.string().size() - 4) + ".mask.png",
+                                         cv::IMREAD_UNCHANGED);
+        const auto start = std::chrono::steady_clock::now();
+        const Segmentation seg = segmenter->Segment(image);
+        ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                  .count();
+        const cv::Mat predicted_tool = seg.labels > 0, true_tool = truth > 0;
+        tool_i += cv::countNonZero(predicted_tool & true_tool);
+        tool_u += cv::countNonZero(predicted_tool | true_tool);
+        if (name != "color") {
+          for (int c = 0; c < 4; ++c) {
+            part_i[c] += cv::countNonZero((seg.labels == c) & (truth == c));
+            part_u[c] += cv::countNonZero((seg.labels == c) | (truth == c));
+          }
+        }
+        ++frames;
+      }
+    }
+    std::printf("%-6s %d frames of '%s': instrument IoU %.3f", name.c_str(), frames, split.c_str(),
+                tool_i / tool_u);
+    if (name != "color") {
+      std::printf(", parts IoU background %.3f shaft %.3f wrist %.3f jaws %.3f",
+                  part_i[0] / part_u[0], part_i[1] / part_u[1], part_i[2] / part_u[2],
+                  part_i[3] / part_u[3]);
+    }
+    std::printf(", %.1f ms/frame\n", ms / frames);
+  }
+  return 0;
+}
