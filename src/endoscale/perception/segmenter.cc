@@ -41,6 +41,19 @@ void CheckBgr(const cv::Mat& bgr) {
   }
 }
 
+// The BGR image resized to `size` as an RGB tensor (1, 3, H, W) in [0, 1].
+at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size) {
+  cv::Mat resized = bgr;
+  if (size != bgr.size()) cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
+  cv::Mat rgb;
+  cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
+  rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+  // contiguous() copies out of rgb's buffer, which dies here.
+  return at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
+      .permute({0, 3, 1, 2})
+      .contiguous();
+}
+
 class ColorSegmenter final : public Segmenter {
  public:
   Segmentation Segment(const cv::Mat& bgr) const override {
@@ -69,17 +82,8 @@ class Unet11Segmenter final : public Segmenter {
     // The network takes sides that are multiples of 32: the image is resized to the nearest.
     const auto round32 = [](int v) { return std::max(32, (v + 16) / 32 * 32); };
     const cv::Size size(round32(bgr.cols), round32(bgr.rows));
-    cv::Mat resized = bgr;
-    if (size != bgr.size()) cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
-    cv::Mat rgb;
-    cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
-    rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
     c10::InferenceMode guard;
-    const at::Tensor x =
-        at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
-            .permute({0, 3, 1, 2})
-            .contiguous();
-    const at::Tensor out = network_.Forward(x)[0];  // classes x H x W
+    const at::Tensor out = network_.Forward(RgbTensor(bgr, size))[0];  // classes x H x W
     const int classes = static_cast<int>(out.size(0));
     Segmentation seg;
     // Scores as an H x W x classes Mat, written as (classes, H, W) by WriteNpy.
@@ -117,17 +121,9 @@ class LiteUnetSegmenter final : public Segmenter {
   Segmentation Segment(const cv::Mat& bgr) const override {
     CheckBgr(bgr);
     const cv::Size size = network_->input_size();
-    cv::Mat resized;
-    cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
-    cv::Mat rgb;
-    cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
-    rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
     c10::InferenceMode guard;
-    const at::Tensor x =
-        at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
-            .permute({0, 3, 1, 2})
-            .contiguous();
-    const at::Tensor out = at::log_softmax(network_->forward(NormalizeImageNet(x)), 1)[0];
+    const at::Tensor out =
+        at::log_softmax(network_->forward(NormalizeImageNet(RgbTensor(bgr, size))), 1)[0];
     Segmentation seg;
     const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();
     seg.scores = cv::Mat(size, CV_32FC(4), hwc.data_ptr<float>()).clone();
