@@ -29,7 +29,7 @@ e = json.load(open(sys.argv[1]))
 assert e["metric"]["frames"] == 4, e
 # Loose bounds: the relative depth is ideal, but the scale comes from the colour segmenter's
 # binary mask, whose tip lands at the clevis or the jaws, not the shaft's end (see
-# docs/results.md); over seeds 1, 2, 3, 5: metric Abs Rel 0.005-0.12, axis angle 0.7-4.3 deg.
+# docs/results.md, where other seeds do worse: seed 5, metric Abs Rel 0.28).
 assert e["median_scaled"]["abs_rel"] < 0.05, e["median_scaled"]
 assert e["metric"]["abs_rel"] < 0.15, e["metric"]
 assert e["pose"]["instruments"] == 4 and e["pose"]["angle"] < 10, e["pose"]
