@@ -16,6 +16,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "endoscale/core/timing.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/pipeline/frame_outputs.h"
 #include "endoscale/pipeline/metric_depth.h"
@@ -25,10 +26,6 @@ namespace {
 
 using namespace endoscale;
 using Clock = std::chrono::steady_clock;
-
-double MsSince(Clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
-}
 
 double ResidentMb() {
   std::ifstream statm("/proc/self/statm");

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "endoscale/core/timing.h"
 #include "endoscale/perception/segmenter.h"
 
 int main(int argc, char** argv) {
@@ -60,8 +61,7 @@ int main(int argc, char** argv) {
                                          cv::IMREAD_UNCHANGED);
         const auto start = std::chrono::steady_clock::now();
         const Segmentation seg = segmenter->Segment(image);
-        ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                  .count();
+        ms += MsSince(start);
         const cv::Mat predicted_tool = seg.labels > 0, true_tool = truth > 0;
         tool_i += cv::countNonZero(predicted_tool & true_tool);
         tool_u += cv::countNonZero(predicted_tool | true_tool);

@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 #include "endoscale/perception/segmenter.h"
 #include "endoscale/pipeline/instrument_pose.h"
@@ -64,8 +65,7 @@ int RunPose(const PoseArgs& args) {
 
   const auto start = std::chrono::steady_clock::now();
   const PoseEstimate estimate = EstimateInstrumentPoses(mask, camera, image, options);
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const double ms = MsSince(start);
   const nlohmann::json record = PoseRecordJson(
       std::filesystem::path(args.mask_path.empty() ? args.image_path : args.mask_path)
           .filename()

@@ -5,6 +5,7 @@
 
 #include "commands.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/perception/segmenter.h"
@@ -28,8 +29,7 @@ int RunSegment(SegmentArgs& a) {
   const cv::Mat image = ReadImageFile(a.input, cv::IMREAD_COLOR);
   const auto start = std::chrono::steady_clock::now();
   const Segmentation seg = segmenter->Segment(image);
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const double ms = MsSince(start);
   WriteImageAtomic(a.output, seg.labels);
   if (!a.scores.empty()) WriteNpy(a.scores, seg.scores);
   std::cerr << segmenter->Describe() << ": " << cv::countNonZero(seg.labels)

@@ -1,6 +1,6 @@
 endoscale_library(NAME core
   SRCS status.cc errors.cc statistics.cc threads.cc progress.cc camera.cc calibration_io.cc
-  HDRS status.h errors.h statistics.h threads.h progress.h camera.h calibration_io.h
+  HDRS status.h errors.h statistics.h threads.h progress.h timing.h camera.h calibration_io.h
   DEPS Eigen3::Eigen tl::expected opencv_core
   PRIVATE_DEPS opencv_calib3d)
 

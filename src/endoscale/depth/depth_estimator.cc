@@ -5,14 +5,10 @@
 #include <regex>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/timing.h"
 
 namespace endoscale {
 namespace {
-
-double MsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
-}
 
 cv::Mat ResizedTo(const cv::Mat& m, cv::Size size) {
   if (m.size() == size) return m;

@@ -7,6 +7,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
+#include "endoscale/core/timing.h"
 #include "endoscale/synth/endoscope_renderer.h"
 
 namespace endoscale {
@@ -85,11 +86,6 @@ class ProtocolAccumulator {
   double total_ms_ = 0;
   int frames_ = 0;
 };
-
-double MsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
-}
 
 }  // namespace
 

@@ -17,6 +17,7 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
+#include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/ply.h"
 #include "endoscale/io/relative_map.h"
@@ -28,10 +29,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
-double MsSince(Clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
-}
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() &&

@@ -9,6 +9,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 
 namespace endoscale {
@@ -20,11 +21,6 @@ std::string SequenceName(int index) {
   std::ostringstream name;
   name << "seq_" << std::setw(3) << std::setfill('0') << index;
   return name.str();
-}
-
-double MsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
 }
 
 }  // namespace
