@@ -21,4 +21,4 @@ add_executable(rendered_pose_table rendered_pose_table.cc)
 target_link_libraries(rendered_pose_table PRIVATE endoscale::eval)
 
 add_executable(segment_dataset_quality segment_dataset_quality.cc)
-target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation nlohmann_json::nlohmann_json opencv_imgcodecs)
+target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation endoscale::synth opencv_imgcodecs)

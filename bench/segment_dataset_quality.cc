@@ -8,14 +8,13 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
 #include "endoscale/core/timing.h"
 #include "endoscale/perception/segmenter.h"
+#include "endoscale/synth/synth_dataset.h"
 
 int main(int argc, char** argv) {
   using namespace endoscale;
@@ -33,8 +32,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--lite"))
       lite = argv[++i];
   }
-  std::ifstream in(fs::path(data) / "splits.json");
-  const nlohmann::json splits = nlohmann::json::parse(in);
+  const std::vector<std::string> sequences = ReadSplit(data, split);
   std::vector<std::pair<std::string, std::unique_ptr<Segmenter>>> segmenters;
   segmenters.emplace_back("color", MakeSegmenter({}));
   if (!lite.empty()) {
@@ -47,18 +45,12 @@ int main(int argc, char** argv) {
     double tool_i = 0, tool_u = 0, ms = 0;
     double part_i[4] = {0, 0, 0, 0}, part_u[4] = {0, 0, 0, 0};
     int frames = 0;
-    for (const auto& sequence : splits[split]) {
-      const fs::path dir = fs::path(data) / sequence.get<std::string>();
-      std::vector<fs::path> images;
-      for (const auto& e : fs::directory_iterator(dir)) {
-        const std::string f = e.path().filename().string();
-        if (f.size() == 10 && f.substr(6) == ".png") images.push_back(e.path());
-      }
-      std::sort(images.begin(), images.end());
-      for (const fs::path& p : images) {
-        const cv::Mat image = cv::imread(p.string());
-        const cv::Mat truth = cv::imread(p.string().substr(0, p.string().size() - 4) + ".mask.png",
-                                         cv::IMREAD_UNCHANGED);
+    for (const std::string& sequence : sequences) {
+      const fs::path dir = fs::path(data) / sequence;
+      for (const std::string& stem : SequenceFrameStems(dir.string())) {
+        const cv::Mat image = cv::imread((dir / (stem + ".png")).string());
+        const cv::Mat truth =
+            cv::imread((dir / (stem + ".mask.png")).string(), cv::IMREAD_UNCHANGED);
         const auto start = std::chrono::steady_clock::now();
         const Segmentation seg = segmenter->Segment(image);
         ms += MsSince(start);

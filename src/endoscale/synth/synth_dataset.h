@@ -57,4 +57,13 @@ std::string FrameTruthJson(const SynthFrameState& state);
 // The frame file stem: 6 digits, zero-padded ("000042").
 std::string FrameStem(int frame);
 
+// Readers of the layout, for the commands that consume a dataset.
+// The sequence names of `split` ("train", "val", "test") in dataset_dir/splits.json; empty
+// when the split is absent. Throws InputError naming the file when it is missing or not JSON.
+std::vector<std::string> ReadSplit(const std::string& dataset_dir, const std::string& split);
+// The frame stems of a sequence folder (its NNNNNN.png images), sorted: "000000", "000001",
+// ...; a stem's files are <folder>/<stem>.png, .mask.png, .depth.tiff, ... Throws InputError
+// when the folder does not exist.
+std::vector<std::string> SequenceFrameStems(const std::string& sequence_dir);
+
 }  // namespace endoscale

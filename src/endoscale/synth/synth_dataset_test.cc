@@ -72,6 +72,10 @@ TEST(WriteSynthDataset, WritesTheLayoutTheOtherCommandsRead) {
                   1e-12);
     }
   }
+  EXPECT_EQ(ReadSplit(out.string(), "test"), splits["test"].get<std::vector<std::string>>());
+  EXPECT_TRUE(ReadSplit(out.string(), "no_such_split").empty());
+  EXPECT_EQ(SequenceFrameStems(seq.string()), (std::vector<std::string>{"000000", "000001"}));
+  EXPECT_THROW(SequenceFrameStems((out / "missing").string()), InputError);
   ASSERT_EQ(record["world_from_cam"].size(), 16u);
   EXPECT_EQ(record["world_from_cam"][15].get<double>(), 1.0);
   fs::remove_all(out);

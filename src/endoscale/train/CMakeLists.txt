@@ -2,7 +2,7 @@ endoscale_library(NAME train
   SRCS losses.cc seg_training.cc
   HDRS losses.h seg_training.h
   DEPS endoscale::core torch opencv_core
-  PRIVATE_DEPS endoscale::segmentation opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS endoscale::segmentation endoscale::synth opencv_imgcodecs opencv_imgproc)
 
 if(ENDOSCALE_BUILD_TESTS)
   # Reference values from PyTorch (python3-torch), generated at test time (a few kB, 1 s).

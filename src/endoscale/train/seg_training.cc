@@ -8,7 +8,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <numeric>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -18,6 +17,7 @@
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/perception/lite_unet.h"
+#include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale::train {
 namespace {
@@ -30,42 +30,18 @@ struct Frames {
   std::vector<cv::Mat> labels;  // CV_8U 0..3 at the training size
 };
 
-std::vector<std::string> SplitSequences(const std::string& data_dir, const std::string& split) {
-  const fs::path path = fs::path(data_dir) / "splits.json";
-  std::ifstream in(path);
-  if (!in) throw InputError(path.string(), "not found (expected endoscale synth's dataset layout)");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    throw InputError(path.string(), std::string("not valid JSON: ") + e.what());
-  }
-  std::vector<std::string> out;
-  if (j.contains(split)) {
-    for (const auto& s : j[split]) out.push_back(s.get<std::string>());
-  }
-  return out;
-}
-
 Frames LoadFrames(const std::string& data_dir, const std::vector<std::string>& sequences,
                   cv::Size size, int max_frames) {
   Frames frames;
   for (const std::string& sequence : sequences) {
-    std::vector<fs::path> images;
     const fs::path dir = fs::path(data_dir) / sequence;
-    if (!fs::is_directory(dir)) throw InputError(dir.string(), "sequence folder not found");
-    for (const auto& e : fs::directory_iterator(dir)) {
-      const std::string name = e.path().filename().string();
-      if (name.size() == 10 && name.substr(6) == ".png") images.push_back(e.path());  // NNNNNN.png
-    }
-    std::sort(images.begin(), images.end());
-    for (const fs::path& image_path : images) {
+    for (const std::string& stem : SequenceFrameStems(dir.string())) {
       if (max_frames > 0 && static_cast<int>(frames.images.size()) >= max_frames) return frames;
-      const std::string mask_path =
-          image_path.string().substr(0, image_path.string().size() - 4) + ".mask.png";
-      cv::Mat image = cv::imread(image_path.string(), cv::IMREAD_COLOR);
+      const std::string image_path = (dir / (stem + ".png")).string();
+      const std::string mask_path = (dir / (stem + ".mask.png")).string();
+      cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR);
       cv::Mat labels = cv::imread(mask_path, cv::IMREAD_UNCHANGED);
-      if (image.empty()) throw InputError(image_path.string(), "cannot read the image");
+      if (image.empty()) throw InputError(image_path, "cannot read the image");
       if (labels.empty() || labels.type() != CV_8U)
         throw InputError(mask_path, "cannot read the label mask");
       cv::resize(image, image, size, 0, 0, cv::INTER_AREA);
@@ -195,11 +171,10 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
                                  bool progress_bar) {
   o.Check();
   at::set_num_threads(ResolveThreadCount(o.threads));
-  const Frames train =
-      LoadFrames(o.data_dir, SplitSequences(o.data_dir, "train"), o.size, o.max_frames);
+  const Frames train = LoadFrames(o.data_dir, ReadSplit(o.data_dir, "train"), o.size, o.max_frames);
   if (train.images.empty())
     throw InputError(o.data_dir, "no training frames (splits.json 'train')");
-  std::vector<std::string> val_sequences = SplitSequences(o.data_dir, "val");
+  std::vector<std::string> val_sequences = ReadSplit(o.data_dir, "val");
   const Frames val =
       val_sequences.empty() ? train : LoadFrames(o.data_dir, val_sequences, o.size, 0);
   SegTrainingResult result;
