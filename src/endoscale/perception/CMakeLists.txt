@@ -1,6 +1,6 @@
 endoscale_library(NAME perception
-  SRCS instrument_mask.cc shaft_edges.cc edge_refine.cc color_segmenter.cc
-  HDRS instrument_mask.h shaft_edges.h edge_refine.h color_segmenter.h
+  SRCS instrument_mask.cc shaft_edges.cc edge_refine.cc color_segmenter.cc components.cc
+  HDRS instrument_mask.h shaft_edges.h edge_refine.h color_segmenter.h components.h
   DEPS endoscale::core endoscale::geometry opencv_core
   PRIVATE_DEPS opencv_imgproc)
 

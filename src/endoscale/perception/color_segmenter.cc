@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/perception/components.h"
 
 namespace endoscale {
 
@@ -64,27 +65,10 @@ void FillHoles(cv::Mat& mask) {
 }
 
 void RemoveSmallComponents(cv::Mat& mask, int min_area) {
-  // connectedComponentsWithStats costs several times the labelling: areas are counted here.
   cv::Mat labels;
   const int n = cv::connectedComponents(mask, labels, 8, CV_32S);
-  // Counted by runs of one label: incrementing area[l[u]] pixel by pixel chains every
-  // increment on the one before (the same counter, through memory) and was a third of the
-  // segmenter's time.
-  std::vector<int> area(n, 0);
+  const std::vector<int> area = ComponentAreas(labels, n);
   const int rows = labels.rows, cols = labels.cols;  // locals: byte stores would reload them
-  for (int v = 0; v < rows; ++v) {
-    const int* l = labels.ptr<int>(v);
-    int run_label = l[0], run = 0;
-    for (int u = 0; u < cols; ++u) {
-      if (l[u] != run_label) {
-        area[run_label] += run;
-        run_label = l[u];
-        run = 0;
-      }
-      ++run;
-    }
-    area[run_label] += run;
-  }
   std::vector<uint8_t> keep(n, 0);
   for (int c = 1; c < n; ++c) keep[c] = area[c] >= min_area;
   for (int v = 0; v < rows; ++v) {

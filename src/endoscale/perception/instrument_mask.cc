@@ -10,6 +10,7 @@
 #include <set>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/perception/components.h"
 
 namespace endoscale {
 
@@ -83,11 +84,7 @@ std::vector<InstrumentMask> SplitTouchingInstruments(const InstrumentMask& regio
                                                      int min_shaft_area) {
   cv::Mat shaft_components;
   const int n = cv::connectedComponents(region.shaft, shaft_components, 8, CV_32S);
-  std::vector<int> area(n, 0);
-  for (int v = 0; v < shaft_components.rows; ++v) {
-    const int* row = shaft_components.ptr<int>(v);
-    for (int u = 0; u < shaft_components.cols; ++u) ++area[row[u]];
-  }
+  const std::vector<int> area = ComponentAreas(shaft_components, n);
   std::vector<int> large;
   for (int c = 1; c < n; ++c) {
     if (area[c] >= min_shaft_area) large.push_back(c);

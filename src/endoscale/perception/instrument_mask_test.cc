@@ -6,6 +6,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/perception/components.h"
+#include "endoscale/perception/components.h"
 
 namespace endoscale {
 namespace {
@@ -51,6 +53,19 @@ TEST(SplitInstruments, ComponentsLargestFirstSmallOnesDropped) {
   EXPECT_EQ(parts[1].shaft_area, 320);
   EXPECT_EQ(SplitInstruments({labels, MaskKind::kPartLabels}, 50, 1).size(), 1u);
   EXPECT_TRUE(SplitInstruments({cv::Mat::zeros(10, 10, CV_8U), MaskKind::kBinary}, 1, 3).empty());
+}
+
+TEST(ComponentAreas, CountsEveryLabelAcrossRuns) {
+  cv::Mat mask = cv::Mat::zeros(20, 30, CV_8U);
+  mask(cv::Rect(2, 2, 5, 4)) = 255;    // 20 px
+  mask(cv::Rect(20, 10, 7, 9)) = 255;  // 63 px
+  cv::Mat labels;
+  const int n = cv::connectedComponents(mask, labels, 8, CV_32S);
+  const std::vector<int> area = ComponentAreas(labels, n);
+  ASSERT_EQ(area.size(), 3u);
+  EXPECT_EQ(area[0], 600 - 83);
+  EXPECT_EQ(std::min(area[1], area[2]), 20);
+  EXPECT_EQ(std::max(area[1], area[2]), 63);
 }
 
 TEST(SplitInstruments, ToolsWhoseWristsTouchAreSplitByTheirShafts) {
