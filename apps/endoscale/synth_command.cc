@@ -1,7 +1,9 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <iostream>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -61,16 +63,18 @@ cv::Mat ColorizeLabels(const cv::Mat& labels) {
   return out;
 }
 
-// One row per sequence (its first frame): image | depth | labels, at half size.
+// One row per sequence (its first frame, read back from the dataset just written): image |
+// depth | labels, at half size.
 void WriteContactSheet(const SynthDatasetOptions& o, const std::string& path) {
   std::vector<cv::Mat> rows;
   const int count = std::min(o.sequences, 6);
   for (int s = 0; s < count; ++s) {
-    const SynthSequence sequence(o.sequence, SequenceSeed(o.seed, s));
-    const EndoscopeRenderer renderer(sequence, o.render);
-    const RenderedFrame frame = renderer.Render(0);
-    std::vector<cv::Mat> tiles = {frame.image, ColorizeDepth(frame.depth_mm),
-                                  ColorizeLabels(frame.labels)};
+    const std::string stem =
+        (std::filesystem::path(o.out_dir) / SequenceName(s) / FrameStem(0)).string();
+    std::vector<cv::Mat> tiles = {
+        ReadImageFile(stem + ".png", cv::IMREAD_COLOR),
+        ColorizeDepth(ReadImageFile(stem + ".depth.tiff", cv::IMREAD_UNCHANGED)),
+        ColorizeLabels(ReadImageFile(stem + ".mask.png", cv::IMREAD_UNCHANGED))};
     for (cv::Mat& t : tiles) cv::resize(t, t, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
     cv::Mat row;
     cv::hconcat(tiles, row);

@@ -20,12 +20,6 @@ namespace {
 
 nlohmann::json Vector(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
-std::string SequenceName(int index) {
-  std::ostringstream name;
-  name << "seq_" << std::setw(3) << std::setfill('0') << index;
-  return name.str();
-}
-
 }  // namespace
 
 void SynthDatasetOptions::Check() const {
@@ -45,6 +39,12 @@ uint64_t SequenceSeed(uint64_t seed, int index) {
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   return z ^ (z >> 31);
+}
+
+std::string SequenceName(int index) {
+  std::ostringstream name;
+  name << "seq_" << std::setw(3) << std::setfill('0') << index;
+  return name.str();
 }
 
 std::string FrameStem(int frame) {

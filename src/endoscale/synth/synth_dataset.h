@@ -57,6 +57,9 @@ std::string FrameTruthJson(const SynthFrameState& state);
 // The frame file stem: 6 digits, zero-padded ("000042").
 std::string FrameStem(int frame);
 
+// The folder name of sequence `index`: "seq_000", "seq_001", ...
+std::string SequenceName(int index);
+
 // Readers of the layout, for the commands that consume a dataset.
 // The sequence names of `split` ("train", "val", "test") in dataset_dir/splits.json; empty
 // when the split is absent. Throws InputError naming the file when it is missing or not JSON.
