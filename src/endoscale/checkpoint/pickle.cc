@@ -187,6 +187,7 @@ void Machine::PushGlobal(const std::string& module, const std::string& name) {
       "torch._utils._rebuild_parameter",
       "torch._utils._rebuild_parameter_with_state",
       "_codecs.encode",
+      "torch.jit._pickle.restore_type_tag",
   };
   bool allowed =
       module == "torch" && name.size() > 7 && name.compare(name.size() - 7, 7, "Storage") == 0;
@@ -239,6 +240,12 @@ PickleValue Machine::Reduce(const PickleValue& callable, const PickleValue& args
   if (callable.s == "torch._utils._rebuild_parameter" ||
       callable.s == "torch._utils._rebuild_parameter_with_state") {
     if (a.empty() || a[0].kind != Kind::kTensor) Fail("malformed _rebuild_parameter");
+    return a[0];
+  }
+  // LibTorch's torch::pickle_save tags typed containers with their type: restore_type_tag(obj,
+  // "Dict[str, Any]") returns obj unchanged (the tag only matters to TorchScript).
+  if (callable.s == "torch.jit._pickle.restore_type_tag") {
+    if (a.empty()) Fail("malformed restore_type_tag");
     return a[0];
   }
   if (callable.s == "_codecs.encode") {  // protocol 2's way of writing bytes

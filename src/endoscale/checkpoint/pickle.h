@@ -5,7 +5,8 @@
 // tensors, whose storage is fetched through a callback. No Python object is ever constructed:
 // the only globals honoured are the few that torch.save writes for these values
 // (collections.OrderedDict, torch._utils._rebuild_tensor_v2, torch._utils._rebuild_parameter,
-// torch.<Type>Storage); any other global is an error naming it, so a checkpoint cannot run code.
+// torch.<Type>Storage) and LibTorch's torch::pickle_save (torch.jit._pickle.restore_type_tag,
+// an identity on its first argument); any other global is an error naming it, so a checkpoint cannot run code.
 
 #include <ATen/core/Tensor.h>
 

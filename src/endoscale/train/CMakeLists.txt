@@ -1,8 +1,9 @@
 endoscale_library(NAME train
-  SRCS losses.cc seg_training.cc
-  HDRS losses.h seg_training.h
+  SRCS losses.cc seg_training.cc monodepth2_model.cc depth_training.cc
+  HDRS losses.h seg_training.h monodepth2_model.h depth_training.h
   DEPS endoscale::core torch opencv_core
-  PRIVATE_DEPS endoscale::segmentation endoscale::synth opencv_imgcodecs opencv_imgproc)
+  PRIVATE_DEPS endoscale::segmentation endoscale::synth endoscale::checkpoint endoscale::eval
+               opencv_imgcodecs opencv_imgproc opencv_calib3d)
 
 if(ENDOSCALE_BUILD_TESTS)
   # Reference values from PyTorch (python3-torch), generated at test time (a few kB, 1 s).
@@ -18,3 +19,7 @@ endoscale_test(NAME train_losses_test SRCS losses_test.cc
                DEFINITIONS ENDOSCALE_LOSSES_FIXTURE="${CMAKE_CURRENT_BINARY_DIR}/losses_fixture")
 endoscale_test(NAME train_seg_training_test SRCS seg_training_test.cc
                DEPS endoscale::train endoscale::segmentation endoscale::synth opencv_imgcodecs)
+endoscale_test(NAME train_depth_training_test SRCS depth_training_test.cc
+               DEPS endoscale::train endoscale::depth endoscale::io endoscale::synth
+               DEFINITIONS ENDOSCALE_PYTHON3="${ENDOSCALE_PYTHON3}"
+                           ENDOSCALE_REFERENCE_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/testdata/monodepth2_reference.py")

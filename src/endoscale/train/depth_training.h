@@ -1,0 +1,80 @@
+#pragma once
+
+#include <cstdint>
+#include <opencv2/core/types.hpp>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace endoscale::train {
+
+// Monodepth2's self-supervised monocular training (Godard et al., ICCV 2019) on a dataset in
+// `endoscale synth`'s layout (splits.json, <sequence>/camera.yaml, NNNNNN.png, and for the
+// validation metrics and the optional supervised term NNNNNN.depth.tiff).
+//
+// A sample is a frame t with its neighbours t - 1 and t + 1 of the same sequence. The depth
+// network sees frame t, the pose network the pairs (t - 1, t) and (t, t + 1) in time order
+// (the first pose inverted). Per scale s = 0..3 the disparity is upsampled to the training
+// size, mapped to depth 1 / (1/max_depth + (1/min_depth - 1/max_depth) disp), and the two
+// neighbours are warped into frame t with the intrinsics of the sequence's calibration;
+//   L_s = mean_pixels min(pe(warped_-1), pe(warped_+1), pe(I_-1), pe(I_+1))   (auto-masking)
+//       + smoothness_weight / 2^s * EdgeAwareSmoothness(disp_s / mean(disp_s), I_t at s)
+// with pe = 0.85 (1 - SSIM) / 2 + 0.15 L1 (train/losses.h); L = mean_s L_s, plus, when
+// supervised_weight > 0, supervised_weight * SILog(depth_0, gt) with, per image,
+//   SILog = sqrt(mean d^2 - (mean d)^2), d = ln depth - ln gt over 0 < gt <= max_gt_mm
+// (Eigen et al.'s loss with lambda = 1, fully scale-invariant: the output stays relative). Networks
+// see colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
+// probability 1/2), the losses the originals; both are flipped horizontally with probability 1/2
+// (cx mirrored). Calibrations with distortion are undistorted to their pinhole K first.
+struct DepthTrainingOptions {
+  std::string data_dir, out_dir;
+  int epochs = 20;
+  int batch = 8;
+  cv::Size size{320, 256};  // training size, sides multiples of 32
+  double learning_rate = 1e-4;
+  int lr_step_epochs = 15;  // multiply the learning rate by 0.1 every this many epochs (0: never)
+  double smoothness_weight = 1e-3;
+  double supervised_weight = 0;  // weight of the SILog term on ground-truth depth (0: off)
+  double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
+  double max_gt_mm = 150;                   // ground truth counted up to this depth
+  int threads = 0;                          // 0: all cores
+  uint64_t seed = 1;
+  int max_samples = 0;     // 0: every training sample; else the first N (quick runs)
+  int max_val_frames = 0;  // 0: every validation frame
+  bool augment = true;
+  bool resume = false;  // continue from out_dir/checkpoint.pt at its epoch boundary
+  void Check() const;   // throws InputError naming the option
+};
+
+struct DepthEpochLog {
+  int epoch = 0;
+  double train_loss = 0;         // mean total loss over the epoch's steps
+  double train_photometric = 0;  // mean of the reprojection part alone (scale 0)
+  // Validation on the "val" split at the training size, median-scaled per frame.
+  double val_abs_rel = 0, val_sq_rel = 0, val_rmse = 0, val_a1 = 0;
+  int val_frames = 0;
+  double learning_rate = 0, seconds = 0, samples_per_second = 0;
+};
+
+struct DepthTrainingResult {
+  std::vector<DepthEpochLog> epochs;  // this run's (after a resume: the new ones)
+  std::vector<double> step_losses;    // every step's loss, in order (this run's)
+  std::string best_weights;           // out_dir/best: the best validation epoch, float16
+  int train_samples = 0, val_frames = 0;
+};
+
+// Adam on the loss above, with the order of samples and the augmentation drawn from
+// (seed, epoch) and the auto-masking noise from (seed, step), so that a run resumed at an
+// epoch boundary continues exactly as an uninterrupted one. After each epoch: validation
+// metrics, a row of out_dir/log.csv, out_dir/checkpoint.pt (networks, optimiser, epoch) and,
+// when validation improved, the four networks in Monodepth2's files under out_dir/best
+// (encoder.pth, depth.pth, pose_encoder.pth, pose.pth; float16). Progress to `log`. Throws
+// InputError for bad options, a dataset without samples or unreadable files.
+DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,
+                               bool progress_bar);
+
+// Throughput of the training step alone on random tensors of `size` (no data loading):
+// samples per second over `steps` steps after one warm-up step, with `threads` threads.
+double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads);
+
+}  // namespace endoscale::train

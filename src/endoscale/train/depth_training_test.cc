@@ -1,0 +1,219 @@
+#include "endoscale/train/depth_training.h"
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <torch/nn/module.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/depth/monodepth2_network.h"
+#include "endoscale/io/npy.h"
+#include "endoscale/synth/synth_dataset.h"
+#include "endoscale/train/monodepth2_model.h"
+
+namespace endoscale::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path TempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("endoscale_depth_training_test_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void SaveNpy(const fs::path& path, const at::Tensor& t) {
+  const at::Tensor c = t.detach().to(at::kFloat).contiguous();
+  WriteNpy(path.string(), c.sizes().vec(), c.data_ptr<float>());
+}
+
+TEST(Monodepth2Model, ParameterNamesAreMonodepth2s) {
+  Monodepth2Model m;
+  const auto encoder = m.encoder->named_parameters();
+  EXPECT_TRUE(encoder.contains("encoder.conv1.weight"));
+  EXPECT_TRUE(encoder.contains("encoder.layer2.0.downsample.0.weight"));
+  EXPECT_TRUE(encoder.contains("encoder.fc.weight"));
+  EXPECT_TRUE(m.encoder->named_buffers().contains("encoder.layer4.1.bn2.running_var"));
+  EXPECT_EQ(m.pose_encoder->named_parameters()["encoder.conv1.weight"].size(1), 6);
+  const auto depth = m.depth->named_parameters();
+  EXPECT_TRUE(depth.contains("decoder.0.conv.conv.weight"));
+  EXPECT_TRUE(depth.contains("decoder.13.conv.bias"));
+  EXPECT_EQ(depth["decoder.9.conv.conv.weight"].size(1), 16);  // upconv (0, 1): no skip
+  EXPECT_EQ(m.pose->named_parameters()["net.3.weight"].size(0), 12);
+}
+
+// The networks written in Monodepth2's format are what the inference path reads: same
+// disparities at every scale.
+TEST(Monodepth2Model, SavedWeightsLoadInTheInferenceNetwork) {
+  torch::manual_seed(3);
+  Monodepth2Model m;
+  m.Train(false);
+  const at::Tensor x = at::rand({1, 3, 64, 96});
+  torch::NoGradGuard no_grad;
+  const std::vector<at::Tensor> expected = m.depth->forward(m.encoder->forward(x));
+  const fs::path dir = TempDir("inference");
+  SaveMonodepth2(m, dir.string(), 96, 64, /*half=*/false);
+  RelativeDepthOptions options;
+  options.threads = 1;
+  const Monodepth2Network net = Monodepth2Network::FromDirectory(dir.string(), options);
+  EXPECT_EQ(net.trained_width(), 96);
+  EXPECT_EQ(net.trained_height(), 64);
+  const std::vector<at::Tensor> got = net.Forward(x, 4);
+  for (int s = 0; s < 4; ++s) {
+    EXPECT_LT((got[s] - expected[s]).abs().max().item<double>(), 1e-4) << "scale " << s;
+  }
+}
+
+// PyTorch loads the four files strictly into Monodepth2's own modules and computes the same
+// disparities and poses (monodepth2_reference.py check).
+TEST(Monodepth2Model, SavedWeightsLoadInPyTorch) {
+  torch::manual_seed(4);
+  Monodepth2Model m;
+  m.Train(false);
+  const fs::path dir = TempDir("pytorch");
+  SaveMonodepth2(m, dir.string(), 96, 64, /*half=*/false);
+  std::array<at::Tensor, 3> frames;
+  for (int k = 0; k < 3; ++k) {
+    frames[k] = at::rand({1, 3, 64, 96});
+    SaveNpy(dir / ("input_" + std::to_string(k) + ".npy"), frames[k]);
+  }
+  torch::NoGradGuard no_grad;
+  const std::vector<at::Tensor> disp = m.depth->forward(m.encoder->forward(frames[1]));
+  for (int s = 0; s < 4; ++s) SaveNpy(dir / ("cpp_disp" + std::to_string(s) + ".npy"), disp[s]);
+  const PoseOutput pose =
+      m.pose->forward(m.pose_encoder->forward(at::cat({frames[1], frames[2]}, 1)));
+  SaveNpy(dir / "cpp_axis_angle.npy", pose.axis_angle);
+  SaveNpy(dir / "cpp_translation.npy", pose.translation);
+  const std::string command =
+      std::string(ENDOSCALE_PYTHON3) + " " + ENDOSCALE_REFERENCE_SCRIPT + " check " + dir.string();
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+}
+
+TEST(Monodepth2Model, HalfWeightsRoundTrip) {
+  torch::manual_seed(5);
+  Monodepth2Model a, b;
+  const fs::path dir = TempDir("half");
+  SaveMonodepth2(a, dir.string(), 96, 64, /*half=*/true);
+  EXPECT_LT(fs::file_size(dir / "encoder.pth"), 25u << 20);  // 11.7 M parameters, 2 bytes each
+  LoadMonodepth2(b, dir.string());
+  const auto pa = a.depth->named_parameters(), pb = b.depth->named_parameters();
+  for (const auto& p : pa) {
+    const at::Tensor rounded = p.value().to(at::kHalf).to(at::kFloat);
+    EXPECT_TRUE(at::equal(rounded, pb[p.key()])) << p.key();
+  }
+}
+
+TEST(Monodepth2Model, LoadingTheWrongFileNamesTheParameter) {
+  Monodepth2Model m;
+  const fs::path dir = TempDir("wrong");
+  SaveMonodepth2(m, dir.string(), 96, 64, false);
+  fs::copy_file(dir / "depth.pth", dir / "encoder.pth", fs::copy_options::overwrite_existing);
+  try {
+    LoadMonodepth2(m, dir.string());
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("encoder.conv1.weight is missing"), std::string::npos)
+        << e.what();
+  }
+}
+
+// A tiny rendered dataset (5 sequences of 5 frames: 3 train, 1 val, 1 test), made once per
+// test process under a name of its own (CTest may run this file's tests at the same time).
+const std::string& TinyDataset() {
+  static const std::string dir = [] {
+    const fs::path d = TempDir(
+        "data_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    SynthDatasetOptions o;
+    o.out_dir = d.string();
+    o.sequences = 5;
+    o.frames = 5;
+    o.sequence.width = 96;
+    o.sequence.height = 64;
+    o.sequence.distortion = SynthDistortion::kNone;
+    o.sequence.max_instruments = 1;
+    WriteSynthDataset(o);
+    return d.string();
+  }();
+  return dir;
+}
+
+DepthTrainingOptions TinyOptions(const std::string& out) {
+  DepthTrainingOptions o;
+  o.data_dir = TinyDataset();
+  o.out_dir = TempDir(out).string();
+  o.size = cv::Size(96, 64);
+  o.batch = 3;
+  o.threads = 1;  // one thread: bit-exact runs to compare
+  return o;
+}
+
+TEST(TrainDepth, AFewStepsReduceThePhotometricLoss) {
+  DepthTrainingOptions o = TinyOptions("reduce");
+  o.epochs = 4;
+  o.augment = false;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  EXPECT_EQ(r.train_samples, 9);  // 3 sequences x frames 1..3
+  ASSERT_EQ(r.epochs.size(), 4u);
+  EXPECT_LT(r.epochs.back().train_loss, r.epochs.front().train_loss) << log.str();
+  EXPECT_GT(r.epochs.back().val_frames, 0);
+  for (const char* file : {"encoder.pth", "depth.pth", "pose_encoder.pth", "pose.pth"})
+    EXPECT_TRUE(fs::exists(fs::path(r.best_weights) / file)) << file;
+  EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "log.csv"));
+}
+
+TEST(TrainDepth, TheSupervisedTermIsLearnt) {
+  DepthTrainingOptions o = TinyOptions("supervised");
+  o.epochs = 4;
+  o.augment = false;
+  o.supervised_weight = 1;
+  o.learning_rate = 3e-4;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(r.epochs.size(), 4u);
+  EXPECT_LT(r.epochs.back().train_loss, 0.8 * r.epochs.front().train_loss) << log.str();
+}
+
+TEST(TrainDepth, ResumeContinuesExactly) {
+  DepthTrainingOptions whole = TinyOptions("whole");
+  whole.epochs = 2;
+  std::ostringstream log;
+  const DepthTrainingResult uninterrupted = TrainDepth(whole, log, false);
+
+  DepthTrainingOptions part = TinyOptions("part");
+  part.epochs = 1;
+  const DepthTrainingResult first = TrainDepth(part, log, false);
+  part.epochs = 2;
+  part.resume = true;
+  const DepthTrainingResult second = TrainDepth(part, log, false);
+  ASSERT_EQ(second.epochs.size(), 1u);
+  std::vector<double> resumed = first.step_losses;
+  resumed.insert(resumed.end(), second.step_losses.begin(), second.step_losses.end());
+  ASSERT_EQ(resumed.size(), uninterrupted.step_losses.size());
+  for (size_t i = 0; i < resumed.size(); ++i)
+    EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
+}
+
+TEST(TrainDepth, BadOptionsNameTheOption) {
+  DepthTrainingOptions o;
+  o.data_dir = "x";
+  o.out_dir = "y";
+  o.size = cv::Size(100, 64);
+  EXPECT_THROW(o.Check(), InputError);
+  o.size = cv::Size(96, 64);
+  o.min_depth = 0;
+  EXPECT_THROW(o.Check(), InputError);
+  o.min_depth = 0.1;
+  o.resume = true;
+  o.out_dir = TempDir("nothing").string();
+  o.data_dir = TinyDataset();
+  std::ostringstream log;
+  EXPECT_THROW(TrainDepth(o, log, false), InputError);  // nothing to resume from
+}
+
+}  // namespace
+}  // namespace endoscale::train

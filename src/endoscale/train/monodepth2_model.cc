@@ -1,0 +1,233 @@
+#include "endoscale/train/monodepth2_model.h"
+
+#include <ATen/ATen.h>
+#include <torch/nn/init.h>
+#include <torch/serialize.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "endoscale/checkpoint/checkpoint.h"
+#include "endoscale/core/errors.h"
+
+namespace endoscale::train {
+namespace {
+
+namespace nn = torch::nn;
+namespace fs = std::filesystem;
+
+nn::Conv2d Conv(int in, int out, int kernel, int stride, int padding, bool bias) {
+  return nn::Conv2d(nn::Conv2dOptions(in, out, kernel).stride(stride).padding(padding).bias(bias));
+}
+
+// Monodepth2's Conv3x3: reflection padding by 1, then a 3x3 convolution with bias.
+struct Conv3x3Impl : nn::Module {
+  Conv3x3Impl(int in, int out) { conv = register_module("conv", Conv(in, out, 3, 1, 0, true)); }
+  at::Tensor forward(const at::Tensor& x) { return conv(at::reflection_pad2d(x, {1, 1, 1, 1})); }
+  nn::Conv2d conv{nullptr};
+};
+TORCH_MODULE(Conv3x3);
+
+// Monodepth2's ConvBlock: Conv3x3 then ELU.
+struct ConvBlockImpl : nn::Module {
+  ConvBlockImpl(int in, int out) { conv = register_module("conv", Conv3x3(in, out)); }
+  at::Tensor forward(const at::Tensor& x) { return at::elu(conv(x)); }
+  Conv3x3 conv{nullptr};
+};
+TORCH_MODULE(ConvBlock);
+
+nn::Sequential MakeLayer(int in, int out, int stride) {
+  return nn::Sequential(BasicBlock(in, out, stride), BasicBlock(out, out, 1));
+}
+
+constexpr int kDecoderChannels[5] = {16, 32, 64, 128, 256};
+constexpr int kEncoderChannels[5] = {64, 64, 128, 256, 512};
+
+c10::impl::GenericDict StateDictOf(const nn::Module& module, bool half) {
+  c10::impl::GenericDict dict(c10::StringType::get(), c10::AnyType::get());
+  auto put = [&](const std::string& key, const at::Tensor& t) {
+    at::Tensor value = t.detach().to(at::kCPU).clone();
+    if (half && value.is_floating_point()) value = value.to(at::kHalf);
+    dict.insert(key, value);
+  };
+  for (const auto& p : module.named_parameters()) put(p.key(), p.value());
+  for (const auto& b : module.named_buffers()) put(b.key(), b.value());
+  return dict;
+}
+
+void WriteDict(const c10::impl::GenericDict& dict, const fs::path& path) {
+  const std::vector<char> bytes = torch::pickle_save(c10::IValue(dict));
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!out) throw InputError(path.string(), "cannot write the weights");
+  }
+  fs::rename(tmp, path);
+}
+
+void LoadInto(nn::Module& module, const fs::path& path) {
+  const StateDict state = ExtractStateDict(LoadCheckpoint(path.string()));
+  std::set<std::string> expected;
+  auto assign = [&](const std::string& key, at::Tensor& target) {
+    expected.insert(key);
+    auto it = state.tensors.find(key);
+    if (it == state.tensors.end())
+      throw InputError(path.string(), "parameter " + key + " is missing");
+    if (it->second.sizes() != target.sizes()) {
+      throw InputError(path.string(), "parameter " + key + " has shape " +
+                                          c10::str(it->second.sizes()) + ", expected " +
+                                          c10::str(target.sizes()));
+    }
+    torch::NoGradGuard no_grad;
+    target.copy_(it->second);
+  };
+  for (auto& p : module.named_parameters()) assign(p.key(), p.value());
+  for (auto& b : module.named_buffers()) assign(b.key(), b.value());
+  for (const auto& [key, tensor] : state.tensors) {
+    if (!expected.count(key)) throw InputError(path.string(), "unexpected parameter " + key);
+  }
+}
+
+}  // namespace
+
+BasicBlockImpl::BasicBlockImpl(int in_channels, int out_channels, int stride) {
+  conv1 = register_module("conv1", Conv(in_channels, out_channels, 3, stride, 1, false));
+  bn1 = register_module("bn1", nn::BatchNorm2d(out_channels));
+  conv2 = register_module("conv2", Conv(out_channels, out_channels, 3, 1, 1, false));
+  bn2 = register_module("bn2", nn::BatchNorm2d(out_channels));
+  if (stride != 1 || in_channels != out_channels) {
+    downsample = register_module(
+        "downsample", nn::Sequential(Conv(in_channels, out_channels, 1, stride, 0, false),
+                                     nn::BatchNorm2d(out_channels)));
+  }
+}
+
+at::Tensor BasicBlockImpl::forward(const at::Tensor& x) {
+  at::Tensor out = at::relu(bn1(conv1(x)));
+  out = bn2(conv2(out));
+  return at::relu(out + (downsample ? downsample->forward(x) : x));
+}
+
+ResNet18Impl::ResNet18Impl(int input_images) {
+  conv1 = register_module("conv1", Conv(3 * input_images, 64, 7, 2, 3, false));
+  bn1 = register_module("bn1", nn::BatchNorm2d(64));
+  layer1 = register_module("layer1", MakeLayer(64, 64, 1));
+  layer2 = register_module("layer2", MakeLayer(64, 128, 2));
+  layer3 = register_module("layer3", MakeLayer(128, 256, 2));
+  layer4 = register_module("layer4", MakeLayer(256, 512, 2));
+  fc = register_module("fc", nn::Linear(512, 1000));
+  // torchvision's initialisation: He (fan out, ReLU) for convolutions, BN weight 1, bias 0.
+  for (auto& m : modules(/*include_self=*/false)) {
+    if (auto* conv = m->as<nn::Conv2d>()) {
+      nn::init::kaiming_normal_(conv->weight, 0, torch::kFanOut, torch::kReLU);
+    } else if (auto* bn = m->as<nn::BatchNorm2d>()) {
+      nn::init::ones_(bn->weight);
+      nn::init::zeros_(bn->bias);
+    }
+  }
+}
+
+std::vector<at::Tensor> ResNet18Impl::Features(const at::Tensor& x) {
+  std::vector<at::Tensor> f;
+  f.push_back(at::relu(bn1(conv1(x))));
+  f.push_back(layer1->forward(at::max_pool2d(f.back(), {3, 3}, {2, 2}, {1, 1})));
+  f.push_back(layer2->forward(f.back()));
+  f.push_back(layer3->forward(f.back()));
+  f.push_back(layer4->forward(f.back()));
+  return f;
+}
+
+ResnetEncoderImpl::ResnetEncoderImpl(int input_images) {
+  encoder = register_module("encoder", ResNet18(input_images));
+}
+
+std::vector<at::Tensor> ResnetEncoderImpl::forward(const at::Tensor& rgb01) {
+  return encoder->Features((rgb01 - 0.45) / 0.225);
+}
+
+DepthDecoderImpl::DepthDecoderImpl() {
+  decoder = register_module("decoder", nn::ModuleList());
+  for (int i = 4; i >= 0; --i) {
+    const int in0 = i == 4 ? kEncoderChannels[4] : kDecoderChannels[i + 1];
+    decoder->push_back(ConvBlock(in0, kDecoderChannels[i]));
+    const int in1 = kDecoderChannels[i] + (i > 0 ? kEncoderChannels[i - 1] : 0);
+    decoder->push_back(ConvBlock(in1, kDecoderChannels[i]));
+  }
+  for (int s = 0; s < 4; ++s) decoder->push_back(Conv3x3(kDecoderChannels[s], 1));
+}
+
+std::vector<at::Tensor> DepthDecoderImpl::forward(const std::vector<at::Tensor>& features) {
+  std::vector<at::Tensor> disparities(4);
+  at::Tensor x = features[4];
+  for (int i = 4; i >= 0; --i) {
+    const int n = 2 * (4 - i);
+    x = decoder[n]->as<ConvBlockImpl>()->forward(x);
+    x = at::upsample_nearest2d(x, {x.size(2) * 2, x.size(3) * 2});
+    if (i > 0) x = at::cat({x, features[i - 1]}, 1);
+    x = decoder[n + 1]->as<ConvBlockImpl>()->forward(x);
+    if (i < 4) disparities[i] = at::sigmoid(decoder[10 + i]->as<Conv3x3Impl>()->forward(x));
+  }
+  return disparities;
+}
+
+PoseDecoderImpl::PoseDecoderImpl() {
+  net = register_module("net", nn::ModuleList());
+  net->push_back(Conv(512, 256, 1, 1, 0, true));
+  net->push_back(Conv(256, 256, 3, 1, 1, true));
+  net->push_back(Conv(256, 256, 3, 1, 1, true));
+  net->push_back(Conv(256, 12, 1, 1, 0, true));
+}
+
+PoseOutput PoseDecoderImpl::forward(const std::vector<at::Tensor>& features) {
+  at::Tensor x = features[4];
+  for (int i = 0; i < 4; ++i) {
+    x = net[i]->as<nn::Conv2dImpl>()->forward(x);
+    if (i < 3) x = at::relu(x);
+  }
+  const at::Tensor out = 0.01 * x.mean({2, 3}).view({-1, 2, 1, 6});
+  return {out.narrow(3, 0, 3), out.narrow(3, 3, 3)};
+}
+
+Monodepth2Model::Monodepth2Model() : encoder(1), depth(), pose_encoder(2), pose() {}
+
+std::vector<at::Tensor> Monodepth2Model::Parameters() const {
+  std::vector<at::Tensor> all;
+  for (const nn::Module* m :
+       std::vector<const nn::Module*>{encoder.get(), depth.get(), pose_encoder.get(), pose.get()}) {
+    for (const at::Tensor& p : m->parameters()) all.push_back(p);
+  }
+  return all;
+}
+
+void Monodepth2Model::Train(bool on) {
+  encoder->train(on);
+  depth->train(on);
+  pose_encoder->train(on);
+  pose->train(on);
+}
+
+void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, int width,
+                    int height, bool half) {
+  std::error_code error;
+  fs::create_directories(directory, error);
+  if (error) throw InputError(directory, "cannot create the directory: " + error.message());
+  c10::impl::GenericDict encoder = StateDictOf(*model.encoder, half);
+  encoder.insert("height", static_cast<int64_t>(height));
+  encoder.insert("width", static_cast<int64_t>(width));
+  encoder.insert("use_stereo", false);
+  WriteDict(encoder, fs::path(directory) / "encoder.pth");
+  WriteDict(StateDictOf(*model.depth, half), fs::path(directory) / "depth.pth");
+  WriteDict(StateDictOf(*model.pose_encoder, half), fs::path(directory) / "pose_encoder.pth");
+  WriteDict(StateDictOf(*model.pose, half), fs::path(directory) / "pose.pth");
+}
+
+void LoadMonodepth2(Monodepth2Model& model, const std::string& directory) {
+  LoadInto(*model.encoder, fs::path(directory) / "encoder.pth");
+  LoadInto(*model.depth, fs::path(directory) / "depth.pth");
+  LoadInto(*model.pose_encoder, fs::path(directory) / "pose_encoder.pth");
+  LoadInto(*model.pose, fs::path(directory) / "pose.pth");
+}
+
+}  // namespace endoscale::train
