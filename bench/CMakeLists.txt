@@ -22,3 +22,6 @@ target_link_libraries(rendered_pose_table PRIVATE endoscale::eval)
 
 add_executable(segment_dataset_quality segment_dataset_quality.cc)
 target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation endoscale::synth opencv_imgcodecs)
+
+add_executable(train_depth_bench train_depth_bench.cc)
+target_link_libraries(train_depth_bench PRIVATE endoscale::train CLI11::CLI11)

@@ -13,7 +13,9 @@
 #include "commands.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
-#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/core/models.h"
+#include "endoscale/core/timing.h"
+#include "endoscale/eval/depth_evaluation.h"
 #include "endoscale/eval/pose_errors.h"
 #include "endoscale/eval/pose_protocol.h"
 #include "endoscale/io/files.h"
@@ -21,6 +23,7 @@
 #include "endoscale/pipeline/pose_record.h"
 #include "endoscale/pipeline/run_pipeline.h"
 #include "endoscale/synth/analytic_scene.h"
+#include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale::app {
 
@@ -64,149 +67,63 @@ void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, 
   }
 }
 
-// A short sequence with known truth: an instrument moving across smooth tissue, withdrawn
-// for two frames. The relative depth stands in for a network (none is trained yet): the true
-// inverse depth through an affine map the pipeline does not know, with 2 % pixel noise and a
-// 3 % smooth error across the image, so that the scale recovery is what is measured.
-struct DemoSequence {
-  std::vector<cv::Mat> depth_mm;
-  std::vector<AnalyticScene> scenes;
-};
-
-DemoSequence WriteSequence(const DemoArgs& args, const std::filesystem::path& dir) {
-  namespace fs = std::filesystem;
-  for (const char* sub : {"frames", "masks", "relative"}) fs::create_directories(dir / sub);
-  RandomSceneOptions scene_options;
-  scene_options.distortion = true;
-  const AnalyticScene base = RandomAnalyticScene(scene_options, 1000003 + args.seed);
-  SaveCamera(base.camera, (dir / "camera.yaml").string());
-  DemoSequence seq;
-  RenderOptions render;
-  render.supersampling = 2;
-  render.noise_std = 2;
-  for (int i = 0; i < args.frames; ++i) {
-    AnalyticScene scene = base;
-    for (auto& tool : scene.instruments) {
-      tool.tip_cam += Eigen::Vector3d(0.6 * i, 0.3 * std::sin(0.5 * i), 0.8 * i);
-    }
-    if (i == args.frames / 2 || i == args.frames / 2 + 1) scene.instruments.clear();
-    render.noise_seed = 17 + i;
-    const RenderedFrame f = RenderAnalyticScene(scene, render);
-    char stem[16];
-    std::snprintf(stem, sizeof(stem), "%06d", i);
-    WriteImageAtomic((dir / "frames" / (std::string(stem) + ".png")).string(), f.image);
-    WriteImageAtomic((dir / "masks" / (std::string(stem) + ".png")).string(), f.labels);
-    cv::Mat rel(f.depth_mm.size(), CV_32F);
-    cv::RNG rng(args.seed * 31 + i);
-    for (int v = 0; v < rel.rows; ++v) {
-      for (int u = 0; u < rel.cols; ++u) {
-        const double smooth = 1 + 0.03 * std::sin(u / 90.0 + 0.4 * i) * std::cos(v / 70.0);
-        rel.at<float>(v, u) = static_cast<float>((40.0 / f.depth_mm.at<float>(v, u) + 0.02) *
-                                                 smooth * (1 + rng.gaussian(0.02)));
-      }
-    }
-    WriteImageAtomic((dir / "relative" / (std::string(stem) + ".tiff")).string(), rel);
-    seq.depth_mm.push_back(f.depth_mm);
-    seq.scenes.push_back(scene);
-  }
-  return seq;
-}
-
+// A rendered sequence (`endoscale synth`'s renderer and layout) run through the whole pipeline
+// with the shipped models' defaults (the colour segmenter, the shipped Monodepth2 model) and
+// evaluated against its ground truth as `endoscale eval` does.
 void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   namespace fs = std::filesystem;
   const fs::path dir = out / "sequence";
-  const DemoSequence seq = WriteSequence(args, dir);
+  SynthDatasetOptions data;
+  data.out_dir = (dir / "data").string();
+  data.sequences = 1;
+  data.frames = args.frames;
+  data.seed = args.seed;
+  data.sequence.min_instruments = 1;
+  data.sequence.max_instruments = 2;
+  const auto render_start = std::chrono::steady_clock::now();
+  const SynthDatasetSummary written = WriteSynthDataset(data);
+  const double render_s = MsSince(render_start) / 1000;
+  const fs::path frames = dir / "data" / written.train.front();
+
   RunOptions run;
-  run.input = (dir / "frames").string();
-  run.camera_path = (dir / "camera.yaml").string();
+  run.input = frames.string();
+  run.camera_path = (frames / "camera.yaml").string();
   run.output_dir = (dir / "output").string();
-  run.mask.clear();  // segmented by the colour segmenter (the true masks are in masks/)
-  run.relative_depth = (dir / "relative").string();
-  run.relative_kind = RelativeDepthKind::kDisparity;
+  run.weights.clear();  // the shipped depth model
   run.ply = true;
   run.ply_stride = 4;
   run.verbosity = Verbosity::kQuiet;
   const RunSummary summary = RunPipeline(run, std::cerr);
+  const DepthEvaluation e =
+      EvaluateDepth(MatchDepthFiles(run.output_dir, frames.string()), /*max_depth_mm=*/150);
 
-  // Depth against the truth: metric (the recovered scale, no median scaling) and the usual
-  // median-scaled protocol; the scale factor median(gt) / median(pred) per frame.
-  std::vector<double> abs_rel, rmse, mae, delta1, abs_rel_median, ratio;
-  std::vector<PoseErrors> pose_errors;
-  for (size_t i = 0; i < summary.rows.size(); ++i) {
-    const RunFrameRow& row = summary.rows[i];
-    const fs::path depth_path = dir / "output" / (row.frame + ".depth.tiff");
-    if (row.status == "error" || !fs::exists(depth_path)) continue;
-    const cv::Mat depth = ReadImageFile(depth_path.string(), cv::IMREAD_UNCHANGED);
-    const std::vector<float> pred(depth.begin<float>(), depth.end<float>());
-    const std::vector<float> gt(seq.depth_mm[i].begin<float>(), seq.depth_mm[i].end<float>());
-    DepthMetricsOptions metric;
-    metric.max_depth_mm = 300;
-    if (auto m = ComputeDepthMetrics(pred, gt, metric)) {
-      abs_rel.push_back(m->abs_rel);
-      rmse.push_back(m->rmse);
-      mae.push_back(m->mae);
-      delta1.push_back(m->a1);
-    }
-    metric.median_scaling = true;
-    if (auto m = ComputeDepthMetrics(pred, gt, metric)) {
-      abs_rel_median.push_back(m->abs_rel);
-      ratio.push_back(m->ratio);
-    }
-    std::ifstream in((dir / "output" / (row.frame + ".json")).string());
-    const nlohmann::json record = nlohmann::json::parse(in);
-    for (const auto& inst : record["instruments"]) {
-      if (inst.value("status", "") != "ok" || inst["tip_mm"].is_null()) continue;
-      const auto& truth = seq.scenes[i].instruments.front();
-      const auto v = [](const nlohmann::json& a) { return Eigen::Vector3d(a[0], a[1], a[2]); };
-      pose_errors.push_back(ComputePoseErrors(v(inst["axis_direction"]), v(inst["tip_mm"]),
-                                              truth.axis_direction_cam, truth.tip_cam));
-    }
-  }
-  const auto mean = [](const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? 0.0 : s / v.size();
-  };
-  const auto stdev = [&](const std::vector<double>& v) {
-    const double m = mean(v);
-    double s = 0;
-    for (double x : v) s += (x - m) * (x - m);
-    return v.size() > 1 ? std::sqrt(s / (v.size() - 1)) : 0.0;
-  };
-  std::vector<double> ori_x, ori_y, tip_x, tip_y, tip_z;
-  for (const auto& e : pose_errors) {
-    ori_x.push_back(e.ori_x_deg);
-    ori_y.push_back(e.ori_y_deg);
-    tip_x.push_back(e.tip_abs_mm.x());
-    tip_y.push_back(e.tip_abs_mm.y());
-    tip_z.push_back(e.tip_abs_mm.z());
-  }
   std::printf(
-      "Metric depth on a %d-frame synthetic sequence (640x512, k1 distortion, the tool\n"
-      "withdrawn in two frames), the colour segmenter, a stand-in relative depth:\n",
-      args.frames);
+      "Metric depth on a %d-frame rendered sequence (640x512, %s; %.1f s to render), the\n"
+      "colour segmenter and the shipped depth model (%s, trained on synthetic scenes):\n",
+      args.frames, written.train.front().c_str(), render_s, ShippedDepthWeights().c_str());
   std::printf("  frames: %d with their own scale, %d carried, %d without, %d failed\n",
               summary.frames_with_scale, summary.frames_carried, summary.frames_without_scale,
               summary.frames_failed);
   std::printf(
-      "  metric (no median scaling): Abs Rel %.4f  RMSE %.2f mm  MAE %.2f mm  d<1.25 %.3f\n",
-      mean(abs_rel), mean(rmse), mean(mae), mean(delta1));
-  std::printf("  scale factor median(gt)/median(pred): %.4f +- %.4f; median-scaled Abs Rel %.4f\n",
-              mean(ratio), stdev(ratio), mean(abs_rel_median));
+      "  metric (the recovered scale): Abs Rel %.4f  RMSE %.2f mm  MAE %.2f mm  d<1.25 %.3f\n",
+      e.metric.mean.abs_rel, e.metric.mean.rmse, e.metric.mean.mae, e.metric.mean.a1);
   std::printf(
-      "  instrument pose (%zu solved): Ori X %.3f  Ori Y %.3f deg; tip %.2f / %.2f / %.2f mm\n",
-      pose_errors.size(), mean(ori_x), mean(ori_y), mean(tip_x), mean(tip_y), mean(tip_z));
+      "  median-scaled: Abs Rel %.4f  d<1.25 %.3f; scale factor median(gt)/median(pred) "
+      "%.4f +- %.4f\n",
+      e.median_scaled.mean.abs_rel, e.median_scaled.mean.a1, e.ratio_mean, e.ratio_std);
+  std::printf("  unknown: %.1f %% of the valid ground truth\n", 100 * e.unknown_fraction);
+  std::printf(
+      "  instrument pose (%d matched, %d missed): Ori X %.2f  Ori Y %.2f deg; tip %.2f / %.2f / "
+      "%.2f mm\n",
+      e.pose.instruments, e.pose.missed, e.pose.ori_x, e.pose.ori_y, e.pose.tip_x, e.pose.tip_y,
+      e.pose.tip_z);
   std::printf("  time per frame (ms):");
   for (const auto& [stage, ms] : summary.mean_stage_ms) std::printf(" %s %.1f", stage.c_str(), ms);
-  std::printf("\n  Paper (real data, its recovered scale): scale 0.959 +- 0.043, Abs Rel 0.110.\n");
   std::printf(
-      "  The relative depth is not a network's: no depth model is trained yet, so it is the\n"
-      "  true inverse depth through an unknown affine map with 2 %% noise and a 3 %% smooth\n"
-      "  error; this measures segmentation (the colour segmenter, no weights), geometry and\n"
-      "  scale recovery, not a depth network.\n\n");
+      "\n  Paper (real data, its recovered scale): scale 0.959 +- 0.043, Abs Rel 0.110.\n\n");
   std::printf(
-      "wrote %s/ (frames, masks, relative maps, camera.yaml; output/ with depth TIFF/PNG,\n"
-      "overlays, JSON records, PLY point clouds, summary.json / summary.csv)\n",
+      "wrote %s/ (data/: images, labels, depth, truth; output/: depth TIFF/PNG, overlays, JSON\n"
+      "records, PLY point clouds, summary.json / summary.csv)\n",
       dir.string().c_str());
 }
 
@@ -215,10 +132,10 @@ int RunDemo(const DemoArgs& args) {
   if (args.frames < 4) throw InputError("--frames", "must be >= 4");
   const std::filesystem::path out(args.output);
   std::cout << "endoscale demo: metric depth and instrument pose on synthetic endoscope frames\n"
-            << "with known truth (the analytic scene generator)\n\n";
+            << "with known truth\n\n";
   const auto start = std::chrono::steady_clock::now();
   RunSequenceDemo(args, out);
-  std::cout << "\nInstrument pose alone, from masks (and images), on random scenes:\n";
+  std::cout << "\nInstrument pose alone, from masks (and images), on random analytic scenes:\n";
   WriteExampleFrames(args, out / "frames", 6);
 
   std::vector<std::pair<std::string, PoseProtocolResult>> rows;

@@ -15,9 +15,6 @@ endoscale_library(NAME segmentation
   HDRS segmenter.h unet11_network.h lite_unet.h
   DEPS endoscale::perception endoscale::checkpoint opencv_core
   PRIVATE_DEPS opencv_imgproc)
-target_compile_definitions(endoscale_segmentation PRIVATE
-  ENDOSCALE_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_FULL_DATADIR}/endoscale/models"
-  ENDOSCALE_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 
 if(ENDOSCALE_BUILD_TESTS)
   add_test(NAME perception_make_unet11_fixture

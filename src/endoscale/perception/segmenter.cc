@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/models.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/perception/color_segmenter.h"
 #include "endoscale/perception/lite_unet.h"
@@ -160,16 +161,6 @@ std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& requested) {
   return std::make_unique<Unet11Segmenter>(options);
 }
 
-std::string ShippedSegmenterWeights() {
-  const char* file = "lite_unet_parts.pt";
-  std::vector<std::filesystem::path> dirs;
-  if (const char* env = std::getenv("ENDOSCALE_MODELS_DIR")) dirs.emplace_back(env);
-  dirs.emplace_back(ENDOSCALE_INSTALLED_MODELS_DIR);
-  dirs.emplace_back(ENDOSCALE_SOURCE_MODELS_DIR);
-  for (const auto& dir : dirs) {
-    if (std::filesystem::exists(dir / file)) return (dir / file).string();
-  }
-  return {};
-}
+std::string ShippedSegmenterWeights() { return ShippedModelPath("lite_unet_parts.pt"); }
 
 }  // namespace endoscale

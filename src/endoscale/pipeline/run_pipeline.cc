@@ -16,6 +16,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/models.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
@@ -216,10 +217,10 @@ void RunOptions::Check() const {
   if (camera_path.empty()) throw InputError("--camera", "is required (the calibration file)");
   if (output_dir.empty()) throw InputError("--output", "is required");
   if (mask.empty()) segmenter.Check();
-  if (relative_depth.empty() && weights.empty()) {
+  if (relative_depth.empty() && weights.empty() && ShippedDepthWeights().empty()) {
     throw InputError("--relative-depth",
-                     "or --weights is required: no default depth model "
-                     "ships yet");
+                     "or --weights is required: the shipped depth model (models/monodepth2_synth) "
+                     "was not found; set ENDOSCALE_MODELS_DIR");
   }
   if (start < 0) throw InputError("--start", "must be >= 0");
   if (end >= 0 && end <= start) throw InputError("--end", "must be greater than --start");
@@ -246,7 +247,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   const bool refine_edges = options.refine_edges_on_image || segmenter != nullptr;
   std::unique_ptr<RelativeDepthModel> model;
   if (options.relative_depth.empty()) {
-    model = LoadRelativeDepthModel(options.weights, options.model);
+    model = LoadRelativeDepthModel(
+        options.weights.empty() ? ShippedDepthWeights() : options.weights, options.model);
   }
   ScaleTrackerOptions tracker_options = options.tracker;
   if (!source.ordered()) tracker_options.time_constant_frames = 0;  // one image: its own scale

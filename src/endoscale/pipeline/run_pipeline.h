@@ -29,7 +29,9 @@ struct RunOptions {
   SegmenterOptions segmenter;  // ...else each frame is segmented (the colour one by default)
   std::string relative_depth;  // FILE or DIR: relative maps from another network (by stem)
   RelativeDepthKind relative_kind = RelativeDepthKind::kDisparity;
-  std::string weights;  // the built-in network, used when relative_depth is empty
+  // The built-in network, used when relative_depth is empty; when this is empty too, the
+  // shipped depth model (core/models.h ShippedDepthWeights).
+  std::string weights;
   RelativeDepthOptions model;
   DepthEstimatorOptions depth;  // network sizes and fusion (its output kind is ignored)
   FrameScaleOptions frame;

@@ -1,0 +1,24 @@
+// Throughput of one Monodepth2 training step (depth + pose networks forward and backward, the
+// losses at 4 scales, an Adam update) on random tensors: samples per second. Driven by
+// bench/train_depth_bench.py, which times the same step in python3-torch in the same run.
+//
+//   train_depth_bench [--width 320 --height 256] [--batch 4] [--steps 3] [--threads 0]
+#include <CLI/CLI.hpp>
+#include <cstdio>
+
+#include "endoscale/train/depth_training.h"
+
+int main(int argc, char** argv) {
+  CLI::App app("Monodepth2 training-step throughput");
+  int width = 320, height = 256, batch = 4, steps = 3, threads = 0;
+  app.add_option("--width", width)->capture_default_str();
+  app.add_option("--height", height)->capture_default_str();
+  app.add_option("--batch", batch)->capture_default_str();
+  app.add_option("--steps", steps)->capture_default_str();
+  app.add_option("--threads", threads, "0 = all cores")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  const double rate = endoscale::train::MeasureDepthTrainingThroughput(cv::Size(width, height),
+                                                                       batch, steps, threads);
+  std::printf("samples_per_second %.4f\n", rate);
+  return 0;
+}
