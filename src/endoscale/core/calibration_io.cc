@@ -85,7 +85,8 @@ DistortionModel ParseModel(const std::string& name, const std::string& path) {
                              "or none)");
 }
 
-void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraParams& p) {
+void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraParams& p,
+                   int fallback_width, int fallback_height) {
   if (!fs["image_width"].empty() || !fs["image_height"].empty()) {
     if (fs["image_width"].empty()) throw InputError(path, "image_width: missing");
     if (fs["image_height"].empty()) throw InputError(path, "image_height: missing");
@@ -94,6 +95,11 @@ void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraPar
     return;
   }
   if (fs["image_size"].empty()) {
+    if (fallback_width > 0 && fallback_height > 0) {
+      p.width = fallback_width;
+      p.height = fallback_height;
+      return;
+    }
     throw InputError(path, "image_width: missing (nor is there an image_size)");
   }
   const MatrixField size = ReadMatrix(fs["image_size"], path, "image_size");
@@ -110,7 +116,7 @@ void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraPar
 
 }  // namespace
 
-Camera LoadCamera(const std::string& path) {
+Camera LoadCamera(const std::string& path, int fallback_width, int fallback_height) {
   if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
   cv::FileStorage fs;
   try {
@@ -132,8 +138,8 @@ Camera LoadCamera(const std::string& path) {
     throw InputError(path, std::string("cannot parse: ") + e.err);
   }
 
-  const auto k_key = FirstKey(fs, {"camera_matrix", "K1", "K", "cameraMatrix"});
-  if (!k_key) throw InputError(path, "camera_matrix: missing (nor K1 / K)");
+  const auto k_key = FirstKey(fs, {"camera_matrix", "K1", "M1", "K", "cameraMatrix"});
+  if (!k_key) throw InputError(path, "camera_matrix: missing (nor K1 / M1 / K)");
   const MatrixField k = ReadMatrix(fs[*k_key], path, *k_key);
   if (k.data.size() != 9 || (k.rows != 3 && k.rows != 1)) {
     throw InputError(path, *k_key + ": expected a 3x3 matrix, got " + std::to_string(k.rows) + "x" +
@@ -173,7 +179,7 @@ Camera LoadCamera(const std::string& path) {
   if (*model == DistortionModel::kPlumbBob && p.coeffs.empty()) model = DistortionModel::kNone;
   p.model = *model;
 
-  ReadImageSize(fs, path, p);
+  ReadImageSize(fs, path, p, fallback_width, fallback_height);
   return Camera(p, path);
 }
 
