@@ -15,6 +15,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch python3-torchvision
   libembree-dev
+  chromium
   clang-format
 )
 

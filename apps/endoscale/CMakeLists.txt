@@ -113,4 +113,19 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/synth_run_eval.sh
                    $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/synth_run_eval)
   set_tests_properties(cli_synth_run_eval PROPERTIES PASS_REGULAR_EXPRESSION "synth-run-eval metric abs_rel")
+  # The HTML report in Debian's chromium (installed by scripts/install-deps.sh).
+  find_program(ENDOSCALE_CHROMIUM NAMES chromium chromium-browser)
+  if(ENDOSCALE_CHROMIUM)
+    add_test(NAME cli_eval_report_in_browser
+             COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/report_in_browser.sh
+                     $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${ENDOSCALE_CHROMIUM}
+                     ${PROJECT_BINARY_DIR}/apps/endoscale/report_in_browser)
+    set_tests_properties(cli_eval_report_in_browser PROPERTIES
+                         PASS_REGULAR_EXPRESSION "report-in-browser: figures rendered")
+  else()
+    add_test(NAME cli_eval_report_in_browser
+             COMMAND ${CMAKE_COMMAND} -E echo "chromium not found: run scripts/install-deps.sh")
+    set_tests_properties(cli_eval_report_in_browser PROPERTIES
+                         PASS_REGULAR_EXPRESSION "report-in-browser: figures rendered")
+  endif()
 endif()

@@ -1,0 +1,84 @@
+#pragma once
+
+// The pipeline run on a dataset split and evaluated against its ground truth, and the paper's
+// three tables (Wei et al. 2024) re-made from such runs:
+//   Table 1  depth metrics, median-scaled, with the scale factor median(gt) / median(pred) per
+//            frame (mean and std), for the pipeline and its ablations;
+//   Table 2  instrument pose errors per sequence;
+//   Table 3  depth metrics by fusion resolution: low only, low + 640x512, low + 480x384.
+
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "endoscale/datasets/dataset_readers.h"
+#include "endoscale/eval/depth_evaluation.h"
+#include "endoscale/pipeline/run_pipeline.h"
+
+namespace endoscale {
+
+// One configuration of the pipeline, run on every sequence of the split.
+struct PipelineVariant {
+  std::string name;         // short, for file names and table rows ("pipeline", "low_only")
+  std::string description;  // for the tables
+  RunOptions run;           // input, camera, output and mask are set per sequence
+  bool true_masks = false;  // use the dataset's <stem>.mask.png instead of segmenting
+};
+
+// The variants behind the three tables, from `base` (its weights and segmenter; its sizes are
+// replaced): "pipeline" (320x256 fused with 480x384, the paper's), "low_only" (320x256),
+// "fuse_640" (320x256 fused with 640x512), "least_squares" (the paper's closed-form scale fit
+// instead of the robust one), "per_frame_scale" (no filtering over time) and, when the dataset
+// has part labels, "true_masks" (the segmentation replaced by the true labels).
+std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_has_masks);
+
+struct DatasetBenchmarkOptions {
+  std::string dataset_dir;
+  std::string out_dir;  // OUT/data (a converted dataset), OUT/<variant>/<sequence>/ (run's output)
+  std::string layout = "auto";  // auto, synth, scared, hamlyn
+  std::string split = "test";   // of a synthetic dataset's splits.json ("all": every sequence)
+  ConvertOptions convert;       // frame selection (also applied to synthetic sequences)
+  double max_depth_mm = 150;
+  void Check() const;  // throws InputError naming the field
+};
+
+struct SequenceEvaluation {
+  std::string sequence;
+  DepthEvaluation evaluation;
+};
+
+struct VariantResult {
+  PipelineVariant variant;
+  DepthEvaluation overall;
+  std::vector<SequenceEvaluation> sequences;
+  double ms_per_frame = 0;  // the pipeline's mean total per frame
+  int frames = 0;
+};
+
+struct DatasetBenchmark {
+  std::string gt_root;  // where the sequences (images, camera.yaml, ground truth) are
+  std::vector<std::string> sequences;
+  DatasetLayout layout = DatasetLayout::kSynth;
+  std::vector<VariantResult> variants;
+};
+
+// Finds (or converts) the split's sequences, runs each variant on each and evaluates it with
+// EvaluateDepth (eval/depth_evaluation.h). Progress to `log`. Throws InputError for bad options,
+// an unknown layout, a split that is empty or a run that cannot start.
+DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& options,
+                                     const std::vector<PipelineVariant>& variants,
+                                     std::ostream& log);
+
+// The tables as Markdown (what the README quotes), CSV and JSON. Table 3 lists the variants
+// low_only, fuse_640 and pipeline that are present; Table 2 uses the "pipeline" variant (the
+// first one when absent).
+std::string Table1Markdown(const DatasetBenchmark& b);
+std::string Table2Markdown(const DatasetBenchmark& b);
+std::string Table3Markdown(const DatasetBenchmark& b);
+std::string TablesJson(const DatasetBenchmark& b);
+
+// Writes table1.md/.csv, table2.md/.csv, table3.md/.csv, tables.md (all three) and tables.json
+// into `dir`. Throws InputError if it cannot write.
+void WriteTables(const DatasetBenchmark& b, const std::string& dir);
+
+}  // namespace endoscale
