@@ -19,6 +19,7 @@
 #include "endoscale/eval/pose_errors.h"
 #include "endoscale/eval/pose_protocol.h"
 #include "endoscale/io/files.h"
+#include "endoscale/perception/segmenter.h"
 #include "endoscale/pipeline/frame_outputs.h"
 #include "endoscale/pipeline/pose_record.h"
 #include "endoscale/pipeline/run_pipeline.h"
@@ -68,7 +69,7 @@ void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, 
 }
 
 // A rendered sequence (`endoscale synth`'s renderer and layout) run through the whole pipeline
-// with the shipped models' defaults (the colour segmenter, the shipped Monodepth2 model) and
+// with the shipped models (the lite U-Net segmenter, the Monodepth2 depth model) and
 // evaluated against its ground truth as `endoscale eval` does.
 void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   namespace fs = std::filesystem;
@@ -90,6 +91,11 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   run.camera_path = (frames / "camera.yaml").string();
   run.output_dir = (dir / "output").string();
   run.weights.clear();  // the shipped depth model
+  // The shipped lite U-Net when it is there: on rendered frames it solves twice the
+  // instruments the colour segmenter does (docs/results.md); `run`'s default stays the colour
+  // one, which is what works on real images.
+  const bool lite = !ShippedSegmenterWeights().empty();
+  run.segmenter.name = lite ? "lite" : "color";
   run.ply = true;
   run.ply_stride = 4;
   run.verbosity = Verbosity::kQuiet;
@@ -99,8 +105,9 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
 
   std::printf(
       "Metric depth on a %d-frame rendered sequence (640x512, %s; %.1f s to render), the\n"
-      "colour segmenter and the shipped depth model (%s, trained on synthetic scenes):\n",
-      args.frames, written.train.front().c_str(), render_s, ShippedDepthWeights().c_str());
+      "%s segmenter and the shipped depth model (%s), both trained on synthetic scenes only:\n",
+      args.frames, written.train.front().c_str(), render_s, lite ? "shipped lite U-Net" : "colour",
+      ShippedDepthWeights().c_str());
   std::printf("  frames: %d with their own scale, %d carried, %d without, %d failed\n",
               summary.frames_with_scale, summary.frames_carried, summary.frames_without_scale,
               summary.frames_failed);

@@ -6,6 +6,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/io/files.h"
+#include "endoscale/perception/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale {
@@ -143,6 +144,11 @@ std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_
   add("least_squares", "least-squares scale fit (the paper's)").frame.fit.estimator =
       ScaleEstimator::kLeastSquares;
   add("per_frame_scale", "per-frame scale (no temporal filter)").tracker.time_constant_frames = 0;
+  if (base.segmenter.name != "lite" && !ShippedSegmenterWeights().empty()) {
+    RunOptions& lite = add("lite_segmenter", "lite U-Net segmenter (synthetic-trained)");
+    lite.segmenter.name = "lite";
+    lite.segmenter.weights.clear();
+  }
   if (dataset_has_masks) {
     add("true_masks", "true part labels instead of the segmenter");
     v.back().true_masks = true;

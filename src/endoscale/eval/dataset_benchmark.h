@@ -28,8 +28,9 @@ struct PipelineVariant {
 // The variants behind the three tables, from `base` (its weights and segmenter; its sizes are
 // replaced): "pipeline" (320x256 fused with 480x384, the paper's), "low_only" (320x256),
 // "fuse_640" (320x256 fused with 640x512), "least_squares" (the paper's closed-form scale fit
-// instead of the robust one), "per_frame_scale" (no filtering over time) and, when the dataset
-// has part labels, "true_masks" (the segmentation replaced by the true labels).
+// instead of the robust one), "per_frame_scale" (no filtering over time), "lite_segmenter"
+// (the shipped lite U-Net instead of the colour segmenter, when it is found and `base` does not
+// use it already) and, when the dataset has part labels, "true_masks" (the true labels).
 std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_has_masks);
 
 struct DatasetBenchmarkOptions {

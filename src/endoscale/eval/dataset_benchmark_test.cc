@@ -9,6 +9,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/eval/report.h"
+#include "endoscale/perception/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale {
@@ -72,7 +73,9 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
   base.relative_depth = f.relative.string();
   base.relative_kind = RelativeDepthKind::kDisparity;
   const std::vector<PipelineVariant> variants = PaperVariants(base, /*dataset_has_masks=*/true);
-  ASSERT_EQ(variants.size(), 6u);
+  // The lite U-Net row comes with the shipped segmenter (in the source tree's models/).
+  const size_t expected = ShippedSegmenterWeights().empty() ? 6 : 7;
+  ASSERT_EQ(variants.size(), expected);
   EXPECT_EQ(variants[0].run.depth.fuse_size, cv::Size(480, 384));
   EXPECT_EQ(variants[3].run.frame.fit.estimator, ScaleEstimator::kLeastSquares);
   EXPECT_EQ(variants[4].run.tracker.time_constant_frames, 0);
@@ -84,7 +87,7 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
   const DatasetBenchmark b = RunDatasetBenchmark(o, variants, log);
   EXPECT_EQ(b.layout, DatasetLayout::kSynth);
   ASSERT_EQ(b.sequences, std::vector<std::string>{f.test_sequence});
-  ASSERT_EQ(b.variants.size(), 6u);
+  ASSERT_EQ(b.variants.size(), expected);
   const VariantResult& oracle = b.variants.back();
   EXPECT_EQ(oracle.variant.name, "true_masks");
   EXPECT_EQ(oracle.frames, 2);
@@ -96,7 +99,7 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
 
   WriteTables(b, o.out_dir);
   const fs::path out(o.out_dir);
-  EXPECT_EQ(CountLines(out / "table1.csv"), 7);  // header + 6 variants
+  EXPECT_EQ(CountLines(out / "table1.csv"), static_cast<int>(expected) + 1);  // + header
   EXPECT_EQ(CountLines(out / "table2.csv"), 3);  // header + the sequence + all
   EXPECT_EQ(CountLines(out / "table3.csv"), 4);  // header + low, 640, 480
   EXPECT_NE(Table3Markdown(b).find("320x256 + 640x512 fused"), std::string::npos);
