@@ -7,3 +7,9 @@ add_test(NAME install_consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
     -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+
+# The README's results tables are the committed ones (results/, made by scripts/make_results.sh).
+add_test(NAME readme_quotes_results
+         COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/readme_results.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(readme_quotes_results PROPERTIES
+                     PASS_REGULAR_EXPRESSION "readme-results: the README quotes")

@@ -470,6 +470,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       best_abs_rel = score;
       SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
     }
+    SaveMonodepth2(model, (fs::path(o.out_dir) / "last").string(), o.size.width, o.size.height,
+                   /*half=*/false);
     SaveCheckpoint(model, optimizer, epoch, best_abs_rel, checkpoint);
     AppendCsv(csv, e);
     log << "train depth: epoch " << epoch << "/" << o.epochs << " loss " << e.train_loss

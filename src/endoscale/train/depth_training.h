@@ -66,9 +66,11 @@ struct DepthTrainingResult {
 // Adam on the loss above, with the order of samples and the augmentation drawn from
 // (seed, epoch) and the auto-masking noise from (seed, step), so that a run resumed at an
 // epoch boundary continues exactly as an uninterrupted one. After each epoch: validation
-// metrics, a row of out_dir/log.csv, out_dir/checkpoint.pt (networks, optimiser, epoch) and,
-// when validation improved, the four networks in Monodepth2's files under out_dir/best
-// (encoder.pth, depth.pth, pose_encoder.pth, pose.pth; float16). Progress to `log`. Throws
+// metrics, a row of out_dir/log.csv, out_dir/checkpoint.pt (networks, optimiser, epoch: what
+// --resume reads, a LibTorch archive), the four networks in Monodepth2's files under
+// out_dir/last (encoder.pth, depth.pth, pose_encoder.pth, pose.pth; float32, loadable by
+// Monodepth2's PyTorch code) and, when validation improved, the same under out_dir/best in
+// float16. Progress to `log`. Throws
 // InputError for bad options, a dataset without samples or unreadable files.
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,
                                bool progress_bar);

@@ -161,8 +161,10 @@ TEST(TrainDepth, AFewStepsReduceThePhotometricLoss) {
   ASSERT_EQ(r.epochs.size(), 4u);
   EXPECT_LT(r.epochs.back().train_loss, r.epochs.front().train_loss) << log.str();
   EXPECT_GT(r.epochs.back().val_frames, 0);
-  for (const char* file : {"encoder.pth", "depth.pth", "pose_encoder.pth", "pose.pth"})
+  for (const char* file : {"encoder.pth", "depth.pth", "pose_encoder.pth", "pose.pth"}) {
     EXPECT_TRUE(fs::exists(fs::path(r.best_weights) / file)) << file;
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "last" / file)) << file;
+  }
   EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "log.csv"));
 }
 
