@@ -13,6 +13,6 @@ build/apps/endoscale/endoscale synth --out "$work/data" --sequences 20 --frames 
 build/apps/endoscale/endoscale eval --dataset "$work/data" --split test --out "$work/runs" \
   --tables --report results/report | tee "$work/eval.txt"
 mkdir -p results
-cp "$work"/runs/table?.md "$work"/runs/table?.csv "$work/runs/tables.md" "$work/runs/tables.json" \
+cp "$work"/runs/table[123].md "$work"/runs/table[123].csv "$work/runs/tables.md" "$work/runs/tables.json" \
   results/
 echo "make_results: wrote results/ (tables.md, table1-3 .md/.csv, tables.json, report/report.html)"

@@ -113,6 +113,12 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/synth_run_eval.sh
                    $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/synth_run_eval)
   set_tests_properties(cli_synth_run_eval PROPERTIES PASS_REGULAR_EXPRESSION "synth-run-eval metric abs_rel")
+  # The demo end to end with the shipped models (from the source tree's models/).
+  add_test(NAME cli_demo_small
+           COMMAND endoscale demo --output ${PROJECT_BINARY_DIR}/apps/endoscale/demo_small
+                   --frames 4 --scenes 2)
+  set_tests_properties(cli_demo_small PROPERTIES
+                       PASS_REGULAR_EXPRESSION "metric \\(the recovered scale\\): Abs Rel [0-9]")
   # The HTML report in Debian's chromium (installed by scripts/install-deps.sh).
   find_program(ENDOSCALE_CHROMIUM NAMES chromium chromium-browser)
   if(ENDOSCALE_CHROMIUM)

@@ -19,8 +19,10 @@ namespace fs = std::filesystem;
 constexpr int kW = 64, kH = 48;
 constexpr double kFx = 60, kFy = 58, kCx = 31.5, kCy = 23.5;
 
+// A fresh folder of this test's own: CTest runs the tests of this file as parallel processes.
 fs::path Fresh(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("endoscale_dataset_readers_" + name);
+  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const fs::path d = fs::temp_directory_path() / ("endoscale_dataset_readers_" + test + "_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

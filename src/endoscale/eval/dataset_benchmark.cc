@@ -1,10 +1,16 @@
 #include "endoscale/eval/dataset_benchmark.h"
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/models.h"
+#include "endoscale/core/timing.h"
+#include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
 #include "endoscale/perception/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
@@ -64,25 +70,28 @@ std::string Fixed(double v, int digits) {
 TextTable DepthTable(const DatasetBenchmark& b, const std::vector<std::string>& names,
                      bool with_time) {
   TextTable t;
-  t.header = {"variant",  "Abs Rel",  "Sq Rel",     "RMSE (mm)", "RMSE log",       "d<1.25",
-              "d<1.25^2", "d<1.25^3", "scale mean", "scale std", "metric Abs Rel", "frames"};
+  t.header = {"variant",    "Abs Rel",   "Sq Rel",         "RMSE (mm)",
+              "RMSE log",   "d<1.25",    "d<1.25^2",       "d<1.25^3",
+              "scale mean", "scale std", "metric Abs Rel", "frames with depth"};
   if (with_time) t.header.push_back("ms/frame");
   for (const VariantResult& v : b.variants) {
     if (!names.empty() && std::find(names.begin(), names.end(), v.variant.name) == names.end())
       continue;
     const DepthMetrics& m = v.overall.median_scaled.mean;
-    std::vector<std::string> row = {v.variant.description,
-                                    Fixed(m.abs_rel, 3),
-                                    Fixed(m.sq_rel, 3),
-                                    Fixed(m.rmse, 3),
-                                    Fixed(m.rmse_log, 3),
-                                    Fixed(m.a1, 3),
-                                    Fixed(m.a2, 3),
-                                    Fixed(m.a3, 3),
-                                    Fixed(v.overall.ratio_mean, 3),
-                                    Fixed(v.overall.ratio_std, 3),
-                                    Fixed(v.overall.metric.mean.abs_rel, 3),
-                                    std::to_string(v.overall.median_scaled.frames)};
+    const bool relative = v.variant.network_only;  // no metric scale: those columns mean nothing
+    std::vector<std::string> row = {
+        v.variant.description,
+        Fixed(m.abs_rel, 3),
+        Fixed(m.sq_rel, 3),
+        Fixed(m.rmse, 3),
+        Fixed(m.rmse_log, 3),
+        Fixed(m.a1, 3),
+        Fixed(m.a2, 3),
+        Fixed(m.a3, 3),
+        relative ? "-" : Fixed(v.overall.ratio_mean, 3),
+        relative ? "-" : Fixed(v.overall.ratio_std, 3),
+        relative ? "-" : Fixed(v.overall.metric.mean.abs_rel, 3),
+        std::to_string(v.overall.median_scaled.frames) + "/" + std::to_string(v.frames)};
     if (with_time) row.push_back(Fixed(v.ms_per_frame, 1));
     t.rows.push_back(row);
   }
@@ -112,8 +121,54 @@ TextTable PoseTable(const DatasetBenchmark& b) {
   return t;
 }
 
-std::vector<DepthPair> PairsOf(const std::string& pred_dir, const std::string& gt_dir) {
-  return MatchDepthFiles(pred_dir, gt_dir);
+bool HasDepthFiles(const fs::path& dir) {
+  if (!fs::is_directory(dir)) return false;
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    const std::string name = entry.path().filename().string();
+    if (name.size() > 11 && name.compare(name.size() - 11, 11, ".depth.tiff") == 0) return true;
+  }
+  return false;
+}
+
+// The evaluation of what run wrote under pred_dir; empty (no frame) when it wrote no metric
+// depth at all (no frame got a scale), which MatchDepthFiles would refuse.
+DepthEvaluation EvaluateRun(const std::string& pred_dir, const std::string& gt_dir,
+                            double max_depth_mm) {
+  if (!HasDepthFiles(pred_dir)) {
+    DepthEvaluation none;
+    none.skipped.push_back(pred_dir + ": no frame got a metric scale");
+    return none;
+  }
+  return EvaluateDepth(MatchDepthFiles(pred_dir, gt_dir), max_depth_mm);
+}
+
+// The depth network alone on a sequence folder's frames: <stem>.depth.tiff in the network's
+// depth units. Returns (frames, total ms).
+std::pair<int, double> RunNetworkOnly(const RunOptions& run, const fs::path& sequence_dir,
+                                      const ConvertOptions& selection, bool select) {
+  const std::string weights = run.weights.empty() ? ShippedDepthWeights() : run.weights;
+  if (weights.empty()) throw InputError("--weights", "no depth model (none given, none shipped)");
+  const std::unique_ptr<RelativeDepthModel> model = LoadRelativeDepthModel(weights, run.model);
+  DepthEstimatorOptions options = run.depth;
+  options.output_kind = RelativeDepthKind::kDepth;
+  fs::create_directories(run.output_dir);
+  int frames = 0;
+  double ms = 0;
+  const std::vector<std::string> stems = SequenceFrameStems(sequence_dir.string());
+  for (size_t i = 0; i < stems.size(); ++i) {
+    if (select && (i % selection.every != 0 || (selection.max_frames_per_sequence > 0 &&
+                                                frames >= selection.max_frames_per_sequence)))
+      continue;
+    const cv::Mat image =
+        ReadImageFile((sequence_dir / (stems[i] + ".png")).string(), cv::IMREAD_COLOR);
+    const auto start = std::chrono::steady_clock::now();
+    const DepthEstimate depth = EstimateRelativeDepth(*model, image, options);
+    ms += MsSince(start);
+    WriteImageAtomic((fs::path(run.output_dir) / (stems[i] + ".depth.tiff")).string(),
+                     depth.values);
+    ++frames;
+  }
+  return {frames, ms};
 }
 
 bool HasMasks(const fs::path& sequence_dir) {
@@ -139,11 +194,19 @@ std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_
     return v.back().run;
   };
   add("pipeline", "pipeline (320x256 + 480x384 fused)");
+  add("network_only", "depth network alone, 320x256 (no scale recovery)").depth.fuse_size =
+      cv::Size();
+  v.back().network_only = true;
   add("low_only", "320x256 only (no fusion)").depth.fuse_size = cv::Size();
   add("fuse_640", "320x256 + 640x512 fused").depth.fuse_size = cv::Size(640, 512);
   add("least_squares", "least-squares scale fit (the paper's)").frame.fit.estimator =
       ScaleEstimator::kLeastSquares;
   add("per_frame_scale", "per-frame scale (no temporal filter)").tracker.time_constant_frames = 0;
+  if (!base.relative_depth.empty()) {  // maps from elsewhere: no network to run alone
+    v.erase(
+        std::remove_if(v.begin(), v.end(), [](const PipelineVariant& p) { return p.network_only; }),
+        v.end());
+  }
   if (base.segmenter.name != "lite" && !ShippedSegmenterWeights().empty()) {
     RunOptions& lite = add("lite_segmenter", "lite U-Net segmenter (synthetic-trained)");
     lite.segmenter.name = "lite";
@@ -217,15 +280,22 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
         run.mask = gt_dir.string();
       }
       log << "eval: " << variant.name << " on " << sequence << "\n";
-      const RunSummary summary = RunPipeline(run, log);
-      for (const RunFrameRow& row : summary.rows) total_ms += row.total_ms;
-      result.frames += static_cast<int>(summary.rows.size());
+      if (variant.network_only) {
+        const auto [frames, ms] =
+            RunNetworkOnly(run, gt_dir, o.convert, b.layout == DatasetLayout::kSynth);
+        result.frames += frames;
+        total_ms += ms;
+      } else {
+        const RunSummary summary = RunPipeline(run, log);
+        for (const RunFrameRow& row : summary.rows) total_ms += row.total_ms;
+        result.frames += static_cast<int>(summary.rows.size());
+      }
       SequenceEvaluation s;
       s.sequence = sequence;
-      s.evaluation = EvaluateDepth(PairsOf(run.output_dir, gt_dir.string()), o.max_depth_mm);
+      s.evaluation = EvaluateRun(run.output_dir, gt_dir.string(), o.max_depth_mm);
       result.sequences.push_back(s);
     }
-    result.overall = EvaluateDepth(PairsOf(variant_dir.string(), b.gt_root), o.max_depth_mm);
+    result.overall = EvaluateRun(variant_dir.string(), b.gt_root, o.max_depth_mm);
     result.ms_per_frame = result.frames > 0 ? total_ms / result.frames : 0;
     b.variants.push_back(result);
   }

@@ -23,11 +23,16 @@ struct PipelineVariant {
   std::string description;  // for the tables
   RunOptions run;           // input, camera, output and mask are set per sequence
   bool true_masks = false;  // use the dataset's <stem>.mask.png instead of segmenting
+  // The depth network alone: its relative depth (Monodepth2's depth units) written as
+  // <stem>.depth.tiff for every frame, no instrument, no scale. Only its median-scaled metrics
+  // mean anything: they measure the network apart from the scale recovery.
+  bool network_only = false;
 };
 
 // The variants behind the three tables, from `base` (its weights and segmenter; its sizes are
 // replaced): "pipeline" (320x256 fused with 480x384, the paper's), "low_only" (320x256),
-// "fuse_640" (320x256 fused with 640x512), "least_squares" (the paper's closed-form scale fit
+// "network_only" (the depth network at 320x256 alone, median-scaled), "fuse_640" (320x256
+// fused with 640x512), "least_squares" (the paper's closed-form scale fit
 // instead of the robust one), "per_frame_scale" (no filtering over time), "lite_segmenter"
 // (the shipped lite U-Net instead of the colour segmenter, when it is found and `base` does not
 // use it already) and, when the dataset has part labels, "true_masks" (the true labels).
@@ -70,7 +75,9 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& options,
                                      const std::vector<PipelineVariant>& variants,
                                      std::ostream& log);
 
-// The tables as Markdown (what the README quotes), CSV and JSON. Table 3 lists the variants
+// The tables as Markdown (what the README quotes), CSV and JSON. A frame that got no metric
+// scale (run writes its map as <stem>.relative.tiff) has no depth to evaluate: the depth tables
+// count "frames with depth" out of the frames run. Table 3 lists the variants
 // low_only, fuse_640 and pipeline that are present; Table 2 uses the "pipeline" variant (the
 // first one when absent).
 std::string Table1Markdown(const DatasetBenchmark& b);

@@ -18,7 +18,9 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path Fresh(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("endoscale_dataset_benchmark_" + name);
+  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const fs::path d =
+      fs::temp_directory_path() / ("endoscale_dataset_benchmark_" + test + "_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

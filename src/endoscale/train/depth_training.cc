@@ -228,7 +228,6 @@ at::Tensor SourcePose(Monodepth2Model& model, const Batch& b, int k) {
   const at::Tensor pair = k == 0 ? at::cat({b.augmented[0], b.augmented[1]}, 1)
                                  : at::cat({b.augmented[1], b.augmented[2]}, 1);
   const PoseOutput pose = model.pose->forward(model.pose_encoder->forward(pair));
-  using at::indexing::Slice;
   return TransformFromParameters(pose.axis_angle.select(1, 0), pose.translation.select(1, 0),
                                  /*invert=*/k == 0);
 }
