@@ -1,6 +1,7 @@
 #include "endoscale/pipeline/metric_depth.h"
 
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
@@ -43,6 +44,30 @@ void FrameScaleOptions::Check() const {
   pose.Check();
   sampling.Check();
   fit.Check();
+  if (!(min_plausible_depth_mm > 0 && max_plausible_depth_mm > min_plausible_depth_mm)) {
+    throw InputError("FrameScaleOptions",
+                     "need 0 < min_plausible_depth_mm < max_plausible_depth_mm");
+  }
+}
+
+std::string ImplausibleScaleReason(const ScaleFit& fit, const cv::Mat& relative, double min_mm,
+                                   double max_mm) {
+  std::vector<double> values;
+  values.reserve(relative.total() / 16 + 1);
+  for (int v = 0; v < relative.rows; v += 4) {
+    const float* row = relative.ptr<float>(v);
+    for (int u = 0; u < relative.cols; u += 4) {
+      if (std::isfinite(row[u]) && row[u] > 0) values.push_back(row[u]);
+    }
+  }
+  if (values.empty()) return "the relative map has no positive value";
+  const double z = fit.MetricDepth(Median(values));
+  if (z >= min_mm && z <= max_mm) return {};
+  char buf[160];
+  std::snprintf(buf, sizeof(buf),
+                "implausible scale: it puts the map's median pixel at %.4g mm (outside %g-%g mm)",
+                z, min_mm, max_mm);
+  return buf;
 }
 
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
@@ -66,11 +91,13 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
   ScaleFitOptions fit_options = options.fit;
   fit_options.space = relative_is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth;
   auto fit = FitScale(out.samples, fit_options);
-  if (fit) {
-    out.fit = *fit;
-  } else {
+  if (!fit) {
     out.failure = fit.error().reason;
+    return out;
   }
+  out.failure = ImplausibleScaleReason(*fit, relative, options.min_plausible_depth_mm,
+                                       options.max_plausible_depth_mm);
+  if (out.failure.empty()) out.fit = *fit;
   return out;
 }
 

@@ -43,8 +43,17 @@ struct FrameScaleOptions {
   InstrumentPoseOptions pose;
   ShaftSamplingOptions sampling;
   ScaleFitOptions fit;  // fit.space is set from the relative map's kind by SolveFrameScale
-  void Check() const;   // throws InputError naming the field
+  // A fit is refused when it puts the relative map's median pixel outside this depth range
+  // (mm): a near-zero eta or a gamma beyond the map's values fits the shaft and sends the
+  // rest of the scene to millimetres or metres.
+  double min_plausible_depth_mm = 2, max_plausible_depth_mm = 1000;
+  void Check() const;  // throws InputError naming the field
 };
+
+// Why `fit` is implausible for `relative` (the metric depth of the map's median finite,
+// positive value outside [min_mm, max_mm], or unknown), or an empty string when it is not.
+std::string ImplausibleScaleReason(const ScaleFit& fit, const cv::Mat& relative, double min_mm,
+                                   double max_mm);
 
 struct FrameScale {
   PoseEstimate poses;

@@ -201,5 +201,27 @@ TEST(MetricDepth, EveryInstrumentContributesWeightedByItsQuality) {
   FAIL() << "no seed gave two solved instruments";
 }
 
+// A fit that matches the shaft but sends the scene's median pixel to micrometres (a near-zero
+// eta) or kilometres is refused with a reason; a sane one passes.
+TEST(MetricDepth, ImplausibleScalesAreRefused) {
+  cv::Mat relative(40, 60, CV_32F);
+  for (int v = 0; v < relative.rows; ++v)
+    for (int u = 0; u < relative.cols; ++u) relative.at<float>(v, u) = 0.02f + 0.0005f * u;
+  ScaleFit fit;  // inverse depth: z = eta / (D - gamma); the median D is about 0.035
+  fit.space = DepthSpace::kInverseDepth;
+  fit.eta = 2.0;  // z(median) ~ 57 mm
+  EXPECT_EQ(ImplausibleScaleReason(fit, relative, 2, 1000), "");
+  fit.eta = 2e-5;  // z(median) ~ 0.6 um
+  const std::string tiny = ImplausibleScaleReason(fit, relative, 2, 1000);
+  EXPECT_NE(tiny.find("implausible scale"), std::string::npos) << tiny;
+  fit.eta = 2e3;  // z ~ 57 m
+  EXPECT_NE(ImplausibleScaleReason(fit, relative, 2, 1000), "");
+  fit.eta = 2.0;
+  fit.gamma = 0.1;  // beyond every value: no positive depth at the median
+  EXPECT_NE(ImplausibleScaleReason(fit, relative, 2, 1000), "");
+  EXPECT_EQ(ImplausibleScaleReason(fit, cv::Mat::zeros(4, 4, CV_32F), 2, 1000),
+            "the relative map has no positive value");
+}
+
 }  // namespace
 }  // namespace endoscale
