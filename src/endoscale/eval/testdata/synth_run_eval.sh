@@ -8,18 +8,7 @@ endoscale=$1 python=$2 work=$3 seed=${4:-2}
 rm -rf "$work" && mkdir -p "$work"
 "$endoscale" synth --out "$work/data" --sequences 1 --frames 4 --size 320x256 --seed "$seed" --quiet \
   --min-instruments 1 --max-instruments 1 --smoke-probability 0
-"$python" - "$work/data/seq_000" "$work/relative" <<'PY'
-import os, sys
-import numpy as np
-from PIL import Image
-src, dst = sys.argv[1], sys.argv[2]
-os.makedirs(dst)
-for name in sorted(os.listdir(src)):
-    if name.endswith(".depth.tiff"):
-        z = np.array(Image.open(os.path.join(src, name)), dtype=np.float32)
-        disparity = np.where(z > 0, 1.0 / np.maximum(z, 1e-6), 0).astype(np.float32)
-        np.save(os.path.join(dst, name.replace(".depth.tiff", ".npy")), disparity)
-PY
+"$python" "$(dirname "$0")/true_inverse_depth.py" "$work/data/seq_000" "$work/relative"
 "$endoscale" run --input "$work/data/seq_000" --camera "$work/data/seq_000/camera.yaml" \
   --relative-depth "$work/relative" --relative-kind disparity --output "$work/pred" --quiet
 "$endoscale" eval --pred "$work/pred" --gt "$work/data/seq_000" --json "$work/eval.json"

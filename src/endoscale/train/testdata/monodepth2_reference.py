@@ -24,26 +24,16 @@ sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, "..", "..", "depth", "testdata"))
 from make_losses_fixture import photometric, smoothness, transform, warp  # noqa: E402
 from make_monodepth2_fixture import DepthDecoder  # noqa: E402
+from make_monodepth2_fixture import ResnetEncoder as FixtureEncoder  # noqa: E402
 
 
-class ResnetEncoder(nn.Module):
+class ResnetEncoder(FixtureEncoder):
     """Monodepth2's ResnetEncoder for `images` stacked RGB images, from scratch."""
 
     def __init__(self, images=1):
-        super().__init__()
-        self.encoder = torchvision.models.resnet18(weights=None)
+        super().__init__(normalize=True)
         if images != 1:
             self.encoder.conv1 = nn.Conv2d(3 * images, 64, 7, 2, 3, bias=False)
-
-    def forward(self, x):
-        x = (x - 0.45) / 0.225
-        e = self.encoder
-        f = [e.relu(e.bn1(e.conv1(x)))]
-        f.append(e.layer1(e.maxpool(f[-1])))
-        f.append(e.layer2(f[-1]))
-        f.append(e.layer3(f[-1]))
-        f.append(e.layer4(f[-1]))
-        return f
 
 
 class PoseDecoder(nn.Module):
