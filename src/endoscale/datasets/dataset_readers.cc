@@ -30,11 +30,6 @@ std::vector<fs::path> SubfoldersStartingWith(const fs::path& dir, const std::str
   return out;
 }
 
-bool Keep(int index, int kept, const ConvertOptions& o) {
-  if (index % o.every != 0) return false;
-  return o.max_frames_per_sequence == 0 || kept < o.max_frames_per_sequence;
-}
-
 // The z channel of a (H, W, 3) float point map: the one positive wherever a point is known
 // (OpenCV may hand the channels over as x y z or z y x). 0 where no point is known or it is
 // not finite.
@@ -98,7 +93,7 @@ int ConvertScaredVideo(const fs::path& keyframe, const fs::path& out, const Came
   int written = 0;
   cv::Mat frame;
   for (int i = 0; video.read(frame); ++i) {
-    if (!Keep(i, written, o)) continue;
+    if (!o.Keeps(i, written)) continue;
     char name[64];
     std::snprintf(name, sizeof(name), "scene_points%06d.tiff", i);
     const fs::path points_path = points_dir / name;
@@ -190,6 +185,11 @@ void ConvertOptions::Check() const {
   if (every < 1) throw InputError("--every", "must be >= 1");
 }
 
+bool ConvertOptions::Keeps(int index, int kept) const {
+  if (index % every != 0) return false;
+  return max_frames_per_sequence == 0 || kept < max_frames_per_sequence;
+}
+
 ConvertedDataset ConvertScared(const std::string& dir, const std::string& out_dir,
                                const ConvertOptions& o) {
   o.Check();
@@ -251,7 +251,7 @@ ConvertedDataset ConvertHamlyn(const std::string& dir, const std::string& out_di
     const fs::path out = fs::path(out_dir) / r.filename();
     int written = 0;
     for (size_t i = 0; i < frames.size(); ++i) {
-      if (!Keep(static_cast<int>(i), written, o)) continue;
+      if (!o.Keeps(static_cast<int>(i), written)) continue;
       const fs::path depth_path = depths / (frames[i].stem().string() + ".png");
       if (!fs::exists(depth_path)) continue;  // frames without ground truth are not evaluated
       const cv::Mat image = ReadImageFile(frames[i].string(), cv::IMREAD_COLOR);

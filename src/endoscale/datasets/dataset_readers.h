@@ -30,6 +30,8 @@ struct ConvertOptions {
   int max_frames_per_sequence = 0;  // 0: every frame
   int every = 1;                    // keep every n-th frame of a sequence
   void Check() const;               // throws InputError naming the field
+  // Whether frame `index` of a sequence is kept when `kept` frames of it already are.
+  bool Keeps(int index, int kept) const;
 };
 
 struct ConvertedDataset {

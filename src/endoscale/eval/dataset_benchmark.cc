@@ -121,15 +121,6 @@ TextTable PoseTable(const DatasetBenchmark& b) {
   return t;
 }
 
-bool HasDepthFiles(const fs::path& dir) {
-  if (!fs::is_directory(dir)) return false;
-  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    if (name.size() > 11 && name.compare(name.size() - 11, 11, ".depth.tiff") == 0) return true;
-  }
-  return false;
-}
-
 // The evaluation of what run wrote under pred_dir; empty (no frame) when it wrote no metric
 // depth at all (no frame got a scale), which MatchDepthFiles would refuse.
 DepthEvaluation EvaluateRun(const std::string& pred_dir, const std::string& gt_dir,
@@ -174,7 +165,7 @@ std::pair<int, double> RunNetworkOnly(const RunOptions& run, const fs::path& seq
 bool HasMasks(const fs::path& sequence_dir) {
   for (const auto& entry : fs::directory_iterator(sequence_dir)) {
     const std::string name = entry.path().filename().string();
-    if (name.size() > 9 && name.compare(name.size() - 9, 9, ".mask.png") == 0) return true;
+    if (EndsWith(name, ".mask.png")) return true;
   }
   return false;
 }

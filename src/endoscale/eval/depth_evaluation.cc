@@ -140,6 +140,11 @@ nlohmann::json MetricsJson(const MetricsSummary& s) {
 
 }  // namespace
 
+bool HasDepthFiles(const std::string& root) {
+  std::error_code error;
+  return fs::is_directory(root, error) && !DepthFiles(root).empty();
+}
+
 std::vector<DepthPair> MatchDepthFiles(const std::string& pred_root, const std::string& gt_root) {
   const auto pred = DepthFiles(pred_root), gt = DepthFiles(gt_root);
   std::vector<DepthPair> pairs;

@@ -22,6 +22,10 @@ struct DepthPair {
 // InputError naming the directory when either is missing or nothing matches.
 std::vector<DepthPair> MatchDepthFiles(const std::string& pred_root, const std::string& gt_root);
 
+// Whether `root` (a folder, searched recursively) holds any <key>.depth.tiff that
+// MatchDepthFiles would consider; false when it is not a folder.
+bool HasDepthFiles(const std::string& root);
+
 // Mean and standard deviation (population, ddof = 0) over frames of each metric.
 struct MetricsSummary {
   DepthMetrics mean, std;

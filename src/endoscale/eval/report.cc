@@ -180,8 +180,7 @@ std::string SvgLines(const std::string& title, const std::string& xlabel, const 
 }
 
 std::string Replace(std::string s, const std::string& suffix, const std::string& with) {
-  if (s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0)
-    s.replace(s.size() - suffix.size(), suffix.size(), with);
+  if (EndsWith(s, suffix)) s.replace(s.size() - suffix.size(), suffix.size(), with);
   return s;
 }
 

@@ -58,4 +58,9 @@ void WriteImageAtomic(const std::string& path, const cv::Mat& image) {
   WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
 }
 
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
 }  // namespace endoscale

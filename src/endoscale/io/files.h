@@ -17,6 +17,9 @@ void WriteFileAtomic(const std::string& path, const std::string& content);
 // bmp, tif, tiff; any case).
 bool HasImageExtension(const std::string& path);
 
+// Whether `s` ends with `suffix` ("x.mask.png", ".mask.png").
+bool EndsWith(const std::string& s, const std::string& suffix);
+
 // Writes an image atomically (encoded by the extension of `path`).
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 

@@ -1,5 +1,5 @@
 endoscale_library(NAME train
-  SRCS losses.cc seg_training.cc monodepth2_model.cc depth_training.cc
+  SRCS losses.cc seg_training.cc monodepth2_model.cc depth_training.cc epoch_data.cc
   HDRS losses.h seg_training.h monodepth2_model.h depth_training.h
   DEPS endoscale::core torch opencv_core
   PRIVATE_DEPS endoscale::segmentation endoscale::synth endoscale::checkpoint endoscale::eval

@@ -12,7 +12,6 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -25,6 +24,7 @@
 #include "endoscale/core/threads.h"
 #include "endoscale/eval/depth_metrics.h"
 #include "endoscale/synth/synth_dataset.h"
+#include "endoscale/train/epoch_data.h"
 #include "endoscale/train/losses.h"
 #include "endoscale/train/monodepth2_model.h"
 
@@ -108,17 +108,6 @@ std::vector<Sample> MakeSamples(const std::vector<SequenceData>& sequences, int 
   return samples;
 }
 
-// (3, H, W) float RGB in [0, 1].
-at::Tensor RgbTensor(const cv::Mat& bgr) {
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  return at::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, at::kByte)
-      .permute({2, 0, 1})
-      .to(at::kFloat)
-      .div(255)
-      .contiguous();
-}
-
 // torchvision's ColorJitter(0.2, 0.2, 0.2, 0.1) factors, applied in that order; the hue is
 // rotated in YIQ space (the linear approximation of an HSV hue shift).
 struct ColorJitter {
@@ -171,7 +160,7 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
     const bool jitter = rng && unit(*rng) < 0.5;
     const ColorJitter color = jitter ? ColorJitter::Draw(*rng) : ColorJitter{};
     for (int k = 0; k < 3; ++k) {
-      at::Tensor x = RgbTensor(seq.images[sample.frame - 1 + k]);
+      at::Tensor x = RgbTensorFromBgr(seq.images[sample.frame - 1 + k]);
       if (flip) x = x.flip({2}).contiguous();
       frames[k].push_back(x);
       augmented[k].push_back(jitter ? color.Apply(x) : x);
@@ -280,7 +269,7 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
   for (const SequenceData& seq : sequences) {
     for (size_t f = 0; f < seq.images.size(); ++f) {
       if (o.max_val_frames > 0 && frames >= o.max_val_frames) break;
-      const at::Tensor x = RgbTensor(seq.images[f]).unsqueeze(0);
+      const at::Tensor x = RgbTensorFromBgr(seq.images[f]).unsqueeze(0);
       const at::Tensor depth =
           DepthFromDisparity(model.depth->forward(model.encoder->forward(x))[0], o)
               .squeeze()
@@ -427,13 +416,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.epoch = epoch;
     e.learning_rate = o.learning_rate *
                       (o.lr_step_epochs > 0 ? std::pow(0.1, (epoch - 1) / o.lr_step_epochs) : 1.0);
-    for (auto& group : optimizer.param_groups())
-      static_cast<torch::optim::AdamOptions&>(group.options()).lr(e.learning_rate);
-    // The epoch's order and augmentation follow from (seed, epoch) alone: resumable exactly.
-    std::mt19937_64 rng(o.seed * 1000003 + static_cast<uint64_t>(epoch));
-    std::vector<int> order(samples.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
+    SetAdamLearningRate(optimizer, e.learning_rate);
+    std::mt19937_64 rng = EpochGenerator(o.seed, epoch);
+    const std::vector<int> order = ShuffledOrder(samples.size(), rng);
     const auto start = std::chrono::steady_clock::now();
     ProgressBar bar(log, progress_bar, steps_per_epoch);
     double loss_sum = 0, photometric_sum = 0;

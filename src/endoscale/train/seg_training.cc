@@ -18,6 +18,7 @@
 #include "endoscale/core/threads.h"
 #include "endoscale/perception/lite_unet.h"
 #include "endoscale/synth/synth_dataset.h"
+#include "endoscale/train/epoch_data.h"
 
 namespace endoscale::train {
 namespace {
@@ -59,14 +60,9 @@ std::pair<at::Tensor, at::Tensor> MakeBatch(const Frames& frames, const std::vec
   std::vector<at::Tensor> xs, ys;
   std::uniform_real_distribution<double> unit(0, 1);
   for (int i : indices) {
-    cv::Mat rgb;
-    cv::cvtColor(frames.images[i], rgb, cv::COLOR_BGR2RGB);
-    at::Tensor x = at::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, at::kByte)
-                       .permute({2, 0, 1})
-                       .to(at::kFloat) /
-                   255;
-    at::Tensor y =
-        at::from_blob(frames.labels[i].data, {rgb.rows, rgb.cols}, at::kByte).to(at::kLong);
+    at::Tensor x = RgbTensorFromBgr(frames.images[i]);
+    const cv::Mat& labels = frames.labels[i];
+    at::Tensor y = at::from_blob(labels.data, {labels.rows, labels.cols}, at::kByte).to(at::kLong);
     if (rng) {
       if (unit(*rng) < 0.5) {
         x = x.flip({2});
@@ -214,13 +210,9 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
   for (int epoch = first_epoch; epoch <= o.epochs; ++epoch) {
     const double lr = o.learning_rate *
                       (o.lr_step_epochs > 0 ? std::pow(0.5, (epoch - 1) / o.lr_step_epochs) : 1.0);
-    for (auto& group : optimizer.param_groups())
-      static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-    // The epoch's order and augmentation follow from (seed, epoch) alone: resumable exactly.
-    std::mt19937_64 rng(o.seed * 1000003 + static_cast<uint64_t>(epoch));
-    std::vector<int> order(train.images.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
+    SetAdamLearningRate(optimizer, lr);
+    std::mt19937_64 rng = EpochGenerator(o.seed, epoch);
+    const std::vector<int> order = ShuffledOrder(train.images.size(), rng);
     const auto start = std::chrono::steady_clock::now();
     ProgressBar bar(log, progress_bar, static_cast<int>((order.size() + o.batch - 1) / o.batch));
     double loss_sum = 0;

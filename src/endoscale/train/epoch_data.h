@@ -1,0 +1,30 @@
+#pragma once
+
+// What the two trainers (seg_training, depth_training) share to build an epoch's batches.
+// Internal to the train target: not installed.
+
+#include <ATen/core/Tensor.h>
+#include <torch/optim/optimizer.h>
+
+#include <cstdint>
+#include <opencv2/core/mat.hpp>
+#include <random>
+#include <vector>
+
+namespace endoscale::train {
+
+// (3, H, W) float RGB in [0, 1] of a BGR CV_8UC3 image; the tensor owns its data.
+at::Tensor RgbTensorFromBgr(const cv::Mat& bgr);
+
+// The generator of an epoch, seeded from (seed, epoch) alone. The epoch's order is drawn from
+// it first (ShuffledOrder) and the batches' augmentation after, so that a run resumed at an
+// epoch boundary continues exactly as an uninterrupted one.
+std::mt19937_64 EpochGenerator(uint64_t seed, int epoch);
+
+// 0 .. count - 1 shuffled with `rng`.
+std::vector<int> ShuffledOrder(size_t count, std::mt19937_64& rng);
+
+// Sets the learning rate of every parameter group of an Adam optimiser.
+void SetAdamLearningRate(torch::optim::Optimizer& optimizer, double learning_rate);
+
+}  // namespace endoscale::train
