@@ -25,3 +25,7 @@ target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation en
 
 add_executable(train_depth_bench train_depth_bench.cc)
 target_link_libraries(train_depth_bench PRIVATE endoscale::train CLI11::CLI11)
+
+add_executable(color_segmenter_bench color_segmenter_bench.cc)
+target_link_libraries(color_segmenter_bench PRIVATE endoscale::perception endoscale::synth
+                      opencv_imgcodecs opencv_imgproc)

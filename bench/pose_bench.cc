@@ -106,17 +106,6 @@ void BM_Pose(benchmark::State& state, bool distortion, MaskSource source, bool i
 
 }  // namespace
 
-// The colour segmenter alone, on OpenCV's threads (1: as in the rest of this benchmark; 2:
-// this machine's cores, as `endoscale run` uses it).
-void BM_ColorSegmenter(benchmark::State& state) {
-  cv::setNumThreads(static_cast<int>(state.range(0)));
-  RenderOptions render;
-  render.supersampling = 2;
-  const RenderedFrame frame = RenderAnalyticScene(RandomAnalyticScene({}, 1000003), render);
-  for (auto _ : state) benchmark::DoNotOptimize(SegmentInstrumentsByColor(frame.image));
-  cv::setNumThreads(1);
-}
-
 constexpr auto kLabels = MaskSource::kLabels;
 constexpr auto kBinary = MaskSource::kBinary;
 constexpr auto kColor = MaskSource::kColorSegmented;
@@ -129,11 +118,6 @@ BENCHMARK_CAPTURE(BM_Pose, labels_image_distortion, true, kLabels, true)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Pose, color_segmented, false, kColor, true)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Pose, color_segmented_distortion, true, kColor, true)
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_ColorSegmenter)
-    ->Name("ColorSegmenter/640x512/threads")
-    ->Arg(1)
-    ->Arg(2)
     ->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {

@@ -1,11 +1,15 @@
 endoscale_library(NAME perception
   SRCS instrument_mask.cc shaft_edges.cc edge_refine.cc color_segmenter.cc components.cc
+       binary_morphology.cc
   HDRS instrument_mask.h shaft_edges.h edge_refine.h color_segmenter.h components.h
+       binary_morphology.h
   DEPS endoscale::core endoscale::geometry opencv_core
   PRIVATE_DEPS opencv_imgproc)
 
 endoscale_test(NAME perception_instrument_mask_test SRCS instrument_mask_test.cc
                DEPS endoscale::perception)
+endoscale_test(NAME perception_binary_morphology_test SRCS binary_morphology_test.cc
+               DEPS endoscale::perception opencv_imgproc)
 endoscale_test(NAME perception_shaft_edges_test SRCS shaft_edges_test.cc
                DEPS endoscale::perception endoscale::synth)
 

@@ -5,7 +5,7 @@
 // being red (a black shaft in shadow); specular highlights (bright and white, on tissue as on
 // metal) are left undecided and filled from their surroundings; the dark image border and
 // vignetted corners (dark, connected to the border) are background. Then the paper's
-// morphological clean-up: opening, closing, small components removed, holes filled.
+// morphological clean-up: opening, closing, holes filled, small components removed.
 
 #include <opencv2/core/mat.hpp>
 
@@ -14,14 +14,17 @@ namespace endoscale {
 struct ColorSegmenterOptions {
   double max_saturation = 0.22;        // HSV saturation in [0, 1] below which a pixel is grey
   double dark_value = 0.20;            // darker pixels are tools unless clearly red...
-  double dark_min_red_ratio = 1.6;     // ...R / max(G, B) at or above this is dark tissue
+  double dark_min_red_ratio = 1.6;     // ...R / max(G, B) at or above this is dark tissue;
+                                       // in (1, 4], used to 1/64
   double border_value = 0.06;          // darker pixels connected to the border are background
   double highlight_value = 0.85;       // brighter and...
   double highlight_saturation = 0.25;  // ...less saturated: a specular highlight
   int open_radius_px = 2;              // at 640x512; scaled with the image's width
   int close_radius_px = 6;
-  double min_area_fraction = 0.004;  // smaller components (of the image area) are dropped
-  void Check() const;                // throws InputError naming the field
+  // Components whose outline encloses less (holes included), as a fraction of the image's
+  // area, are dropped.
+  double min_area_fraction = 0.004;
+  void Check() const;  // throws InputError naming the field
 };
 
 // The instrument mask of a BGR image (CV_8UC3): CV_8U, 255 instrument, 0 background. Throws
