@@ -3,7 +3,14 @@
 // segmenter's masks with the edges refined on the image, without and with lens distortion.
 //
 //   build/bench/rendered_pose_table [--sequences=N] [--frames=N] [--lite=WEIGHTS]
+//                                   [--binary-only] [--max-edge-gap=PX] [--no-finish]
+//                                   [--no-binary-split]
 // With --lite, also from the lite U-Net's part labels (edges refined on the image).
+// --binary-only: only the rows with tool / not-tool masks (true binary, with and without the
+// image, and the colour segmenter's). --max-edge-gap: InstrumentPoseOptions::max_edge_gap_px,
+// where a binary mask's straight edges are taken to end (a large value: at their last inlier).
+// --no-finish: binary masks' tips from the edges alone, not from the image's change of finish.
+// --no-binary-split: touching tools in binary masks left as one region.
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -15,11 +22,17 @@ int main(int argc, char** argv) {
   using namespace endoscale;
   cv::setNumThreads(1);
   RenderedPoseProtocolOptions base;
+  bool binary_only = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strncmp(argv[i], "--sequences=", 12) == 0)
       base.num_sequences = std::atoi(argv[i] + 12);
     if (std::strncmp(argv[i], "--frames=", 9) == 0)
       base.frames_per_sequence = std::atoi(argv[i] + 9);
+    if (std::strcmp(argv[i], "--binary-only") == 0) binary_only = true;
+    if (std::strcmp(argv[i], "--no-finish") == 0) base.pose.finish.enabled = false;
+    if (std::strcmp(argv[i], "--no-binary-split") == 0) base.pose.binary_split = BinarySplit::kNone;
+    if (std::strncmp(argv[i], "--max-edge-gap=", 15) == 0)
+      base.pose.max_edge_gap_px = std::atof(argv[i] + 15);
     if (std::strncmp(argv[i], "--lite=", 7) == 0) {
       base.segmenter.name = "lite";
       base.segmenter.weights = argv[i] + 7;
@@ -30,14 +43,17 @@ int main(int argc, char** argv) {
     base.sequence.distortion = distortion ? SynthDistortion::kRandom : SynthDistortion::kNone;
     const std::string suffix = distortion ? " (distortion)" : "";
     RenderedPoseProtocolOptions o = base;
-    o.masks = RenderedMaskSource::kTrueLabels;
-    rows.emplace_back("true labels" + suffix, RunRenderedPoseProtocol(o));
+    if (!binary_only) {
+      o.masks = RenderedMaskSource::kTrueLabels;
+      rows.emplace_back("true labels" + suffix, RunRenderedPoseProtocol(o));
+    }
     o.masks = RenderedMaskSource::kTrueBinary;
     rows.emplace_back("true binary" + suffix, RunRenderedPoseProtocol(o));
-    o.masks = RenderedMaskSource::kColorSegmenter;
     o.use_image = true;
+    rows.emplace_back("true binary + image" + suffix, RunRenderedPoseProtocol(o));
+    o.masks = RenderedMaskSource::kColorSegmenter;
     rows.emplace_back("colour segmenter + image" + suffix, RunRenderedPoseProtocol(o));
-    if (!base.segmenter.weights.empty()) {
+    if (!binary_only && !base.segmenter.weights.empty()) {
       o.masks = RenderedMaskSource::kSegmenter;
       rows.emplace_back("lite U-Net + image" + suffix, RunRenderedPoseProtocol(o));
     }

@@ -161,15 +161,25 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
 std::string FormatPoseProtocolTable(
     const std::vector<std::pair<std::string, PoseProtocolResult>>& rows) {
   std::string out =
-      "| input | solved | median angle (deg) | Ori X (deg) | Ori Y (deg) | tip |dx| | tip |dy| | "
-      "tip |dz| (mm, mean) | ms/frame |\n"
-      "|---|---|---|---|---|---|---|---|---|\n";
+      // No "|" inside a cell: it would end the cell.
+      "| input | solved | within 5 deg and 5 mm | median angle (deg) | Ori X (deg) | Ori Y (deg) | "
+      "tip dx | tip dy | tip dz (mm, mean of abs) | tip dx / dy / dz (mm, median of abs) | "
+      "ms/frame |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n";
   char line[512];
   for (const auto& [label, r] : rows) {
-    std::snprintf(
-        line, sizeof(line), "| %s | %d/%d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n",
-        label.c_str(), r.solved, r.scenes, r.median_angle_deg, r.mean_ori_x_deg, r.mean_ori_y_deg,
-        r.mean_tip_abs_mm.x(), r.mean_tip_abs_mm.y(), r.mean_tip_abs_mm.z(), r.mean_solve_ms);
+    // Solved instruments whose pose a robot could use: a wrong pose reported as solved is
+    // worse than none, and the means above hide how many there are.
+    const auto close = std::count_if(r.errors.begin(), r.errors.end(), [](const PoseErrors& e) {
+      return e.angle_deg < 5 && e.tip_abs_mm.norm() < 5;
+    });
+    std::snprintf(line, sizeof(line),
+                  "| %s | %d/%d | %d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.2f / %.2f / "
+                  "%.2f | %.3f |\n",
+                  label.c_str(), r.solved, r.scenes, static_cast<int>(close), r.median_angle_deg,
+                  r.mean_ori_x_deg, r.mean_ori_y_deg, r.mean_tip_abs_mm.x(), r.mean_tip_abs_mm.y(),
+                  r.mean_tip_abs_mm.z(), r.median_tip_abs_mm.x(), r.median_tip_abs_mm.y(),
+                  r.median_tip_abs_mm.z(), r.mean_solve_ms);
     out += line;
   }
   return out;

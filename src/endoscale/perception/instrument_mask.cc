@@ -5,7 +5,6 @@
 #include <climits>
 #include <cstdint>
 #include <cstring>
-#include <map>
 #include <opencv2/imgproc.hpp>
 #include <set>
 
@@ -76,6 +75,61 @@ LabelMask InterpretMask(const cv::Mat& raw, const std::string& source) {
 
 namespace {
 
+// For each pixel, the component of `core_labels` (CV_32S, 0 where no core) nearest to it:
+// distanceTransform labels the connected zero regions of its input, here the cores, and which
+// label is which core is read off the core pixels themselves.
+cv::Mat NearestCore(const cv::Mat& core_labels) {
+  const cv::Mat cores = core_labels > 0;
+  cv::Mat distance, nearest;
+  cv::distanceTransform(~cores, distance, nearest, cv::DIST_L2, cv::DIST_MASK_5,
+                        cv::DIST_LABEL_CCOMP);
+  double max_label = 0;
+  cv::minMaxLoc(nearest, nullptr, &max_label);
+  std::vector<int> core_of_label(static_cast<size_t>(max_label) + 1, 0);
+  for (int v = 0; v < cores.rows; ++v) {
+    const uint8_t* s = cores.ptr<uint8_t>(v);
+    const int* comp = core_labels.ptr<int>(v);
+    const int* l = nearest.ptr<int>(v);
+    for (int u = 0; u < cores.cols; ++u) {
+      if (s[u]) core_of_label[l[u]] = comp[u];
+    }
+  }
+  for (int v = 0; v < nearest.rows; ++v) {
+    int* l = nearest.ptr<int>(v);
+    for (int u = 0; u < nearest.cols; ++u) l[u] = core_of_label[l[u]];
+  }
+  return nearest;
+}
+
+// One instrument per core `c` of `cores`: the tool pixels whose nearest core (`nearest`, over
+// region's roi) is c. `shaft_of(c, tool)` gives that instrument's shaft.
+template <typename ShaftOf>
+std::vector<InstrumentMask> InstrumentsByCore(const InstrumentMask& region, const cv::Mat& nearest,
+                                              const std::vector<int>& cores, ShaftOf&& shaft_of) {
+  std::vector<InstrumentMask> out;
+  for (int c : cores) {
+    // Fresh masks: assigning an expression to a copy of region's headers would write into
+    // region's own pixels.
+    InstrumentMask inst;
+    inst.kind = region.kind;
+    inst.roi = region.roi;
+    inst.image_size = region.image_size;
+    inst.tool = cv::Mat(region.tool.size(), CV_8U, cv::Scalar(0));
+    for (int v = 0; v < region.tool.rows; ++v) {
+      const uint8_t* t = region.tool.ptr<uint8_t>(v);
+      const int* l = nearest.ptr<int>(v);
+      uint8_t* o = inst.tool.ptr<uint8_t>(v);
+      for (int u = 0; u < region.tool.cols; ++u) {
+        if (t[u] && l[u] == c) o[u] = 255;
+      }
+    }
+    inst.shaft = shaft_of(c, inst.tool);
+    inst.shaft_area = cv::countNonZero(inst.shaft);
+    out.push_back(std::move(inst));
+  }
+  return out;
+}
+
 // Instruments whose wrists or jaws touch (tips together, as in surgery) form one connected
 // tool region, but their shafts stay apart: with part labels, one instrument per shaft
 // component of at least min_shaft_area pixels, each wrist / jaw pixel going to the nearest
@@ -90,51 +144,80 @@ std::vector<InstrumentMask> SplitTouchingInstruments(const InstrumentMask& regio
     if (area[c] >= min_shaft_area) large.push_back(c);
   }
   if (large.size() <= 1) return {region};
-  // For each pixel, the label of the nearest shaft region (distanceTransform labels the
-  // connected zero regions of its input, here the shaft); which label is which component is
-  // read off the shaft pixels themselves.
-  cv::Mat distance, nearest;
-  cv::distanceTransform(~region.shaft, distance, nearest, cv::DIST_L2, cv::DIST_MASK_5,
-                        cv::DIST_LABEL_CCOMP);
-  std::map<int, int> component_of_label;
-  for (int v = 0; v < region.shaft.rows; ++v) {
-    const uint8_t* s = region.shaft.ptr<uint8_t>(v);
-    const int* comp = shaft_components.ptr<int>(v);
-    const int* l = nearest.ptr<int>(v);
-    for (int u = 0; u < region.shaft.cols; ++u) {
-      if (s[u]) component_of_label[l[u]] = comp[u];
-    }
-  }
-  std::vector<InstrumentMask> out;
-  for (int c : large) {
-    // Fresh masks: assigning an expression to a copy of region's headers would write into
-    // region's own pixels.
-    InstrumentMask inst;
-    inst.kind = region.kind;
-    inst.roi = region.roi;
-    inst.image_size = region.image_size;
-    inst.shaft = shaft_components == c;
-    inst.tool = cv::Mat(region.tool.size(), CV_8U, cv::Scalar(0));
-    for (int v = 0; v < region.tool.rows; ++v) {
-      const uint8_t* t = region.tool.ptr<uint8_t>(v);
-      const int* l = nearest.ptr<int>(v);
-      uint8_t* o = inst.tool.ptr<uint8_t>(v);
-      for (int u = 0; u < region.tool.cols; ++u) {
-        if (!t[u]) continue;
-        const auto it = component_of_label.find(l[u]);
-        o[u] = it != component_of_label.end() && it->second == c ? 255 : 0;
+  return InstrumentsByCore(region, NearestCore(shaft_components), large,
+                           [&](int c, const cv::Mat&) { return cv::Mat(shaft_components == c); });
+}
+
+// The same for a binary mask, which has no shaft label: the shafts are the region's thick
+// parts. At distance-transform levels rising by a quarter from 1.5 px, the pixels at least that
+// far inside the region are labelled; at the first level where two or more of their components
+// have min_shaft_area pixels and reach the image border (every shaft enters the view from
+// outside: a jaw or clevis cut off by the threshold does not), each such core is one
+// instrument and every other pixel goes to the nearest. Crossing shafts stay one region.
+std::vector<InstrumentMask> SplitTouchingBinary(const InstrumentMask& region, int min_shaft_area,
+                                                int border_margin_px) {
+  // At half resolution (a quarter of the pixels: at full resolution the search cost 7-30 ms
+  // a frame); the nearest-core map is brought back to full resolution for the assignment.
+  const int rows = (region.tool.rows + 1) / 2, cols = (region.tool.cols + 1) / 2;
+  cv::Mat tool_half, inside_half;
+  cv::resize(region.tool, tool_half, cv::Size(cols, rows), 0, 0, cv::INTER_NEAREST);
+  // Outside the image counts as inside the tool here: a shaft cut by the border keeps its width.
+  cv::distanceTransform(tool_half, inside_half, cv::DIST_L2, cv::DIST_MASK_5);
+  inside_half *= 2;  // full-resolution pixels
+  double deepest = 0;
+  cv::minMaxLoc(inside_half, nullptr, &deepest);
+  const int min_core_area = std::max(1, min_shaft_area / 4);
+  // Which of the half-resolution rows and columns lie within the margin of the image's edge.
+  const int m = border_margin_px;
+  const auto halved = [](int px) { return (std::max(0, px) + 1) / 2; };
+  const int top = halved(m - region.roi.y), left = halved(m - region.roi.x);
+  const int bottom = halved(region.roi.br().y - (region.image_size.height - m));
+  const int right = halved(region.roi.br().x - (region.image_size.width - m));
+  // Labelling alone and the areas by runs: connectedComponentsWithStats at every level cost
+  // four times as much.
+  for (double level = 1.5; level < deepest; level *= 1.25) {
+    cv::Mat labels;
+    const int n = cv::connectedComponents(inside_half >= level, labels, 8, CV_32S);
+    const std::vector<int> area = ComponentAreas(labels, n);
+    std::vector<uint8_t> reaches_border(n, 0);
+    const auto mark_rows = [&](int from, int to) {
+      for (int v = from; v < to; ++v) {
+        const int* l = labels.ptr<int>(v);
+        for (int u = 0; u < cols; ++u) reaches_border[l[u]] = 1;
       }
+    };
+    const auto mark_columns = [&](int from, int to) {
+      for (int v = 0; v < rows; ++v) {
+        const int* l = labels.ptr<int>(v);
+        for (int u = from; u < to; ++u) reaches_border[l[u]] = 1;
+      }
+    };
+    mark_rows(0, std::min(top, rows));
+    mark_rows(std::max(0, rows - bottom), rows);
+    mark_columns(0, std::min(left, cols));
+    mark_columns(std::max(0, cols - right), cols);
+    std::vector<int> shafts;
+    bool any_large = false;
+    for (int c = 1; c < n; ++c) {
+      if (area[c] < min_core_area) continue;
+      any_large = true;
+      if (reaches_border[c]) shafts.push_back(c);
     }
-    inst.shaft_area = area[c];
-    out.push_back(std::move(inst));
+    if (shafts.size() >= 2) {
+      cv::Mat nearest;
+      cv::resize(NearestCore(labels), nearest, region.tool.size(), 0, 0, cv::INTER_NEAREST);
+      return InstrumentsByCore(region, nearest, shafts,
+                               [](int, const cv::Mat& tool) { return tool.clone(); });
+    }
+    if (!any_large) break;  // deeper levels only shrink the cores further
   }
-  return out;
+  return {region};
 }
 
 }  // namespace
 
 std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaft_area,
-                                             int max_instruments) {
+                                             int max_instruments, BinarySplit binary_split) {
   ENDOSCALE_CHECK(mask.labels.type() == CV_8U, "labels must be CV_8U");
   const cv::Mat tool = mask.labels > 0;
   cv::Mat components;
@@ -164,6 +247,8 @@ std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaf
   const cv::Rect image_rect(0, 0, mask.labels.cols, mask.labels.rows);
   // The margin keeps every outside neighbour of a tool pixel inside the crop.
   constexpr int kMarginPx = 2;
+  // A core this close to the image's edge reaches the border (ShaftEdgeOptions' default).
+  constexpr int kBorderMarginPx = 2;
   std::vector<InstrumentMask> out;
   for (int c = 1; c < n; ++c) {
     InstrumentMask inst;
@@ -177,11 +262,16 @@ std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaf
     inst.shaft = inst.tool & (mask.labels(inst.roi) == 1);
     inst.shaft_area = cv::countNonZero(inst.shaft);
     if (inst.shaft_area < min_shaft_area) continue;
+    std::vector<InstrumentMask> parts;
     if (mask.kind == MaskKind::kPartLabels) {
-      std::vector<InstrumentMask> parts = SplitTouchingInstruments(inst, min_shaft_area);
-      for (InstrumentMask& part : parts) out.push_back(std::move(part));
+      parts = SplitTouchingInstruments(inst, min_shaft_area);
+    } else if (binary_split == BinarySplit::kByThickParts) {
+      parts = SplitTouchingBinary(inst, min_shaft_area, kBorderMarginPx);
     } else {
-      out.push_back(std::move(inst));
+      parts = {inst};
+    }
+    for (InstrumentMask& part : parts) {
+      if (part.shaft_area >= min_shaft_area) out.push_back(std::move(part));
     }
   }
   std::sort(out.begin(), out.end(), [](const InstrumentMask& a, const InstrumentMask& b) {

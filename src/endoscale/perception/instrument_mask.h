@@ -37,8 +37,17 @@ struct InstrumentMask {
 };
 
 // Splits a mask into instruments, largest shaft first, keeping at most `max_instruments`
-// whose shaft has at least `min_shaft_area` pixels.
+// whose shaft has at least `min_shaft_area` pixels. Instruments that touch (tips together) are
+// one connected region; it is split by its shafts: with part labels by the shaft label's
+// components, with a binary mask by the region's thick parts that reach the image border (at
+// the lowest distance-transform level that leaves two or more of them), every other pixel
+// going to the nearest. Shafts that cross each other stay one region.
+enum class BinarySplit {
+  kByThickParts,  // as above
+  kNone,          // a binary mask's connected regions are the instruments
+};
 std::vector<InstrumentMask> SplitInstruments(const LabelMask& mask, int min_shaft_area,
-                                             int max_instruments);
+                                             int max_instruments,
+                                             BinarySplit binary_split = BinarySplit::kByThickParts);
 
 }  // namespace endoscale

@@ -7,7 +7,6 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/perception/components.h"
-#include "endoscale/perception/components.h"
 
 namespace endoscale {
 namespace {
@@ -80,8 +79,33 @@ TEST(SplitInstruments, ToolsWhoseWristsTouchAreSplitByTheirShafts) {
     EXPECT_EQ(p.shaft_area, 500);
     EXPECT_EQ(cv::countNonZero(p.tool), 500 + 140);  // its shaft and the parts nearest to it
   }
-  // With a binary mask nothing tells the two apart: one region.
+  // In a binary mask the wrist and jaws between them are thicker than the shafts: nothing
+  // tells the two apart, one region.
   EXPECT_EQ(SplitInstruments({cv::Mat((labels > 0) / 255), MaskKind::kBinary}, 50, 3).size(), 1u);
+}
+
+// Binary masks: two shafts from the image's borders held together by thin jaws are split at
+// the jaws, each pixel going to the nearer shaft; one shaft with thin jaws stays one tool.
+TEST(SplitInstruments, BinaryToolsTouchingByThinJawsAreSplitByTheirThickParts) {
+  cv::Mat binary = cv::Mat::zeros(100, 120, CV_8U);
+  binary(cv::Rect(0, 40, 50, 16)) = 1;   // left shaft from the border, 800 px
+  binary(cv::Rect(70, 40, 50, 16)) = 1;  // right shaft from the border
+  binary(cv::Rect(50, 46, 20, 4)) = 1;   // jaws, touching in the middle
+  const auto parts = SplitInstruments({binary, MaskKind::kBinary}, 150, 3);
+  ASSERT_EQ(parts.size(), 2u);
+  for (const InstrumentMask& p : parts) {
+    EXPECT_EQ(p.kind, MaskKind::kBinary);
+    EXPECT_EQ(cv::countNonZero(p.tool), 800 + 40);      // its shaft and the nearer half of the jaws
+    EXPECT_EQ(cv::countNonZero(p.shaft != p.tool), 0);  // binary: every pixel is "shaft"
+  }
+  EXPECT_EQ(cv::countNonZero(parts[0].tool & parts[1].tool), 0);
+  EXPECT_EQ(cv::countNonZero(parts[0].tool) + cv::countNonZero(parts[1].tool), 1680);
+
+  cv::Mat one = cv::Mat::zeros(100, 120, CV_8U);
+  one(cv::Rect(0, 40, 60, 16)) = 1;   // a shaft from the border
+  one(cv::Rect(60, 46, 30, 4)) = 1;   // thin jaws
+  one(cv::Rect(90, 38, 16, 20)) = 1;  // a thick blob beyond them, inside the image
+  EXPECT_EQ(SplitInstruments({one, MaskKind::kBinary}, 150, 3).size(), 1u);
 }
 
 }  // namespace

@@ -6,7 +6,7 @@ endoscale_library(NAME pipeline
   PRIVATE_DEPS opencv_imgproc)
 
 endoscale_test(NAME pipeline_instrument_pose_test SRCS instrument_pose_test.cc
-               DEPS endoscale::pipeline endoscale::synth endoscale::eval)
+               DEPS endoscale::pipeline endoscale::synth endoscale::eval opencv_imgproc)
 endoscale_test(NAME pipeline_metric_depth_test SRCS metric_depth_test.cc
                DEPS endoscale::pipeline endoscale::synth endoscale::eval)
 

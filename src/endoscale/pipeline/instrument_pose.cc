@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
@@ -16,10 +17,25 @@ std::string_view ToString(TipSource source) {
       return "rim";
     case TipSource::kEdgeEnd:
       return "edge_end";
+    case TipSource::kFinishChange:
+      return "finish_change";
     case TipSource::kNone:
       return "none";
   }
   return "none";
+}
+
+void FinishChangeOptions::Check() const {
+  const auto positive = [](double v, const char* name) {
+    if (!(v > 0)) throw InputError("FinishChangeOptions", std::string(name) + " must be > 0");
+  };
+  positive(search_mm, "search_mm");
+  positive(min_step_grey, "min_step_grey");
+  positive(min_step_ratio, "min_step_ratio");
+  positive(window_mm, "window_mm");
+  if (!(min_collar_mm >= 0 && min_collar_mm < search_mm)) {
+    throw InputError("FinishChangeOptions", "min_collar_mm must be in [0, search_mm)");
+  }
 }
 
 void InstrumentPoseOptions::Check() const {
@@ -31,9 +47,13 @@ void InstrumentPoseOptions::Check() const {
     throw InputError("InstrumentPoseOptions", "min_shaft_area_px must be >= 1");
   if (max_instruments < 1)
     throw InputError("InstrumentPoseOptions", "max_instruments must be >= 1");
+  if (!(max_edge_gap_px > 0)) {
+    throw InputError("InstrumentPoseOptions", "max_edge_gap_px must be > 0");
+  }
   if (!(max_direction_std_deg > 0)) {
     throw InputError("InstrumentPoseOptions", "max_direction_std_deg must be > 0");
   }
+  finish.Check();
   edges.Check();
   refine.Check();
   axis.Check();
@@ -57,25 +77,132 @@ std::vector<double> RimAxialCoordinates(const CylinderAxis& axis, const Camera& 
   return s;
 }
 
-// Axial coordinate of each inlier edge point's tangent point: for a ray tangent to the
-// cylinder the closest axis point is the foot of the tangent point.
+// Where the straight part of a binary mask's silhouette ends, as an axial coordinate. On each
+// side the inlier edge points are walked from the proximal end (largest axial coordinate)
+// towards the tip, and the run stops at the first gap of more than `max_gap_px` along the
+// edge: past it the silhouette (the clevis' bosses, jaws held in line) only touches the line
+// now and then. The farther of the two sides' ends is the tip, so that one side cut short (a
+// dent in the mask, another tool over the edge) does not pull it back.
 // `mask_fits` are the fits of the mask's edge points (their inlier flags index
 // edges.points_ideal), which image refinement replaces in edges.fits.
-std::vector<double> EdgeAxialCoordinates(const CylinderAxis& axis, const Camera& camera,
-                                         const ShaftEdges& edges,
-                                         const std::array<LineFit, 2>& mask_fits) {
-  std::vector<double> s;
+std::optional<double> StraightEdgeEnd(const CylinderAxis& axis, const Camera& camera,
+                                      const ShaftEdges& edges,
+                                      const std::array<LineFit, 2>& mask_fits, double max_gap_px) {
+  std::optional<double> tip_s;
   for (int side = 0; side < 2; ++side) {
     const auto& pts = edges.points_ideal[side];
     ENDOSCALE_CHECK(mask_fits[side].inliers.size() == pts.size(), "one flag per edge point");
+    const Eigen::Vector2d along = mask_fits[side].line.Direction();
+    struct Sample {
+      double s, t;  // axial coordinate (mm), position along the edge (ideal pixels)
+    };
+    std::vector<Sample> samples;
     for (size_t i = 0; i < pts.size(); ++i) {
       if (!mask_fits[side].inliers[i]) continue;
       if (auto closest = ClosestAxisPointToRay(axis, camera.IdealToNormalized(pts[i]))) {
-        s.push_back(axis.AxialCoordinate(*closest));
+        samples.push_back({axis.AxialCoordinate(*closest), along.dot(pts[i])});
       }
     }
+    if (samples.size() < 10) continue;
+    std::sort(samples.begin(), samples.end(),
+              [](const Sample& a, const Sample& b) { return a.s > b.s; });
+    // Along the edge the proximal end's t may be the larger or the smaller: follow the run in
+    // whichever sense it goes.
+    const double sense = samples.back().t >= samples.front().t ? 1.0 : -1.0;
+    double reach_t = samples.front().t;
+    size_t end = 0;
+    for (size_t i = 1; i < samples.size(); ++i) {
+      if (sense * (samples[i].t - reach_t) > max_gap_px) break;
+      if (sense * (samples[i].t - reach_t) > 0) reach_t = samples[i].t;
+      end = i;
+    }
+    if (end + 1 < 10) continue;  // too short a run to place a tip on
+    if (!tip_s || samples[end].s < *tip_s) tip_s = samples[end].s;
   }
-  return s;
+  return tip_s;
+}
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Bilinear grey value at a distorted pixel, nullopt outside the image.
+std::optional<double> GreyAt(const cv::Mat& gray, const Eigen::Vector2d& px) {
+  const double u = px.x(), v = px.y();
+  if (!(u >= 0 && v >= 0 && u <= gray.cols - 1.0 && v <= gray.rows - 1.0)) return std::nullopt;
+  const int u0 = std::min(static_cast<int>(u), gray.cols - 2),
+            v0 = std::min(static_cast<int>(v), gray.rows - 2);
+  const double fu = u - u0, fv = v - v0;
+  const float* r0 = gray.ptr<float>(v0);
+  const float* r1 = gray.ptr<float>(v0 + 1);
+  return (1 - fv) * ((1 - fu) * r0[u0] + fu * r0[u0 + 1]) +
+         fv * ((1 - fu) * r1[u0] + fu * r1[u0 + 1]);
+}
+
+// The median grey of 7 points across the visible half of the cylinder's cross-section at
+// axial coordinate s (within 60 deg of the side facing the camera); nullopt when the section
+// is behind the camera or leaves the image.
+std::optional<double> SectionGrey(const CylinderAxis& axis, const Camera& camera,
+                                  const cv::Mat& gray, double s) {
+  const Eigen::Vector3d centre = axis.point + s * axis.direction;
+  Eigen::Vector3d towards_camera = -centre - (-centre).dot(axis.direction) * axis.direction;
+  if (towards_camera.norm() < 1e-9 || centre.z() <= axis.radius_mm) return std::nullopt;
+  towards_camera.normalize();
+  const Eigen::Vector3d sideways = axis.direction.cross(towards_camera);
+  std::vector<double> greys;
+  for (int k = -3; k <= 3; ++k) {
+    const double theta = k * (kPi / 3) / 3;  // -60 .. 60 deg
+    const Eigen::Vector3d p =
+        centre + axis.radius_mm * (std::cos(theta) * towards_camera + std::sin(theta) * sideways);
+    const auto g = GreyAt(gray, camera.ProjectToPixel(p));
+    if (!g) return std::nullopt;
+    greys.push_back(*g);
+  }
+  return Median(greys);
+}
+
+// FinishChangeOptions: the axial coordinate of the shaft's end, proximal of the straight
+// edges' end `s_edge`, or nullopt when the image shows no change of finish there.
+std::optional<double> FinishChange(const CylinderAxis& axis, const Camera& camera,
+                                   const cv::Mat& gray, double s_edge,
+                                   const FinishChangeOptions& options) {
+  // Steps of about one pixel, from the image scale at the edges' end.
+  const Eigen::Vector3d end = axis.point + s_edge * axis.direction;
+  if (end.z() <= axis.radius_mm) return std::nullopt;
+  const double px_per_mm =
+      (camera.ProjectToPixel(end + axis.direction) - camera.ProjectToPixel(end)).norm();
+  if (!(px_per_mm > 0.05)) return std::nullopt;  // the axis points at the camera
+  const double step_mm = 1 / px_per_mm;
+  std::vector<double> profile;  // from the edges' end (index 0) towards the proximal shaft
+  for (double ds = 0; ds <= options.search_mm; ds += step_mm) {
+    const auto g = SectionGrey(axis, camera, gray, s_edge + ds);
+    if (!g) break;
+    profile.push_back(*g);
+  }
+  const int n = static_cast<int>(profile.size());
+  const int window = std::max(3, static_cast<int>(std::ceil(options.window_mm / step_mm)));
+  const int min_collar =
+      std::max(window, static_cast<int>(std::ceil(options.min_collar_mm / step_mm)));
+  if (n < min_collar + window) return std::nullopt;
+  // The profile's noise from one sample to the next: a ramp of light along the metal (which
+  // two levels would fit badly) hardly raises it, a step of finish stands out from it.
+  std::vector<double> differences;
+  for (int i = 1; i < n; ++i) differences.push_back(std::abs(profile[i] - profile[i - 1]));
+  const double noise = std::max(1.0, 1.4826 * Median(differences));
+  const auto median_of = [&](int from, int to) {
+    return Median(std::vector<double>(profile.begin() + from, profile.begin() + to));
+  };
+  int best = -1;
+  double best_step = 0;
+  for (int c = min_collar; c + window <= n; ++c) {
+    const double step = std::abs(median_of(c, c + window) - median_of(c - window, c));
+    if (step > best_step) {
+      best = c;
+      best_step = step;
+    }
+  }
+  if (best < 0 || best_step < options.min_step_grey || best_step < options.min_step_ratio * noise) {
+    return std::nullopt;
+  }
+  return s_edge + best * step_mm;
 }
 
 // Orients the axis direction away from the distal end: the image of a step along `direction`
@@ -147,12 +274,15 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
     }
   }
   if (!s_tip && !edges->distal_end_at_border) {
-    auto s = EdgeAxialCoordinates(pose.axis, camera, *edges, mask_fits);
-    if (s.size() >= 10) {
-      // A low quantile, not the minimum: one stray inlier must not move the tip.
-      std::nth_element(s.begin(), s.begin() + s.size() / 100, s.end());
-      s_tip = s[s.size() / 100];
-      pose.tip_source = TipSource::kEdgeEnd;
+    s_tip = StraightEdgeEnd(pose.axis, camera, *edges, mask_fits, options.max_edge_gap_px);
+    if (s_tip) pose.tip_source = TipSource::kEdgeEnd;
+    // The straight part may be the shaft and the clevis' collar: the image can tell them apart.
+    if (s_tip && !gray.empty() && options.finish.enabled) {
+      const auto s_finish = FinishChange(pose.axis, camera, gray, *s_tip, options.finish);
+      if (s_finish) {
+        s_tip = s_finish;
+        pose.tip_source = TipSource::kFinishChange;
+      }
     }
   }
   if (s_tip) {
@@ -210,8 +340,8 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
   }
 
   const LabelMask labels = InterpretMask(mask, "mask");
-  const auto instruments =
-      SplitInstruments(labels, options.min_shaft_area_px, options.max_instruments);
+  const auto instruments = SplitInstruments(labels, options.min_shaft_area_px,
+                                            options.max_instruments, options.binary_split);
   PoseEstimate estimate;
   if (instruments.empty()) {
     estimate.status = Status::kNoTool;

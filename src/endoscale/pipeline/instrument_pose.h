@@ -18,11 +18,31 @@ namespace endoscale {
 
 // How the tip's position along the axis was found.
 enum class TipSource {
-  kRim,      // the visible rim of the shaft's distal end (label masks: shaft / wrist boundary)
-  kEdgeEnd,  // where the straight silhouette edges end (binary masks)
-  kNone,     // the distal end is out of view
+  kRim,           // the visible rim of the shaft's distal end (label masks: shaft / wrist boundary)
+  kEdgeEnd,       // where the straight silhouette edges stop (binary masks)
+  kFinishChange,  // binary mask and image: where the shaft's finish gives way to the clevis'
+  kNone,          // the distal end is out of view
 };
-std::string_view ToString(TipSource source);  // "rim", "edge_end", "none"
+// "rim", "edge_end", "finish_change", "none"
+std::string_view ToString(TipSource source);
+
+// The shaft's end on a binary mask, from the image. The silhouette's straight part may run on
+// past the shaft: the da Vinci clevis keeps the shaft's radius for its first 5 mm. But the shaft
+// and the clevis differ in finish (a black coating, bare steel). From the straight edges' end
+// back over `search_mm` along the axis, each step of about a pixel is given the median grey of
+// 7 points across the visible half of the cylinder. At each split of that profile the step is
+// the difference of the medians over `window_mm` on either side; the largest step is the
+// shaft's end when it is at least `min_step_grey` and `min_step_ratio` times the profile's
+// noise from one sample to the next (a ramp of light along the metal is not a step).
+struct FinishChangeOptions {
+  bool enabled = true;
+  double search_mm = 20;      // past the clevis, with shaft to compare it with
+  double window_mm = 1.5;     // on either side of a split (at least 3 samples)
+  double min_step_grey = 12;  // grey levels (0-255)
+  double min_step_ratio = 6;
+  double min_collar_mm = 1;  // a split closer to the edges' end is no change of finish
+  void Check() const;        // throws InputError naming the field
+};
 
 struct InstrumentPoseOptions {
   double radius_mm = 4.5;
@@ -31,6 +51,11 @@ struct InstrumentPoseOptions {
   // An instrument whose axis direction is this uncertain (1 sigma, from the edges' scatter)
   // is reported as degenerate.
   double max_direction_std_deg = 5;
+  // Binary masks: the straight part of an edge ends at the first gap this long (pixels, along
+  // the edge) between its inlier points, walking from the proximal end.
+  double max_edge_gap_px = 4;
+  FinishChangeOptions finish;
+  BinarySplit binary_split = BinarySplit::kByThickParts;  // touching tools in binary masks
   ShaftEdgeOptions edges;
   EdgeRefineOptions refine;
   AxisFromEdgesOptions axis;
@@ -65,9 +90,11 @@ struct PoseEstimate {
 };
 
 // Pose of every instrument in a mask (DESIGN.md labels or binary, at the calibration's size):
-// split into instruments, fit the two shaft edges, solve the axis in closed form, orient it by
-// the distal end, place the tip, and propagate the edges' scatter to an uncertainty. With a
-// non-empty `image` (BGR or grey, same size) each edge is refined on the image gradient.
+// split into instruments (SplitInstruments), fit the two shaft edges, solve the axis in closed
+// form, orient it by the distal end, place the tip (TipSource), and propagate the edges'
+// scatter to an uncertainty. With a non-empty `image` (BGR or grey, same size) each edge is
+// refined on the image gradient, and a binary mask's tip is moved to the shaft's change of
+// finish where the image shows one (FinishChangeOptions).
 // Frame status: "no_tool" if the mask has no instrument, "degenerate" if none could be
 // solved, "ok" otherwise (individual instruments may still be degenerate, with a reason).
 // Throws InputError when the mask or image size differs from the calibration's.

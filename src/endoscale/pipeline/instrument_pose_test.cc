@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/eval/pose_errors.h"
@@ -169,8 +170,108 @@ TEST(InstrumentPose, BinaryMaskWithImageRefinementKeepsTheTip) {
     const auto& p = e.instruments.front();
     ASSERT_TRUE(p.tip_cam) << seed;
     EXPECT_TRUE(p.refined_on_image);
-    EXPECT_EQ(p.tip_source, TipSource::kEdgeEnd);
+    // The straight edges run on a little past the shaft's end; the image may correct that.
+    EXPECT_TRUE(p.tip_source == TipSource::kEdgeEnd || p.tip_source == TipSource::kFinishChange);
     EXPECT_LT((*p.tip_cam - scene.instruments.front().tip_cam).norm(), 4.0) << seed;
+  }
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+// A clevis with the shaft's radius (as on the da Vinci PSM) continues the silhouette past the
+// shaft's end: from the mask alone the tip lands at the clevis' end, one wrist length too far;
+// with the image, the change from the shaft's finish to the clevis' places it.
+TEST(InstrumentPose, BinaryMaskFindsTheShaftEndFromTheChangeOfFinish) {
+  RenderOptions render;
+  render.supersampling = 2;
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    AnalyticScene scene = RandomAnalyticScene({}, seed);
+    InstrumentModel& tool = scene.instruments.front();
+    tool.wrist_radius_mm = tool.shaft_radius_mm;
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+    const cv::Mat binary = (frame.labels > 0) / 255;
+    const PoseEstimate from_mask = EstimateInstrumentPoses(binary, scene.camera);
+    ASSERT_EQ(from_mask.status, Status::kOk) << seed;
+    ASSERT_TRUE(from_mask.instruments.front().tip_cam) << seed;
+    EXPECT_EQ(from_mask.instruments.front().tip_source, TipSource::kEdgeEnd);
+    const double mask_error = (*from_mask.instruments.front().tip_cam - tool.tip_cam).norm();
+    EXPECT_GT(mask_error, 0.6 * tool.wrist_length_mm) << seed;
+
+    const PoseEstimate with_image = EstimateInstrumentPoses(binary, scene.camera, frame.image);
+    ASSERT_EQ(with_image.status, Status::kOk) << seed;
+    const InstrumentPose& p = with_image.instruments.front();
+    ASSERT_TRUE(p.tip_cam) << seed;
+    EXPECT_EQ(p.tip_source, TipSource::kFinishChange) << seed;
+    EXPECT_LT((*p.tip_cam - tool.tip_cam).norm(), 2.0) << seed << ", from the mask " << mask_error;
+  }
+}
+
+// Where the straight edges already end at the shaft's end (a thinner wrist), the image finds
+// no change of finish along the shaft, and the tip stays at the edges' end.
+TEST(InstrumentPose, UniformShaftFinishKeepsTheEdgesEnd) {
+  RenderOptions render;
+  render.supersampling = 2;
+  AnalyticScene scene = RandomAnalyticScene({}, 1000003ULL);
+  InstrumentModel& tool = scene.instruments.front();
+  tool.wrist_length_mm = 0.5;  // the shaft ends in jaws, hardly any wrist to see
+  tool.jaw_radius_mm = 0.8;
+  const RenderedFrame frame = RenderAnalyticScene(scene, render);
+  const PoseEstimate e =
+      EstimateInstrumentPoses((frame.labels > 0) / 255, scene.camera, frame.image);
+  ASSERT_EQ(e.status, Status::kOk);
+  const InstrumentPose& p = e.instruments.front();
+  ASSERT_TRUE(p.tip_cam);
+  EXPECT_EQ(p.tip_source, TipSource::kEdgeEnd);
+  EXPECT_LT((*p.tip_cam - tool.tip_cam).norm(), 2.0);
+}
+
+TEST(InstrumentPose, FinishChangeOptionsAreChecked) {
+  InstrumentPoseOptions options;
+  options.finish.search_mm = 0;
+  EXPECT_THROW(options.Check(), InputError);
+  options = {};
+  options.finish.min_collar_mm = 20;
+  EXPECT_THROW(options.Check(), InputError);
+  options = {};
+  options.max_edge_gap_px = 0;
+  EXPECT_THROW(options.Check(), InputError);
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+// Two tools from opposite borders whose jaws touch: one region of a binary mask, split at the
+// thin jaws into two instruments, each solved.
+TEST(InstrumentPose, BinaryToolsTouchingAtTheJawsAreSolvedSeparately) {
+  AnalyticScene scene;
+  scene.tissue.base_depth_mm = 140;
+  InstrumentModel left, right;
+  left.tip_cam = {-19, -2, 80};
+  left.axis_direction_cam = Eigen::Vector3d(-1, -0.15, -0.3).normalized();
+  right.tip_cam = {19, 3, 82};
+  right.axis_direction_cam = Eigen::Vector3d(1, 0.2, -0.35).normalized();
+  scene.instruments = {left, right};
+  const cv::Mat binary = (Render(scene).labels > 0) / 255;
+  cv::Mat components;
+  ASSERT_EQ(cv::connectedComponents(binary, components), 2) << "the tools must touch";
+  const PoseEstimate e = EstimateInstrumentPoses(binary, scene.camera);
+  ASSERT_EQ(e.instruments.size(), 2u) << e.reason;
+  for (const auto& truth : scene.instruments) {
+    int matched = 0;
+    for (const auto& p : e.instruments) {
+      if (p.status == Status::kOk && p.tip_cam && (*p.tip_cam - truth.tip_cam).norm() < 3 &&
+          AngleBetweenDeg(p.axis.direction, truth.axis_direction_cam) < 2) {
+        ++matched;
+      }
+    }
+    EXPECT_EQ(matched, 1);
   }
 }
 
