@@ -9,7 +9,8 @@ add_executable(pipeline_bench pipeline_bench.cc)
 target_link_libraries(pipeline_bench PRIVATE endoscale::run endoscale::synth opencv_imgcodecs)
 
 add_executable(segment_quality segment_quality.cc)
-target_link_libraries(segment_quality PRIVATE endoscale::perception opencv_imgcodecs)
+target_link_libraries(segment_quality PRIVATE endoscale::perception endoscale::pipeline
+                      opencv_imgcodecs)
 
 add_executable(segment_bench segment_bench.cc)
 target_link_libraries(segment_bench PRIVATE endoscale::segmentation benchmark::benchmark)
@@ -21,7 +22,8 @@ add_executable(rendered_pose_table rendered_pose_table.cc)
 target_link_libraries(rendered_pose_table PRIVATE endoscale::eval)
 
 add_executable(segment_dataset_quality segment_dataset_quality.cc)
-target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation endoscale::synth opencv_imgcodecs)
+target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation endoscale::synth
+                      endoscale::pipeline opencv_imgcodecs)
 
 add_executable(train_depth_bench train_depth_bench.cc)
 target_link_libraries(train_depth_bench PRIVATE endoscale::train CLI11::CLI11)

@@ -1,16 +1,21 @@
 // IoU of the colour segmenter against reference masks: a development tool for images that
 // cannot ship with the project (the EndoVis sample), and a check on synthetic ones.
 //
-//   build/bench/segment_quality IMAGE MASK [MASK ...] [--out PRED.png]
+//   build/bench/segment_quality IMAGE MASK [MASK ...] [--out PRED.png] [--focal PX]
 //   (mask pixels > 0 are instrument; several masks are united; 10/20/30 EndoVis part values
-//    give the shaft IoU too, from the pixels equal to 10)
+//    give the shaft too, the pixels equal to 10: its recall by the instrument mask, and the
+//    IoU of the shaft the binary pose solver finds on the mask with the image (ShaftPixels),
+//    for a pinhole camera of focal length --focal (default: the image height) centred on the
+//    image, since the sample frame has no calibration)
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
 #include "endoscale/perception/color_segmenter.h"
+#include "endoscale/pipeline/instrument_pose.h"
 
 int main(int argc, char** argv) {
   if (argc < 3) {
@@ -20,9 +25,14 @@ int main(int argc, char** argv) {
   const cv::Mat image = cv::imread(argv[1], cv::IMREAD_COLOR);
   cv::Mat truth, shaft;
   std::string out;
+  double focal = image.rows;
   for (int i = 2; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--out") && i + 1 < argc) {
       out = argv[++i];
+      continue;
+    }
+    if (!std::strcmp(argv[i], "--focal") && i + 1 < argc) {
+      focal = std::atof(argv[++i]);
       continue;
     }
     const cv::Mat m = cv::imread(argv[i], cv::IMREAD_GRAYSCALE);
@@ -39,6 +49,20 @@ int main(int argc, char** argv) {
   if (cv::countNonZero(shaft) > 0) {
     std::printf("; shaft recall %.3f",
                 cv::countNonZero(pred & shaft) / double(cv::countNonZero(shaft)));
+    using namespace endoscale;
+    const Camera camera(CameraParams{image.cols,
+                                     image.rows,
+                                     focal,
+                                     focal,
+                                     (image.cols - 1) / 2.0,
+                                     (image.rows - 1) / 2.0,
+                                     DistortionModel::kNone,
+                                     {}});
+    const PoseEstimate poses = EstimateInstrumentPoses(pred / 255, camera, image);
+    const cv::Mat solved_shaft = ShaftPixels(poses, camera);
+    std::printf("; shaft IoU of the binary solver's shaft %.3f (%zu instruments, %s)",
+                iou(solved_shaft, shaft), poses.instruments.size(),
+                std::string(ToString(poses.status)).c_str());
   }
   std::printf("\n");
   if (!out.empty()) cv::imwrite(out, pred);

@@ -276,6 +276,7 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
   if (!s_tip && !edges->distal_end_at_border) {
     s_tip = StraightEdgeEnd(pose.axis, camera, *edges, mask_fits, options.max_edge_gap_px);
     if (s_tip) pose.tip_source = TipSource::kEdgeEnd;
+    pose.cylinder_end_axial_mm = s_tip;
     // The straight part may be the shaft and the clevis' collar: the image can tell them apart.
     if (s_tip && !gray.empty() && options.finish.enabled) {
       const auto s_finish = FinishChange(pose.axis, camera, gray, *s_tip, options.finish);
@@ -290,8 +291,10 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
     if (tip.z() > 0) {
       pose.tip_cam = tip;
       pose.tip_px = camera.ProjectToPixel(tip);
+      if (!pose.cylinder_end_axial_mm) pose.cylinder_end_axial_mm = s_tip;
     } else {
       pose.tip_source = TipSource::kNone;
+      pose.cylinder_end_axial_mm.reset();
     }
   }
 
@@ -364,6 +367,37 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
     estimate.reason = estimate.instruments.front().reason;
   }
   return estimate;
+}
+
+cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera) {
+  cv::Mat shaft(camera.height(), camera.width(), CV_8U, cv::Scalar(0));
+  ENDOSCALE_CHECK(estimate.masks.size() == estimate.instruments.size(), "one mask per instrument");
+  for (size_t i = 0; i < estimate.instruments.size(); ++i) {
+    const InstrumentPose& pose = estimate.instruments[i];
+    const InstrumentMask& mask = estimate.masks[i];
+    if (pose.status != Status::kOk) continue;
+    cv::Mat out = shaft(mask.roi);
+    if (mask.kind == MaskKind::kPartLabels) {
+      out.setTo(255, mask.shaft);
+      continue;
+    }
+    const bool has_tip = pose.tip_cam.has_value();
+    const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
+    for (int v = 0; v < mask.tool.rows; ++v) {
+      const uint8_t* t = mask.tool.ptr<uint8_t>(v);
+      uint8_t* o = out.ptr<uint8_t>(v);
+      for (int u = 0; u < mask.tool.cols; ++u) {
+        if (!t[u]) continue;
+        const Eigen::Vector2d xy =
+            camera.PixelToNormalized(Eigen::Vector2d(u + mask.roi.x, v + mask.roi.y));
+        const auto depth = CylinderSurfaceDepth(pose.axis, xy);
+        if (!depth) continue;
+        const double s = pose.axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1));
+        if (!has_tip || s >= s_tip) o[u] = 255;
+      }
+    }
+  }
+  return shaft;
 }
 
 }  // namespace endoscale

@@ -73,6 +73,11 @@ struct InstrumentPose {
   std::optional<Eigen::Vector3d> tip_cam;
   std::optional<Eigen::Vector2d> tip_px;  // distorted pixel of the tip
   TipSource tip_source = TipSource::kNone;
+  // Axial coordinate (mm, from axis.point along axis.direction) from which on, towards the
+  // border, the mask's pixels lie on the cylinder: the tip's, except on a binary mask whose tip
+  // the change of finish placed, where it is the straight edges' end (the da Vinci clevis' collar
+  // has the shaft's radius, and its pixels are good scale samples). Unset without a tip.
+  std::optional<double> cylinder_end_axial_mm;
   std::array<Eigen::Vector3d, 2> edges_ideal_px{};  // undistorted pixel lines, unit (a, b)
   std::array<double, 2> edge_rms_px{};
   std::array<int, 2> edge_inliers{};
@@ -101,6 +106,13 @@ struct PoseEstimate {
 PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
                                      const cv::Mat& image = cv::Mat(),
                                      const InstrumentPoseOptions& options = {});
+
+// The pixels that show the shafts of the solved instruments (status ok), as a CV_8U 255 / 0
+// image of the camera's size: with part labels, the shaft label's pixels; with a binary mask,
+// the instrument's pixels whose ray meets its cylinder behind the tip (axial coordinate at or
+// beyond the tip's, on the shaft's side), the straight part that the binary solver found. For
+// comparing with a shaft label (segmentation quality) and for overlays.
+cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera);
 
 // The solver for one instrument, for callers that split the mask themselves.
 InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Camera& camera,

@@ -207,6 +207,10 @@ TEST(InstrumentPose, BinaryMaskFindsTheShaftEndFromTheChangeOfFinish) {
     ASSERT_TRUE(p.tip_cam) << seed;
     EXPECT_EQ(p.tip_source, TipSource::kFinishChange) << seed;
     EXPECT_LT((*p.tip_cam - tool.tip_cam).norm(), 2.0) << seed << ", from the mask " << mask_error;
+    // The scale samples still reach over the collar, which has the shaft's radius: the
+    // cylinder ends where the straight edges do, distal of the tip.
+    ASSERT_TRUE(p.cylinder_end_axial_mm) << seed;
+    EXPECT_LT(*p.cylinder_end_axial_mm, p.axis.AxialCoordinate(*p.tip_cam) - 3) << seed;
   }
 }
 
@@ -273,6 +277,43 @@ TEST(InstrumentPose, BinaryToolsTouchingAtTheJawsAreSolvedSeparately) {
     }
     EXPECT_EQ(matched, 1);
   }
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+double Iou(const cv::Mat& a, const cv::Mat& b) {
+  return cv::countNonZero(a & b) / static_cast<double>(cv::countNonZero(a | b));
+}
+
+// The shaft a binary mask's solver found is the true shaft label, clevis collar excluded (with
+// the image); with part labels it is the shaft label itself.
+TEST(ShaftPixels, BinaryMaskWithImageRecoversTheShaftLabel) {
+  RenderOptions render;
+  render.supersampling = 2;
+  for (uint64_t seed : {1000003ULL, 1000005ULL}) {
+    AnalyticScene scene = RandomAnalyticScene({}, seed);
+    scene.instruments.front().wrist_radius_mm = scene.instruments.front().shaft_radius_mm;
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+    const cv::Mat true_shaft = frame.labels == 1;
+    const cv::Mat binary = (frame.labels > 0) / 255;
+    const cv::Mat from_mask =
+        ShaftPixels(EstimateInstrumentPoses(binary, scene.camera), scene.camera);
+    const cv::Mat with_image =
+        ShaftPixels(EstimateInstrumentPoses(binary, scene.camera, frame.image), scene.camera);
+    EXPECT_GT(Iou(with_image, true_shaft), 0.95) << seed;
+    EXPECT_GT(Iou(with_image, true_shaft), Iou(from_mask, true_shaft)) << seed;
+    const cv::Mat from_labels =
+        ShaftPixels(EstimateInstrumentPoses(frame.labels, scene.camera), scene.camera);
+    EXPECT_EQ(cv::countNonZero(from_labels != true_shaft), 0) << seed;
+  }
+  AnalyticScene empty;
+  EXPECT_EQ(cv::countNonZero(ShaftPixels(
+                EstimateInstrumentPoses(Render(empty).labels, empty.camera), empty.camera)),
+            0);
 }
 
 }  // namespace

@@ -139,8 +139,10 @@ std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Came
     }
     const double weight =
         1.0 / (1.0 + std::pow(pose.uncertainty.direction_std_deg / options.quality_deg, 2));
-    const bool has_tip = pose.tip_cam.has_value();
-    const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
+    // Up to where the mask's pixels lie on the cylinder: the tip, or past it over the clevis'
+    // collar on a binary mask (InstrumentPose::cylinder_end_axial_mm).
+    const bool has_tip = pose.cylinder_end_axial_mm.has_value();
+    const double s_tip = pose.cylinder_end_axial_mm.value_or(0.0);
     const std::vector<Eigen::Vector2d> rays = camera.PixelsToNormalized(px);
     for (size_t k = 0; k < px.size(); ++k) {
       const auto z = CylinderSurfaceDepth(pose.axis, rays[k]);

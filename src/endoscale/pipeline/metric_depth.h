@@ -28,8 +28,9 @@ struct ShaftSamplingOptions {
 // Scale samples from the shaft of each solved instrument (status ok): for each sampled shaft
 // pixel, the ray/cylinder depth z of its undistorted ray (mm) and the relative value D of
 // `relative` (CV_32F, the camera's size) there. Pixels whose ray misses the cylinder, lie
-// beyond the tip, or whose D is not finite and positive are skipped. Throws InputError when
-// `relative` is not CV_32F of the camera's size.
+// beyond the tip (beyond InstrumentPose::cylinder_end_axial_mm, which on binary masks may
+// include the clevis' collar), or whose D is not finite and positive are skipped. Throws InputError
+// when `relative` is not CV_32F of the camera's size.
 std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Camera& camera,
                                            const cv::Mat& relative,
                                            const ShaftSamplingOptions& options = {});
