@@ -390,9 +390,17 @@ cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera) {
         if (!t[u]) continue;
         const Eigen::Vector2d xy =
             camera.PixelToNormalized(Eigen::Vector2d(u + mask.roi.x, v + mask.roi.y));
-        const auto depth = CylinderSurfaceDepth(pose.axis, xy);
-        if (!depth) continue;
-        const double s = pose.axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1));
+        // Where the ray meets the cylinder, the surface point's axial coordinate; where it
+        // passes just outside (the silhouette's pixels, wherever the axis is a little off),
+        // that of the axis point nearest to it. The mask bounds the shaft sideways.
+        double s = 0;
+        if (const auto depth = CylinderSurfaceDepth(pose.axis, xy)) {
+          s = pose.axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1));
+        } else if (const auto closest = ClosestAxisPointToRay(pose.axis, xy)) {
+          s = pose.axis.AxialCoordinate(*closest);
+        } else {
+          continue;
+        }
         if (!has_tip || s >= s_tip) o[u] = 255;
       }
     }

@@ -109,9 +109,10 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
 
 // The pixels that show the shafts of the solved instruments (status ok), as a CV_8U 255 / 0
 // image of the camera's size: with part labels, the shaft label's pixels; with a binary mask,
-// the instrument's pixels whose ray meets its cylinder behind the tip (axial coordinate at or
-// beyond the tip's, on the shaft's side), the straight part that the binary solver found. For
-// comparing with a shaft label (segmentation quality) and for overlays.
+// the instrument's pixels behind the tip (on the shaft's side of its axial coordinate: where
+// the ray meets the cylinder, or, for rays just outside it, where it passes the axis nearest):
+// the straight part the binary solver found. For comparing with a shaft label (segmentation
+// quality) and for overlays.
 cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera);
 
 // The solver for one instrument, for callers that split the mask themselves.
