@@ -16,12 +16,14 @@ rm -rf "$work" && mkdir -p "$work"
 import json, sys
 e = json.load(open(sys.argv[1]))
 assert e["metric"]["frames"] == 4, e
-# Loose bounds: the relative depth is ideal, but the scale comes from the colour segmenter's
-# binary mask, whose tip lands at the clevis or the jaws, not the shaft's end (see
-# docs/results.md, where other seeds do worse: seed 5, metric Abs Rel 0.28).
+# Loose bounds on depth: the relative depth is ideal, but the scale comes from the colour
+# segmenter's binary mask (docs/results.md: other seeds do worse, seed 5 metric Abs Rel 0.27).
+# The tip, placed at the shaft's change of finish on the image, is within 3 mm on this seed
+# (it was 10.6 / 3.2 / 2.4 mm when it stopped at the clevis' end).
 assert e["median_scaled"]["abs_rel"] < 0.05, e["median_scaled"]
 assert e["metric"]["abs_rel"] < 0.15, e["metric"]
 assert e["pose"]["instruments"] == 4 and e["pose"]["angle"] < 10, e["pose"]
+assert max(e["pose"]["tip_x"], e["pose"]["tip_y"], e["pose"]["tip_z"]) < 3, e["pose"]
 print("synth-run-eval metric abs_rel %.4f, scale ratio %.4f, pose angle %.2f deg, tip %.2f/%.2f/%.2f mm"
       % (e["metric"]["abs_rel"], e["median_scaling_ratio"]["mean"], e["pose"]["angle"],
          e["pose"]["tip_x"], e["pose"]["tip_y"], e["pose"]["tip_z"]))
