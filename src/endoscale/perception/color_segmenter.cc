@@ -75,8 +75,8 @@ void ClassifyRow(const uint8_t* __restrict pb, const uint8_t* __restrict pg,
 
 // Dark pixels reachable from the image border through dark pixels (8-connected), by flood
 // fill from the border: its cost is the size of that region, where labelling every dark
-// component cost a whole-image pass and more.
-cv::Mat DarkBorder(cv::Mat dark) {
+// component cost a whole-image pass and more. Fills `dark` (255 / 0) itself.
+cv::Mat DarkBorder(cv::Mat& dark) {
   constexpr uint8_t kReached = 128;
   const auto fill_from = [&dark](int u, int v) {
     if (dark.at<uint8_t>(v, u) == 255) {
