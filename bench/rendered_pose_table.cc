@@ -4,13 +4,14 @@
 //
 //   build/bench/rendered_pose_table [--sequences=N] [--frames=N] [--lite=WEIGHTS]
 //                                   [--binary-only] [--max-edge-gap=PX] [--no-finish]
-//                                   [--no-binary-split]
+//                                   [--no-binary-split] [--min-silhouette-fill=F]
 // With --lite, also from the lite U-Net's part labels (edges refined on the image).
 // --binary-only: only the rows with tool / not-tool masks (true binary, with and without the
 // image, and the colour segmenter's). --max-edge-gap: InstrumentPoseOptions::max_edge_gap_px,
 // where a binary mask's straight edges are taken to end (a large value: at their last inlier).
 // --no-finish: binary masks' tips from the edges alone, not from the image's change of finish.
 // --no-binary-split: touching tools in binary masks left as one region.
+// --min-silhouette-fill: InstrumentPoseOptions::min_silhouette_fill (0: no such check).
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -30,6 +31,8 @@ int main(int argc, char** argv) {
       base.frames_per_sequence = std::atoi(argv[i] + 9);
     if (std::strcmp(argv[i], "--binary-only") == 0) binary_only = true;
     if (std::strcmp(argv[i], "--no-finish") == 0) base.pose.finish.enabled = false;
+    if (std::strncmp(argv[i], "--min-silhouette-fill=", 22) == 0)
+      base.pose.min_silhouette_fill = std::atof(argv[i] + 22);
     if (std::strcmp(argv[i], "--no-binary-split") == 0) base.pose.binary_split = BinarySplit::kNone;
     if (std::strncmp(argv[i], "--max-edge-gap=", 15) == 0)
       base.pose.max_edge_gap_px = std::atof(argv[i] + 15);

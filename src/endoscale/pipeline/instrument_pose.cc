@@ -53,6 +53,9 @@ void InstrumentPoseOptions::Check() const {
   if (!(max_direction_std_deg > 0)) {
     throw InputError("InstrumentPoseOptions", "max_direction_std_deg must be > 0");
   }
+  if (!(min_silhouette_fill >= 0 && min_silhouette_fill <= 1)) {
+    throw InputError("InstrumentPoseOptions", "min_silhouette_fill must be in [0, 1]");
+  }
   finish.Check();
   edges.Check();
   refine.Check();
@@ -352,9 +355,21 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
                       std::to_string(options.min_shaft_area_px) + " pixels in the mask";
     return estimate;
   }
+  const cv::Mat tool_mask = labels.labels > 0;
   for (size_t i = 0; i < instruments.size(); ++i) {
     InstrumentPose pose = EstimateInstrumentPose(instruments[i], camera, gray, options);
     pose.id = static_cast<int>(i);
+    if (pose.axis_solved) pose.silhouette_fill = SilhouetteFill(pose, camera, tool_mask);
+    if (pose.status == Status::kOk && pose.silhouette_fill &&
+        *pose.silhouette_fill < options.min_silhouette_fill) {
+      pose.status = Status::kDegenerate;
+      pose.reason =
+          "the solved cylinder's image lies only " +
+          std::to_string(static_cast<int>(std::lround(100 * *pose.silhouette_fill))) +
+          " % on the mask's tool pixels (limit " +
+          std::to_string(static_cast<int>(std::lround(100 * options.min_silhouette_fill))) +
+          " %): its edges belong to different objects";
+    }
     estimate.instruments.push_back(std::move(pose));
   }
   estimate.masks = instruments;
@@ -367,6 +382,32 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
     estimate.reason = estimate.instruments.front().reason;
   }
   return estimate;
+}
+
+std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& camera,
+                                     const cv::Mat& tool_mask, int stride_px) {
+  ENDOSCALE_CHECK(tool_mask.type() == CV_8U && tool_mask.cols == camera.width() &&
+                      tool_mask.rows == camera.height(),
+                  "SilhouetteFill: a CV_8U mask of the camera's size");
+  ENDOSCALE_CHECK(stride_px >= 1, "SilhouetteFill: stride_px >= 1");
+  const bool has_tip = pose.tip_cam.has_value();
+  const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
+  std::vector<Eigen::Vector2d> px;
+  for (int v = stride_px / 2; v < tool_mask.rows; v += stride_px) {
+    for (int u = stride_px / 2; u < tool_mask.cols; u += stride_px) px.emplace_back(u, v);
+  }
+  const std::vector<Eigen::Vector2d> rays = camera.PixelsToNormalized(px);
+  int inside = 0, on_tool = 0;
+  for (size_t k = 0; k < px.size(); ++k) {
+    const auto depth = CylinderSurfaceDepth(pose.axis, rays[k]);
+    if (!depth || !(*depth > 0)) continue;
+    const Eigen::Vector3d p = *depth * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
+    if (has_tip && pose.axis.AxialCoordinate(p) < s_tip) continue;
+    ++inside;
+    if (tool_mask.at<uint8_t>(static_cast<int>(px[k].y()), static_cast<int>(px[k].x()))) ++on_tool;
+  }
+  if (inside == 0) return std::nullopt;
+  return static_cast<double>(on_tool) / inside;
 }
 
 cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera) {

@@ -56,6 +56,10 @@ struct InstrumentPoseOptions {
   double max_edge_gap_px = 4;
   FinishChangeOptions finish;
   BinarySplit binary_split = BinarySplit::kByThickParts;  // touching tools in binary masks
+  // A solved instrument is refused (degenerate) when less than this fraction of its cylinder's
+  // image behind the tip lies on tool pixels of the mask: edges fitted on two different tools,
+  // or on a shadow, give an axis whose silhouette covers tissue (SilhouetteFill).
+  double min_silhouette_fill = 0.8;
   ShaftEdgeOptions edges;
   EdgeRefineOptions refine;
   AxisFromEdgesOptions axis;
@@ -83,6 +87,7 @@ struct InstrumentPose {
   std::array<int, 2> edge_inliers{};
   bool refined_on_image = false;
   AxisUncertainty uncertainty;
+  std::optional<double> silhouette_fill;  // SilhouetteFill, for solved axes
 };
 
 struct PoseEstimate {
@@ -114,6 +119,14 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
 // the straight part the binary solver found. For comparing with a shaft label (segmentation
 // quality) and for overlays.
 cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera);
+
+// The fraction of the pixels where the ray meets `pose`'s cylinder behind the tip (the whole
+// visible cylinder without a tip), sampled every `stride_px` over the image, that are tool
+// pixels (non-zero) of `tool_mask` (CV_8U, the camera's size). Nullopt when the cylinder's image
+// has no sample at all. A correct pose covers its own shaft: about 1, less a margin of pixels
+// at the silhouette; a wrong one covers tissue too.
+std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& camera,
+                                     const cv::Mat& tool_mask, int stride_px = 3);
 
 // The solver for one instrument, for callers that split the mask themselves.
 InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Camera& camera,

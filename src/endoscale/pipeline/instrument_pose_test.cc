@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -13,6 +14,8 @@
 
 namespace endoscale {
 namespace {
+
+constexpr double kPiForTests = 3.14159265358979323846;
 
 RenderedFrame Render(const AnalyticScene& scene) {
   RenderOptions render;
@@ -314,6 +317,44 @@ TEST(ShaftPixels, BinaryMaskWithImageRecoversTheShaftLabel) {
   EXPECT_EQ(cv::countNonZero(ShaftPixels(
                 EstimateInstrumentPoses(Render(empty).labels, empty.camera), empty.camera)),
             0);
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+// A solved pose covers its own shaft in the mask; the same axis turned by 15 deg in the image
+// (about the tip's ray) covers tissue; and the option refuses a pose whose cylinder's image is
+// not tool enough (here: a hole of tissue in the shaft, with a limit no hole passes).
+TEST(SilhouetteFill, TellsACorrectPoseFromAWrongOne) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1000003ULL);
+  const cv::Mat labels = Render(scene).labels;
+  const PoseEstimate e = EstimateInstrumentPoses(labels, scene.camera);
+  ASSERT_EQ(e.status, Status::kOk);
+  const InstrumentPose& p = e.instruments.front();
+  ASSERT_TRUE(p.silhouette_fill && p.tip_cam && p.tip_px);
+  EXPECT_GT(*p.silhouette_fill, 0.95);
+
+  InstrumentPose turned = p;
+  const Eigen::AngleAxisd turn(15 * kPiForTests / 180, p.tip_cam->normalized());
+  turned.axis.direction = turn * p.axis.direction;
+  turned.axis.point = *p.tip_cam;  // through the tip, so that the tip stays where it was
+  const auto fill = SilhouetteFill(turned, scene.camera, labels > 0);
+  ASSERT_TRUE(fill);
+  EXPECT_LT(*fill, 0.8);
+
+  const cv::Moments m = cv::moments(labels == 1, true);
+  const cv::Point centroid(static_cast<int>(m.m10 / m.m00), static_cast<int>(m.m01 / m.m00));
+  cv::Mat holed = labels.clone();
+  cv::circle(holed, centroid, 6, cv::Scalar(0), cv::FILLED);
+  InstrumentPoseOptions strict;
+  strict.min_silhouette_fill = 0.999;
+  const PoseEstimate refused = EstimateInstrumentPoses(holed, scene.camera, cv::Mat(), strict);
+  ASSERT_FALSE(refused.instruments.empty());
+  EXPECT_EQ(refused.instruments.front().status, Status::kDegenerate);
+  EXPECT_NE(refused.instruments.front().reason.find("tool pixels"), std::string::npos);
 }
 
 }  // namespace

@@ -31,6 +31,8 @@ nlohmann::json InstrumentJson(const InstrumentPose& p) {
       {"edge_rms_px", {p.edge_rms_px[0], p.edge_rms_px[1]}},
       {"edge_inliers", {p.edge_inliers[0], p.edge_inliers[1]}},
       {"refined_on_image", p.refined_on_image},
+      {"silhouette_fill",
+       p.silhouette_fill ? nlohmann::json(*p.silhouette_fill) : nlohmann::json(nullptr)},
   };
   return j;
 }
