@@ -1,6 +1,8 @@
 #include "endoscale/core/camera.h"
 
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <sstream>
@@ -101,8 +103,28 @@ void CameraParams::Check(const std::string& source) const {
   }
 }
 
-Camera::Camera(CameraParams params, const std::string& source) : params_(std::move(params)) {
+struct Camera::GridCache {
+  std::mutex mutex;
+  std::map<int, std::vector<Eigen::Vector2d>> by_stride;  // references stay valid on insert
+};
+
+Camera::Camera(CameraParams params, const std::string& source)
+    : params_(std::move(params)), grids_(std::make_shared<GridCache>()) {
   params_.Check(source);
+}
+
+const std::vector<Eigen::Vector2d>& Camera::NormalizedGrid(int stride_px) const {
+  ENDOSCALE_CHECK(stride_px >= 1, "NormalizedGrid: stride_px >= 1");
+  std::lock_guard<std::mutex> lock(grids_->mutex);
+  auto it = grids_->by_stride.find(stride_px);
+  if (it == grids_->by_stride.end()) {
+    std::vector<Eigen::Vector2d> px;
+    for (int v = stride_px / 2; v < height(); v += stride_px) {
+      for (int u = stride_px / 2; u < width(); u += stride_px) px.emplace_back(u, v);
+    }
+    it = grids_->by_stride.emplace(stride_px, PixelsToNormalized(px)).first;
+  }
+  return it->second;
 }
 
 Eigen::Matrix3d Camera::K() const {

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,12 @@ class Camera {
   Eigen::Vector2d IdealToNormalized(const Eigen::Vector2d& ideal_px) const;
   Eigen::Vector2d NormalizedToIdeal(const Eigen::Vector2d& xy) const;
 
+  // The normalised coordinates of the pixels (stride/2 + i stride, stride/2 + j stride) of a
+  // grid over the image, row by row: the same as PixelsToNormalized on those pixels, computed
+  // once per camera and stride and shared by its copies, for per-frame tests that sample the
+  // whole image (undistorting 36k points costs about 18 ms). Thread-safe; stride_px >= 1.
+  const std::vector<Eigen::Vector2d>& NormalizedGrid(int stride_px) const;
+
   // Projects a camera-frame point (mm) to a distorted pixel. Requires p_cam.z() > 0.
   Eigen::Vector2d ProjectToPixel(const Eigen::Vector3d& p_cam) const;
 
@@ -73,7 +80,9 @@ class Camera {
   Camera Resized(int new_width, int new_height) const;
 
  private:
+  struct GridCache;
   CameraParams params_;
+  std::shared_ptr<GridCache> grids_;  // NormalizedGrid's, shared by copies
 };
 
 }  // namespace endoscale

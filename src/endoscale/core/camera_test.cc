@@ -98,3 +98,26 @@ TEST(Camera, ValidationNamesTheField) {
 
 }  // namespace
 }  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+// The shared grid is PixelsToNormalized of its pixels, row by row, and copies share it.
+TEST(Camera, NormalizedGridIsTheGridsPixelsUndistortedAndShared) {
+  const Camera camera(CameraParams{
+      64, 48, 60, 62, 31.5, 23.5, DistortionModel::kPlumbBob, {-0.3, 0.09, 0.001, -0.002, 0}});
+  const std::vector<Eigen::Vector2d>& grid = camera.NormalizedGrid(5);
+  std::vector<Eigen::Vector2d> px;
+  for (int v = 2; v < 48; v += 5) {
+    for (int u = 2; u < 64; u += 5) px.emplace_back(u, v);
+  }
+  const std::vector<Eigen::Vector2d> expected = camera.PixelsToNormalized(px);
+  ASSERT_EQ(grid.size(), expected.size());
+  for (size_t k = 0; k < grid.size(); ++k) EXPECT_EQ(grid[k], expected[k]) << k;
+  const Camera copy = camera;
+  EXPECT_EQ(&copy.NormalizedGrid(5), &grid);
+  EXPECT_NE(&camera.NormalizedGrid(3), &grid);
+}
+
+}  // namespace
+}  // namespace endoscale

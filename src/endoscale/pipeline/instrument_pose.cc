@@ -389,22 +389,23 @@ std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& c
   ENDOSCALE_CHECK(tool_mask.type() == CV_8U && tool_mask.cols == camera.width() &&
                       tool_mask.rows == camera.height(),
                   "SilhouetteFill: a CV_8U mask of the camera's size");
-  ENDOSCALE_CHECK(stride_px >= 1, "SilhouetteFill: stride_px >= 1");
   const bool has_tip = pose.tip_cam.has_value();
   const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
-  std::vector<Eigen::Vector2d> px;
-  for (int v = stride_px / 2; v < tool_mask.rows; v += stride_px) {
-    for (int u = stride_px / 2; u < tool_mask.cols; u += stride_px) px.emplace_back(u, v);
-  }
-  const std::vector<Eigen::Vector2d> rays = camera.PixelsToNormalized(px);
+  // The grid's rays are the camera's, undistorted once for every frame and instrument.
+  const std::vector<Eigen::Vector2d>& rays = camera.NormalizedGrid(stride_px);
+  const int columns = (tool_mask.cols - stride_px / 2 + stride_px - 1) / stride_px;
+  const int rows = (tool_mask.rows - stride_px / 2 + stride_px - 1) / stride_px;
+  ENDOSCALE_CHECK(rays.size() == static_cast<size_t>(columns) * rows, "the camera's grid layout");
   int inside = 0, on_tool = 0;
-  for (size_t k = 0; k < px.size(); ++k) {
+  for (size_t k = 0; k < rays.size(); ++k) {
     const auto depth = CylinderSurfaceDepth(pose.axis, rays[k]);
     if (!depth || !(*depth > 0)) continue;
     const Eigen::Vector3d p = *depth * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
     if (has_tip && pose.axis.AxialCoordinate(p) < s_tip) continue;
     ++inside;
-    if (tool_mask.at<uint8_t>(static_cast<int>(px[k].y()), static_cast<int>(px[k].x()))) ++on_tool;
+    const int u = stride_px / 2 + static_cast<int>(k % columns) * stride_px;
+    const int v = stride_px / 2 + static_cast<int>(k / columns) * stride_px;
+    if (tool_mask.at<uint8_t>(v, u)) ++on_tool;
   }
   if (inside == 0) return std::nullopt;
   return static_cast<double>(on_tool) / inside;
