@@ -64,18 +64,24 @@ void InstrumentPoseOptions::Check() const {
 
 namespace {
 
+// The axial coordinate a ray sees: where it meets the cylinder, the surface point's; where it
+// passes just outside (a silhouette pixel, or the axis a little off), that of the axis point
+// nearest to it; nullopt when neither exists.
+std::optional<double> AxialCoordinateSeen(const CylinderAxis& axis, const Eigen::Vector2d& xy) {
+  if (const auto depth = CylinderSurfaceDepth(axis, xy)) {
+    return axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1));
+  }
+  if (const auto closest = ClosestAxisPointToRay(axis, xy)) return axis.AxialCoordinate(*closest);
+  return std::nullopt;
+}
+
 // Axial coordinate of the shaft surface point seen along each rim ray (the rim of the shaft's
 // end lies on the cylinder's near side, so the first intersection is the rim point).
 std::vector<double> RimAxialCoordinates(const CylinderAxis& axis, const Camera& camera,
                                         const std::vector<Eigen::Vector2d>& rim_px) {
   std::vector<double> s;
   for (const auto& xy : camera.PixelsToNormalized(rim_px)) {
-    const auto depth = CylinderSurfaceDepth(axis, xy);
-    if (depth) {
-      s.push_back(axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1)));
-    } else if (auto closest = ClosestAxisPointToRay(axis, xy)) {
-      s.push_back(axis.AxialCoordinate(*closest));  // just outside the silhouette
-    }
+    if (const auto a = AxialCoordinateSeen(axis, xy)) s.push_back(*a);
   }
   return s;
 }
@@ -432,18 +438,10 @@ cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera) {
         if (!t[u]) continue;
         const Eigen::Vector2d xy =
             camera.PixelToNormalized(Eigen::Vector2d(u + mask.roi.x, v + mask.roi.y));
-        // Where the ray meets the cylinder, the surface point's axial coordinate; where it
-        // passes just outside (the silhouette's pixels, wherever the axis is a little off),
-        // that of the axis point nearest to it. The mask bounds the shaft sideways.
-        double s = 0;
-        if (const auto depth = CylinderSurfaceDepth(pose.axis, xy)) {
-          s = pose.axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1));
-        } else if (const auto closest = ClosestAxisPointToRay(pose.axis, xy)) {
-          s = pose.axis.AxialCoordinate(*closest);
-        } else {
-          continue;
-        }
-        if (!has_tip || s >= s_tip) o[u] = 255;
+        // The mask bounds the shaft sideways.
+        const auto s = AxialCoordinateSeen(pose.axis, xy);
+        if (!s) continue;
+        if (!has_tip || *s >= s_tip) o[u] = 255;
       }
     }
   }
