@@ -76,10 +76,11 @@ int main(int argc, char** argv) {
     const double net = MsSince(t);
     t = Clock::now();
     const FrameScale fs =
-        SolveFrameScale(frame.labels, cv::Mat(), relative.values, true, scene.camera);
+        SolveFrameScale(frame.labels, cv::Mat(), relative.values,
+                        DepthSpace::kInverseDepth, scene.camera);
     const double pose = MsSince(t);
     t = Clock::now();
-    const TrackedScale tracked = tracker.Update(fs.fit, fs.median_relative);
+    const TrackedScale tracked = tracker.Update(fs.fit);
     // Random weights rarely give a usable fit; the metric map is timed with a fixed one then.
     ScaleFit timing_fit;
     timing_fit.eta = 1;

@@ -21,7 +21,7 @@ struct EvalArgs {
   DatasetBenchmarkOptions dataset;
   bool tables = false;
   RunOptions run;
-  std::string size, fuse_size;
+  std::string size, fuse_size, scale_model = "scale";
 };
 
 void PrintRow(const char* name, const MetricsSummary& s) {
@@ -51,6 +51,7 @@ int RunDatasetEval(EvalArgs& a) {
   a.dataset.max_depth_mm = a.max_depth_mm;
   if (!a.size.empty()) a.run.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) a.run.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
+  a.run.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
   std::vector<PipelineVariant> variants;
   if (a.tables) {
     const std::string layout = a.dataset.layout == "auto"
@@ -148,6 +149,11 @@ Command EvalCommand() {
         sub.add_option("--segmenter", a->run.segmenter.name, "color, unet11, lite")
             ->capture_default_str();
         sub.add_option("--seg-weights", a->run.segmenter.weights, "segmenter weights");
+        sub.add_option("--scale-model", a->scale_model,
+                       "with --dataset: scale (D = eta f(z)) or affine (D = eta f(z) + gamma); "
+                       "--tables adds a row for the other")
+            ->check(CLI::IsMember({"scale", "affine"}))
+            ->capture_default_str();
         sub.add_option("--size", a->size, "network size WxH (without --tables)");
         sub.add_option("--fuse-size", a->fuse_size, "fusion size WxH (without --tables)");
         sub.add_option("--max-depth", a->max_depth_mm, "mm; pixels with 0 < gt <= this count")

@@ -13,6 +13,7 @@ struct RunArgs {
   RunOptions options;
   std::string relative_kind = "disparity";
   std::string size, fuse_size, normalize = "monodepth2", precision = "fp32", head = "parts";
+  std::string scale_model = "scale";
   bool verbose = false, quiet = false;
 };
 
@@ -20,6 +21,7 @@ int RunRun(RunArgs& a) {
   RunOptions& o = a.options;
   o.segmenter.head = ParseSegmentationHead(a.head);
   o.relative_kind = ParseRelativeDepthKind(a.relative_kind, "--relative-kind");
+  o.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
   if (!a.size.empty()) o.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) o.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   o.model.normalization = ParseInputNormalization(a.normalize, "--normalize");
@@ -73,8 +75,18 @@ Command RunCommand() {
             ->check(CLI::IsMember({"fp32", "bf16"}));
         sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores");
         sub.add_option("--device", o.model.device, "cpu, cuda, cuda:N");
+        sub.add_option("--scale-model", a->scale_model,
+                       "scale: D = eta f(z), for scale-consistent networks (Monodepth2 and its "
+                       "kind, the shipped model); affine: D = eta f(z) + gamma, for "
+                       "affine-invariant maps (MiDaS, Depth Anything)")
+            ->check(CLI::IsMember({"scale", "affine"}))
+            ->capture_default_str();
         sub.add_option("--scale-time-constant", o.tracker.time_constant_frames,
-                       "temporal smoothing of the scale, frames (0: each frame its own)");
+                       "Kalman filter of the log scale over frames: a frame of nominal "
+                       "uncertainty moves it by 1 - exp(-1/T); 0: each frame its own (for "
+                       "networks whose scale is not consistent over frames)")
+            ->check(CLI::NonNegativeNumber)
+            ->capture_default_str();
         sub.add_flag("--refine-edges", o.refine_edges_on_image,
                      "refine the shaft edges on the image gradient (always, for segmented masks)");
         sub.add_option("--start", o.start, "first frame index");

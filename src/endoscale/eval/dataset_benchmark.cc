@@ -193,6 +193,11 @@ std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_
   add("least_squares", "least-squares scale fit (the paper's)").frame.fit.estimator =
       ScaleEstimator::kLeastSquares;
   add("per_frame_scale", "per-frame scale (no temporal filter)").tracker.time_constant_frames = 0;
+  // The same frames under the other scale model, so that the table shows what it changes.
+  const bool base_affine = base.frame.fit.model == ScaleModel::kAffine;
+  add(base_affine ? "scale_model" : "affine_model",
+      base_affine ? "scale model D = eta f(z)" : "affine model D = eta f(z) + gamma")
+      .frame.fit.model = base_affine ? ScaleModel::kScale : ScaleModel::kAffine;
   if (!base.relative_depth.empty()) {  // maps from elsewhere: no network to run alone
     v.erase(
         std::remove_if(v.begin(), v.end(), [](const PipelineVariant& p) { return p.network_only; }),

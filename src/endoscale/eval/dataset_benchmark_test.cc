@@ -76,11 +76,14 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
   base.relative_kind = RelativeDepthKind::kDisparity;
   const std::vector<PipelineVariant> variants = PaperVariants(base, /*dataset_has_masks=*/true);
   // The lite U-Net row comes with the shipped segmenter (in the source tree's models/).
-  const size_t expected = ShippedSegmenterWeights().empty() ? 6 : 7;
+  const size_t expected = ShippedSegmenterWeights().empty() ? 7 : 8;
   ASSERT_EQ(variants.size(), expected);
   EXPECT_EQ(variants[0].run.depth.fuse_size, cv::Size(480, 384));
   EXPECT_EQ(variants[3].run.frame.fit.estimator, ScaleEstimator::kLeastSquares);
   EXPECT_EQ(variants[4].run.tracker.time_constant_frames, 0);
+  EXPECT_EQ(variants[0].run.frame.fit.model, ScaleModel::kScale);
+  EXPECT_EQ(variants[5].name, "affine_model");
+  EXPECT_EQ(variants[5].run.frame.fit.model, ScaleModel::kAffine);
 
   DatasetBenchmarkOptions o;
   o.dataset_dir = f.data.string();

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <set>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
@@ -11,6 +13,7 @@ namespace {
 
 struct Point {
   double f, d, w;
+  int instrument, group;
 };
 
 // Weighted least squares of d = eta f + gamma (affine) or d = eta f (scale only), with the
@@ -39,6 +42,57 @@ bool SolveWeighted(const std::vector<Point>& pts, const std::vector<double>& ext
   return std::isfinite(eta) && std::isfinite(gamma);
 }
 
+double MadSigma(const std::vector<double>& abs_residuals) {
+  return 1.4826 * Quantile(abs_residuals, 0.5);
+}
+
+// Huber M-estimate of the weighted location of `l`, started at the median (half the samples
+// may be wrong) and iterated with a MAD scale; `robust_w` gets the final Huber weights.
+double HuberLocation(const std::vector<double>& l, const std::vector<Point>& pts, double huber_k,
+                     int iterations, std::vector<double>& robust_w) {
+  const auto weighted_mean = [&](const std::vector<double>& extra) {
+    double sw = 0, sl = 0;
+    for (size_t i = 0; i < l.size(); ++i) {
+      sw += pts[i].w * extra[i];
+      sl += pts[i].w * extra[i] * l[i];
+    }
+    return sl / sw;
+  };
+  robust_w.assign(l.size(), 1.0);
+  std::vector<double> abs_r(l.size());
+  double mu = Median(l);
+  for (int iter = 0; iter < iterations; ++iter) {
+    for (size_t i = 0; i < l.size(); ++i) abs_r[i] = std::abs(l[i] - mu);
+    const double c = huber_k * MadSigma(abs_r);
+    if (!(c > 0)) break;  // half the samples agree exactly: the median is the answer
+    for (size_t i = 0; i < l.size(); ++i) robust_w[i] = abs_r[i] <= c ? 1.0 : c / abs_r[i];
+    const double next = weighted_mean(robust_w);
+    const bool converged = std::abs(next - mu) <= 1e-12;
+    mu = next;
+    if (converged) break;
+  }
+  if (iterations == 0) mu = weighted_mean(robust_w);
+  return mu;
+}
+
+// Weighted least-squares slope of log D against log f (1 for a proportional map).
+double LogLogSlope(const std::vector<Point>& pts) {
+  double sw = 0, sx = 0, sy = 0;
+  for (const auto& p : pts) {
+    sw += p.w;
+    sx += p.w * std::log(p.f);
+    sy += p.w * std::log(p.d);
+  }
+  const double mx = sx / sw, my = sy / sw;
+  double sxx = 0, sxy = 0;
+  for (const auto& p : pts) {
+    const double dx = std::log(p.f) - mx;
+    sxx += p.w * dx * dx;
+    sxy += p.w * dx * (std::log(p.d) - my);
+  }
+  return sxx > 0 ? sxy / sxx : 1.0;
+}
+
 }  // namespace
 
 std::string_view ToString(DepthSpace space) {
@@ -46,7 +100,18 @@ std::string_view ToString(DepthSpace space) {
 }
 
 std::string_view ToString(ScaleModel model) {
-  return model == ScaleModel::kAffine ? "affine" : "scale_only";
+  return model == ScaleModel::kAffine ? "affine" : "scale";
+}
+
+std::string_view ToString(ScaleEstimator e) {
+  return e == ScaleEstimator::kLeastSquares ? "least_squares" : "robust";
+}
+
+ScaleModel ParseScaleModel(const std::string& text, const std::string& what) {
+  if (text == "scale") return ScaleModel::kScale;
+  if (text == "affine") return ScaleModel::kAffine;
+  throw InputError(what, "must be 'scale' (D = eta f(z)) or 'affine' (D = eta f(z) + gamma), got '" +
+                             text + "'");
 }
 
 void ScaleFitOptions::Check() const {
@@ -56,6 +121,7 @@ void ScaleFitOptions::Check() const {
   }
   if (!(huber_k > 0)) throw InputError("ScaleFitOptions", "huber_k must be > 0");
   if (irls_iterations < 0) throw InputError("ScaleFitOptions", "irls_iterations must be >= 0");
+  if (!(min_log_std > 0)) throw InputError("ScaleFitOptions", "min_log_std must be > 0");
 }
 
 double ScaleFit::MetricDepth(double relative) const {
@@ -69,6 +135,32 @@ double ScaleFit::MetricDepth(double relative) const {
   return (std::isfinite(z) && z > 0) ? z : 0;
 }
 
+double ClusteredMeanStd(const std::vector<double>& residuals, const std::vector<double>& weights,
+                        const std::vector<int>& groups) {
+  ENDOSCALE_CHECK(residuals.size() == weights.size() && residuals.size() == groups.size(),
+                  "one residual, weight and group per sample");
+  std::map<int, std::pair<double, double>> by_group;  // group -> (sum w, sum w r)
+  for (size_t i = 0; i < residuals.size(); ++i) {
+    auto& g = by_group[groups[i]];
+    g.first += weights[i];
+    g.second += weights[i] * residuals[i];
+  }
+  const double n_groups = static_cast<double>(by_group.size());
+  if (n_groups < 2) return 0;
+  double total_w = 0;
+  for (const auto& [id, g] : by_group) total_w += g.first;
+  if (!(total_w > 0)) return 0;
+  // Centre on the overall weighted mean, so that the spread is the groups' disagreement.
+  double mean = 0;
+  for (const auto& [id, g] : by_group) mean += g.second / total_w;
+  double sum = 0;
+  for (const auto& [id, g] : by_group) {
+    const double r_g = g.first > 0 ? g.second / g.first - mean : 0;
+    sum += g.first * g.first * r_g * r_g;
+  }
+  return std::sqrt(n_groups / (n_groups - 1) * sum) / total_w;
+}
+
 Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
                             const ScaleFitOptions& options) {
   options.Check();
@@ -79,9 +171,11 @@ Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
         !std::isfinite(s.metric_depth_mm)) {
       continue;
     }
+    // The scale model is fitted in log space: a non-positive D says nothing about the scale.
+    if (options.model == ScaleModel::kScale && !(s.relative > 0)) continue;
     const double f =
         options.space == DepthSpace::kDepth ? s.metric_depth_mm : 1 / s.metric_depth_mm;
-    pts.push_back({f, s.relative, s.weight});
+    pts.push_back({f, s.relative, s.weight, s.instrument, s.group});
   }
   const int n = static_cast<int>(pts.size());
   if (n < options.min_samples) {
@@ -92,31 +186,59 @@ Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
   ScaleFit fit;
   fit.space = options.space;
   fit.samples = n;
+  {
+    std::set<int> instruments, groups;
+    for (const auto& p : pts) {
+      instruments.insert(p.instrument);
+      groups.insert(p.group);
+    }
+    fit.instruments = static_cast<int>(instruments.size());
+    fit.groups = static_cast<int>(groups.size());
+  }
   std::vector<double> fs(n);
   for (int i = 0; i < n; ++i) fs[i] = pts[i].f;
   const double median_f = Quantile(fs, 0.5);
   fit.relative_spread = (Quantile(fs, 0.9) - Quantile(fs, 0.1)) / median_f;
-  bool affine = fit.relative_spread >= options.min_relative_spread;
-  if (!affine) {
+  bool affine = options.model == ScaleModel::kAffine;
+  if (affine && fit.relative_spread < options.min_relative_spread) {
+    affine = false;
     fit.note = "samples span " + std::to_string(100 * fit.relative_spread) + " % of their " +
                std::string(options.space == DepthSpace::kDepth ? "depth" : "inverse depth") +
                " (need " + std::to_string(100 * options.min_relative_spread) +
-               " %) to separate eta from gamma: scale-only fit";
+               " %) to separate eta from gamma: scale model (gamma = 0)";
   }
-  fit.model = affine ? ScaleModel::kAffine : ScaleModel::kScaleOnly;
+  fit.model = affine ? ScaleModel::kAffine : ScaleModel::kScale;
 
+  if (!affine && fit.relative_spread >= options.min_relative_spread) {
+    // The scale model always finds a positive eta; a map that falls as f grows (a depth map
+    // read as disparity, or the reverse) shows in the slope of log D against log f.
+    const double slope = LogLogSlope(pts);
+    if (slope < 0) {
+      return Fail(Status::kDegenerate,
+                  "the relative map falls as " +
+                      std::string(options.space == DepthSpace::kDepth ? "depth" : "inverse depth") +
+                      " grows along the shaft (log-log slope " + std::to_string(slope) +
+                      ", expected 1): is it the other kind of map (depth / disparity)?");
+    }
+  }
   std::vector<double> robust_w(n, 1.0);
-  if (!SolveWeighted(pts, robust_w, affine, fit.eta, fit.gamma)) {
+  if (!affine && options.estimator == ScaleEstimator::kRobust) {
+    std::vector<double> l(n);
+    for (int i = 0; i < n; ++i) l[i] = std::log(pts[i].d) - std::log(pts[i].f);
+    fit.eta =
+        std::exp(HuberLocation(l, pts, options.huber_k, options.irls_iterations, robust_w));
+    fit.gamma = 0;
+  } else if (!SolveWeighted(pts, robust_w, affine, fit.eta, fit.gamma)) {
     return Fail(Status::kDegenerate, "scale normal equations are singular");
   }
-  double sigma = 0;
   std::vector<double> abs_r(n);
+  double sigma = 0;
   auto update_residuals = [&]() {
     for (int i = 0; i < n; ++i) abs_r[i] = std::abs(pts[i].d - fit.eta * pts[i].f - fit.gamma);
-    sigma = 1.4826 * Quantile(abs_r, 0.5);
+    sigma = MadSigma(abs_r);
   };
   update_residuals();
-  if (options.estimator == ScaleEstimator::kRobust) {
+  if (affine && options.estimator == ScaleEstimator::kRobust) {
     for (int iter = 0; iter < options.irls_iterations && sigma > 0; ++iter) {
       const double c = options.huber_k * sigma;
       for (int i = 0; i < n; ++i) robust_w[i] = abs_r[i] <= c ? 1.0 : c / abs_r[i];
@@ -146,6 +268,26 @@ Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
   }
   fit.inliers = inliers;
   fit.residual = inliers > 0 ? std::sqrt(sum_r2 / inliers) : 0;
+
+  // The uncertainty of log eta: each sample's own log scale against the fitted one, with the
+  // robust weights (an outlier the fit ignored does not widen it), clustered by group.
+  std::vector<double> log_r, weights;
+  std::vector<int> groups;
+  for (int i = 0; i < n; ++i) {
+    const double shifted = pts[i].d - fit.gamma;
+    if (!(shifted > 0)) continue;
+    log_r.push_back(std::log(shifted) - std::log(pts[i].f) - std::log(fit.eta));
+    weights.push_back(pts[i].w * robust_w[i]);
+    groups.push_back(pts[i].group);
+  }
+  double log_std = options.min_log_std;
+  if (!log_r.empty()) {
+    std::vector<double> abs_log(log_r.size());
+    for (size_t i = 0; i < log_r.size(); ++i) abs_log[i] = std::abs(log_r[i]);
+    const double per_sample = MadSigma(abs_log) / std::sqrt(static_cast<double>(fit.groups));
+    log_std = std::max({log_std, per_sample, ClusteredMeanStd(log_r, weights, groups)});
+  }
+  fit.log_std = log_std;
   return fit;
 }
 

@@ -13,19 +13,27 @@ void ShaftSamplingOptions::Check() const {
   if (stride_px < 1) throw InputError("ShaftSamplingOptions", "stride_px must be >= 1");
   if (erode_px < 0) throw InputError("ShaftSamplingOptions", "erode_px must be >= 0");
   if (!(quality_deg > 0)) throw InputError("ShaftSamplingOptions", "quality_deg must be > 0");
+  if (!(segment_mm > 0)) throw InputError("ShaftSamplingOptions", "segment_mm must be > 0");
 }
 
 void ScaleTrackerOptions::Check() const {
-  if (!(time_constant_frames >= 0)) {
-    throw InputError("--scale-time-constant", "must be >= 0 frames");
+  if (!(time_constant_frames >= 0) || !std::isfinite(time_constant_frames)) {
+    throw InputError("ScaleTrackerOptions", "time_constant_frames must be >= 0 frames");
   }
-  if (!(outlier_fraction > 0)) throw InputError("ScaleTrackerOptions", "outlier_fraction > 0");
+  if (!(nominal_log_std > 0)) {
+    throw InputError("ScaleTrackerOptions", "nominal_log_std must be > 0");
+  }
+  if (!(outlier_sigmas > 0)) throw InputError("ScaleTrackerOptions", "outlier_sigmas must be > 0");
   if (restart_after_outliers < 1) {
     throw InputError("ScaleTrackerOptions", "restart_after_outliers must be >= 1");
   }
 }
 
 namespace {
+
+// Group ids: instrument * kGroupsPerInstrument + the shaft segment (a shaft crosses the image in
+// far fewer segments than this, on either side of its tip).
+constexpr int kGroupsPerInstrument = 1 << 16;
 
 void CheckRelativeMap(const cv::Mat& relative, const Camera& camera) {
   if (relative.type() != CV_32F || relative.cols != camera.width() ||
@@ -71,7 +79,7 @@ std::string ImplausibleScaleReason(const ScaleFit& fit, const cv::Mat& relative,
 }
 
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
-                           bool relative_is_disparity, const Camera& camera,
+                           DepthSpace relative_space, const Camera& camera,
                            const FrameScaleOptions& options) {
   options.Check();
   CheckRelativeMap(relative, camera);  // on every frame, whether or not it has a tool
@@ -82,14 +90,8 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
     return out;
   }
   out.samples = SampleShaftDepths(out.poses, camera, relative, options.sampling);
-  if (!out.samples.empty()) {
-    std::vector<double> d;
-    d.reserve(out.samples.size());
-    for (const auto& s : out.samples) d.push_back(s.relative);
-    out.median_relative = Median(d);
-  }
   ScaleFitOptions fit_options = options.fit;
-  fit_options.space = relative_is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth;
+  fit_options.space = relative_space;
   auto fit = FitScale(out.samples, fit_options);
   if (!fit) {
     out.failure = fit.error().reason;
@@ -147,14 +149,15 @@ std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Came
     for (size_t k = 0; k < px.size(); ++k) {
       const auto z = CylinderSurfaceDepth(pose.axis, rays[k]);
       if (!z || !(*z > 0)) continue;
-      if (has_tip) {
-        // The axis direction points from the tip back along the shaft.
-        const Eigen::Vector3d p = *z * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
-        if (pose.axis.AxialCoordinate(p) < s_tip + options.behind_tip_mm) continue;
-      }
+      // The axis direction points from the tip back along the shaft.
+      const Eigen::Vector3d p_cam = *z * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
+      const double s_from_tip = pose.axis.AxialCoordinate(p_cam) - s_tip;
+      if (has_tip && s_from_tip < options.behind_tip_mm) continue;
       const float d = relative.at<float>(static_cast<int>(px[k].y()), static_cast<int>(px[k].x()));
       if (!std::isfinite(d) || !(d > 0)) continue;
-      samples.push_back({d, *z, weight});
+      const int segment = static_cast<int>(std::floor(s_from_tip / options.segment_mm));
+      samples.push_back({d, *z, weight, static_cast<int>(i),
+                         static_cast<int>(i) * kGroupsPerInstrument + segment});
     }
   }
   return samples;
@@ -174,61 +177,85 @@ cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_dept
   return depth;
 }
 
+double ScaleTrackerOptions::ProcessVariance() const {
+  if (time_constant_frames == 0) return 0;
+  const double alpha = 1 - std::exp(-1 / time_constant_frames);
+  return alpha * alpha / (1 - alpha) * nominal_log_std * nominal_log_std;
+}
+
 ScaleTracker::ScaleTracker(const ScaleTrackerOptions& options, const ScaleTrackerState& state)
     : options_(options), state_(state) {
   options_.Check();
+  ENDOSCALE_CHECK(!state_.initialised || (std::isfinite(state_.log_eta) && state_.variance > 0),
+                  "an initialised scale filter has a finite scale and a positive variance");
 }
 
-TrackedScale ScaleTracker::Update(const std::optional<ScaleFit>& frame_fit,
-                                  double median_relative) {
+TrackedScale ScaleTracker::Update(const std::optional<ScaleFit>& frame_fit) {
   TrackedScale out;
+  const bool independent = options_.time_constant_frames == 0;
+  // Predict: the scale may have drifted since the last frame.
+  if (state_.initialised && !independent) state_.variance += options_.ProcessVariance();
   const auto filtered_fit = [&] {
     ScaleFit f;
-    f.eta = state_.eta;
+    if (frame_fit) f = *frame_fit;  // keeps the frame's samples / residual / note
+    f.eta = std::exp(state_.log_eta);
     f.gamma = state_.gamma;
     f.space = state_.space;
-    f.model = state_.gamma == 0 ? ScaleModel::kScaleOnly : ScaleModel::kAffine;
+    f.model = state_.model;
+    f.log_std = std::sqrt(state_.variance);
     return f;
   };
-  const bool independent = options_.time_constant_frames == 0;
   if (!frame_fit) {
     if (!state_.initialised || independent) return out;  // kNone
+    ++state_.carried_frames;
     out.source = ScaleSource::kCarried;
     out.fit = filtered_fit();
     return out;
   }
+  ENDOSCALE_CHECK(frame_fit->eta > 0 && frame_fit->log_std > 0,
+                  "a frame's scale fit has a positive eta and log_std");
+  const double y = std::log(frame_fit->eta);
+  const double r = frame_fit->log_std * frame_fit->log_std;
   const auto restart = [&] {
     state_.initialised = true;
-    state_.eta = frame_fit->eta;
+    state_.log_eta = y;
+    state_.variance = r;
     state_.gamma = frame_fit->gamma;
     state_.space = frame_fit->space;
+    state_.model = frame_fit->model;
     state_.consecutive_outliers = 0;
+    state_.carried_frames = 0;
     out.source = ScaleSource::kThisFrame;
     out.fit = *frame_fit;
     return out;
   };
-  if (independent || !state_.initialised || state_.space != frame_fit->space) return restart();
-
-  // Outlier test where this frame's samples are: does its fit agree with the filtered scale?
-  const double z_filtered = filtered_fit().MetricDepth(median_relative);
-  const double z_frame = frame_fit->MetricDepth(median_relative);
-  const bool outlier = !(z_filtered > 0 && z_frame > 0) ||
-                       std::abs(z_frame / z_filtered - 1) > options_.outlier_fraction;
-  if (outlier) {
-    if (++state_.consecutive_outliers >= options_.restart_after_outliers) return restart();
+  if (independent || !state_.initialised || state_.space != frame_fit->space ||
+      state_.model != frame_fit->model) {
+    return restart();
+  }
+  const double innovation_var = state_.variance + r;
+  out.innovation_sigmas = std::abs(y - state_.log_eta) / std::sqrt(innovation_var);
+  if (out.innovation_sigmas > options_.outlier_sigmas) {
+    if (++state_.consecutive_outliers >= options_.restart_after_outliers) {
+      const double sigmas = out.innovation_sigmas;
+      restart();
+      out.innovation_sigmas = sigmas;
+      return out;
+    }
+    ++state_.carried_frames;
     out.source = ScaleSource::kCarried;
     out.outlier = true;
     out.fit = filtered_fit();
     return out;
   }
-  const double alpha = 1 - std::exp(-1 / options_.time_constant_frames);
-  state_.eta += alpha * (frame_fit->eta - state_.eta);
-  state_.gamma += alpha * (frame_fit->gamma - state_.gamma);
+  const double gain = state_.variance / innovation_var;
+  state_.log_eta += gain * (y - state_.log_eta);
+  state_.gamma += gain * (frame_fit->gamma - state_.gamma);
+  state_.variance *= 1 - gain;
   state_.consecutive_outliers = 0;
+  state_.carried_frames = 0;
   out.source = ScaleSource::kThisFrame;
-  out.fit = *frame_fit;  // keeps the frame's samples / residual / note
-  out.fit.eta = state_.eta;
-  out.fit.gamma = state_.gamma;
+  out.fit = filtered_fit();
   return out;
 }
 

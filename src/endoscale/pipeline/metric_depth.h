@@ -22,12 +22,16 @@ struct ShaftSamplingOptions {
   // Weight of an instrument's samples: 1 / (1 + (direction_std / quality_deg)^2), so a pose
   // whose axis is uncertain to quality_deg counts half.
   double quality_deg = 1.0;
+  // Samples are grouped by instrument and by this length of shaft (mm, from the tip): the
+  // network's error is smooth along the shaft, so the scale's uncertainty counts segments.
+  double segment_mm = 10;
   void Check() const;  // throws InputError naming the field
 };
 
 // Scale samples from the shaft of each solved instrument (status ok): for each sampled shaft
 // pixel, the ray/cylinder depth z of its undistorted ray (mm) and the relative value D of
-// `relative` (CV_32F, the camera's size) there. Pixels whose ray misses the cylinder, lie
+// `relative` (CV_32F, the camera's size) there, with the instrument's index and the group of its
+// shaft segment (ScaleSample::group). Pixels whose ray misses the cylinder, lie
 // beyond the tip (beyond InstrumentPose::cylinder_end_axial_mm, which on binary masks may
 // include the clevis' collar), or whose D is not finite and positive are skipped. Throws InputError
 // when `relative` is not CV_32F of the camera's size.
@@ -43,7 +47,7 @@ cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_dept
 struct FrameScaleOptions {
   InstrumentPoseOptions pose;
   ShaftSamplingOptions sampling;
-  ScaleFitOptions fit;  // fit.space is set from the relative map's kind by SolveFrameScale
+  ScaleFitOptions fit;  // fit.space is set by SolveFrameScale from its relative_space
   // A fit is refused when it puts the relative map's median pixel outside this depth range
   // (mm): a near-zero eta or a gamma beyond the map's values fits the shaft and sends the
   // rest of the scene to millimetres or metres.
@@ -61,16 +65,16 @@ struct FrameScale {
   std::vector<ScaleSample> samples;
   std::optional<ScaleFit> fit;  // absent when no instrument gave a usable scale...
   std::string failure;          // ...and why
-  double median_relative = 0;   // of the samples (0 without samples)
 };
 
 // Solves the instruments' poses on `mask` (and `image` for edge refinement when not empty),
-// samples their shafts in `relative` and fits the scale, in inverse-depth space for a
-// disparity-like map (`relative_is_disparity`), depth space otherwise. Expected failures (no
-// tool, degenerate poses, too few samples, a non-positive eta) leave `fit` empty with a
-// reason. Throws InputError for sizes that differ from the calibration's.
+// samples their shafts in `relative` and fits the scale (options.fit.model) in
+// `relative_space`: kInverseDepth for a disparity-like map, kDepth for a depth-like one.
+// Expected failures (no tool, degenerate poses, too few samples, a non-positive eta, an
+// implausible scale) leave `fit` empty with a reason. Throws InputError for sizes that differ
+// from the calibration's.
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
-                           bool relative_is_disparity, const Camera& camera,
+                           DepthSpace relative_space, const Camera& camera,
                            const FrameScaleOptions& options = {});
 
 // Where a frame's scale came from.
@@ -82,39 +86,53 @@ enum class ScaleSource {
 std::string_view ToString(ScaleSource source);  // "this_frame", "carried", "none"
 
 struct ScaleTrackerOptions {
-  // Exponential smoothing over frames: a new fit moves the scale by 1 - exp(-1 / T). 0 makes
-  // frames independent (each frame's own fit, nothing carried).
+  // A scalar Kalman filter of x = log(eta), whose process noise is set by a time constant: a
+  // frame whose fit is as uncertain as nominal_log_std moves the settled filter by
+  // alpha = 1 - exp(-1 / T) of its innovation, i.e. the process variance per frame is
+  //   q = alpha^2 / (1 - alpha) * nominal_log_std^2
+  // (the steady state of P- = P+ + q, K = P- / (P- + R), P+ = (1 - K) P-, with K = alpha).
+  // A more certain frame moves it more, a doubtful one less. 0 makes frames independent
+  // (each frame's own fit, nothing carried): for networks whose scale is not consistent over
+  // frames.
   double time_constant_frames = 5;
-  // A fit that moves the metric depth of the frame's median sample by more than this fraction
-  // from the filtered scale is an outlier: rejected, and the filtered scale is carried...
-  double outlier_fraction = 0.2;
+  double nominal_log_std = 0.03;
+  // A fit whose innovation exceeds this many standard deviations (sqrt(P- + R)) is an
+  // outlier: rejected, and the filtered scale is carried...
+  double outlier_sigmas = 3;
   // ...unless this many outliers come in a row: then the scene has changed and the tracker
   // restarts from the new fit.
   int restart_after_outliers = 3;
   void Check() const;  // throws InputError naming the field
+  // q above (0 for independent frames).
+  double ProcessVariance() const;
 };
 
 // The filter's state: what a resumed run restores from the last finished frame's record.
 struct ScaleTrackerState {
   bool initialised = false;
-  double eta = 0, gamma = 0;
+  double log_eta = 0;    // the filtered log(eta)
+  double variance = 0;   // its variance after the last frame (P+)
+  double gamma = 0;      // affine models: smoothed with the same gain as log(eta)
   DepthSpace space = DepthSpace::kInverseDepth;
+  ScaleModel model = ScaleModel::kScale;
   int consecutive_outliers = 0;
+  int carried_frames = 0;  // frames since the last accepted fit
 };
 
 struct TrackedScale {
   ScaleSource source = ScaleSource::kNone;
-  ScaleFit fit;          // the scale to apply (filtered), when source != kNone
+  ScaleFit fit;          // the scale to apply (filtered), when source != kNone; its log_std is
+                         // the filter's (growing with every carried frame)
   bool outlier = false;  // this frame's own fit was rejected as an outlier
+  double innovation_sigmas = 0;  // |y - x| / sqrt(P- + R) of this frame's fit (0 without one)
 };
 
 class ScaleTracker {
  public:
   explicit ScaleTracker(const ScaleTrackerOptions& options = {},
                         const ScaleTrackerState& state = {});
-  // Feeds one frame: its own fit (if any) and the median relative value of its samples (where
-  // the outlier test compares the two scales).
-  TrackedScale Update(const std::optional<ScaleFit>& frame_fit, double median_relative);
+  // Feeds one frame: its own fit (if any), whose log_std is the measurement's uncertainty.
+  TrackedScale Update(const std::optional<ScaleFit>& frame_fit);
   const ScaleTrackerState& state() const { return state_; }
 
  private:

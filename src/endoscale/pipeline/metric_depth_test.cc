@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <opencv2/core.hpp>
 
 #include "endoscale/core/errors.h"
@@ -21,16 +22,21 @@ RenderedFrame Render(const AnalyticScene& scene) {
 }
 
 // What a relative-depth network gives, up to its errors: the true depth through an unknown
-// affine map, in depth or in inverse depth, plus multiplicative noise.
-cv::Mat MakeRelative(const cv::Mat& depth_mm, bool inverse, double a, double b, double noise,
-                     uint64_t seed) {
+// affine map (b = 0: proportional, as scale-consistent networks are), in depth or in inverse
+// depth, with a smooth multiplicative error (a tilt of `tilt` across the image and a bump)
+// and pixel noise.
+cv::Mat MakeRelative(const cv::Mat& depth_mm, bool inverse, double a, double b, double tilt,
+                     double noise, uint64_t seed) {
   cv::Mat rel(depth_mm.size(), CV_32F);
   cv::RNG rng(seed);
+  const double phase = rng.uniform(0.0, 6.28);
   for (int v = 0; v < rel.rows; ++v) {
     for (int u = 0; u < rel.cols; ++u) {
       const double z = depth_mm.at<float>(v, u);
       const double f = inverse ? 1.0 / z : z;
-      rel.at<float>(v, u) = static_cast<float>((a * f + b) * (1 + rng.gaussian(noise)));
+      const double x = static_cast<double>(u) / rel.cols, y = static_cast<double>(v) / rel.rows;
+      const double smooth = 1 + tilt * (x - 0.5) + 0.5 * tilt * std::sin(6 * y + phase);
+      rel.at<float>(v, u) = static_cast<float>((a * f + b) * smooth * (1 + rng.gaussian(noise)));
     }
   }
   return rel;
@@ -43,26 +49,37 @@ std::vector<float> Flat(const cv::Mat& m) {
 struct Space {
   bool inverse;
   double a, b;
+  ScaleModel model;
 };
 
 void PrintTo(const Space& s, std::ostream* os) {
-  *os << (s.inverse ? "D = " : "D = ") << s.a << (s.inverse ? " / z + " : " z + ") << s.b;
+  *os << "D = " << s.a << (s.inverse ? " / z + " : " z + ") << s.b << ", "
+      << ToString(s.model);
 }
 
 class MetricDepthEndToEnd : public ::testing::TestWithParam<Space> {};
 
-TEST_P(MetricDepthEndToEnd, RecoversMetricDepthFromTrueMasksAndAffineRelativeDepth) {
+TEST_P(MetricDepthEndToEnd, RecoversMetricDepthFromTrueMasksAndRelativeDepth) {
   RandomSceneOptions scene_options;
+  const Space& p = GetParam();
   std::vector<double> abs_rel, ratio;
   for (uint64_t seed = 1; seed <= 4; ++seed) {
     const AnalyticScene scene = RandomAnalyticScene(scene_options, 1000002 + seed);
     const RenderedFrame frame = Render(scene);
-    const cv::Mat relative =
-        MakeRelative(frame.depth_mm, GetParam().inverse, GetParam().a, GetParam().b, 0.01, seed);
+    // Proportional maps carry smooth errors as real networks do; affine ones are exact up to
+    // noise (the affine fit needs the map's shift to hold over the scene).
+    const double tilt = p.model == ScaleModel::kScale ? 0.03 : 0;
+    const cv::Mat relative = MakeRelative(frame.depth_mm, p.inverse, p.a, p.b, tilt, 0.01, seed);
+    FrameScaleOptions options;
+    options.fit.model = p.model;
     const FrameScale fs =
-        SolveFrameScale(frame.labels, cv::Mat(), relative, GetParam().inverse, scene.camera);
+        SolveFrameScale(frame.labels, cv::Mat(), relative,
+                        p.inverse ? DepthSpace::kInverseDepth : DepthSpace::kDepth, scene.camera,
+                        options);
     ASSERT_TRUE(fs.fit) << "seed " << seed << ": " << fs.failure;
     EXPECT_GT(fs.samples.size(), 100u);
+    EXPECT_EQ(fs.fit->model, p.model);
+    EXPECT_GT(fs.fit->log_std, 0);
     const cv::Mat metric = ApplyScale(relative, *fs.fit, 1000);
     DepthMetricsOptions metrics;
     metrics.max_depth_mm = 1000;
@@ -80,20 +97,27 @@ TEST_P(MetricDepthEndToEnd, RecoversMetricDepthFromTrueMasksAndAffineRelativeDep
     ratio.push_back(Median(gt) / Median(pred));
   }
   for (size_t i = 0; i < abs_rel.size(); ++i) {
-    EXPECT_LE(abs_rel[i], 0.03) << "scene " << i;
+    EXPECT_LE(abs_rel[i], 0.03 + (p.model == ScaleModel::kScale ? 0.02 : 0)) << "scene " << i;
     EXPECT_NEAR(ratio[i], 1.0, 0.03) << "scene " << i;
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(DepthAndInverseDepth, MetricDepthEndToEnd,
-                         ::testing::Values(Space{false, 0.013, 0.4}, Space{true, 37.0, 0.05}),
-                         [](const auto& info) { return info.param.inverse ? "inverse" : "depth"; });
+INSTANTIATE_TEST_SUITE_P(
+    ModelsAndSpaces, MetricDepthEndToEnd,
+    ::testing::Values(Space{false, 0.013, 0, ScaleModel::kScale},
+                      Space{true, 37.0, 0, ScaleModel::kScale},
+                      Space{false, 0.013, 0.4, ScaleModel::kAffine},
+                      Space{true, 37.0, 0.05, ScaleModel::kAffine}),
+    [](const auto& info) {
+      return std::string(info.param.inverse ? "inverse_" : "depth_") +
+             std::string(ToString(info.param.model));
+    });
 
 TEST(MetricDepth, NoToolGivesNoScaleWithAReason) {
   AnalyticScene scene;
   const RenderedFrame frame = Render(scene);
   const FrameScale fs =
-      SolveFrameScale(frame.labels, cv::Mat(), frame.depth_mm, false, scene.camera);
+      SolveFrameScale(frame.labels, cv::Mat(), frame.depth_mm, DepthSpace::kDepth, scene.camera);
   EXPECT_FALSE(fs.fit);
   EXPECT_FALSE(fs.failure.empty());
 }
@@ -102,64 +126,155 @@ TEST(MetricDepth, RelativeMapOfTheWrongSizeIsAnInputError) {
   const AnalyticScene scene = RandomAnalyticScene({}, 1000003);
   const RenderedFrame frame = Render(scene);
   EXPECT_THROW(
-      SolveFrameScale(frame.labels, cv::Mat(), cv::Mat(100, 100, CV_32F, 1.f), false, scene.camera),
+      SolveFrameScale(frame.labels, cv::Mat(), cv::Mat(100, 100, CV_32F, 1.f), DepthSpace::kDepth,
+                      scene.camera),
       InputError);
 }
 
-ScaleFit Fit(double eta, double gamma) {
+ScaleFit Fit(double eta, double log_std) {
   ScaleFit f;
   f.eta = eta;
-  f.gamma = gamma;
-  f.space = DepthSpace::kDepth;
+  f.log_std = log_std;
+  f.space = DepthSpace::kInverseDepth;
   return f;
 }
 
-TEST(ScaleTracker, SmoothsCarriesAndRejectsOutliers) {
+ScaleTrackerOptions Filtering(double time_constant) {
   ScaleTrackerOptions options;
-  options.time_constant_frames = 2;
-  ScaleTracker tracker(options);
-  EXPECT_EQ(tracker.Update(std::nullopt, 0).source, ScaleSource::kNone);
-  auto t = tracker.Update(Fit(0.01, 0), 1.0);
-  EXPECT_EQ(t.source, ScaleSource::kThisFrame);
-  EXPECT_DOUBLE_EQ(t.fit.eta, 0.01);
-  // A 10 % different fit moves the scale part of the way: 1 - exp(-1/2).
-  t = tracker.Update(Fit(0.011, 0), 1.0);
-  EXPECT_NEAR(t.fit.eta, 0.01 + (1 - std::exp(-0.5)) * 0.001, 1e-12);
-  const double filtered = t.fit.eta;
-  // No instrument: carried.
-  t = tracker.Update(std::nullopt, 0);
-  EXPECT_EQ(t.source, ScaleSource::kCarried);
-  EXPECT_DOUBLE_EQ(t.fit.eta, filtered);
-  // A fit that doubles the depth is an outlier: rejected, carried.
-  t = tracker.Update(Fit(0.005, 0), 1.0);
-  EXPECT_TRUE(t.outlier);
-  EXPECT_EQ(t.source, ScaleSource::kCarried);
-  EXPECT_DOUBLE_EQ(t.fit.eta, filtered);
-  // Three in a row: the scene changed, restart from the new fit.
-  tracker.Update(Fit(0.005, 0), 1.0);
-  t = tracker.Update(Fit(0.005, 0), 1.0);
-  EXPECT_FALSE(t.outlier);
-  EXPECT_DOUBLE_EQ(t.fit.eta, 0.005);
+  options.time_constant_frames = time_constant;
+  return options;
 }
 
-TEST(ScaleTracker, ResumesFromItsState) {
-  ScaleTracker a;
-  a.Update(Fit(0.01, 0.1), 1.0);
-  a.Update(Fit(0.0102, 0.1), 1.0);
-  ScaleTracker b({}, a.state());
-  const auto ta = a.Update(Fit(0.0104, 0.1), 1.0);
-  const auto tb = b.Update(Fit(0.0104, 0.1), 1.0);
-  EXPECT_DOUBLE_EQ(ta.fit.eta, tb.fit.eta);
-  EXPECT_DOUBLE_EQ(ta.fit.gamma, tb.fit.gamma);
+TEST(ScaleTracker, FirstFitStartsTheFilterAndNoFitBeforeItGivesNoScale) {
+  ScaleTracker tracker(Filtering(5));
+  EXPECT_EQ(tracker.Update(std::nullopt).source, ScaleSource::kNone);
+  const TrackedScale t = tracker.Update(Fit(2.0, 0.05));
+  EXPECT_EQ(t.source, ScaleSource::kThisFrame);
+  EXPECT_DOUBLE_EQ(t.fit.eta, 2.0);
+  EXPECT_DOUBLE_EQ(t.fit.log_std, 0.05);
+  EXPECT_DOUBLE_EQ(tracker.state().variance, 0.05 * 0.05);
+}
+
+// The Kalman gain P- / (P- + R): a confident frame moves the scale more than a doubtful one.
+TEST(ScaleTracker, ConfidentFramesMoveTheScaleMoreThanDoubtfulOnes) {
+  const auto moved_by = [](double log_std) {
+    ScaleTracker tracker(Filtering(5));
+    tracker.Update(Fit(2.0, 0.03));
+    return std::log(tracker.Update(Fit(2.1, log_std)).fit.eta / 2.0);
+  };
+  const double confident = moved_by(0.01), doubtful = moved_by(0.04);
+  EXPECT_GT(confident, 0);
+  EXPECT_GT(doubtful, 0);
+  EXPECT_GT(confident, 2 * doubtful);
+  // Exactly the scalar Kalman update in log(eta).
+  const ScaleTrackerOptions options = Filtering(5);
+  const double p_minus = 0.03 * 0.03 + options.ProcessVariance();
+  const double gain = p_minus / (p_minus + 0.01 * 0.01);
+  EXPECT_NEAR(confident, gain * std::log(2.1 / 2.0), 1e-12);
+}
+
+// With frames of the nominal uncertainty, the settled filter's gain is 1 - exp(-1/T).
+TEST(ScaleTracker, TimeConstantSetsTheSteadyStateGain) {
+  const ScaleTrackerOptions options = Filtering(4);
+  ScaleTracker tracker(options);
+  for (int i = 0; i < 200; ++i) tracker.Update(Fit(2.0, options.nominal_log_std));
+  const double before = tracker.state().log_eta;
+  const TrackedScale t = tracker.Update(Fit(2.0 * std::exp(0.01), options.nominal_log_std));
+  EXPECT_NEAR((std::log(t.fit.eta) - before) / 0.01, 1 - std::exp(-1 / 4.0), 1e-6);
+}
+
+TEST(ScaleTracker, CarriedFramesKeepTheScaleAndGrowItsUncertainty) {
+  const ScaleTrackerOptions options = Filtering(5);
+  ScaleTracker tracker(options);
+  tracker.Update(Fit(2.0, 0.02));
+  double last_std = 0.02;
+  for (int i = 1; i <= 5; ++i) {
+    const TrackedScale t = tracker.Update(std::nullopt);
+    EXPECT_EQ(t.source, ScaleSource::kCarried);
+    EXPECT_DOUBLE_EQ(t.fit.eta, 2.0);
+    EXPECT_GT(t.fit.log_std, last_std);
+    EXPECT_NEAR(t.fit.log_std * t.fit.log_std, 0.02 * 0.02 + i * options.ProcessVariance(),
+                1e-15);
+    EXPECT_EQ(tracker.state().carried_frames, i);
+    last_std = t.fit.log_std;
+  }
+  EXPECT_EQ(tracker.Update(Fit(2.0, 0.02)).source, ScaleSource::kThisFrame);
+  EXPECT_EQ(tracker.state().carried_frames, 0);
+}
+
+// The outlier test is in standard deviations: the same 15 % jump is rejected when both sides
+// are sure, accepted when the frame says it is doubtful.
+TEST(ScaleTracker, OutlierTestUsesTheUncertaintyAndRestartsAfterARun) {
+  ScaleTracker sure(Filtering(5));
+  sure.Update(Fit(2.0, 0.01));
+  TrackedScale t = sure.Update(Fit(2.3, 0.01));
+  EXPECT_TRUE(t.outlier);
+  EXPECT_EQ(t.source, ScaleSource::kCarried);
+  EXPECT_DOUBLE_EQ(t.fit.eta, 2.0);
+  EXPECT_GT(t.innovation_sigmas, 3);
+  // Three in a row: the scene changed, restart from the new fit.
+  sure.Update(Fit(2.3, 0.01));
+  t = sure.Update(Fit(2.3, 0.01));
+  EXPECT_FALSE(t.outlier);
+  EXPECT_EQ(t.source, ScaleSource::kThisFrame);
+  EXPECT_DOUBLE_EQ(t.fit.eta, 2.3);
+
+  ScaleTracker doubtful(Filtering(5));
+  doubtful.Update(Fit(2.0, 0.01));
+  t = doubtful.Update(Fit(2.3, 0.08));
+  EXPECT_FALSE(t.outlier);
+  EXPECT_GT(t.fit.eta, 2.0);
+  EXPECT_LT(t.fit.eta, 2.05);  // and it moves the scale little
+}
+
+// On a sequence of noisy per-frame fits of one true scale, the filtered scale is closer to the
+// truth than the frames are.
+TEST(ScaleTracker, FilteringBeatsTheFramesOwnScales) {
+  std::mt19937_64 rng(13);
+  std::normal_distribution<double> noise(0, 0.04);
+  ScaleTracker tracker(Filtering(5));
+  double frame_err = 0, filtered_err = 0;
+  for (int i = 0; i < 60; ++i) {
+    const double y = std::log(3.0) + noise(rng);
+    const TrackedScale t = tracker.Update(Fit(std::exp(y), 0.04));
+    if (i < 10) continue;  // settling
+    frame_err += std::abs(y - std::log(3.0));
+    filtered_err += std::abs(std::log(t.fit.eta / 3.0));
+  }
+  EXPECT_LT(filtered_err, 0.6 * frame_err);
+}
+
+TEST(ScaleTracker, ResumesFromItsStateExactly) {
+  ScaleTracker a(Filtering(5));
+  a.Update(Fit(0.01, 0.02));
+  a.Update(Fit(0.0102, 0.03));
+  a.Update(std::nullopt);
+  ScaleTracker b(Filtering(5), a.state());
+  for (const auto& fit : {std::optional<ScaleFit>(Fit(0.0104, 0.02)),
+                          std::optional<ScaleFit>(), std::optional<ScaleFit>(Fit(0.0099, 0.05))}) {
+    const auto ta = a.Update(fit);
+    const auto tb = b.Update(fit);
+    EXPECT_EQ(ta.fit.eta, tb.fit.eta);
+    EXPECT_EQ(ta.fit.log_std, tb.fit.log_std);
+    EXPECT_EQ(ta.source, tb.source);
+  }
 }
 
 TEST(ScaleTracker, ZeroTimeConstantMakesFramesIndependent) {
+  ScaleTracker tracker(Filtering(0));
+  tracker.Update(Fit(0.01, 0.02));
+  EXPECT_DOUBLE_EQ(tracker.Update(Fit(0.02, 0.02)).fit.eta, 0.02);
+  EXPECT_EQ(tracker.Update(std::nullopt).source, ScaleSource::kNone);
+}
+
+TEST(ScaleTracker, OptionsValidateThemselves) {
+  EXPECT_THROW(ScaleTracker(Filtering(-1)), InputError);
   ScaleTrackerOptions options;
-  options.time_constant_frames = 0;
-  ScaleTracker tracker(options);
-  tracker.Update(Fit(0.01, 0), 1.0);
-  EXPECT_DOUBLE_EQ(tracker.Update(Fit(0.02, 0), 1.0).fit.eta, 0.02);
-  EXPECT_EQ(tracker.Update(std::nullopt, 0).source, ScaleSource::kNone);
+  options.nominal_log_std = 0;
+  EXPECT_THROW(options.Check(), InputError);
+  options = {};
+  options.outlier_sigmas = 0;
+  EXPECT_THROW(options.Check(), InputError);
 }
 
 }  // namespace

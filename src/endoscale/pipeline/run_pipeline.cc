@@ -151,14 +151,22 @@ nlohmann::json ScaleJson(const TrackedScale& t, const FrameScale& fs) {
     j["gamma"] = t.fit.gamma;
     j["space"] = std::string(ToString(t.fit.space));
     j["model"] = std::string(ToString(t.fit.model));
+    j["log_std"] = t.fit.log_std;
   }
   j["samples"] = fs.samples.size();
+  j["instruments"] = fs.fit ? fs.fit->instruments : 0;
   if (fs.fit) {
     j["frame_fit"] = {{"eta", fs.fit->eta},
                       {"gamma", fs.fit->gamma},
+                      {"model", std::string(ToString(fs.fit->model))},
+                      {"log_std", fs.fit->log_std},
+                      {"samples", fs.fit->samples},
+                      {"instruments", fs.fit->instruments},
+                      {"groups", fs.fit->groups},
                       {"residual", fs.fit->residual},
                       {"inliers", fs.fit->inliers},
                       {"relative_spread", fs.fit->relative_spread},
+                      {"innovation_sigmas", t.innovation_sigmas},
                       {"note", fs.fit->note}};
   }
   j["residual"] = fs.fit ? fs.fit->residual : 0.0;
@@ -169,20 +177,26 @@ nlohmann::json ScaleJson(const TrackedScale& t, const FrameScale& fs) {
 
 nlohmann::json StateJson(const ScaleTrackerState& s) {
   return {{"initialised", s.initialised},
-          {"eta", s.eta},
+          {"log_eta", s.log_eta},
+          {"variance", s.variance},
           {"gamma", s.gamma},
           {"space", std::string(ToString(s.space))},
-          {"consecutive_outliers", s.consecutive_outliers}};
+          {"model", std::string(ToString(s.model))},
+          {"consecutive_outliers", s.consecutive_outliers},
+          {"carried_frames", s.carried_frames}};
 }
 
 ScaleTrackerState StateFromJson(const nlohmann::json& j) {
   ScaleTrackerState s;
   s.initialised = j.at("initialised").get<bool>();
-  s.eta = j.at("eta").get<double>();
+  s.log_eta = j.at("log_eta").get<double>();
+  s.variance = j.at("variance").get<double>();
   s.gamma = j.at("gamma").get<double>();
   s.space =
       j.at("space").get<std::string>() == "depth" ? DepthSpace::kDepth : DepthSpace::kInverseDepth;
+  s.model = ParseScaleModel(j.at("model").get<std::string>(), "filter_state.model");
   s.consecutive_outliers = j.at("consecutive_outliers").get<int>();
+  s.carried_frames = j.at("carried_frames").get<int>();
   return s;
 }
 
@@ -194,9 +208,12 @@ RunFrameRow RowFromRecord(const nlohmann::json& j) {
   if (j.contains("scale")) {
     const auto& s = j["scale"];
     r.scale_source = s.value("source", "none");
+    r.scale_model = s.value("model", "");
     r.eta = s.value("eta", 0.0);
     r.gamma = s.value("gamma", 0.0);
+    r.log_std = s.value("log_std", 0.0);
     r.samples = s.value("samples", 0);
+    r.scale_instruments = s.value("instruments", 0);
   }
   if (j.contains("instruments")) {
     for (const auto& i : j["instruments"]) r.instruments_ok += i.value("status", "") == "ok";
@@ -323,10 +340,11 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       ms["relative_depth"] = MsSince(t);
 
       t = Clock::now();
-      const FrameScale frame_scale = SolveFrameScale(mask, refine_edges ? image : cv::Mat(),
-                                                     relative, is_disparity, camera, options.frame);
+      const FrameScale frame_scale = SolveFrameScale(
+          mask, refine_edges ? image : cv::Mat(), relative,
+          is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera, options.frame);
       ms["pose_and_scale"] = MsSince(t);
-      const TrackedScale tracked = tracker.Update(frame_scale.fit, frame_scale.median_relative);
+      const TrackedScale tracked = tracker.Update(frame_scale.fit);
 
       t = Clock::now();
       std::string caption;
@@ -340,7 +358,10 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         }
         std::ostringstream c;
         c << stem << "  scale " << ToString(tracked.source) << "  eta " << std::setprecision(4)
-          << tracked.fit.eta << "  gamma " << tracked.fit.gamma;
+          << tracked.fit.eta << " +-" << std::setprecision(2) << 100 * tracked.fit.log_std << "%";
+        if (tracked.fit.model == ScaleModel::kAffine) {
+          c << "  gamma " << std::setprecision(4) << tracked.fit.gamma;
+        }
         caption = c.str();
       } else {
         // No scale at all: the map is written as what it is, relative.
@@ -402,23 +423,29 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
 
   nlohmann::json frames = nlohmann::json::array();
   std::ostringstream csv;
-  csv << "frame,status,scale_source,eta,gamma,samples,instruments_ok,total_ms,reason\n";
+  csv << "frame,status,scale_source,scale_model,eta,gamma,scale_log_std,samples,scale_instruments,"
+         "instruments_ok,total_ms,reason\n";
   for (const auto& r : summary.rows) {
     frames.push_back({{"frame", r.frame},
                       {"status", r.status},
                       {"reason", r.reason},
                       {"scale_source", r.scale_source},
+                      {"scale_model", r.scale_model},
                       {"eta", r.eta},
                       {"gamma", r.gamma},
+                      {"scale_log_std", r.log_std},
                       {"samples", r.samples},
+                      {"scale_instruments", r.scale_instruments},
                       {"instruments_ok", r.instruments_ok},
                       {"total_ms", r.total_ms}});
     std::string reason = r.reason;
     for (char& c : reason) {
       if (c == '"') c = '\'';
     }
-    csv << r.frame << "," << r.status << "," << r.scale_source << "," << std::setprecision(10)
-        << r.eta << "," << r.gamma << "," << r.samples << "," << r.instruments_ok << ","
+    csv << r.frame << "," << r.status << "," << r.scale_source << "," << r.scale_model << ","
+        << std::setprecision(10) << r.eta << "," << r.gamma << "," << std::setprecision(4)
+        << r.log_std << "," << r.samples << "," << r.scale_instruments << "," << r.instruments_ok
+        << ","
         << std::setprecision(4) << r.total_ms << ",\"" << reason << "\"\n";
   }
   const nlohmann::json summary_json = {{"input", options.input},

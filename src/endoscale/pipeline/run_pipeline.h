@@ -53,8 +53,12 @@ struct RunFrameRow {
   std::string status;  // ok, no_tool, degenerate, no_scale, error, ...
   std::string reason;
   std::string scale_source;  // this_frame, carried, none
+  std::string scale_model;   // scale, affine ("" without a scale)
   double eta = 0, gamma = 0;
-  int samples = 0, instruments_ok = 0;
+  double log_std = 0;  // the applied scale's standard deviation in log(eta)
+  int samples = 0;     // this frame's scale samples...
+  int scale_instruments = 0;  // ...from this many instruments (0: no fit of its own)
+  int instruments_ok = 0;
   double total_ms = 0;
   bool resumed = false;  // taken from a previous run's record
 };
