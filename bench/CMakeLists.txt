@@ -31,3 +31,7 @@ target_link_libraries(train_depth_bench PRIVATE endoscale::train CLI11::CLI11)
 add_executable(color_segmenter_bench color_segmenter_bench.cc)
 target_link_libraries(color_segmenter_bench PRIVATE endoscale::perception endoscale::synth
                       opencv_imgcodecs opencv_imgproc)
+
+add_executable(scale_sample_bias scale_sample_bias.cc)
+target_link_libraries(scale_sample_bias PRIVATE endoscale::depth endoscale::synth
+                      nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)

@@ -19,6 +19,7 @@
 #include "endoscale/eval/pose_errors.h"
 #include "endoscale/eval/pose_protocol.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 #include "endoscale/perception/segmenter.h"
 #include "endoscale/pipeline/frame_outputs.h"
 #include "endoscale/pipeline/pose_record.h"
@@ -35,6 +36,7 @@ struct DemoArgs {
   int scenes = 20;
   int frames = 12;
   uint64_t seed = 1;
+  bool overwrite = false;
 };
 
 void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, int count) {
@@ -138,6 +140,7 @@ int RunDemo(const DemoArgs& args) {
   if (args.scenes < 1) throw InputError("--scenes", "must be >= 1");
   if (args.frames < 4) throw InputError("--frames", "must be >= 4");
   const std::filesystem::path out(args.output);
+  PrepareOutputFolder(out.string(), "demo", {}, args.overwrite);
   std::cout << "endoscale demo: metric depth and instrument pose on synthetic endoscope frames\n"
             << "with known truth\n\n";
   const auto start = std::chrono::steady_clock::now();
@@ -186,8 +189,11 @@ Command DemoCommand() {
             sub.add_option("--scenes", args->scenes, "random scenes per table row")
                 ->capture_default_str();
             sub.add_option("--seed", args->seed, "seed of the scenes")->capture_default_str();
-            sub.add_option("--frames", args->frames, "frames of the metric-depth sequence")
+            sub.add_option("--frames", args->frames,
+                           "frames of the metric-depth sequence (>= 4)")
                 ->capture_default_str();
+            sub.add_flag("--overwrite", args->overwrite,
+                         "write into a non-empty folder that demo did not write");
             return [args]() { return RunDemo(*args); };
           }};
 }

@@ -9,6 +9,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 #include "endoscale/io/npy.h"
 
 namespace endoscale::app {
@@ -21,6 +22,7 @@ struct DepthArgs {
   std::string size, fuse_size;
   std::string normalize = "monodepth2";
   std::string output_kind = "disparity";
+  bool overwrite = false;
   std::string model_output = "disparity";
   std::string format = "npy";
   std::string precision = "fp32";
@@ -68,9 +70,15 @@ int RunDepth(const DepthArgs& a) {
     }
     std::sort(inputs.begin(), inputs.end());
     if (inputs.empty()) throw InputError(a.input, "folder holds no image (png, jpg, bmp, tiff)");
-    fs::create_directories(a.output);
+    PrepareOutputFolder(a.output, "depth", {a.input, a.weights}, a.overwrite);
   } else {
     if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
+    const std::string ext = fs::path(a.output).extension().string();
+    if (ext != ".npy" && ext != ".tiff" && ext != ".tif") {
+      throw InputError(a.output, "output must end in .npy or .tiff (or be a folder, for a folder "
+                                 "of images)");
+    }
+    CheckOutputIsNotAnInput(a.output, {a.input, a.weights});
     inputs.push_back(a.input);
   }
 
@@ -131,6 +139,8 @@ Command DepthCommand() {
             sub.add_option("--model-output", a->model_output,
                            "what a TorchScript / ONNX model outputs")
                 ->check(CLI::IsMember({"disparity", "depth"}));
+            sub.add_flag("--overwrite", a->overwrite,
+                         "write into a non-empty output folder that depth did not write");
             sub.add_option("--format", a->format, "file type in an output folder")
                 ->check(CLI::IsMember({"npy", "tiff"}));
             sub.add_option("--min-depth", a->min_depth, "disparity-to-depth range (Monodepth2)");

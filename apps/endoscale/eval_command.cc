@@ -10,6 +10,7 @@
 #include "endoscale/eval/depth_evaluation.h"
 #include "endoscale/eval/report.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 
 namespace endoscale::app {
 namespace {
@@ -22,7 +23,15 @@ struct EvalArgs {
   bool tables = false;
   RunOptions run;
   std::string size, fuse_size, scale_model = "scale";
+  bool overwrite = false;
 };
+
+// The output folders and files, checked (and the folders made) before any work starts.
+void PrepareOutputs(const EvalArgs& a) {
+  const std::vector<std::string> inputs = {a.pred, a.gt, a.dataset.dataset_dir};
+  if (!a.report.empty()) PrepareOutputFolder(a.report, "eval", inputs, a.overwrite);
+  if (!a.json.empty()) CheckOutputIsNotAnInput(a.json, inputs);
+}
 
 void PrintRow(const char* name, const MetricsSummary& s) {
   std::printf("%-14s %7.4f %8.3f %8.3f %8.4f %8.3f %6.3f %6.3f %6.3f   (%d frames)\n", name,
@@ -49,6 +58,7 @@ void PrintEvaluation(const DepthEvaluation& e) {
 
 int RunDatasetEval(EvalArgs& a) {
   a.dataset.max_depth_mm = a.max_depth_mm;
+  a.dataset.overwrite = a.overwrite;
   if (!a.size.empty()) a.run.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) a.run.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   a.run.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
@@ -87,6 +97,7 @@ int RunDatasetEval(EvalArgs& a) {
   if (!a.report.empty()) {
     const VariantResult& v = b.variants.front();  // "pipeline"
     ReportOptions options;
+    options.overwrite = a.overwrite;
     options.title = "endoscale on " + a.dataset.dataset_dir + " (" + v.variant.description + ")";
     options.max_depth_mm = a.max_depth_mm;
     const std::string page = WriteReport(
@@ -100,6 +111,7 @@ int RunDatasetEval(EvalArgs& a) {
 
 int RunEval(EvalArgs& a) {
   if (!(a.max_depth_mm > 0)) throw InputError("--max-depth", "must be positive");
+  PrepareOutputs(a);
   if (!a.dataset.dataset_dir.empty()) {
     if (!a.pred.empty() || !a.gt.empty())
       throw InputError("--dataset", "give either --dataset or --pred and --gt, not both");
@@ -116,6 +128,7 @@ int RunEval(EvalArgs& a) {
   }
   if (!a.report.empty()) {
     ReportOptions options;
+    options.overwrite = a.overwrite;
     options.title = "endoscale: " + a.pred + " against " + a.gt;
     options.max_depth_mm = a.max_depth_mm;
     std::cout << "eval: wrote " << WriteReport(pairs, e, a.report, options) << "\n";
@@ -161,6 +174,9 @@ Command EvalCommand() {
         sub.add_option("--json", a->json, "write the metrics as JSON");
         sub.add_option("--report", a->report,
                        "write DIR/report.html (self-contained: figures, error maps)");
+        sub.add_flag("--overwrite", a->overwrite,
+                     "write into non-empty folders that eval did not write (never into an "
+                     "input folder)");
         return [a] { return RunEval(*a); };
       }};
 }

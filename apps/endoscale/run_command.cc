@@ -96,6 +96,9 @@ Command RunCommand() {
         sub.add_option("--ply-stride", o.ply_stride, "every n-th pixel in the point cloud");
         sub.add_option("--max-depth-mm", o.max_depth_mm, "depths beyond are unknown (0)");
         sub.add_flag("--resume", o.resume, "skip frames whose outputs are complete");
+        sub.add_flag("--overwrite", o.overwrite,
+                     "write into a non-empty folder that run did not write (never into an "
+                     "input folder)");
         sub.add_flag("--verbose", a->verbose, "a line per frame");
         sub.add_flag("--quiet", a->quiet, "errors only");
         return [a] { return RunRun(*a); };

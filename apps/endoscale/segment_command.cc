@@ -8,6 +8,7 @@
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/npy.h"
+#include "endoscale/io/output_folder.h"
 #include "endoscale/perception/segmenter.h"
 
 namespace endoscale::app {
@@ -25,6 +26,8 @@ int RunSegment(SegmentArgs& a) {
     throw InputError("--scores",
                      "the colour segmenter has no scores (use --segmenter unet11 or lite)");
   }
+  CheckOutputIsNotAnInput(a.output, {a.input, a.segmenter.weights});
+  if (!a.scores.empty()) CheckOutputIsNotAnInput(a.scores, {a.input, a.segmenter.weights});
   const auto segmenter = MakeSegmenter(a.segmenter);
   const cv::Mat image = ReadImageFile(a.input, cv::IMREAD_COLOR);
   const auto start = std::chrono::steady_clock::now();

@@ -117,6 +117,8 @@ Command SynthCommand() {
         auto a = std::make_shared<SynthArgs>();
         SynthDatasetOptions& d = a->dataset;
         sub.add_option("--out", d.out_dir, "output directory")->required();
+        sub.add_flag("--overwrite", d.overwrite,
+                     "write into a non-empty folder that synth did not write");
         sub.add_option("--sequences", d.sequences, "number of sequences")->capture_default_str();
         sub.add_option("--frames", d.frames, "frames per sequence")->capture_default_str();
         sub.add_option("--size", a->size, "WIDTHxHEIGHT")->capture_default_str();

@@ -12,6 +12,7 @@
 #include "endoscale/core/timing.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 #include "endoscale/perception/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
@@ -142,7 +143,7 @@ std::pair<int, double> RunNetworkOnly(const RunOptions& run, const fs::path& seq
   const std::unique_ptr<RelativeDepthModel> model = LoadRelativeDepthModel(weights, run.model);
   DepthEstimatorOptions options = run.depth;
   options.output_kind = RelativeDepthKind::kDepth;
-  fs::create_directories(run.output_dir);
+  PrepareOutputFolder(run.output_dir, "run", {run.input}, run.overwrite);
   int frames = 0;
   double ms = 0;
   const std::vector<std::string> stems = SequenceFrameStems(sequence_dir.string());
@@ -229,6 +230,7 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
                                      std::ostream& log) {
   o.Check();
   if (variants.empty()) throw InputError("variants", "none given");
+  PrepareOutputFolder(o.out_dir, "eval", {o.dataset_dir}, o.overwrite);
   DatasetBenchmark b;
   b.layout = o.layout == "auto" ? DetectDatasetLayout(o.dataset_dir)
                                 : ParseDatasetLayout(o.layout, "--layout");

@@ -45,6 +45,8 @@ struct DatasetBenchmarkOptions {
   std::string split = "test";   // of a synthetic dataset's splits.json ("all": every sequence)
   ConvertOptions convert;       // frame selection (also applied to synthetic sequences)
   double max_depth_mm = 150;
+  // Write into a non-empty out_dir that eval did not write (io/output_folder.h).
+  bool overwrite = false;
   void Check() const;  // throws InputError naming the field
 };
 

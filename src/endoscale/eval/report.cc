@@ -10,6 +10,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 
 namespace endoscale {
 namespace {
@@ -358,8 +359,7 @@ std::string WriteReport(const std::vector<DepthPair>& pairs, const DepthEvaluati
           ".length+' svg, '+document.images.length+' img');"
           "document.body.setAttribute('data-figures-ok',ok?'true':'false');});</script>"
           "</body></html>\n";
-  std::error_code ec;
-  fs::create_directories(dir, ec);
+  PrepareOutputFolder(dir, "eval", {}, o.overwrite);
   const std::string path = (fs::path(dir) / "report.html").string();
   WriteFileAtomic(path, html.str());
   return path;

@@ -20,6 +20,7 @@ struct ReportOptions {
   int gallery_width = 256;          // pixels per image in the gallery
   double max_depth_mm = 150;        // as in the evaluation
   double max_relative_error = 0.5;  // the error map's and histogram's upper end
+  bool overwrite = false;           // write into a non-empty folder eval did not write
   void Check() const;               // throws InputError naming the field
 };
 

@@ -20,6 +20,7 @@
 #include "endoscale/core/progress.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 #include "endoscale/io/ply.h"
 #include "endoscale/io/relative_map.h"
 #include "endoscale/pipeline/frame_outputs.h"
@@ -246,11 +247,9 @@ void RunOptions::Check() const {
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   options.Check();
   const Camera camera = LoadCamera(options.camera_path);
-  std::error_code ec;
-  fs::create_directories(options.output_dir, ec);
-  if (!fs::is_directory(options.output_dir)) {
-    throw InputError(options.output_dir, "cannot create the output folder");
-  }
+  PrepareOutputFolder(options.output_dir, "run",
+                      {options.input, options.camera_path, options.mask, options.relative_depth},
+                      options.overwrite);
   FrameSource source(options);
   std::unique_ptr<Segmenter> segmenter;
   if (options.mask.empty()) segmenter = MakeSegmenter(options.segmenter);

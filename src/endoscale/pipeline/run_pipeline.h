@@ -41,6 +41,9 @@ struct RunOptions {
   bool ply = false;
   int ply_stride = 2;
   bool resume = false;
+  // Write into a non-empty folder that run did not write; an input folder is refused even so
+  // (io/output_folder.h).
+  bool overwrite = false;
   double max_depth_mm = 300;
   Verbosity verbosity = Verbosity::kNormal;
   // Throws InputError naming the option: missing input / calibration / output, no
@@ -73,7 +76,7 @@ struct RunSummary {
 // unreadable image, a missing mask, a map of the wrong size) is reported with its name and
 // reason and the run goes on. Throws InputError only for problems with the run itself (the
 // options, the calibration, an input that does not exist, an output folder that cannot be
-// made).
+// made, holds an input, or holds files run did not write without options.overwrite).
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log);
 
 }  // namespace endoscale

@@ -20,14 +20,14 @@ namespace {
 namespace fs = std::filesystem;
 
 // A short "video" as an ordered folder: a tool moving slowly, withdrawn in frame 2; relative
-// depth = 37 / z + 0.05 with 1 % noise (one unknown affine map in inverse depth, as a
-// scale-consistent network would give).
+// depth = 37 / z (+ shift) with 1 % noise: proportional in inverse depth, as a scale-consistent
+// network gives (or, with a shift, an affine-invariant one).
 struct Sequence {
   fs::path dir;
   std::vector<cv::Mat> depth_mm;
 };
 
-Sequence MakeSequence(const std::string& name, int frames) {
+Sequence MakeSequence(const std::string& name, int frames, double shift = 0) {
   Sequence seq;
   seq.dir = fs::path(::testing::TempDir()) / name;
   fs::remove_all(seq.dir);
@@ -51,7 +51,7 @@ Sequence MakeSequence(const std::string& name, int frames) {
     cv::RNG rng(100 + i);
     for (int k = 0; k < rel.rows * rel.cols; ++k) {
       rel.at<float>(k) =
-          static_cast<float>((37.0 / f.depth_mm.at<float>(k) + 0.05) * (1 + rng.gaussian(0.01)));
+          static_cast<float>((37.0 / f.depth_mm.at<float>(k) + shift) * (1 + rng.gaussian(0.01)));
     }
     cv::imwrite((seq.dir / "relative" / (std::string(stem) + ".tiff")).string(), rel);
     seq.depth_mm.push_back(f.depth_mm);
@@ -109,6 +109,78 @@ TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
   }
   EXPECT_TRUE(fs::exists(seq.dir / "out" / "summary.json"));
   EXPECT_TRUE(fs::exists(seq.dir / "out" / "summary.csv"));
+  // The record says which model made the scale, how sure it is and from what.
+  const nlohmann::json scale = Record(seq.dir / "out" / "0000.json")["scale"];
+  EXPECT_EQ(scale["model"], "scale");
+  EXPECT_EQ(scale["gamma"], 0.0);
+  EXPECT_GT(scale["log_std"].get<double>(), 0);
+  EXPECT_LT(scale["log_std"].get<double>(), 0.05);
+  EXPECT_EQ(scale["instruments"], 1);
+  EXPECT_GT(scale["frame_fit"]["groups"].get<int>(), 1);
+  // The carried frame's uncertainty has grown.
+  const double carried = Record(seq.dir / "out" / "0002.json")["scale"]["log_std"];
+  const double before = Record(seq.dir / "out" / "0001.json")["scale"]["log_std"];
+  EXPECT_GT(carried, before);
+  std::ifstream csv(seq.dir / "out" / "summary.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find("scale_model,eta,gamma,scale_log_std,samples,scale_instruments"),
+            std::string::npos)
+      << header;
+}
+
+// An affine-invariant map (37 / z + 0.05) bends under the scale model; declared affine, it is
+// recovered.
+TEST(RunPipeline, AffineMapsAreRecoveredWithTheAffineModel) {
+  const Sequence seq = MakeSequence("run_affine", 2, 0.05);
+  RunOptions o = Options(seq, "affine");
+  o.frame.fit.model = ScaleModel::kAffine;
+  o.tracker.time_constant_frames = 0;
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 2u);
+  EXPECT_EQ(s.rows[0].scale_model, "affine");
+  const cv::Mat depth =
+      cv::imread((seq.dir / "affine" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
+  DepthMetricsOptions m;
+  m.max_depth_mm = 1000;
+  const auto metrics = ComputeDepthMetrics(
+      std::vector<float>(depth.begin<float>(), depth.end<float>()),
+      std::vector<float>(seq.depth_mm[0].begin<float>(), seq.depth_mm[0].end<float>()), m);
+  ASSERT_TRUE(metrics);
+  EXPECT_LE(metrics->abs_rel, 0.03);
+}
+
+// run never writes into its inputs' folders, and never into a folder of files it did not
+// write unless told to.
+TEST(RunPipeline, OutputFoldersThatWouldLoseDataAreRefused) {
+  const Sequence seq = MakeSequence("run_overwrite", 1);
+  std::ostringstream log;
+  RunOptions o = Options(seq, "frames");  // the input folder itself
+  for (bool overwrite : {false, true}) {
+    o.overwrite = overwrite;
+    try {
+      RunPipeline(o, log);
+      ADD_FAILURE() << "an input folder was accepted as the output";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("input folder"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_FALSE(fs::exists(seq.dir / "frames" / "0000.json"));
+  o = Options(seq, "masks");  // the masks' folder: an input too
+  EXPECT_THROW(RunPipeline(o, log), InputError);
+  fs::create_directories(seq.dir / "notes");
+  std::ofstream(seq.dir / "notes" / "0000.json") << "mine";
+  o = Options(seq, "notes");
+  EXPECT_THROW(RunPipeline(o, log), InputError);
+  std::ifstream kept(seq.dir / "notes" / "0000.json");
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(kept), {}), "mine");
+  o.overwrite = true;
+  EXPECT_EQ(RunPipeline(o, log).rows.size(), 1u);
+  // Its own folder: a second run writes again.
+  o = Options(seq, "own");
+  RunPipeline(o, log);
+  EXPECT_EQ(RunPipeline(o, log).rows.size(), 1u);
 }
 
 TEST(RunPipeline, ResumeAfterAnInterruptionGivesTheSameOutputs) {

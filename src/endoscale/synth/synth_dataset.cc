@@ -14,6 +14,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
+#include "endoscale/io/output_folder.h"
 
 namespace endoscale {
 namespace {
@@ -78,8 +79,7 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
   options.Check();
   namespace fs = std::filesystem;
   std::error_code error;
-  fs::create_directories(options.out_dir, error);
-  if (error) throw InputError(options.out_dir, "cannot create the directory: " + error.message());
+  PrepareOutputFolder(options.out_dir, "synth", {}, options.overwrite);
 
   SynthDatasetSummary summary;
   const int S = options.sequences;

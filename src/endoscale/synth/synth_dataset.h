@@ -29,6 +29,8 @@ struct SynthDatasetOptions {
   int sequences = 4;
   int frames = 30;  // per sequence
   uint64_t seed = 1;
+  // Write into a non-empty folder that synth did not write (io/output_folder.h).
+  bool overwrite = false;
   double val_fraction = 0.15, test_fraction = 0.15;  // of the sequences, at least 1 each from 3 up
   SynthSequenceOptions sequence;
   EndoscopeRenderOptions render;

@@ -1,0 +1,205 @@
+// Where along and across the shaft the depth network's relative depth agrees with the truth:
+// the evidence behind the scale fit's sample set (ShaftSamplingOptions) and docs/results.md.
+//
+// For every frame of a split of a dataset in `endoscale synth`'s layout, the network's
+// disparity D (the pipeline's sizes: 320x256 fused with 480x384) gives each pixel a scale
+// D * z_true. The frame's reference is the median scale over its tissue pixels (what the metric
+// map must get right); a shaft pixel's bias is log(D z / reference). The shaft pixels (true
+// labels) are binned by their distance to the shaft's silhouette (px), by the cosine between
+// the surface normal and the viewing ray, by their distance behind the tip along the axis (mm),
+// and by brightness (specular highlights), and the median bias and its spread are printed per
+// bin, with the per-frame median over the whole shaft.
+//
+//   build/bench/scale_sample_bias DATASET [--split test] [--weights DIR] [--max-frames N]
+#include <Eigen/Core>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/models.h"
+#include "endoscale/core/statistics.h"
+#include "endoscale/depth/depth_estimator.h"
+#include "endoscale/depth/relative_depth.h"
+#include "endoscale/synth/synth_dataset.h"
+
+namespace {
+
+using namespace endoscale;
+namespace fs = std::filesystem;
+
+struct Bin {
+  std::string label;
+  double lo, hi;
+  std::vector<double> bias;
+};
+
+struct Binning {
+  std::string name;
+  std::vector<Bin> bins;
+  void Add(double key, double bias) {
+    for (Bin& b : bins) {
+      if (key >= b.lo && key < b.hi) {
+        b.bias.push_back(bias);
+        return;
+      }
+    }
+  }
+};
+
+Binning MakeBinning(const std::string& name, const std::vector<double>& edges,
+                    const char* unit) {
+  Binning b{name, {}};
+  for (size_t i = 0; i + 1 < edges.size(); ++i) {
+    char label[64];
+    if (std::isinf(edges[i + 1])) {
+      std::snprintf(label, sizeof(label), ">= %g %s", edges[i], unit);
+    } else {
+      std::snprintf(label, sizeof(label), "%g-%g %s", edges[i], edges[i + 1], unit);
+    }
+    b.bins.push_back({label, edges[i], edges[i + 1], {}});
+  }
+  return b;
+}
+
+void Print(const Binning& b) {
+  std::printf("\n| %s | pixels | median bias (%%) | 25-75 %% range (%%) |\n|---|---:|---:|---:|\n",
+              b.name.c_str());
+  for (const Bin& bin : b.bins) {
+    if (bin.bias.size() < 20) {
+      std::printf("| %s | %zu | - | - |\n", bin.label.c_str(), bin.bias.size());
+      continue;
+    }
+    std::printf("| %s | %zu | %+.2f | %.2f .. %.2f |\n", bin.label.c_str(), bin.bias.size(),
+                100 * (std::exp(Median(bin.bias)) - 1), 100 * (std::exp(Quantile(bin.bias, 0.25)) - 1),
+                100 * (std::exp(Quantile(bin.bias, 0.75)) - 1));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr,
+                 "usage: scale_sample_bias DATASET [--split test] [--weights DIR] "
+                 "[--max-frames N]\n");
+    return 2;
+  }
+  const std::string data = argv[1];
+  std::string split = "test", weights = ShippedDepthWeights();
+  int max_frames = 0;
+  for (int i = 2; i + 1 < argc; ++i) {
+    if (!std::strcmp(argv[i], "--split"))
+      split = argv[++i];
+    else if (!std::strcmp(argv[i], "--weights"))
+      weights = argv[++i];
+    else if (!std::strcmp(argv[i], "--max-frames"))
+      max_frames = std::atoi(argv[++i]);
+  }
+  const auto model = LoadRelativeDepthModel(weights, {});
+  DepthEstimatorOptions depth_options;
+  depth_options.fuse_size = {480, 384};
+
+  const double inf = std::numeric_limits<double>::infinity();
+  Binning edge = MakeBinning("distance to the silhouette", {0, 1, 2, 3, 5, 8, 12, inf}, "px");
+  Binning facing = MakeBinning("cos(normal, ray)", {0, 0.2, 0.4, 0.6, 0.8, 1.01}, "");
+  Binning axial = MakeBinning("behind the tip", {-inf, 0, 3, 6, 10, 20, 40, inf}, "mm");
+  Binning bright = MakeBinning("brightness (max channel)", {0, 128, 200, 230, 250, 256}, "");
+  std::vector<double> frame_shaft_bias, frame_inner_bias;
+  int frames = 0;
+  for (const std::string& sequence : ReadSplit(data, split)) {
+    const fs::path dir = fs::path(data) / sequence;
+    const Camera camera = LoadCamera((dir / "camera.yaml").string());
+    const std::vector<Eigen::Vector2d>& rays = camera.NormalizedGrid(1);
+    for (const std::string& stem : SequenceFrameStems(dir.string())) {
+      if (max_frames > 0 && frames >= max_frames) break;
+      const cv::Mat image = cv::imread((dir / (stem + ".png")).string(), cv::IMREAD_COLOR);
+      const cv::Mat depth =
+          cv::imread((dir / (stem + ".depth.tiff")).string(), cv::IMREAD_UNCHANGED);
+      const cv::Mat labels =
+          cv::imread((dir / (stem + ".mask.png")).string(), cv::IMREAD_UNCHANGED);
+      const cv::Mat instances =
+          cv::imread((dir / (stem + ".instances.png")).string(), cv::IMREAD_UNCHANGED);
+      std::ifstream truth_file(dir / (stem + ".json"));
+      const nlohmann::json truth = nlohmann::json::parse(truth_file);
+      const cv::Mat disparity = EstimateRelativeDepth(*model, image, depth_options).values;
+
+      std::vector<double> tissue;
+      for (int v = 0; v < depth.rows; v += 2) {
+        for (int u = 0; u < depth.cols; u += 2) {
+          const float z = depth.at<float>(v, u), d = disparity.at<float>(v, u);
+          if (labels.at<uint8_t>(v, u) == 0 && z > 0 && d > 0) tissue.push_back(std::log(d * z));
+        }
+      }
+      if (tissue.size() < 100) continue;
+      const double reference = Median(tissue);
+      ++frames;
+      std::vector<double> shaft_bias, inner_bias;
+      for (const auto& instrument : truth.at("instruments")) {
+        const int id = instrument.at("id").get<int>();
+        const auto tip = instrument.at("tip_mm").get<std::vector<double>>();
+        const auto dir_v = instrument.at("axis_direction").get<std::vector<double>>();
+        const Eigen::Vector3d tip_cam(tip[0], tip[1], tip[2]);
+        const Eigen::Vector3d axis_cam = Eigen::Vector3d(dir_v[0], dir_v[1], dir_v[2]).normalized();
+        cv::Mat shaft = (labels == 1) & (instances == id + 1);
+        if (cv::countNonZero(shaft) < 50) continue;
+        cv::Mat padded;  // the image border is no silhouette: the shaft goes on outside
+        cv::copyMakeBorder(shaft, padded, 1, 1, 1, 1, cv::BORDER_REPLICATE);
+        cv::Mat distance;
+        cv::distanceTransform(padded, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+        for (int v = 0; v < shaft.rows; ++v) {
+          for (int u = 0; u < shaft.cols; ++u) {
+            if (!shaft.at<uint8_t>(v, u)) continue;
+            const float z = depth.at<float>(v, u), d = disparity.at<float>(v, u);
+            if (!(z > 0 && d > 0)) continue;
+            const double bias = std::log(d * z) - reference;
+            const Eigen::Vector2d& xy = rays[static_cast<size_t>(v) * shaft.cols + u];
+            const Eigen::Vector3d ray_cam(xy.x(), xy.y(), 1);
+            const Eigen::Vector3d p_cam = z * ray_cam;
+            const double s = (p_cam - tip_cam).dot(axis_cam);
+            const Eigen::Vector3d radial = (p_cam - tip_cam) - s * axis_cam;
+            const double cos_facing =
+                std::abs(radial.normalized().dot(-ray_cam.normalized()));
+            const double dist_px = distance.at<float>(v + 1, u + 1) - 0.5;
+            const cv::Vec3b bgr = image.at<cv::Vec3b>(v, u);
+            const double brightness = std::max({bgr[0], bgr[1], bgr[2]});
+            edge.Add(dist_px, bias);
+            facing.Add(cos_facing, bias);
+            axial.Add(s, bias);
+            bright.Add(brightness, bias);
+            shaft_bias.push_back(bias);
+            if (dist_px >= 2 && brightness < 230 && s >= 0) inner_bias.push_back(bias);
+          }
+        }
+      }
+      if (!shaft_bias.empty()) frame_shaft_bias.push_back(Median(shaft_bias));
+      if (!inner_bias.empty()) frame_inner_bias.push_back(Median(inner_bias));
+    }
+  }
+  std::printf("scale_sample_bias: %s split '%s', %d frames, weights %s\n", data.c_str(),
+              split.c_str(), frames, weights.c_str());
+  std::printf("bias = log(D z / median over the frame's tissue of D z), shown as %% (exp - 1)\n");
+  Print(edge);
+  Print(facing);
+  Print(axial);
+  Print(bright);
+  const auto summary = [](const char* what, const std::vector<double>& b) {
+    if (b.empty()) return;
+    std::vector<double> abs_b;
+    for (double x : b) abs_b.push_back(std::abs(x));
+    std::printf("\nper-frame median bias, %s: %zu frames, median %+.2f %%, median |bias| %.2f %%, "
+                "90 %% |bias| %.2f %%\n",
+                what, b.size(), 100 * (std::exp(Median(b)) - 1), 100 * Median(abs_b),
+                100 * Quantile(abs_b, 0.9));
+  };
+  summary("every shaft pixel", frame_shaft_bias);
+  summary(">= 2 px inside, below 230 grey, behind the tip", frame_inner_bias);
+  return 0;
+}
