@@ -92,6 +92,11 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND endoscale synth --out ${syn}/bad --distortion 0.1,x)
   set_tests_properties(cli_synth_bad_distortion PROPERTIES
                        PASS_REGULAR_EXPRESSION "--distortion: '0.1,x': expected none, random or k1,k2,p1,p2")
+  # No data lost: an input folder as the output, a foreign non-empty folder, --overwrite.
+  add_test(NAME cli_no_overwrite
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/testdata/no_overwrite.sh $<TARGET_FILE:endoscale>
+                   ${PROJECT_BINARY_DIR}/apps/endoscale/no_overwrite)
+  set_tests_properties(cli_no_overwrite PROPERTIES PASS_REGULAR_EXPRESSION "no-overwrite: inputs kept")
 endif()
 
 if(ENDOSCALE_BUILD_TESTS)
@@ -113,6 +118,12 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/synth_run_eval.sh
                    $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/synth_run_eval)
   set_tests_properties(cli_synth_run_eval PROPERTIES PASS_REGULAR_EXPRESSION "synth-run-eval metric abs_rel")
+  # The scale link alone: true labels and network-like relative maps (proportional with smooth
+  # errors, or affine) on clean and distorted rendered scenes, against the issue's bounds.
+  add_test(NAME cli_scale_link
+           COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/scale_link_eval.sh
+                   $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/scale_link)
+  set_tests_properties(cli_scale_link PROPERTIES PASS_REGULAR_EXPRESSION "scale-link: all bounds hold")
   # The demo end to end with the shipped models (from the source tree's models/).
   add_test(NAME cli_demo_small
            COMMAND endoscale demo --output ${PROJECT_BINARY_DIR}/apps/endoscale/demo_small

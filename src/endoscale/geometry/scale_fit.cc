@@ -199,15 +199,17 @@ Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
   for (int i = 0; i < n; ++i) fs[i] = pts[i].f;
   const double median_f = Quantile(fs, 0.5);
   fit.relative_spread = (Quantile(fs, 0.9) - Quantile(fs, 0.1)) / median_f;
-  bool affine = options.model == ScaleModel::kAffine;
+  const bool affine = options.model == ScaleModel::kAffine;
   if (affine && fit.relative_spread < options.min_relative_spread) {
-    affine = false;
-    fit.note = "samples span " + std::to_string(100 * fit.relative_spread) + " % of their " +
-               std::string(options.space == DepthSpace::kDepth ? "depth" : "inverse depth") +
-               " (need " + std::to_string(100 * options.min_relative_spread) +
-               " %) to separate eta from gamma: scale model (gamma = 0)";
+    // Dropping gamma would be a silent change of model, wrong by the map's shift.
+    return Fail(Status::kInsufficientData,
+                "samples span " + std::to_string(100 * fit.relative_spread) + " % of their " +
+                    std::string(options.space == DepthSpace::kDepth ? "depth" : "inverse depth") +
+                    " (the affine model needs " +
+                    std::to_string(100 * options.min_relative_spread) +
+                    " % to separate eta from gamma)");
   }
-  fit.model = affine ? ScaleModel::kAffine : ScaleModel::kScale;
+  fit.model = options.model;
 
   if (!affine && fit.relative_spread >= options.min_relative_spread) {
     // The scale model always finds a positive eta; a map that falls as f grows (a depth map

@@ -51,13 +51,15 @@ struct ScaleFitOptions {
   ScaleEstimator estimator = ScaleEstimator::kRobust;
   int min_samples = 8;
   // The affine fit needs samples spread in the fitted feature f (z, or 1/z): the 10-90 %
-  // range of f must be at least this fraction of its median, else the scale model is used.
+  // range of f must be at least this fraction of its median, else it fails.
   double min_relative_spread = 0.08;
   double huber_k = 1.345;  // in units of the MAD scale
   int irls_iterations = 10;
   // The reported log-scale std is at least this: what one frame's network and pose errors
-  // leave even when the samples agree (a 1-group fit has no spread to measure).
-  double min_log_std = 0.01;
+  // leave even when the shaft's samples agree (a smooth error of the map over the image does
+  // not show on one shaft; a 1-group fit has no spread to measure). 0.02 covers the scale
+  // errors of maps with a 3 % smooth error on rendered scenes (eval/testdata/scale_link_eval.sh).
+  double min_log_std = 0.02;
   void Check() const;  // throws InputError naming the field
 };
 
@@ -76,7 +78,6 @@ struct ScaleFit {
   int groups = 0;              // distinct groups among the samples
   double residual = 0;         // RMS of the inliers' residuals, in units of D
   double relative_spread = 0;  // the 10-90 % range of f over its median
-  std::string note;            // why an affine fit fell back to the scale model, empty otherwise
 
   // Metric depth (mm) of a relative value: z = (D - gamma) / eta in depth space,
   // z = eta / (D - gamma) in inverse-depth space. Returns 0 ("unknown") where that is not a
@@ -90,7 +91,8 @@ struct ScaleFit {
 //   kAffine, least squares:  [eta gamma] = argmin sum w_i (D_i - eta f_i - gamma)^2;
 //   kAffine, robust:         the same, re-weighted with Huber weights of the residuals.
 // An affine fit whose samples span less than options.min_relative_spread in f cannot tell eta
-// from gamma: it falls back to the scale model and says so in `note`.
+// from gamma: it fails (kInsufficientData) rather than drop gamma, which would be wrong by the
+// map's shift.
 // The uncertainty is ScaleFit::log_std, from the samples' log residuals.
 // Fails (kInsufficientData) with fewer than options.min_samples usable samples (weight > 0,
 // z > 0, finite D; and D > 0 for the scale model), and (kDegenerate) when the relative map does

@@ -127,18 +127,23 @@ TEST(FitScale, RobustFitResistsOutliersLeastSquaresDoesNot) {
   }
 }
 
-TEST(FitScale, NarrowDepthRangeMakesAnAffineFitFallBackToTheScaleModelWithAReason) {
+// A declared affine map whose samples cannot separate eta from gamma is refused with a reason,
+// never silently fitted without its shift; the scale model takes the same samples.
+TEST(FitScale, NarrowDepthRangeRefusesAnAffineFitWithAReason) {
   std::mt19937_64 rng(3);
   const auto samples = Samples(DepthSpace::kDepth, 0.02, 0, 80, 81, 40, 1e-6, rng);
   ScaleFitOptions options;
   options.space = DepthSpace::kDepth;
   options.model = ScaleModel::kAffine;
-  const auto fit = FitScale(samples, options);
-  ASSERT_TRUE(fit);
-  EXPECT_EQ(fit->model, ScaleModel::kScale);
-  EXPECT_EQ(fit->gamma, 0);
-  EXPECT_NEAR(fit->eta, 0.02, 1e-4);
-  EXPECT_NE(fit->note.find("scale model"), std::string::npos) << fit->note;
+  const auto affine = FitScale(samples, options);
+  ASSERT_FALSE(affine);
+  EXPECT_EQ(affine.error().status, Status::kInsufficientData);
+  EXPECT_NE(affine.error().reason.find("separate eta from gamma"), std::string::npos)
+      << affine.error().reason;
+  options.model = ScaleModel::kScale;
+  const auto scale = FitScale(samples, options);
+  ASSERT_TRUE(scale);
+  EXPECT_NEAR(scale->eta, 0.02, 1e-4);
 }
 
 TEST(FitScale, TooFewSamplesAndWrongSpaceAreResults) {

@@ -56,6 +56,7 @@ void FrameScaleOptions::Check() const {
     throw InputError("FrameScaleOptions",
                      "need 0 < min_plausible_depth_mm < max_plausible_depth_mm");
   }
+  if (!(max_log_std > 0)) throw InputError("FrameScaleOptions", "max_log_std must be > 0");
 }
 
 std::string ImplausibleScaleReason(const ScaleFit& fit, const cv::Mat& relative, double min_mm,
@@ -95,6 +96,15 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
   auto fit = FitScale(out.samples, fit_options);
   if (!fit) {
     out.failure = fit.error().reason;
+    return out;
+  }
+  if (fit->log_std > options.max_log_std) {
+    char reason[200];
+    std::snprintf(reason, sizeof(reason),
+                  "uncertain scale: its %d sample groups disagree (log std %.3f > %.3f): a wrong "
+                  "pose or a broken map",
+                  fit->groups, fit->log_std, options.max_log_std);
+    out.failure = reason;
     return out;
   }
   out.failure = ImplausibleScaleReason(*fit, relative, options.min_plausible_depth_mm,

@@ -52,6 +52,10 @@ struct FrameScaleOptions {
   // (mm): a near-zero eta or a gamma beyond the map's values fits the shaft and sends the
   // rest of the scene to millimetres or metres.
   double min_plausible_depth_mm = 2, max_plausible_depth_mm = 1000;
+  // A fit whose samples disagree so much that its log-scale std exceeds this is refused as
+  // uncertain: on rendered scenes with true labels, that is a wrong pose (a tool close to the
+  // camera, solved with status ok) rather than the network's error (0.01-0.03).
+  double max_log_std = 0.1;
   void Check() const;  // throws InputError naming the field
 };
 
@@ -71,7 +75,7 @@ struct FrameScale {
 // samples their shafts in `relative` and fits the scale (options.fit.model) in
 // `relative_space`: kInverseDepth for a disparity-like map, kDepth for a depth-like one.
 // Expected failures (no tool, degenerate poses, too few samples, a non-positive eta, an
-// implausible scale) leave `fit` empty with a reason. Throws InputError for sizes that differ
+// uncertain or implausible scale) leave `fit` empty with a reason. Throws InputError for sizes that differ
 // from the calibration's.
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
                            DepthSpace relative_space, const Camera& camera,

@@ -113,6 +113,24 @@ INSTANTIATE_TEST_SUITE_P(
              std::string(ToString(info.param.model));
     });
 
+// Samples that disagree along the shaft (a map whose error changes by half across the image)
+// give a wide log_std, and the fit is refused as uncertain; the same map with a 3 % error is
+// kept.
+TEST(MetricDepth, UncertainScalesAreRefused) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1000004);
+  const RenderedFrame frame = Render(scene);
+  const auto solve = [&](double tilt) {
+    return SolveFrameScale(frame.labels, cv::Mat(),
+                           MakeRelative(frame.depth_mm, true, 37, 0, tilt, 0.01, 3),
+                           DepthSpace::kInverseDepth, scene.camera);
+  };
+  const FrameScale good = solve(0.03);
+  ASSERT_TRUE(good.fit) << good.failure;
+  const FrameScale bad = solve(1.5);
+  EXPECT_FALSE(bad.fit);
+  EXPECT_NE(bad.failure.find("uncertain scale"), std::string::npos) << bad.failure;
+}
+
 TEST(MetricDepth, NoToolGivesNoScaleWithAReason) {
   AnalyticScene scene;
   const RenderedFrame frame = Render(scene);

@@ -167,8 +167,7 @@ nlohmann::json ScaleJson(const TrackedScale& t, const FrameScale& fs) {
                       {"residual", fs.fit->residual},
                       {"inliers", fs.fit->inliers},
                       {"relative_spread", fs.fit->relative_spread},
-                      {"innovation_sigmas", t.innovation_sigmas},
-                      {"note", fs.fit->note}};
+                      {"innovation_sigmas", t.innovation_sigmas}};
   }
   j["residual"] = fs.fit ? fs.fit->residual : 0.0;
   j["outlier_rejected"] = t.outlier;
