@@ -35,7 +35,7 @@ b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b)
   set_tests_properties(cli_depth_matches_pytorch PROPERTIES FIXTURES_REQUIRED monodepth2
                        PASS_REGULAR_EXPRESSION "max diff")
   add_test(NAME cli_depth_folder_with_fusion
-           COMMAND sh -c "mkdir -p ${md2}/in && cp ${md2}/image_*.png ${md2}/in/ && \
+           COMMAND sh -c "rm -rf ${md2}/out && mkdir -p ${md2}/in && cp ${md2}/image_*.png ${md2}/in/ && \
                           $<TARGET_FILE:endoscale> depth --input ${md2}/in --weights ${md2}/zip \
                             --fuse-size 480x384 --output-kind depth --format tiff --output ${md2}/out && \
                           test -s ${md2}/out/image_320x256.tiff && test -s ${md2}/out/image_480x384.tiff")

@@ -120,6 +120,19 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
       "  median-scaled: Abs Rel %.4f  d<1.25 %.3f; scale factor median(gt)/median(pred) "
       "%.4f +- %.4f\n",
       e.median_scaled.mean.abs_rel, e.median_scaled.mean.a1, e.ratio_mean, e.ratio_std);
+  double log_std_sum = 0;
+  int scaled = 0;
+  std::string model;
+  for (const RunFrameRow& r : summary.rows) {
+    if (r.scale_source == "none" || r.status == "error") continue;
+    log_std_sum += r.log_std;
+    model = r.scale_model;
+    ++scaled;
+  }
+  if (scaled > 0) {
+    std::printf("  scale model: %s; its reported uncertainty (1 sigma, mean over frames): %.1f %%\n",
+                model.c_str(), 100 * log_std_sum / scaled);
+  }
   std::printf("  unknown: %.1f %% of the valid ground truth\n", 100 * e.unknown_fraction);
   std::printf(
       "  instrument pose (%d matched, %d missed): Ori X %.2f  Ori Y %.2f deg; tip %.2f / %.2f / "

@@ -113,20 +113,20 @@ INSTANTIATE_TEST_SUITE_P(
              std::string(ToString(info.param.model));
     });
 
-// Samples that disagree along the shaft (a map whose error changes by half across the image)
-// give a wide log_std, and the fit is refused as uncertain; the same map with a 3 % error is
-// kept.
+// Samples that disagree (a broken map: 40 % noise on every pixel) give a wide log_std, and the
+// fit is refused as uncertain; the same map with 1 % noise is kept.
 TEST(MetricDepth, UncertainScalesAreRefused) {
   const AnalyticScene scene = RandomAnalyticScene({}, 1000004);
   const RenderedFrame frame = Render(scene);
-  const auto solve = [&](double tilt) {
+  const auto solve = [&](double noise) {
     return SolveFrameScale(frame.labels, cv::Mat(),
-                           MakeRelative(frame.depth_mm, true, 37, 0, tilt, 0.01, 3),
+                           MakeRelative(frame.depth_mm, true, 37, 0, 0.03, noise, 3),
                            DepthSpace::kInverseDepth, scene.camera);
   };
-  const FrameScale good = solve(0.03);
+  const FrameScale good = solve(0.01);
   ASSERT_TRUE(good.fit) << good.failure;
-  const FrameScale bad = solve(1.5);
+  EXPECT_LT(good.fit->log_std, 0.05);
+  const FrameScale bad = solve(0.4);
   EXPECT_FALSE(bad.fit);
   EXPECT_NE(bad.failure.find("uncertain scale"), std::string::npos) << bad.failure;
 }
