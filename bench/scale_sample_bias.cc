@@ -2,7 +2,7 @@
 // the evidence behind the scale fit's sample set (ShaftSamplingOptions) and docs/results.md.
 //
 // For every frame of a split of a dataset in `endoscale synth`'s layout, the network's
-// disparity D (the pipeline's sizes: 320x256 fused with 480x384) gives each pixel a scale
+// disparity D (320x256, fused with 480x384 unless --fuse-size none) gives each pixel a scale
 // D * z_true. The frame's reference is the median scale over its tissue pixels (what the metric
 // map must get right); a shaft pixel's bias is log(D z / reference). The shaft pixels (true
 // labels) are binned by their distance to the shaft's silhouette (px), by the cosine between
@@ -11,6 +11,7 @@
 // bin, with the per-frame median over the whole shaft.
 //
 //   build/bench/scale_sample_bias DATASET [--split test] [--weights DIR] [--max-frames N]
+//                                 [--fuse-size WxH|none]   (default 480x384)
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdio>
@@ -95,6 +96,7 @@ int main(int argc, char** argv) {
   const std::string data = argv[1];
   std::string split = "test", weights = ShippedDepthWeights();
   int max_frames = 0;
+  cv::Size fuse_size(480, 384);
   for (int i = 2; i + 1 < argc; ++i) {
     if (!std::strcmp(argv[i], "--split"))
       split = argv[++i];
@@ -102,17 +104,37 @@ int main(int argc, char** argv) {
       weights = argv[++i];
     else if (!std::strcmp(argv[i], "--max-frames"))
       max_frames = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--fuse-size")) {
+      const std::string v = argv[++i];
+      int w = 0, h = 0;
+      fuse_size = v == "none" || std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 ? cv::Size()
+                                                                            : cv::Size(w, h);
+    }
   }
   const auto model = LoadRelativeDepthModel(weights, {});
   DepthEstimatorOptions depth_options;
-  depth_options.fuse_size = {480, 384};
+  depth_options.fuse_size = fuse_size;
 
   const double inf = std::numeric_limits<double>::infinity();
   Binning edge = MakeBinning("distance to the silhouette", {0, 1, 2, 3, 5, 8, 12, inf}, "px");
   Binning facing = MakeBinning("cos(normal, ray)", {0, 0.2, 0.4, 0.6, 0.8, 1.01}, "");
   Binning axial = MakeBinning("behind the tip", {-inf, 0, 3, 6, 10, 20, 40, inf}, "mm");
   Binning bright = MakeBinning("brightness (max channel)", {0, 128, 200, 230, 250, 256}, "");
-  std::vector<double> frame_shaft_bias, frame_inner_bias;
+  // Candidate sample sets, each a rule on (distance to the silhouette px, brightness, mm behind
+  // the tip): what a frame's scale would be off by if it were fitted on that set alone.
+  struct Rule {
+    const char* name;
+    double min_edge_px, max_brightness, min_behind_tip_mm;
+    std::vector<double> frame_bias;
+  };
+  std::vector<Rule> rules = {
+      {"every shaft pixel", 0, 256, -1e9, {}},
+      {">= 2 px inside (the default: erode 2 px)", 2, 256, -1e9, {}},
+      {">= 2 px inside, below 200 grey", 2, 200, -1e9, {}},
+      {">= 2 px inside, >= 5 mm behind the tip", 2, 256, 5, {}},
+      {">= 2 px inside, below 200 grey, >= 5 mm behind the tip", 2, 200, 5, {}},
+      {">= 4 px inside", 4, 256, -1e9, {}},
+  };
   int frames = 0;
   for (const std::string& sequence : ReadSplit(data, split)) {
     const fs::path dir = fs::path(data) / sequence;
@@ -141,7 +163,7 @@ int main(int argc, char** argv) {
       if (tissue.size() < 100) continue;
       const double reference = Median(tissue);
       ++frames;
-      std::vector<double> shaft_bias, inner_bias;
+      std::vector<std::vector<double>> rule_bias(rules.size());
       for (const auto& instrument : truth.at("instruments")) {
         const int id = instrument.at("id").get<int>();
         const auto tip = instrument.at("tip_mm").get<std::vector<double>>();
@@ -174,32 +196,41 @@ int main(int argc, char** argv) {
             facing.Add(cos_facing, bias);
             axial.Add(s, bias);
             bright.Add(brightness, bias);
-            shaft_bias.push_back(bias);
-            if (dist_px >= 2 && brightness < 230 && s >= 0) inner_bias.push_back(bias);
+            for (size_t r = 0; r < rules.size(); ++r) {
+              if (dist_px >= rules[r].min_edge_px && brightness < rules[r].max_brightness &&
+                  s >= rules[r].min_behind_tip_mm) {
+                rule_bias[r].push_back(bias);
+              }
+            }
           }
         }
       }
-      if (!shaft_bias.empty()) frame_shaft_bias.push_back(Median(shaft_bias));
-      if (!inner_bias.empty()) frame_inner_bias.push_back(Median(inner_bias));
+      for (size_t r = 0; r < rules.size(); ++r) {
+        if (rule_bias[r].size() >= 20) rules[r].frame_bias.push_back(Median(rule_bias[r]));
+      }
     }
   }
-  std::printf("scale_sample_bias: %s split '%s', %d frames, weights %s\n", data.c_str(),
-              split.c_str(), frames, weights.c_str());
+  std::printf("scale_sample_bias: %s split '%s', %d frames, weights %s, 320x256%s\n",
+              data.c_str(), split.c_str(), frames, weights.c_str(),
+              fuse_size.area() > 0
+                  ? (" fused with " + std::to_string(fuse_size.width) + "x" +
+                     std::to_string(fuse_size.height))
+                        .c_str()
+                  : " only");
   std::printf("bias = log(D z / median over the frame's tissue of D z), shown as %% (exp - 1)\n");
   Print(edge);
   Print(facing);
   Print(axial);
   Print(bright);
-  const auto summary = [](const char* what, const std::vector<double>& b) {
-    if (b.empty()) return;
+  std::printf("\n| sample set | frames | median bias (%%) | median abs bias (%%) | 90 %% abs bias (%%) |\n"
+              "|---|---:|---:|---:|---:|\n");
+  for (const Rule& r : rules) {
+    if (r.frame_bias.empty()) continue;
     std::vector<double> abs_b;
-    for (double x : b) abs_b.push_back(std::abs(x));
-    std::printf("\nper-frame median bias, %s: %zu frames, median %+.2f %%, median |bias| %.2f %%, "
-                "90 %% |bias| %.2f %%\n",
-                what, b.size(), 100 * (std::exp(Median(b)) - 1), 100 * Median(abs_b),
+    for (double x : r.frame_bias) abs_b.push_back(std::abs(x));
+    std::printf("| %s | %zu | %+.2f | %.2f | %.2f |\n", r.name, r.frame_bias.size(),
+                100 * (std::exp(Median(r.frame_bias)) - 1), 100 * Median(abs_b),
                 100 * Quantile(abs_b, 0.9));
-  };
-  summary("every shaft pixel", frame_shaft_bias);
-  summary(">= 2 px inside, below 230 grey, behind the tip", frame_inner_bias);
+  }
   return 0;
 }

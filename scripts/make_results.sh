@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/build.sh
 work=${ENDOSCALE_RESULTS_WORK:-/tmp/endoscale-results}
-rm -rf "$work"
+rm -rf "$work" results/report  # re-made whole: the report folder is eval's own again
 build/apps/endoscale/endoscale synth --out "$work/data" --sequences 20 --frames 8 --size 640x512 \
   --seed 2024 --quiet
 build/apps/endoscale/endoscale eval --dataset "$work/data" --split test --out "$work/runs" \

@@ -212,6 +212,11 @@ std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_
   if (dataset_has_masks) {
     add("true_masks", "true part labels instead of the segmenter");
     v.back().true_masks = true;
+    // The same at the network's one input size: fusion with a pass at a size the model was not
+    // trained at biases its tool pixels (bench/scale_sample_bias, docs/results.md).
+    add("true_masks_low", "true part labels, 320x256 only (no fusion)").depth.fuse_size =
+        cv::Size();
+    v.back().true_masks = true;
   }
   return v;
 }

@@ -76,7 +76,7 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
   base.relative_kind = RelativeDepthKind::kDisparity;
   const std::vector<PipelineVariant> variants = PaperVariants(base, /*dataset_has_masks=*/true);
   // The lite U-Net row comes with the shipped segmenter (in the source tree's models/).
-  const size_t expected = ShippedSegmenterWeights().empty() ? 7 : 8;
+  const size_t expected = ShippedSegmenterWeights().empty() ? 8 : 9;
   ASSERT_EQ(variants.size(), expected);
   EXPECT_EQ(variants[0].run.depth.fuse_size, cv::Size(480, 384));
   EXPECT_EQ(variants[3].run.frame.fit.estimator, ScaleEstimator::kLeastSquares);
@@ -93,7 +93,8 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
   EXPECT_EQ(b.layout, DatasetLayout::kSynth);
   ASSERT_EQ(b.sequences, std::vector<std::string>{f.test_sequence});
   ASSERT_EQ(b.variants.size(), expected);
-  const VariantResult& oracle = b.variants.back();
+  EXPECT_EQ(b.variants.back().variant.name, "true_masks_low");
+  const VariantResult& oracle = b.variants[b.variants.size() - 2];
   EXPECT_EQ(oracle.variant.name, "true_masks");
   EXPECT_EQ(oracle.frames, 2);
   // Ideal relative depth and true labels: the median-scaled depth is near exact, the recovered
