@@ -75,9 +75,8 @@ int main(int argc, char** argv) {
     const DepthEstimate relative = EstimateRelativeDepth(*model, frame.image, depth_options);
     const double net = MsSince(t);
     t = Clock::now();
-    const FrameScale fs =
-        SolveFrameScale(frame.labels, cv::Mat(), relative.values,
-                        DepthSpace::kInverseDepth, scene.camera);
+    const FrameScale fs = SolveFrameScale(frame.labels, cv::Mat(), relative.values,
+                                          DepthSpace::kInverseDepth, scene.camera);
     const double pose = MsSince(t);
     t = Clock::now();
     const TrackedScale tracked = tracker.Update(fs.fit);

@@ -55,8 +55,7 @@ struct Binning {
   }
 };
 
-Binning MakeBinning(const std::string& name, const std::vector<double>& edges,
-                    const char* unit) {
+Binning MakeBinning(const std::string& name, const std::vector<double>& edges, const char* unit) {
   Binning b{name, {}};
   for (size_t i = 0; i + 1 < edges.size(); ++i) {
     char label[64];
@@ -79,7 +78,8 @@ void Print(const Binning& b) {
       continue;
     }
     std::printf("| %s | %zu | %+.2f | %.2f .. %.2f |\n", bin.label.c_str(), bin.bias.size(),
-                100 * (std::exp(Median(bin.bias)) - 1), 100 * (std::exp(Quantile(bin.bias, 0.25)) - 1),
+                100 * (std::exp(Median(bin.bias)) - 1),
+                100 * (std::exp(Quantile(bin.bias, 0.25)) - 1),
                 100 * (std::exp(Quantile(bin.bias, 0.75)) - 1));
   }
 }
@@ -107,8 +107,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--fuse-size")) {
       const std::string v = argv[++i];
       int w = 0, h = 0;
-      fuse_size = v == "none" || std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 ? cv::Size()
-                                                                            : cv::Size(w, h);
+      fuse_size =
+          v == "none" || std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 ? cv::Size() : cv::Size(w, h);
     }
   }
   const auto model = LoadRelativeDepthModel(weights, {});
@@ -187,8 +187,7 @@ int main(int argc, char** argv) {
             const Eigen::Vector3d p_cam = z * ray_cam;
             const double s = (p_cam - tip_cam).dot(axis_cam);
             const Eigen::Vector3d radial = (p_cam - tip_cam) - s * axis_cam;
-            const double cos_facing =
-                std::abs(radial.normalized().dot(-ray_cam.normalized()));
+            const double cos_facing = std::abs(radial.normalized().dot(-ray_cam.normalized()));
             const double dist_px = distance.at<float>(v + 1, u + 1) - 0.5;
             const cv::Vec3b bgr = image.at<cv::Vec3b>(v, u);
             const double brightness = std::max({bgr[0], bgr[1], bgr[2]});
@@ -210,20 +209,20 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("scale_sample_bias: %s split '%s', %d frames, weights %s, 320x256%s\n",
-              data.c_str(), split.c_str(), frames, weights.c_str(),
-              fuse_size.area() > 0
-                  ? (" fused with " + std::to_string(fuse_size.width) + "x" +
-                     std::to_string(fuse_size.height))
-                        .c_str()
-                  : " only");
+  std::printf("scale_sample_bias: %s split '%s', %d frames, weights %s, 320x256%s\n", data.c_str(),
+              split.c_str(), frames, weights.c_str(),
+              fuse_size.area() > 0 ? (" fused with " + std::to_string(fuse_size.width) + "x" +
+                                      std::to_string(fuse_size.height))
+                                         .c_str()
+                                   : " only");
   std::printf("bias = log(D z / median over the frame's tissue of D z), shown as %% (exp - 1)\n");
   Print(edge);
   Print(facing);
   Print(axial);
   Print(bright);
-  std::printf("\n| sample set | frames | median bias (%%) | median abs bias (%%) | 90 %% abs bias (%%) |\n"
-              "|---|---:|---:|---:|---:|\n");
+  std::printf(
+      "\n| sample set | frames | median bias (%%) | median abs bias (%%) | 90 %% abs bias (%%) |\n"
+      "|---|---:|---:|---:|---:|\n");
   for (const Rule& r : rules) {
     if (r.frame_bias.empty()) continue;
     std::vector<double> abs_b;

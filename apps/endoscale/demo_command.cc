@@ -130,8 +130,9 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
     ++scaled;
   }
   if (scaled > 0) {
-    std::printf("  scale model: %s; its reported uncertainty (1 sigma, mean over frames): %.1f %%\n",
-                model.c_str(), 100 * log_std_sum / scaled);
+    std::printf(
+        "  scale model: %s; its reported uncertainty (1 sigma, mean over frames): %.1f %%\n",
+        model.c_str(), 100 * log_std_sum / scaled);
   }
   std::printf("  unknown: %.1f %% of the valid ground truth\n", 100 * e.unknown_fraction);
   std::printf(
@@ -202,8 +203,7 @@ Command DemoCommand() {
             sub.add_option("--scenes", args->scenes, "random scenes per table row")
                 ->capture_default_str();
             sub.add_option("--seed", args->seed, "seed of the scenes")->capture_default_str();
-            sub.add_option("--frames", args->frames,
-                           "frames of the metric-depth sequence (>= 4)")
+            sub.add_option("--frames", args->frames, "frames of the metric-depth sequence (>= 4)")
                 ->capture_default_str();
             sub.add_flag("--overwrite", args->overwrite,
                          "write into a non-empty folder that demo did not write");

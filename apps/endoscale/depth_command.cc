@@ -9,8 +9,8 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
-#include "endoscale/io/output_folder.h"
 #include "endoscale/io/npy.h"
+#include "endoscale/io/output_folder.h"
 
 namespace endoscale::app {
 namespace {
@@ -75,8 +75,9 @@ int RunDepth(const DepthArgs& a) {
     if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
     const std::string ext = fs::path(a.output).extension().string();
     if (ext != ".npy" && ext != ".tiff" && ext != ".tif") {
-      throw InputError(a.output, "output must end in .npy or .tiff (or be a folder, for a folder "
-                                 "of images)");
+      throw InputError(a.output,
+                       "output must end in .npy or .tiff (or be a folder, for a folder "
+                       "of images)");
     }
     CheckOutputIsNotAnInput(a.output, {a.input, a.weights});
     inputs.push_back(a.input);

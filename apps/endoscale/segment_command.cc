@@ -48,7 +48,10 @@ Command SegmentCommand() {
           [](CLI::App& sub) -> std::function<int()> {
             auto a = std::make_shared<SegmentArgs>();
             sub.add_option("--input", a->input, "the image")->required();
-            sub.add_option("--output", a->output, "the mask PNG (DESIGN.md labels)")->required();
+            sub.add_option(
+                   "--output", a->output,
+                   "the mask PNG (labels of docs/DESIGN.md: 0 tissue, 1 shaft, 2 wrist, 3 jaws)")
+                ->required();
             sub.add_option("--segmenter", a->segmenter.name, "color (default), unet11 or lite")
                 ->check(CLI::IsMember({"color", "unet11", "lite"}));
             sub.add_option(

@@ -110,8 +110,9 @@ std::string_view ToString(ScaleEstimator e) {
 ScaleModel ParseScaleModel(const std::string& text, const std::string& what) {
   if (text == "scale") return ScaleModel::kScale;
   if (text == "affine") return ScaleModel::kAffine;
-  throw InputError(what, "must be 'scale' (D = eta f(z)) or 'affine' (D = eta f(z) + gamma), got '" +
-                             text + "'");
+  throw InputError(
+      what,
+      "must be 'scale' (D = eta f(z)) or 'affine' (D = eta f(z) + gamma), got '" + text + "'");
 }
 
 void ScaleFitOptions::Check() const {
@@ -227,8 +228,7 @@ Expected<ScaleFit> FitScale(const std::vector<ScaleSample>& samples,
   if (!affine && options.estimator == ScaleEstimator::kRobust) {
     std::vector<double> l(n);
     for (int i = 0; i < n; ++i) l[i] = std::log(pts[i].d) - std::log(pts[i].f);
-    fit.eta =
-        std::exp(HuberLocation(l, pts, options.huber_k, options.irls_iterations, robust_w));
+    fit.eta = std::exp(HuberLocation(l, pts, options.huber_k, options.irls_iterations, robust_w));
     fit.gamma = 0;
   } else if (!SolveWeighted(pts, robust_w, affine, fit.eta, fit.gamma)) {
     return Fail(Status::kDegenerate, "scale normal equations are singular");

@@ -36,7 +36,8 @@ std::vector<ScaleSample> ShaftSamples(DepthSpace space, double eta, double z_min
     const double t = static_cast<double>(i) / (n - 1);
     const double z = z_min + (z_max - z_min) * t;
     const double error = 1 + tilt * (t - 0.5) + gauss(rng);
-    out.push_back({eta * Feature(space, z) * error, z, 1, 0, std::min(groups - 1, int(t * groups))});
+    out.push_back(
+        {eta * Feature(space, z) * error, z, 1, 0, std::min(groups - 1, int(t * groups))});
   }
   return out;
 }

@@ -39,16 +39,15 @@ void PrepareOutputFolder(const std::string& dir, const std::string& command,
     if (input.empty()) continue;
     const fs::path in(input);
     const bool is_input_folder = SamePath(out, in);
-    const bool holds_input_file =
-        !fs::is_directory(in, ec) && SamePath(out, in.parent_path().empty() ? "." : in.parent_path());
+    const bool holds_input_file = !fs::is_directory(in, ec) &&
+                                  SamePath(out, in.parent_path().empty() ? "." : in.parent_path());
     if (is_input_folder || holds_input_file) {
-      throw InputError(dir, std::string("is ") +
-                                (is_input_folder ? "an input folder" : "the folder of input ") +
-                                (is_input_folder ? "" : input) +
-                                ": its files would be replaced (--overwrite does not allow "
-                                "this); write to another folder, e.g. " +
-                                (out.filename().empty() ? "out" : out.filename().string()) +
-                                "-" + command);
+      throw InputError(
+          dir, std::string("is ") + (is_input_folder ? "an input folder" : "the folder of input ") +
+                   (is_input_folder ? "" : input) +
+                   ": its files would be replaced (--overwrite does not allow "
+                   "this); write to another folder, e.g. " +
+                   (out.filename().empty() ? "out" : out.filename().string()) + "-" + command);
     }
   }
   if (fs::exists(out, ec) && !fs::is_directory(out, ec)) {
@@ -57,9 +56,9 @@ void PrepareOutputFolder(const std::string& dir, const std::string& command,
   if (fs::is_directory(out, ec) && !fs::is_empty(out, ec)) {
     const std::string marker = ReadMarker(out);
     if (marker != MarkerLine(command) && !overwrite) {
-      const std::string who = marker.empty() ? std::string("files endoscale ") + command +
-                                                   " did not write"
-                                             : "the outputs of `" + marker + "`";
+      const std::string who = marker.empty()
+                                  ? std::string("files endoscale ") + command + " did not write"
+                                  : "the outputs of `" + marker + "`";
       throw InputError(dir, "holds " + who +
                                 ", which would be overwritten: give an empty or new folder, or "
                                 "--overwrite to write into it anyway");

@@ -58,8 +58,9 @@ TEST(OutputFolder, AForeignNonEmptyFolderIsRefusedUnlessOverwrite) {
   const fs::path synth = Fresh("other_command");
   PrepareOutputFolder(synth.string(), "synth", {}, false);
   Touch(synth / "000000.png");
-  EXPECT_NE(MessageOf([&] { PrepareOutputFolder(synth.string(), "run", {}, false); })
-                .find("endoscale synth"),
+  EXPECT_NE(MessageOf([&] {
+              PrepareOutputFolder(synth.string(), "run", {}, false);
+            }).find("endoscale synth"),
             std::string::npos);
   // --overwrite: written into, and nothing removed.
   PrepareOutputFolder(dir.string(), "run", {}, true);
@@ -72,13 +73,14 @@ TEST(OutputFolder, AnInputFolderOrAnInputFilesFolderIsRefusedEvenWithOverwrite) 
   fs::create_directories(data / "seq");
   Touch(data / "seq" / "000000.png");
   for (bool overwrite : {false, true}) {
-    const std::string message = MessageOf(
-        [&] { PrepareOutputFolder((data / "seq").string(), "run", {(data / "seq").string()}, overwrite); });
+    const std::string message = MessageOf([&] {
+      PrepareOutputFolder((data / "seq").string(), "run", {(data / "seq").string()}, overwrite);
+    });
     EXPECT_NE(message.find("input folder"), std::string::npos) << message;
     // The same folder spelled differently.
     EXPECT_NE(MessageOf([&] {
-                PrepareOutputFolder((data / "seq" / ".").string(), "run",
-                                    {(data / "seq").string()}, overwrite);
+                PrepareOutputFolder((data / "seq" / ".").string(), "run", {(data / "seq").string()},
+                                    overwrite);
               }),
               "");
     // A folder that holds an input file.

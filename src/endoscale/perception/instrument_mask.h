@@ -11,7 +11,7 @@ enum class MaskKind {
   kBinary,      // tool / not tool only: the shaft is found from the shape
 };
 
-// A mask in DESIGN.md's labels: CV_8U, values 0..3 (a binary mask becomes 0 / 1 = "tool").
+// A mask in docs/DESIGN.md's labels: CV_8U, values 0..3 (a binary mask becomes 0 / 1 = "tool").
 struct LabelMask {
   cv::Mat labels;
   MaskKind kind = MaskKind::kPartLabels;

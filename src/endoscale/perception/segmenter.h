@@ -13,7 +13,7 @@ namespace endoscale {
 
 enum class SegmentationHead {
   kBinary,       // 1 logit: instrument / background
-  kParts,        // 4 classes: background, shaft, wrist, claspers (DESIGN.md's labels)
+  kParts,        // 4 classes: background, shaft, wrist, claspers (docs/DESIGN.md's labels)
   kInstruments,  // 8 classes: background and 7 instrument types
 };
 

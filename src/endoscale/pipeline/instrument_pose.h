@@ -99,7 +99,7 @@ struct PoseEstimate {
   std::vector<InstrumentMask> masks;
 };
 
-// Pose of every instrument in a mask (DESIGN.md labels or binary, at the calibration's size):
+// Pose of every instrument in a mask (docs/DESIGN.md labels or binary, at the calibration's size):
 // split into instruments (SplitInstruments), fit the two shaft edges, solve the axis in closed
 // form, orient it by the distal end, place the tip (TipSource), and propagate the edges'
 // scatter to an uncertainty. With a non-empty `image` (BGR or grey, same size) each edge is

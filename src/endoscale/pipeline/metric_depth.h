@@ -75,8 +75,8 @@ struct FrameScale {
 // samples their shafts in `relative` and fits the scale (options.fit.model) in
 // `relative_space`: kInverseDepth for a disparity-like map, kDepth for a depth-like one.
 // Expected failures (no tool, degenerate poses, too few samples, a non-positive eta, an
-// uncertain or implausible scale) leave `fit` empty with a reason. Throws InputError for sizes that differ
-// from the calibration's.
+// uncertain or implausible scale) leave `fit` empty with a reason. Throws InputError for sizes that
+// differ from the calibration's.
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
                            DepthSpace relative_space, const Camera& camera,
                            const FrameScaleOptions& options = {});
@@ -114,9 +114,9 @@ struct ScaleTrackerOptions {
 // The filter's state: what a resumed run restores from the last finished frame's record.
 struct ScaleTrackerState {
   bool initialised = false;
-  double log_eta = 0;    // the filtered log(eta)
-  double variance = 0;   // its variance after the last frame (P+)
-  double gamma = 0;      // affine models: smoothed with the same gain as log(eta)
+  double log_eta = 0;   // the filtered log(eta)
+  double variance = 0;  // its variance after the last frame (P+)
+  double gamma = 0;     // affine models: smoothed with the same gain as log(eta)
   DepthSpace space = DepthSpace::kInverseDepth;
   ScaleModel model = ScaleModel::kScale;
   int consecutive_outliers = 0;

@@ -4,8 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <random>
 #include <opencv2/core.hpp>
+#include <random>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
@@ -53,8 +53,7 @@ struct Space {
 };
 
 void PrintTo(const Space& s, std::ostream* os) {
-  *os << "D = " << s.a << (s.inverse ? " / z + " : " z + ") << s.b << ", "
-      << ToString(s.model);
+  *os << "D = " << s.a << (s.inverse ? " / z + " : " z + ") << s.b << ", " << ToString(s.model);
 }
 
 class MetricDepthEndToEnd : public ::testing::TestWithParam<Space> {};
@@ -72,10 +71,9 @@ TEST_P(MetricDepthEndToEnd, RecoversMetricDepthFromTrueMasksAndRelativeDepth) {
     const cv::Mat relative = MakeRelative(frame.depth_mm, p.inverse, p.a, p.b, tilt, 0.01, seed);
     FrameScaleOptions options;
     options.fit.model = p.model;
-    const FrameScale fs =
-        SolveFrameScale(frame.labels, cv::Mat(), relative,
-                        p.inverse ? DepthSpace::kInverseDepth : DepthSpace::kDepth, scene.camera,
-                        options);
+    const FrameScale fs = SolveFrameScale(
+        frame.labels, cv::Mat(), relative,
+        p.inverse ? DepthSpace::kInverseDepth : DepthSpace::kDepth, scene.camera, options);
     ASSERT_TRUE(fs.fit) << "seed " << seed << ": " << fs.failure;
     EXPECT_GT(fs.samples.size(), 100u);
     EXPECT_EQ(fs.fit->model, p.model);
@@ -102,16 +100,15 @@ TEST_P(MetricDepthEndToEnd, RecoversMetricDepthFromTrueMasksAndRelativeDepth) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    ModelsAndSpaces, MetricDepthEndToEnd,
-    ::testing::Values(Space{false, 0.013, 0, ScaleModel::kScale},
-                      Space{true, 37.0, 0, ScaleModel::kScale},
-                      Space{false, 0.013, 0.4, ScaleModel::kAffine},
-                      Space{true, 37.0, 0.05, ScaleModel::kAffine}),
-    [](const auto& info) {
-      return std::string(info.param.inverse ? "inverse_" : "depth_") +
-             std::string(ToString(info.param.model));
-    });
+INSTANTIATE_TEST_SUITE_P(ModelsAndSpaces, MetricDepthEndToEnd,
+                         ::testing::Values(Space{false, 0.013, 0, ScaleModel::kScale},
+                                           Space{true, 37.0, 0, ScaleModel::kScale},
+                                           Space{false, 0.013, 0.4, ScaleModel::kAffine},
+                                           Space{true, 37.0, 0.05, ScaleModel::kAffine}),
+                         [](const auto& info) {
+                           return std::string(info.param.inverse ? "inverse_" : "depth_") +
+                                  std::string(ToString(info.param.model));
+                         });
 
 // Samples that disagree (a broken map: 40 % noise on every pixel) give a wide log_std, and the
 // fit is refused as uncertain; the same map with 1 % noise is kept.
@@ -143,10 +140,9 @@ TEST(MetricDepth, NoToolGivesNoScaleWithAReason) {
 TEST(MetricDepth, RelativeMapOfTheWrongSizeIsAnInputError) {
   const AnalyticScene scene = RandomAnalyticScene({}, 1000003);
   const RenderedFrame frame = Render(scene);
-  EXPECT_THROW(
-      SolveFrameScale(frame.labels, cv::Mat(), cv::Mat(100, 100, CV_32F, 1.f), DepthSpace::kDepth,
-                      scene.camera),
-      InputError);
+  EXPECT_THROW(SolveFrameScale(frame.labels, cv::Mat(), cv::Mat(100, 100, CV_32F, 1.f),
+                               DepthSpace::kDepth, scene.camera),
+               InputError);
 }
 
 ScaleFit Fit(double eta, double log_std) {
@@ -211,8 +207,7 @@ TEST(ScaleTracker, CarriedFramesKeepTheScaleAndGrowItsUncertainty) {
     EXPECT_EQ(t.source, ScaleSource::kCarried);
     EXPECT_DOUBLE_EQ(t.fit.eta, 2.0);
     EXPECT_GT(t.fit.log_std, last_std);
-    EXPECT_NEAR(t.fit.log_std * t.fit.log_std, 0.02 * 0.02 + i * options.ProcessVariance(),
-                1e-15);
+    EXPECT_NEAR(t.fit.log_std * t.fit.log_std, 0.02 * 0.02 + i * options.ProcessVariance(), 1e-15);
     EXPECT_EQ(tracker.state().carried_frames, i);
     last_std = t.fit.log_std;
   }
@@ -268,8 +263,8 @@ TEST(ScaleTracker, ResumesFromItsStateExactly) {
   a.Update(Fit(0.0102, 0.03));
   a.Update(std::nullopt);
   ScaleTracker b(Filtering(5), a.state());
-  for (const auto& fit : {std::optional<ScaleFit>(Fit(0.0104, 0.02)),
-                          std::optional<ScaleFit>(), std::optional<ScaleFit>(Fit(0.0099, 0.05))}) {
+  for (const auto& fit : {std::optional<ScaleFit>(Fit(0.0104, 0.02)), std::optional<ScaleFit>(),
+                          std::optional<ScaleFit>(Fit(0.0099, 0.05))}) {
     const auto ta = a.Update(fit);
     const auto tb = b.Update(fit);
     EXPECT_EQ(ta.fit.eta, tb.fit.eta);

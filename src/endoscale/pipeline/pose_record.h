@@ -8,7 +8,7 @@
 
 namespace endoscale {
 
-// The per-frame JSON record of DESIGN.md without "scale" (what `endoscale pose --json`
+// The per-frame JSON record of docs/DESIGN.md without "scale" (what `endoscale pose --json`
 // writes): {"frame", "status", "reason", "instruments": [{"id", "status", "reason",
 // "axis_direction", "axis_point_mm", "tip_mm", "tip_px", "tip_source", "edges_px",
 // "quality": {...}}], "timings_ms"}. Lengths in mm, angles in degrees; "edges_px" are the

@@ -443,8 +443,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     csv << r.frame << "," << r.status << "," << r.scale_source << "," << r.scale_model << ","
         << std::setprecision(10) << r.eta << "," << r.gamma << "," << std::setprecision(4)
         << r.log_std << "," << r.samples << "," << r.scale_instruments << "," << r.instruments_ok
-        << ","
-        << std::setprecision(4) << r.total_ms << ",\"" << reason << "\"\n";
+        << "," << std::setprecision(4) << r.total_ms << ",\"" << reason << "\"\n";
   }
   const nlohmann::json summary_json = {{"input", options.input},
                                        {"camera", options.camera_path},

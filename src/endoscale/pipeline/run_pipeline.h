@@ -2,7 +2,7 @@
 
 // `endoscale run`: metric depth for every frame of an image, a folder of images or a video.
 // Per frame (named by its stem) it writes <stem>.depth.tiff (float32 mm, 0 unknown),
-// <stem>.depth.png (colour map), <stem>.overlay.png, <stem>.json (the record of DESIGN.md with
+// <stem>.depth.png (colour map), <stem>.overlay.png, <stem>.json (the record of docs/DESIGN.md with
 // "scale" and the scale filter's state) and optionally <stem>.ply; the JSON is written last, so
 // a frame is complete when its JSON exists (what --resume checks). Per run: summary.json and
 // summary.csv. A frame without any scale gets <stem>.relative.tiff instead of a depth in mm.
@@ -58,8 +58,8 @@ struct RunFrameRow {
   std::string scale_source;  // this_frame, carried, none
   std::string scale_model;   // scale, affine ("" without a scale)
   double eta = 0, gamma = 0;
-  double log_std = 0;  // the applied scale's standard deviation in log(eta)
-  int samples = 0;     // this frame's scale samples...
+  double log_std = 0;         // the applied scale's standard deviation in log(eta)
+  int samples = 0;            // this frame's scale samples...
   int scale_instruments = 0;  // ...from this many instruments (0: no fit of its own)
   int instruments_ok = 0;
   double total_ms = 0;

@@ -10,7 +10,7 @@
 
 namespace endoscale {
 
-// Mask labels of DESIGN.md (TernausNet 'parts' order).
+// Mask labels of docs/DESIGN.md (TernausNet 'parts' order).
 enum class PartLabel : uint8_t { kBackground = 0, kShaft = 1, kWrist = 2, kJaws = 3 };
 
 // One instrument, camera frame, mm. The shaft is a cylinder of radius shaft_radius_mm from the

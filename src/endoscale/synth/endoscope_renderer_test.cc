@@ -20,7 +20,7 @@ SynthSequenceOptions SmallOptions() {
   return o;
 }
 
-// Depth z of the ray t (x, y, 1) on the infinite cylinder, DESIGN.md's formula, written again
+// Depth z of the ray t (x, y, 1) on the infinite cylinder, docs/DESIGN.md's formula, written again
 // here so that the renderer is checked against an independent implementation.
 double CylinderDepth(const Eigen::Vector3d& r, const SynthInstrument& s) {
   const Eigen::Vector3d a = s.axis_direction_cam.normalized();

@@ -21,7 +21,7 @@ namespace endoscale {
 //   OUT/<sequence>/NNNNNN.json          {"instruments": [{"id", "tip_mm", "axis_direction",
 //                                        "radius_mm", "roll_rad", "jaw_opening_rad"}],
 //                                        "world_from_cam": 4x4 row-major}, camera frame of
-//                                        DESIGN.md
+//                                        docs/DESIGN.md
 // Sequences are named seq_000, seq_001, ...; sequence k's seed is derived from (seed, k), so a
 // dataset is the same, byte for byte, for the same options and seed.
 struct SynthDatasetOptions {

@@ -30,7 +30,7 @@ struct Appearance {
   int motion_blur_samples = 1;  // 1: no motion blur; else sub-frames over one frame's motion
 };
 
-// Ground truth of one instrument in one frame, camera frame of DESIGN.md, mm. The tip is the
+// Ground truth of one instrument in one frame, camera frame of docs/DESIGN.md, mm. The tip is the
 // distal end of the cylindrical shaft, on its axis (where the wrist starts); axis_direction
 // points from the tip back along the shaft. The wrist and jaws extend beyond the tip.
 struct SynthInstrument {
