@@ -1,5 +1,5 @@
 add_executable(pose_bench pose_bench.cc)
-target_link_libraries(pose_bench PRIVATE endoscale::eval endoscale::pipeline endoscale::synth
+target_link_libraries(pose_bench PRIVATE endoscale::eval endoscale::pose endoscale::synth
                       benchmark::benchmark)
 
 add_executable(depth_bench depth_bench.cc)
@@ -9,7 +9,7 @@ add_executable(pipeline_bench pipeline_bench.cc)
 target_link_libraries(pipeline_bench PRIVATE endoscale::run endoscale::synth opencv_imgcodecs)
 
 add_executable(segment_quality segment_quality.cc)
-target_link_libraries(segment_quality PRIVATE endoscale::perception endoscale::pipeline
+target_link_libraries(segment_quality PRIVATE endoscale::segmentation endoscale::pose
                       opencv_imgcodecs)
 
 add_executable(segment_bench segment_bench.cc)
@@ -23,13 +23,13 @@ target_link_libraries(rendered_pose_table PRIVATE endoscale::eval)
 
 add_executable(segment_dataset_quality segment_dataset_quality.cc)
 target_link_libraries(segment_dataset_quality PRIVATE endoscale::segmentation endoscale::synth
-                      endoscale::pipeline opencv_imgcodecs)
+                      endoscale::pose opencv_imgcodecs)
 
 add_executable(train_depth_bench train_depth_bench.cc)
 target_link_libraries(train_depth_bench PRIVATE endoscale::train CLI11::CLI11)
 
 add_executable(color_segmenter_bench color_segmenter_bench.cc)
-target_link_libraries(color_segmenter_bench PRIVATE endoscale::perception endoscale::synth
+target_link_libraries(color_segmenter_bench PRIVATE endoscale::segmentation endoscale::synth
                       opencv_imgcodecs opencv_imgproc)
 
 add_executable(scale_sample_bias scale_sample_bias.cc)

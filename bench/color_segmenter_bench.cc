@@ -23,7 +23,7 @@
 #include "endoscale/core/statistics.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/perception/binary_morphology.h"
-#include "endoscale/perception/color_segmenter.h"
+#include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace {

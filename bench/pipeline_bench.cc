@@ -18,8 +18,8 @@
 
 #include "endoscale/core/timing.h"
 #include "endoscale/depth/depth_estimator.h"
-#include "endoscale/pipeline/frame_outputs.h"
-#include "endoscale/pipeline/metric_depth.h"
+#include "endoscale/run/frame_outputs.h"
+#include "endoscale/run/metric_depth.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace {

@@ -15,9 +15,9 @@
 #include <vector>
 
 #include "endoscale/core/statistics.h"
-#include "endoscale/eval/pose_errors.h"
-#include "endoscale/perception/color_segmenter.h"
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/metrics/pose_errors.h"
+#include "endoscale/segmentation/color_segmenter.h"
+#include "endoscale/pose/instrument_pose.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace {

@@ -29,7 +29,7 @@
 #include "endoscale/core/statistics.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
-#include "endoscale/synth/synth_dataset.h"
+#include "endoscale/datasets/synth_layout.h"
 
 namespace {
 

@@ -8,7 +8,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
-#include "endoscale/perception/segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 
 namespace {
 

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "src/endoscale/perception/testdata"))
+sys.path.insert(0, os.path.join(ROOT, "src/endoscale/segmentation/testdata"))
 import make_unet11_fixture as fixture  # noqa: E402
 
 

@@ -16,8 +16,8 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/timing.h"
-#include "endoscale/perception/segmenter.h"
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/pose/instrument_pose.h"
 #include "endoscale/synth/synth_dataset.h"
 
 int main(int argc, char** argv) {

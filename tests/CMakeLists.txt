@@ -13,3 +13,9 @@ add_test(NAME readme_quotes_results
          COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/readme_results.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(readme_quotes_results PROPERTIES
                      PASS_REGULAR_EXPRESSION "readme-results: the README quotes")
+
+# One folder, one target, one include path; headers include only what their target depends on;
+# docs/DESIGN.md's module graph is CMake's.
+add_test(NAME module_graph
+         COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/module_graph.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(module_graph PROPERTIES PASS_REGULAR_EXPRESSION "module-graph: [0-9]+ targets")

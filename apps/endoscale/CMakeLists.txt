@@ -1,6 +1,6 @@
 add_executable(endoscale main.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
                          synth_command.cc eval_command.cc train_command.cc demo_command.cc)
-target_link_libraries(endoscale PRIVATE endoscale::train endoscale::pipeline endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
+target_link_libraries(endoscale PRIVATE endoscale::train endoscale::pose endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
                       endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
                       opencv_imgcodecs opencv_imgproc)
 target_compile_options(endoscale PRIVATE -Wall -Wextra)
@@ -61,7 +61,7 @@ endif()
 
 if(ENDOSCALE_BUILD_TESTS)
   # `segment` with UNet11: the scores file equals PyTorch's; and `pose --image` without a mask.
-  set(unet ${PROJECT_BINARY_DIR}/src/endoscale/perception/unet11_fixture)
+  set(unet ${PROJECT_BINARY_DIR}/src/endoscale/segmentation/unet11_fixture)
   add_test(NAME cli_segment_unet11_scores
            COMMAND sh -c "$<TARGET_FILE:endoscale> segment --input ${unet}/image.png \
                             --segmenter unet11 --weights ${unet}/unet11_parts_legacy.pt \

@@ -11,9 +11,9 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
-#include "endoscale/perception/segmenter.h"
-#include "endoscale/pipeline/instrument_pose.h"
-#include "endoscale/pipeline/pose_record.h"
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/pose/instrument_pose.h"
+#include "endoscale/pose/pose_record.h"
 
 namespace endoscale::app {
 

@@ -4,7 +4,7 @@
 #include "commands.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"
-#include "endoscale/pipeline/run_pipeline.h"
+#include "endoscale/run/run_pipeline.h"
 
 namespace endoscale::app {
 namespace {

@@ -9,7 +9,7 @@
 #include "endoscale/io/files.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/io/output_folder.h"
-#include "endoscale/perception/segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 
 namespace endoscale::app {
 namespace {

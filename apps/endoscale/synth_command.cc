@@ -12,7 +12,7 @@
 #include "endoscale/core/progress.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
-#include "endoscale/pipeline/frame_outputs.h"
+#include "endoscale/run/frame_outputs.h"
 #include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale::app {

@@ -3,4 +3,6 @@ project(endoscale_consumer LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 find_package(endoscale REQUIRED)
 add_executable(consumer main.cc)
-target_link_libraries(consumer PRIVATE endoscale::geometry endoscale::core)
+# Every target: a public header of each is included by main.cc.
+target_link_libraries(consumer PRIVATE endoscale::run endoscale::eval endoscale::train
+                      endoscale::datasets endoscale::metrics endoscale::synth)

@@ -1,7 +1,24 @@
-// A downstream program: solves a shaft axis from the forward model's edges.
+// A downstream program against the installed package: it includes a public header of every
+// target (so that an installed header's includes resolve), solves a shaft axis from the forward
+// model's edges, and links endoscale::run (and through it the networks).
 #include <cstdio>
 
+#include "endoscale/checkpoint/checkpoint.h"
+#include "endoscale/core/camera.h"
+#include "endoscale/core/errors.h"
+#include "endoscale/datasets/dataset_readers.h"
+#include "endoscale/datasets/synth_layout.h"
+#include "endoscale/depth/relative_depth.h"
+#include "endoscale/eval/depth_evaluation.h"
 #include "endoscale/geometry/cylinder.h"
+#include "endoscale/io/output_folder.h"
+#include "endoscale/metrics/depth_metrics.h"
+#include "endoscale/perception/instrument_mask.h"
+#include "endoscale/pose/instrument_pose.h"
+#include "endoscale/run/run_pipeline.h"
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/synth/analytic_scene.h"
+#include "endoscale/train/losses.h"
 
 int main() {
   const auto axis = endoscale::CylinderAxis::Through({10, -5, 80}, {1, 0.2, -0.5}, 4.5);
@@ -10,6 +27,15 @@ int main() {
   const auto solved = endoscale::AxisFromEdgeNormals((*normals)[0], (*normals)[1], 4.5);
   if (!solved) return 1;
   const double error = (solved->point - axis.point).norm();
-  std::printf("axis point error %.3g mm\n", error);
-  return error < 1e-9 ? 0 : 1;
+  // The run's options validate themselves in the installed library too.
+  endoscale::RunOptions options;
+  bool refused = false;
+  try {
+    options.Check();
+  } catch (const endoscale::InputError&) {
+    refused = true;
+  }
+  std::printf("axis point error %.3g mm; empty run options refused: %s\n", error,
+              refused ? "yes" : "no");
+  return error < 1e-9 && refused ? 0 : 1;
 }

@@ -12,7 +12,7 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/io/files.h"
-#include "endoscale/synth/synth_dataset.h"
+#include "endoscale/datasets/synth_layout.h"
 
 namespace endoscale {
 namespace {

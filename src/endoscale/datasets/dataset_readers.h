@@ -1,7 +1,7 @@
 #pragma once
 
 // Readers of real endoscopy datasets' layouts, converting them to the project's own layout
-// (synth/synth_dataset.h: <sequence>/camera.yaml, NNNNNN.png, NNNNNN.depth.tiff in mm with 0
+// (datasets/synth_layout.h: <sequence>/camera.yaml, NNNNNN.png, NNNNNN.depth.tiff in mm with 0
 // unknown), which `run` and `eval` read. Ground truth stays in the frame of the image it belongs
 // to (SCARED's left image, unrectified; Hamlyn's rectified left image).
 

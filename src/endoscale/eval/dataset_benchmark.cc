@@ -13,8 +13,8 @@
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/output_folder.h"
-#include "endoscale/perception/segmenter.h"
-#include "endoscale/synth/synth_dataset.h"
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/datasets/synth_layout.h"
 
 namespace endoscale {
 namespace {

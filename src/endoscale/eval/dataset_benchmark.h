@@ -13,7 +13,7 @@
 
 #include "endoscale/datasets/dataset_readers.h"
 #include "endoscale/eval/depth_evaluation.h"
-#include "endoscale/pipeline/run_pipeline.h"
+#include "endoscale/run/run_pipeline.h"
 
 namespace endoscale {
 

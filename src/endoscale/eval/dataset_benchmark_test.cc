@@ -9,7 +9,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/eval/report.h"
-#include "endoscale/perception/segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale {

@@ -9,7 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "endoscale/core/errors.h"
-#include "endoscale/eval/pose_errors.h"
+#include "endoscale/metrics/pose_errors.h"
 
 namespace endoscale {
 namespace {

@@ -3,7 +3,7 @@
 #include <string>
 #include <vector>
 
-#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/metrics/depth_metrics.h"
 
 namespace endoscale {
 

@@ -5,10 +5,10 @@
 #include <string>
 #include <vector>
 
-#include "endoscale/eval/pose_errors.h"
-#include "endoscale/perception/color_segmenter.h"
-#include "endoscale/perception/segmenter.h"
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/metrics/pose_errors.h"
+#include "endoscale/segmentation/color_segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/pose/instrument_pose.h"
 #include "endoscale/synth/analytic_scene.h"
 #include "endoscale/synth/synth_sequence.h"
 

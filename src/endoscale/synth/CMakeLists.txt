@@ -18,7 +18,7 @@ endoscale_library(NAME synth
        synth_sequence.cc endoscope_renderer.cc synth_dataset.cc
   HDRS analytic_scene.h ray_cylinder.h mesh.h tissue.h psm_meshes.h synth_sequence.h
        endoscope_renderer.h synth_dataset.h
-  DEPS endoscale::core Eigen3::Eigen opencv_core
+  DEPS endoscale::core endoscale::datasets Eigen3::Eigen opencv_core
   PRIVATE_DEPS embree opencv_imgproc endoscale::io nlohmann_json::nlohmann_json)
 
 endoscale_test(NAME synth_analytic_scene_test SRCS analytic_scene_test.cc

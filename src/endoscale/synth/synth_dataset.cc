@@ -42,18 +42,6 @@ uint64_t SequenceSeed(uint64_t seed, int index) {
   return z ^ (z >> 31);
 }
 
-std::string SequenceName(int index) {
-  std::ostringstream name;
-  name << "seq_" << std::setw(3) << std::setfill('0') << index;
-  return name.str();
-}
-
-std::string FrameStem(int frame) {
-  std::ostringstream stem;
-  stem << std::setw(6) << std::setfill('0') << frame;
-  return stem.str();
-}
-
 std::string FrameTruthJson(const SynthFrameState& state) {
   nlohmann::json record;
   record["instruments"] = nlohmann::json::array();
@@ -128,37 +116,6 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
   summary.render_ms_per_frame = render_ms / summary.frames_written;
   summary.write_ms_per_frame = write_ms / summary.frames_written;
   return summary;
-}
-
-std::vector<std::string> ReadSplit(const std::string& dataset_dir, const std::string& split) {
-  namespace fs = std::filesystem;
-  const fs::path path = fs::path(dataset_dir) / "splits.json";
-  std::ifstream in(path);
-  if (!in) throw InputError(path.string(), "not found (expected endoscale synth's dataset layout)");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    throw InputError(path.string(), std::string("not valid JSON: ") + e.what());
-  }
-  std::vector<std::string> out;
-  if (j.contains(split)) {
-    for (const auto& s : j[split]) out.push_back(s.get<std::string>());
-  }
-  return out;
-}
-
-std::vector<std::string> SequenceFrameStems(const std::string& sequence_dir) {
-  namespace fs = std::filesystem;
-  if (!fs::is_directory(sequence_dir)) throw InputError(sequence_dir, "sequence folder not found");
-  std::vector<std::string> stems;
-  for (const auto& e : fs::directory_iterator(sequence_dir)) {
-    const std::string name = e.path().filename().string();
-    const bool digits = name.size() == 10 && std::all_of(name.begin(), name.begin() + 6, ::isdigit);
-    if (digits && name.substr(6) == ".png") stems.push_back(name.substr(0, 6));  // NNNNNN.png
-  }
-  std::sort(stems.begin(), stems.end());
-  return stems;
 }
 
 }  // namespace endoscale

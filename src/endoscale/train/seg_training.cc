@@ -16,8 +16,8 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
-#include "endoscale/perception/lite_unet.h"
-#include "endoscale/synth/synth_dataset.h"
+#include "endoscale/segmentation/lite_unet.h"
+#include "endoscale/datasets/synth_layout.h"
 #include "endoscale/train/epoch_data.h"
 
 namespace endoscale::train {

@@ -9,7 +9,7 @@
 
 namespace endoscale::train {
 
-// Training of the lite U-Net (perception/lite_unet.h) for the parts labels on a dataset in
+// Training of the lite U-Net (segmentation/lite_unet.h) for the parts labels on a dataset in
 // `endoscale synth`'s layout (splits.json, <sequence>/NNNNNN.png and NNNNNN.mask.png).
 struct SegTrainingOptions {
   std::string data_dir, out_dir;

@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "endoscale/core/errors.h"
-#include "endoscale/perception/segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale::train {

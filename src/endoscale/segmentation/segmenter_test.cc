@@ -1,4 +1,4 @@
-#include "endoscale/perception/segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/io/npy.h"
-#include "endoscale/perception/color_segmenter.h"
+#include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {

@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/metric_depth.h"
+#include "endoscale/run/metric_depth.h"
 
 #include <cmath>
 #include <cstdio>

@@ -1,4 +1,4 @@
-#include "endoscale/perception/color_segmenter.h"
+#include "endoscale/segmentation/color_segmenter.h"
 
 #include <algorithm>
 #include <cmath>

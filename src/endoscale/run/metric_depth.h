@@ -11,7 +11,7 @@
 
 #include "endoscale/core/camera.h"
 #include "endoscale/geometry/scale_fit.h"
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/pose/instrument_pose.h"
 
 namespace endoscale {
 

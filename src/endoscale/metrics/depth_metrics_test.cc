@@ -1,4 +1,4 @@
-#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/metrics/depth_metrics.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/pose/instrument_pose.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>

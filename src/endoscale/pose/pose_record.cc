@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/pose_record.h"
+#include "endoscale/pose/pose_record.h"
 
 #include <nlohmann/json.hpp>
 

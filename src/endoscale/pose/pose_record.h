@@ -4,7 +4,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <string>
 
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/pose/instrument_pose.h"
 
 namespace endoscale {
 

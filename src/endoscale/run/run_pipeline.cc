@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/run_pipeline.h"
+#include "endoscale/run/run_pipeline.h"
 
 #include <unistd.h>
 
@@ -23,8 +23,8 @@
 #include "endoscale/io/output_folder.h"
 #include "endoscale/io/ply.h"
 #include "endoscale/io/relative_map.h"
-#include "endoscale/pipeline/frame_outputs.h"
-#include "endoscale/pipeline/pose_record.h"
+#include "endoscale/run/frame_outputs.h"
+#include "endoscale/pose/pose_record.h"
 
 namespace endoscale {
 namespace {

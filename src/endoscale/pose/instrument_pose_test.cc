@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/pose/instrument_pose.h"
 
 #include <gtest/gtest.h>
 
@@ -8,8 +8,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
-#include "endoscale/eval/pose_errors.h"
-#include "endoscale/pipeline/pose_record.h"
+#include "endoscale/metrics/pose_errors.h"
+#include "endoscale/pose/pose_record.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {

@@ -14,8 +14,8 @@
 
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
-#include "endoscale/perception/segmenter.h"
-#include "endoscale/pipeline/metric_depth.h"
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/run/metric_depth.h"
 
 namespace endoscale {
 

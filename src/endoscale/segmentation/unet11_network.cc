@@ -1,4 +1,4 @@
-#include "endoscale/perception/unet11_network.h"
+#include "endoscale/segmentation/unet11_network.h"
 
 #include <ATen/ATen.h>
 

@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/run_pipeline.h"
+#include "endoscale/run/run_pipeline.h"
 
 #include <gtest/gtest.h>
 
@@ -11,7 +11,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
-#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {

@@ -6,7 +6,7 @@
 #include <string>
 
 #include "endoscale/core/camera.h"
-#include "endoscale/pipeline/instrument_pose.h"
+#include "endoscale/pose/instrument_pose.h"
 
 namespace endoscale {
 

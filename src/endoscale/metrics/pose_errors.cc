@@ -1,4 +1,4 @@
-#include "endoscale/eval/pose_errors.h"
+#include "endoscale/metrics/pose_errors.h"
 
 #include <Eigen/Geometry>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/frame_outputs.h"
+#include "endoscale/run/frame_outputs.h"
 
 #include <algorithm>
 #include <opencv2/imgproc.hpp>

@@ -1,4 +1,4 @@
-#include "endoscale/perception/segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -11,9 +11,9 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/threads.h"
-#include "endoscale/perception/color_segmenter.h"
-#include "endoscale/perception/lite_unet.h"
-#include "endoscale/perception/unet11_network.h"
+#include "endoscale/segmentation/color_segmenter.h"
+#include "endoscale/segmentation/lite_unet.h"
+#include "endoscale/segmentation/unet11_network.h"
 
 namespace endoscale {
 

@@ -1,4 +1,4 @@
-#include "endoscale/pipeline/metric_depth.h"
+#include "endoscale/run/metric_depth.h"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
-#include "endoscale/eval/depth_metrics.h"
+#include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {

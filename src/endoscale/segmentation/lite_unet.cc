@@ -1,4 +1,4 @@
-#include "endoscale/perception/lite_unet.h"
+#include "endoscale/segmentation/lite_unet.h"
 
 #include <torch/nn/functional/upsampling.h>
 #include <torch/nn/modules/activation.h>
