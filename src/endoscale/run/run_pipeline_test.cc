@@ -71,6 +71,23 @@ RunOptions Options(const Sequence& seq, const std::string& out) {
   return o;
 }
 
+// Abs Rel of the depth run wrote for frame `index` ("%04d") under seq.dir / out, against the truth.
+double AbsRelOfFrame(const Sequence& seq, const std::string& out, int index) {
+  char stem[16];
+  std::snprintf(stem, sizeof(stem), "%04d", index);
+  const cv::Mat depth = cv::imread((seq.dir / out / (std::string(stem) + ".depth.tiff")).string(),
+                                   cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(depth.type(), CV_32F) << stem;
+  if (depth.type() != CV_32F) return 1e9;
+  DepthMetricsOptions m;
+  m.max_depth_mm = 1000;
+  const auto metrics = ComputeDepthMetrics(
+      std::vector<float>(depth.begin<float>(), depth.end<float>()),
+      std::vector<float>(seq.depth_mm[index].begin<float>(), seq.depth_mm[index].end<float>()), m);
+  EXPECT_TRUE(metrics) << stem;
+  return metrics ? metrics->abs_rel : 1e9;
+}
+
 nlohmann::json Record(const fs::path& p) {
   std::ifstream in(p);
   nlohmann::json j = nlohmann::json::parse(in);
@@ -94,15 +111,7 @@ TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
   for (int i = 0; i < 5; ++i) {
     SCOPED_TRACE(i);
     const fs::path base = seq.dir / "out" / s.rows[i].frame;
-    const cv::Mat depth = cv::imread(base.string() + ".depth.tiff", cv::IMREAD_UNCHANGED);
-    ASSERT_EQ(depth.type(), CV_32F);
-    DepthMetricsOptions m;
-    m.max_depth_mm = 1000;
-    const auto metrics = ComputeDepthMetrics(
-        std::vector<float>(depth.begin<float>(), depth.end<float>()),
-        std::vector<float>(seq.depth_mm[i].begin<float>(), seq.depth_mm[i].end<float>()), m);
-    ASSERT_TRUE(metrics);
-    EXPECT_LE(metrics->abs_rel, 0.03);
+    EXPECT_LE(AbsRelOfFrame(seq, "out", i), 0.03);
     EXPECT_TRUE(fs::exists(base.string() + ".depth.png"));
     EXPECT_TRUE(fs::exists(base.string() + ".overlay.png"));
     EXPECT_EQ(Record(base.string() + ".json")["depth_unit"], "mm");
@@ -140,15 +149,7 @@ TEST(RunPipeline, AffineMapsAreRecoveredWithTheAffineModel) {
   const RunSummary s = RunPipeline(o, log);
   ASSERT_EQ(s.rows.size(), 2u);
   EXPECT_EQ(s.rows[0].scale_model, "affine");
-  const cv::Mat depth =
-      cv::imread((seq.dir / "affine" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
-  DepthMetricsOptions m;
-  m.max_depth_mm = 1000;
-  const auto metrics = ComputeDepthMetrics(
-      std::vector<float>(depth.begin<float>(), depth.end<float>()),
-      std::vector<float>(seq.depth_mm[0].begin<float>(), seq.depth_mm[0].end<float>()), m);
-  ASSERT_TRUE(metrics);
-  EXPECT_LE(metrics->abs_rel, 0.03);
+  EXPECT_LE(AbsRelOfFrame(seq, "affine", 0), 0.03);
 }
 
 // run never writes into its inputs' folders, and never into a folder of files it did not
@@ -246,15 +247,7 @@ TEST(RunPipeline, WithoutMasksTheColourSegmenterFindsTheTool) {
   const RunSummary s = RunPipeline(o, log);
   ASSERT_EQ(s.rows.size(), 2u);
   EXPECT_EQ(s.rows[0].scale_source, "this_frame") << s.rows[0].reason;
-  const cv::Mat depth =
-      cv::imread((seq.dir / "out" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
-  DepthMetricsOptions m;
-  m.max_depth_mm = 1000;
-  const auto metrics = ComputeDepthMetrics(
-      std::vector<float>(depth.begin<float>(), depth.end<float>()),
-      std::vector<float>(seq.depth_mm[0].begin<float>(), seq.depth_mm[0].end<float>()), m);
-  ASSERT_TRUE(metrics);
-  EXPECT_LE(metrics->abs_rel, 0.05);
+  EXPECT_LE(AbsRelOfFrame(seq, "out", 0), 0.05);
   EXPECT_GT(s.mean_stage_ms.at("segmentation"), 0);
 }
 
