@@ -19,6 +19,14 @@ if(ENDOSCALE_BUILD_TESTS)
                    --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/bad_negative_fx.yaml)
   set_tests_properties(cli_pose_bad_calibration PROPERTIES
                        PASS_REGULAR_EXPRESSION "camera_matrix: fx must be positive, got -3")
+  # A mistyped option gets the nearest known one; every help page gives the exit codes.
+  add_test(NAME cli_unknown_option_suggests
+           COMMAND endoscale run --input x --camera c.yaml --output o --radius 4)
+  set_tests_properties(cli_unknown_option_suggests PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--radius: unknown option; did you mean --radius-mm\\?")
+  add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
+  set_tests_properties(cli_help_gives_exit_codes PROPERTIES
+                       PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")
   add_test(NAME cli_pose_bad_radius
            COMMAND endoscale pose --mask missing.png --radius-mm -1
                    --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml)

@@ -1,15 +1,68 @@
 // The `endoscale` command: a table of subcommands, each a thin layer over the library.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <iostream>
 #include <map>
 
 #include "commands.h"
 #include "endoscale/core/errors.h"
 
+namespace {
+
+constexpr const char* kExitCodes =
+    "Exit codes: 0 done; 1 run finished, but some frames failed (summary.csv says which and "
+    "why); 2 bad input (the message names it); 3 internal error (a bug); 105-109 the command "
+    "line could not be parsed.\n";
+
+// Edit distance, for suggesting the option a user meant.
+size_t Levenshtein(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diagonal = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] != b[j - 1])});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+// "--radius: unknown option; did you mean --radius-mm?" for each unknown long option of `sub`
+// among the arguments, the nearest known one when it is close (a prefix of it, or a few edits).
+void SuggestOptions(const CLI::App& sub, int argc, char** argv) {
+  std::vector<std::string> known;
+  for (const CLI::Option* option : sub.get_options()) {
+    for (const std::string& name : option->get_lnames()) known.push_back("--" + name);
+  }
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg.rfind("--", 0) != 0) continue;
+    arg = arg.substr(0, arg.find('='));
+    if (std::find(known.begin(), known.end(), arg) != known.end()) continue;
+    std::string best;
+    size_t best_distance = 4;  // farther than this is no suggestion
+    for (const std::string& k : known) {
+      const size_t d = k.rfind(arg, 0) == 0 ? 1 : Levenshtein(arg, k);
+      if (d < best_distance) {
+        best_distance = d;
+        best = k;
+      }
+    }
+    std::cerr << "endoscale " << sub.get_name() << ": " << arg << ": unknown option"
+              << (best.empty() ? "" : "; did you mean " + best + "?") << "\n";
+  }
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"endoscale: metric depth and instrument pose for monocular endoscopy"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("endoscale 0.1.0"));
+  app.footer(kExitCodes);
   const std::vector<endoscale::app::Command> commands = {
       endoscale::app::PoseCommand(),  endoscale::app::SegmentCommand(),
       endoscale::app::DepthCommand(), endoscale::app::RunCommand(),
@@ -18,9 +71,17 @@ int main(int argc, char** argv) {
   std::map<std::string, std::function<int()>> runners;
   for (const auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command.name, command.description);
+    sub->footer(kExitCodes);
     runners[command.name] = command.setup(*sub);
   }
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (dynamic_cast<const CLI::ExtrasError*>(&e) != nullptr) {
+      for (const CLI::App* sub : app.get_subcommands()) SuggestOptions(*sub, argc, argv);
+    }
+    return app.exit(e);
+  }
   for (const auto* sub : app.get_subcommands()) {
     try {
       return runners.at(sub->get_name())();

@@ -1,10 +1,21 @@
 endoscale_library(NAME core
   SRCS status.cc errors.cc statistics.cc threads.cc progress.cc camera.cc calibration_io.cc
-       models.cc
+       models.cc version.cc
   HDRS status.h errors.h statistics.h threads.h progress.h timing.h camera.h calibration_io.h
-       models.h
+       models.h version.h
   DEPS Eigen3::Eigen tl::expected opencv_core
   PRIVATE_DEPS opencv_calib3d)
+# The version recorded in outputs: git describe at configure time, else the project's version.
+execute_process(COMMAND git describe --always --dirty --tags
+                WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE endoscale_git_describe
+                OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE endoscale_git_rc)
+if(endoscale_git_rc EQUAL 0 AND endoscale_git_describe)
+  set(endoscale_version "${PROJECT_VERSION}+${endoscale_git_describe}")
+else()
+  set(endoscale_version "${PROJECT_VERSION}")
+endif()
+set_source_files_properties(version.cc PROPERTIES
+                            COMPILE_DEFINITIONS ENDOSCALE_VERSION="${endoscale_version}")
 target_compile_definitions(endoscale_core PRIVATE
   ENDOSCALE_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_FULL_DATADIR}/endoscale/models"
   ENDOSCALE_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -1,14 +1,63 @@
 #include "endoscale/io/files.h"
 
+#include <algorithm>
 #include <cctype>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <vector>
 
 #include "endoscale/core/errors.h"
 
 namespace endoscale {
+
+namespace {
+
+constexpr uint64_t kFnvOffset = 14695981039346656037ULL, kFnvPrime = 1099511628211ULL;
+
+void HashBytes(uint64_t& h, const char* data, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    h ^= static_cast<unsigned char>(data[i]);
+    h *= kFnvPrime;
+  }
+}
+
+void HashFile(uint64_t& h, const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path.string(), "cannot be read");
+  std::vector<char> buffer(1 << 16);
+  while (in) {
+    in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+    HashBytes(h, buffer.data(), static_cast<size_t>(in.gcount()));
+  }
+}
+
+}  // namespace
+
+std::string FileDigest(const std::string& path) {
+  namespace fs = std::filesystem;
+  if (!fs::exists(path)) throw InputError(path, "not found");
+  uint64_t h = kFnvOffset;
+  if (fs::is_directory(path)) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(path)) {
+      if (e.is_regular_file()) files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    for (const fs::path& f : files) {
+      const std::string name = f.filename().string();
+      HashBytes(h, name.data(), name.size() + 1);  // with its terminating 0: names stay apart
+      HashFile(h, f);
+    }
+  } else {
+    HashFile(h, path);
+  }
+  char text[32];
+  std::snprintf(text, sizeof(text), "fnv1a64:%016llx", static_cast<unsigned long long>(h));
+  return text;
+}
 
 cv::Mat ReadImageFile(const std::string& path, int flags) {
   if (!std::filesystem::exists(path)) throw InputError(path, "file not found");

@@ -23,4 +23,9 @@ bool EndsWith(const std::string& s, const std::string& suffix);
 // Writes an image atomically (encoded by the extension of `path`).
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 
+// A digest of a file's bytes, or of a folder's regular files (names and bytes, in name order):
+// "fnv1a64:<16 hex digits>". For telling whether an input changed between runs, not for
+// security. Throws InputError when `path` does not exist or cannot be read.
+std::string FileDigest(const std::string& path);
+
 }  // namespace endoscale

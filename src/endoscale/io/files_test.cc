@@ -27,5 +27,24 @@ TEST(Files, AtomicWritesLeaveNoTemporaryAndRoundTripFloatTiff) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Files, DigestsChangeWithContentAndNamesAndAreStable) {
+  const auto dir = std::filesystem::temp_directory_path() / "endoscale_digest_test";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "model");
+  std::ofstream(dir / "model" / "a.pth") << "weights";
+  std::ofstream(dir / "model" / "b.pth") << "more";
+  const std::string folder = FileDigest((dir / "model").string());
+  EXPECT_EQ(folder.rfind("fnv1a64:", 0), 0u);
+  EXPECT_EQ(folder.size(), 8u + 16u);
+  EXPECT_EQ(FileDigest((dir / "model").string()), folder);
+  // FNV-1a 64 of "weights" (offset 14695981039346656037, prime 1099511628211), computed in
+  // Python.
+  EXPECT_EQ(FileDigest((dir / "model" / "a.pth").string()), "fnv1a64:b1494b6ef08a411e");
+  std::ofstream(dir / "model" / "b.pth") << "More";
+  EXPECT_NE(FileDigest((dir / "model").string()), folder);
+  EXPECT_THROW(FileDigest((dir / "missing").string()), InputError);
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace endoscale

@@ -19,12 +19,13 @@
 #include "endoscale/core/models.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/timing.h"
+#include "endoscale/core/version.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/output_folder.h"
 #include "endoscale/io/ply.h"
 #include "endoscale/io/relative_map.h"
-#include "endoscale/run/frame_outputs.h"
 #include "endoscale/pose/pose_record.h"
+#include "endoscale/run/frame_outputs.h"
 
 namespace endoscale {
 namespace {
@@ -77,13 +78,36 @@ class FrameSource {
   }
 
   // Next selected frame: false at the end. `image` is empty when the frame could not be read
-  // (the reason in `error`).
-  bool Next(std::string& stem, cv::Mat& image, std::string& error) {
+  // (the reason in `error`); `where` names it (its file, or the video and the frame index).
+  bool Next(std::string& stem, cv::Mat& image, std::string& error, std::string& where) {
+    if (peeked_) {
+      peeked_ = false;
+      stem = peek_stem_, image = peek_image_, error = peek_error_, where = peek_where_;
+      return peek_ok_;
+    }
+    return Read(stem, image, error, where);
+  }
+
+  // The first selected frame, without consuming it (Next returns it again): false when there is
+  // none.
+  bool PeekFirst(std::string& stem, cv::Mat& image, std::string& error, std::string& where) {
+    if (!peeked_) {
+      peek_ok_ = Read(peek_stem_, peek_image_, peek_error_, peek_where_);
+      peeked_ = true;
+    }
+    stem = peek_stem_, image = peek_image_, error = peek_error_, where = peek_where_;
+    return peek_ok_;
+  }
+  int ended_early_at() const { return ended_early_at_; }
+
+ private:
+  bool Read(std::string& stem, cv::Mat& image, std::string& error, std::string& where) {
     error.clear();
     if (!is_video_) {
       if (next_ >= files_.size()) return false;
       const fs::path& p = files_[next_++];
       stem = p.stem().string();
+      where = p.string();
       try {
         image = ReadImageFile(p.string(), cv::IMREAD_COLOR);
       } catch (const InputError& e) {
@@ -106,13 +130,12 @@ class FrameSource {
       char name[32];
       std::snprintf(name, sizeof(name), "frame_%06d", index);
       stem = name;
+      where = options_.input + " frame " + std::to_string(index);
       image = frame;
       return true;
     }
   }
-  int ended_early_at() const { return ended_early_at_; }
 
- private:
   bool Selected(int index) const {
     if (index < options_.start) return false;
     if (options_.end >= 0 && index >= options_.end) return false;
@@ -125,7 +148,25 @@ class FrameSource {
   cv::VideoCapture video_;
   bool is_video_ = false, ordered_ = false;
   int video_index_ = 0, ended_early_at_ = -1;
+  bool peeked_ = false, peek_ok_ = false;
+  std::string peek_stem_, peek_error_, peek_where_;
+  cv::Mat peek_image_;
 };
+
+std::string SizeText(int width, int height) {
+  return std::to_string(width) + "x" + std::to_string(height);
+}
+
+// Why a frame of `image_size` cannot be used with `camera` (calibrated in `camera_path`), with
+// the fix; empty when the sizes agree.
+std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& camera,
+                                   const std::string& camera_path, const std::string& where) {
+  if (image_size.width == camera.width() && image_size.height == camera.height()) return {};
+  return camera_path + " is calibrated for " + SizeText(camera.width(), camera.height()) +
+         ", the frames are " + SizeText(image_size.width, image_size.height) + " (" + where +
+         "): give a calibration for this size, or resize the frames to " +
+         SizeText(camera.width(), camera.height());
+}
 
 // A per-frame file: `spec` itself when it is a file, else <spec>/<stem><suffix> for the first
 // suffix that exists.
@@ -141,7 +182,146 @@ std::string FindByStem(const std::string& spec, const std::string& stem,
     if (fs::exists(p)) return p.string();
     tried += (tried.empty() ? "" : ", ") + p.filename().string();
   }
-  throw InputError(stem, "no " + what + " in " + spec + " (looked for " + tried + ")");
+  throw InputError(spec, "no " + what + " for frame " + stem + " (looked for " + tried + ")");
+}
+
+// The given mask of frame `stem`, checked against the frames' size.
+cv::Mat ReadFrameMask(const RunOptions& o, const std::string& stem, const cv::Size& frame_size) {
+  const std::string path = FindByStem(o.mask, stem, {".mask.png", ".png"}, "mask");
+  cv::Mat mask = ReadImageFile(path, cv::IMREAD_UNCHANGED);
+  if (mask.size() != frame_size) {
+    throw InputError(path, "mask is " + SizeText(mask.cols, mask.rows) + ", the frames " +
+                               SizeText(frame_size.width, frame_size.height) +
+                               ": give masks of the frames' size");
+  }
+  return mask;
+}
+
+// The given relative map of frame `stem`, checked against the frames' size.
+cv::Mat ReadFrameRelative(const RunOptions& o, const std::string& stem,
+                          const cv::Size& frame_size) {
+  const std::string path =
+      FindByStem(o.relative_depth, stem, {".tiff", ".tif", ".npy", ".png"}, "relative depth");
+  cv::Mat relative = ReadRelativeMap(path);
+  if (relative.size() != frame_size) {
+    throw InputError(path, "relative depth map is " + SizeText(relative.cols, relative.rows) +
+                               ", the frame " + SizeText(frame_size.width, frame_size.height) +
+                               ": give maps of the frames' size");
+  }
+  return relative;
+}
+
+// Before any work: the first frame against the calibration, and its mask and relative map (when
+// they exist) against the frame. Throws InputError naming the file, what is wrong and the fix.
+void CheckFirstFrame(FrameSource& source, const RunOptions& o, const Camera& camera) {
+  std::string stem, error, where;
+  cv::Mat image;
+  if (!source.PeekFirst(stem, image, error, where)) {
+    throw InputError(o.input, "no frame selected (check --start / --end / --every)");
+  }
+  if (image.empty()) return;  // unreadable: reported as that frame's error, the run goes on
+  const std::string problem = CalibrationSizeProblem(image.size(), camera, o.camera_path, where);
+  if (!problem.empty()) throw InputError(problem);
+  const auto exists = [&](const std::string& spec, const std::vector<std::string>& suffixes) {
+    if (!fs::is_directory(spec)) return fs::exists(spec);
+    for (const auto& s : suffixes) {
+      if (fs::exists(fs::path(spec) / (stem + s))) return true;
+    }
+    return false;
+  };
+  if (!o.mask.empty() && exists(o.mask, {".mask.png", ".png"})) {
+    ReadFrameMask(o, stem, image.size());
+  }
+  if (!o.relative_depth.empty() && exists(o.relative_depth, {".tiff", ".tif", ".npy", ".png"})) {
+    ReadFrameRelative(o, stem, image.size());
+  }
+}
+
+// What shapes a run's results: compared on --resume, recorded in every record and in
+// summary.json.
+nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) {
+  const auto digest_or_empty = [](const std::string& path) {
+    return path.empty() ? std::string() : FileDigest(path);
+  };
+  nlohmann::json j;
+  j["version"] = EndoscaleVersion();
+  j["camera"] = {{"path", o.camera_path}, {"digest", FileDigest(o.camera_path)}};
+  j["input"] = o.input;
+  // --start / --end may change on --resume (a run goes on further); --every changes what the
+  // scale filter sees.
+  j["every"] = o.every;
+  j["radius_mm"] = o.frame.pose.radius_mm;
+  if (o.mask.empty()) {
+    j["segmenter"] = {{"name", o.segmenter.name},
+                      {"weights", o.segmenter.weights},
+                      {"weights_digest", digest_or_empty(o.segmenter.weights)}};
+  } else {
+    j["mask"] = o.mask;
+  }
+  j["refine_edges"] = o.refine_edges_on_image;
+  if (o.relative_depth.empty()) {
+    j["depth_model"] = {{"weights", weights},
+                        {"digest", FileDigest(weights)},
+                        {"size", SizeText(o.depth.size.width, o.depth.size.height)},
+                        {"fuse_size", SizeText(o.depth.fuse_size.width, o.depth.fuse_size.height)},
+                        {"normalization", static_cast<int>(o.model.normalization)},
+                        {"precision", static_cast<int>(o.model.precision)}};
+  } else {
+    j["relative_depth"] = {
+        {"path", o.relative_depth},
+        {"kind", o.relative_kind == RelativeDepthKind::kDisparity ? "disparity" : "depth"}};
+  }
+  j["scale"] = {{"model", std::string(ToString(o.frame.fit.model))},
+                {"estimator", std::string(ToString(o.frame.fit.estimator))},
+                {"time_constant_frames", o.tracker.time_constant_frames},
+                {"max_log_std", o.frame.max_log_std}};
+  j["max_depth_mm"] = o.max_depth_mm;
+  j["ply"] = o.ply ? nlohmann::json(o.ply_stride) : nlohmann::json(false);
+  return j;
+}
+
+// The first setting in which `before` and `now` differ ("scale.model: \"affine\" then,
+// \"scale\" now"), or an empty string. Settings absent from `before` count as different.
+std::string FirstDifference(const nlohmann::json& before, const nlohmann::json& now,
+                            const std::string& prefix = "") {
+  for (const auto& [key, value] : now.items()) {
+    const std::string name = prefix.empty() ? key : prefix + "." + key;
+    if (!before.contains(key)) return name + ": not recorded then";
+    if (value.is_object() && before[key].is_object()) {
+      const std::string d = FirstDifference(before[key], value, name);
+      if (!d.empty()) return d;
+    } else if (before[key] != value) {
+      return name + ": " + before[key].dump() + " then, " + value.dump() + " now";
+    }
+  }
+  return {};
+}
+
+// --resume: the settings of the frames already done must be these (else their results and the
+// new ones would be mixed). Throws InputError naming the first difference and the fix.
+void CheckResumable(const RunOptions& o, const nlohmann::json& settings) {
+  if (!fs::is_directory(o.output_dir)) return;
+  for (const auto& e : fs::directory_iterator(o.output_dir)) {
+    const std::string name = e.path().filename().string();
+    if (!EndsWith(name, ".json") || name == "summary.json") continue;
+    nlohmann::json record;
+    try {
+      std::ifstream in(e.path());
+      record = nlohmann::json::parse(in);
+    } catch (const std::exception&) {
+      continue;  // unreadable: that frame is done again
+    }
+    const std::string difference = record.contains("settings")
+                                       ? FirstDifference(record["settings"], settings)
+                                       : "settings: not recorded (an older version's run)";
+    if (!difference.empty()) {
+      throw InputError(o.output_dir,
+                       "--resume: its frames were made with other settings (" + difference +
+                           "): resume with the same options, or give --overwrite to redo every "
+                           "frame, or a new --output");
+    }
+    return;  // one record tells: every record of a run has the same settings
+  }
 }
 
 nlohmann::json ScaleJson(const TrackedScale& t, const FrameScale& fs) {
@@ -239,6 +419,7 @@ void RunOptions::Check() const {
   if (every < 1) throw InputError("--every", "must be >= 1");
   if (ply_stride < 1) throw InputError("--ply-stride", "must be >= 1");
   if (!(max_depth_mm > 0)) throw InputError("--max-depth-mm", "must be > 0");
+  if (relative_depth.empty()) depth.Check();  // the network's sizes, before any output
   frame.Check();
   tracker.Check();
 }
@@ -246,20 +427,25 @@ void RunOptions::Check() const {
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   options.Check();
   const Camera camera = LoadCamera(options.camera_path);
+  FrameSource source(options);
+  CheckFirstFrame(source, options, camera);
+  const std::string weights = !options.relative_depth.empty() ? std::string()
+                              : options.weights.empty()       ? ShippedDepthWeights()
+                                                              : options.weights;
+  const nlohmann::json settings = RunSettingsJson(options, weights);
+  // --resume --overwrite: redo every frame.
+  const bool resume = options.resume && !options.overwrite;
+  if (resume) CheckResumable(options, settings);
   PrepareOutputFolder(options.output_dir, "run",
                       {options.input, options.camera_path, options.mask, options.relative_depth},
                       options.overwrite);
-  FrameSource source(options);
   std::unique_ptr<Segmenter> segmenter;
   if (options.mask.empty()) segmenter = MakeSegmenter(options.segmenter);
   // A predicted mask's boundary is biased where the tool's shading meets the tissue (a pixel or
   // so on the darker side): its edges are then refined on the image.
   const bool refine_edges = options.refine_edges_on_image || segmenter != nullptr;
   std::unique_ptr<RelativeDepthModel> model;
-  if (options.relative_depth.empty()) {
-    model = LoadRelativeDepthModel(
-        options.weights.empty() ? ShippedDepthWeights() : options.weights, options.model);
-  }
+  if (options.relative_depth.empty()) model = LoadRelativeDepthModel(weights, options.model);
   ScaleTrackerOptions tracker_options = options.tracker;
   if (!source.ordered()) tracker_options.time_constant_frames = 0;  // one image: its own scale
   ScaleTracker tracker(tracker_options);
@@ -269,12 +455,12 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   int processed = 0;
   ProgressBar progress(log, options.verbosity == Verbosity::kNormal && isatty(STDERR_FILENO),
                        source.size_hint());
-  std::string stem, read_error;
+  std::string stem, read_error, where;
   cv::Mat image, ray_grid;
-  while (source.Next(stem, image, read_error)) {
+  while (source.Next(stem, image, read_error, where)) {
     const fs::path base = fs::path(options.output_dir) / stem;
     const std::string json_path = base.string() + ".json";
-    if (options.resume && fs::exists(json_path)) {
+    if (resume && fs::exists(json_path)) {
       try {
         std::ifstream in(json_path);
         const nlohmann::json record = nlohmann::json::parse(in);
@@ -295,13 +481,10 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     const auto frame_start = Clock::now();
     std::map<std::string, double> ms;
     try {
-      if (image.empty()) throw InputError(stem, read_error);
-      if (image.cols != camera.width() || image.rows != camera.height()) {
-        throw InputError(stem, "frame is " + std::to_string(image.cols) + "x" +
-                                   std::to_string(image.rows) + ", the calibration " +
-                                   std::to_string(camera.width()) + "x" +
-                                   std::to_string(camera.height()));
-      }
+      if (image.empty()) throw InputError(read_error);
+      const std::string size_problem =
+          CalibrationSizeProblem(image.size(), camera, options.camera_path, where);
+      if (!size_problem.empty()) throw InputError(size_problem);
       auto t = Clock::now();
       cv::Mat mask;
       if (segmenter) {
@@ -310,8 +493,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         mask = segmenter->Segment(image).labels;
         ms["segmentation"] = MsSince(t);
       } else {
-        const std::string mask_path = FindByStem(options.mask, stem, {".mask.png", ".png"}, "mask");
-        mask = ReadImageFile(mask_path, cv::IMREAD_UNCHANGED);
+        mask = ReadFrameMask(options, stem, image.size());
         ms["read"] = MsSince(t);
       }
 
@@ -325,15 +507,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         relative = e.values;
         ms["fusion"] = e.fusion_ms;
       } else {
-        const std::string path = FindByStem(options.relative_depth, stem,
-                                            {".tiff", ".tif", ".npy", ".png"}, "relative depth");
-        relative = ReadRelativeMap(path);
+        relative = ReadFrameRelative(options, stem, image.size());
         is_disparity = options.relative_kind == RelativeDepthKind::kDisparity;
-        if (relative.size() != image.size()) {
-          throw InputError(path, "relative depth map is " + std::to_string(relative.cols) + "x" +
-                                     std::to_string(relative.rows) + ", the frame " +
-                                     std::to_string(image.cols) + "x" + std::to_string(image.rows));
-        }
       }
       ms["relative_depth"] = MsSince(t);
 
@@ -383,6 +558,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       record["scale"] = ScaleJson(tracked, frame_scale);
       record["depth_unit"] = tracked.source == ScaleSource::kNone ? "relative" : "mm";
       record["filter_state"] = StateJson(tracker.state());
+      record["settings"] = settings;
       WriteFileAtomic(json_path, record.dump(2) + "\n");  // last: marks the frame complete
       row = RowFromRecord(record);
       for (const auto& [k, v] : ms) stage_totals[k] += v;
@@ -395,7 +571,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       row.status = "error";
       row.reason = e.what();
       row.total_ms = MsSince(frame_start);
-      if (options.verbosity != Verbosity::kQuiet) log << "\n" << stem << ": " << e.what() << "\n";
+      log << "\n" << stem << ": " << e.what() << "\n";  // errors, even with --quiet
     }
     summary.rows.push_back(row);
     progress.Tick(static_cast<int>(summary.rows.size()));
@@ -447,6 +623,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   }
   const nlohmann::json summary_json = {{"input", options.input},
                                        {"camera", options.camera_path},
+                                       {"settings", settings},
                                        {"frames", frames},
                                        {"frames_with_scale", summary.frames_with_scale},
                                        {"frames_carried", summary.frames_carried},

@@ -286,6 +286,91 @@ TEST(RunPipeline, VideoFramesAreSelectedAndAnEarlyEndIsReported) {
   EXPECT_NE(log.str().find("ended after 4 frames, before --end 9"), std::string::npos) << log.str();
 }
 
+// The settings are recorded, and --resume refuses a folder made with other ones, naming the
+// first difference; --resume --overwrite redoes every frame with the new ones.
+TEST(RunPipeline, ResumeWithChangedSettingsIsRefusedNamingTheDifference) {
+  const Sequence seq = MakeSequence("run_resume_settings", 3);
+  std::ostringstream log;
+  RunOptions first = Options(seq, "out");
+  first.end = 2;
+  RunPipeline(first, log);
+  const nlohmann::json settings = Record(seq.dir / "out" / "0000.json")["settings"];
+  EXPECT_EQ(settings["radius_mm"], 4.5);
+  EXPECT_EQ(settings["camera"]["digest"].get<std::string>().rfind("fnv1a64:", 0), 0u);
+  EXPECT_FALSE(settings["version"].get<std::string>().empty());
+  RunOptions changed = Options(seq, "out");
+  changed.resume = true;
+  changed.frame.pose.radius_mm = 4.0;
+  try {
+    RunPipeline(changed, log);
+    ADD_FAILURE() << "resumed with another radius";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("radius_mm: 4.5 then, 4.0 now"), std::string::npos)
+        << e.what();
+  }
+  changed.overwrite = true;
+  const RunSummary redone = RunPipeline(changed, log);
+  for (const auto& r : redone.rows) EXPECT_FALSE(r.resumed) << r.frame;
+  EXPECT_EQ(Record(seq.dir / "out" / "0000.json")["settings"]["radius_mm"], 4.0);
+  // The same settings resume.
+  RunOptions same = Options(seq, "out");
+  same.frame.pose.radius_mm = 4.0;
+  same.resume = true;
+  int resumed = 0;
+  for (const auto& r : RunPipeline(same, log).rows) resumed += r.resumed;
+  EXPECT_EQ(resumed, 3);
+}
+
+// Problems of the whole run are found before any output: a calibration of another size (with
+// the fix), a first mask of the wrong size (named), a network size that is not a multiple of 32.
+TEST(RunPipeline, SizeProblemsAreFoundBeforeAnyOutput) {
+  const Sequence seq = MakeSequence("run_up_front", 2);
+  std::ostringstream log;
+  const auto message_of = [&](const RunOptions& o) {
+    try {
+      RunPipeline(o, log);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  RunOptions o = Options(seq, "out_calibration");
+  const Camera half = LoadCamera(o.camera_path).Resized(320, 256);
+  SaveCamera(half, (seq.dir / "half.yaml").string());
+  o.camera_path = (seq.dir / "half.yaml").string();
+  std::string m = message_of(o);
+  EXPECT_NE(m.find("half.yaml is calibrated for 320x256, the frames are 640x512"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("give a calibration for this size, or resize"), std::string::npos) << m;
+  EXPECT_FALSE(fs::exists(seq.dir / "out_calibration"));
+
+  cv::imwrite((seq.dir / "masks" / "0000.png").string(), cv::Mat::zeros(10, 10, CV_8U));
+  o = Options(seq, "out_mask");
+  m = message_of(o);
+  EXPECT_NE(m.find("0000.png: mask is 10x10, the frames 640x512"), std::string::npos) << m;
+  EXPECT_FALSE(fs::exists(seq.dir / "out_mask"));
+
+  o = Options(seq, "out_size");
+  o.relative_depth.clear();
+  o.depth.size = cv::Size(300, 200);
+  m = message_of(o);
+  EXPECT_NE(m.find("--size"), std::string::npos) << m;
+  EXPECT_FALSE(fs::exists(seq.dir / "out_size"));
+}
+
+// --quiet keeps the errors: a frame that fails is still reported.
+TEST(RunPipeline, QuietStillReportsErrors) {
+  const Sequence seq = MakeSequence("run_quiet", 2);
+  std::ofstream(seq.dir / "frames" / "0001.png") << "not a png";
+  RunOptions o = Options(seq, "out");
+  o.verbosity = Verbosity::kQuiet;
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  EXPECT_EQ(s.frames_failed, 1);
+  EXPECT_NE(log.str().find("0001.png"), std::string::npos) << log.str();
+}
+
 TEST(RunPipeline, RunLevelProblemsAreInputErrors) {
   const Sequence seq = MakeSequence("run_errors", 1);
   std::ostringstream log;

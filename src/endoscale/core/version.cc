@@ -1,0 +1,7 @@
+#include "endoscale/core/version.h"
+
+namespace endoscale {
+
+std::string EndoscaleVersion() { return ENDOSCALE_VERSION; }
+
+}  // namespace endoscale
