@@ -118,45 +118,49 @@ int RunDepth(const DepthArgs& a) {
 }  // namespace
 
 Command DepthCommand() {
-  return {"depth", "relative depth (disparity or depth) of images with a Monodepth2-type network",
-          [](CLI::App& sub) -> std::function<int()> {
-            auto a = std::make_shared<DepthArgs>();
-            sub.add_option("--input", a->input, "an image or a folder of images")->required();
-            sub.add_option("--weights", a->weights,
-                           "Monodepth2 folder (encoder.pth + depth.pth), TorchScript .pt or .onnx")
-                ->required();
-            sub.add_option("--output", a->output, "OUT.npy / OUT.tiff, or a folder for a folder")
-                ->required();
-            sub.add_option("--size", a->size,
-                           "network input WxH, multiples of 32 (default: the encoder's training "
-                           "size, else 320x256)");
-            sub.add_option("--fuse-size", a->fuse_size,
-                           "second, high-resolution pass WxH fused by the guided filter "
-                           "(the paper: 480x384)");
-            sub.add_option("--normalize", a->normalize, "input normalisation")
-                ->check(CLI::IsMember({"monodepth2", "none"}));
-            sub.add_option("--output-kind", a->output_kind, "what to write")
-                ->check(CLI::IsMember({"disparity", "depth"}));
-            sub.add_option("--model-output", a->model_output,
-                           "what a TorchScript / ONNX model outputs")
-                ->check(CLI::IsMember({"disparity", "depth"}));
-            sub.add_flag("--overwrite", a->overwrite,
-                         "write into a non-empty output folder that depth did not write");
-            sub.add_option("--format", a->format, "file type in an output folder")
-                ->check(CLI::IsMember({"npy", "tiff"}));
-            sub.add_option("--min-depth", a->min_depth, "disparity-to-depth range (Monodepth2)");
-            sub.add_option("--max-depth", a->max_depth, "(AF-SfMLearner uses 150)");
-            sub.add_option("--threads", a->threads, "intra-op threads, 0 = all cores");
-            sub.add_option("--precision", a->precision, "fp32, or bf16 (fast with AVX512-BF16)")
-                ->check(CLI::IsMember({"fp32", "bf16"}));
-            sub.add_option("--device", a->device, "cpu, cuda, cuda:N");
-            sub.add_option("--fusion-radius", a->fusion_radius, "guided filter radius (px)");
-            sub.add_option("--fusion-eps", a->fusion_eps, "guided filter eps (relative)");
-            sub.add_option("--fusion-guide", a->fusion_guide,
-                           "low: the low-res pass guides (the paper); high: the opposite")
-                ->check(CLI::IsMember({"low", "high"}));
-            return [a] { return RunDepth(*a); };
-          }};
+  return {
+      "depth", "relative depth (disparity or depth) of images with a Monodepth2-type network",
+      [](CLI::App& sub) -> std::function<int()> {
+        auto a = std::make_shared<DepthArgs>();
+        sub.add_option("--input", a->input, "an image or a folder of images")->required();
+        sub.add_option("--weights", a->weights,
+                       "Monodepth2 folder (encoder.pth + depth.pth), TorchScript .pt or .onnx")
+            ->required();
+        sub.add_option("--output", a->output, "OUT.npy / OUT.tiff, or a folder for a folder")
+            ->required();
+        sub.add_option("--size", a->size,
+                       "network input WxH, multiples of 32 (default: the encoder's training "
+                       "size, else 320x256)");
+        sub.add_option("--fuse-size", a->fuse_size,
+                       "second, high-resolution pass WxH fused by the guided filter "
+                       "(the paper: 480x384)");
+        sub.add_option("--normalize", a->normalize, "input normalisation")
+            ->check(CLI::IsMember({"monodepth2", "none"}))
+            ->capture_default_str();
+        sub.add_option("--output-kind", a->output_kind, "what to write")
+            ->check(CLI::IsMember({"disparity", "depth"}))
+            ->capture_default_str();
+        sub.add_option("--model-output", a->model_output, "what a TorchScript / ONNX model outputs")
+            ->check(CLI::IsMember({"disparity", "depth"}));
+        sub.add_flag("--overwrite", a->overwrite,
+                     "write into a non-empty output folder that depth did not write");
+        sub.add_option("--format", a->format, "file type in an output folder")
+            ->check(CLI::IsMember({"npy", "tiff"}));
+        sub.add_option("--min-depth", a->min_depth, "disparity-to-depth range (Monodepth2's units)")
+            ->capture_default_str();
+        sub.add_option("--max-depth", a->max_depth, "(AF-SfMLearner uses 150)")
+            ->capture_default_str();
+        sub.add_option("--threads", a->threads, "intra-op threads, 0 = all cores");
+        sub.add_option("--precision", a->precision, "fp32, or bf16 (fast with AVX512-BF16)")
+            ->check(CLI::IsMember({"fp32", "bf16"}));
+        sub.add_option("--device", a->device, "cpu, cuda, cuda:N");
+        sub.add_option("--fusion-radius", a->fusion_radius, "guided filter radius (px)");
+        sub.add_option("--fusion-eps", a->fusion_eps, "guided filter eps (relative)");
+        sub.add_option("--fusion-guide", a->fusion_guide,
+                       "low: the low-res pass guides (the paper); high: the opposite")
+            ->check(CLI::IsMember({"low", "high"}));
+        return [a] { return RunDepth(*a); };
+      }};
 }
 
 }  // namespace endoscale::app

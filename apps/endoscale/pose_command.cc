@@ -11,9 +11,9 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
-#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/pose/instrument_pose.h"
 #include "endoscale/pose/pose_record.h"
+#include "endoscale/segmentation/segmenter.h"
 
 namespace endoscale::app {
 

@@ -36,6 +36,15 @@ int RunRun(RunArgs& a) {
     for (const auto& [stage, ms] : s.mean_stage_ms) {
       std::cerr << "  " << stage << ": " << ms << " ms/frame\n";
     }
+    if (!s.skipped_files.empty()) {
+      std::cerr << "  not frames, skipped:";
+      const char* separator = " ";
+      for (const auto& [reason, count] : s.skipped_files) {
+        std::cerr << separator << count << " " << reason;
+        separator = ", ";
+      }
+      std::cerr << "\n";
+    }
   }
   return s.frames_failed > 0 ? 1 : 0;
 }
@@ -44,7 +53,9 @@ int RunRun(RunArgs& a) {
 
 Command RunCommand() {
   return {
-      "run", "metric depth (mm) for an image, a folder of images or a video",
+      "run",
+      "metric depth (mm) for an image, a folder of images or a video (outputs: docs/DESIGN.md, "
+      "File formats)",
       [](CLI::App& sub) -> std::function<int()> {
         auto a = std::make_shared<RunArgs>();
         RunOptions& o = a->options;
@@ -52,7 +63,8 @@ Command RunCommand() {
         sub.add_option("--camera", o.camera_path, "calibration (OpenCV YAML/JSON, ROS)")
             ->required();
         sub.add_option("--output", o.output_dir, "output folder")->required();
-        sub.add_option("--radius-mm", o.frame.pose.radius_mm, "instrument shaft radius");
+        sub.add_option("--radius-mm", o.frame.pose.radius_mm, "instrument shaft radius, mm (> 0)")
+            ->capture_default_str();
         sub.add_option("--mask", o.mask,
                        "instrument masks: FILE, or DIR with <stem>.png / "
                        "<stem>.mask.png (else each frame is segmented)");
@@ -60,21 +72,27 @@ Command RunCommand() {
                        "relative maps from any network: FILE or DIR with <stem>.tiff / .npy "
                        "/ 16-bit .png");
         sub.add_option("--relative-kind", a->relative_kind, "what those maps hold")
-            ->check(CLI::IsMember({"disparity", "depth"}));
+            ->check(CLI::IsMember({"disparity", "depth"}))
+            ->capture_default_str();
         sub.add_option("--weights", o.weights,
                        "built-in network (as `depth --weights`), when no --relative-depth");
         sub.add_option("--segmenter", o.segmenter.name,
                        "without --mask: color (default), unet11 or lite")
             ->check(CLI::IsMember({"color", "unet11", "lite"}));
         sub.add_option("--seg-weights", o.segmenter.weights, "unet11 checkpoint / lite weights");
-        sub.add_option("--size", a->size, "network input WxH (default 320x256)");
-        sub.add_option("--fuse-size", a->fuse_size, "high-resolution pass WxH (fusion)");
+        sub.add_option("--size", a->size, "network input WxH, multiples of 32 (default 320x256)");
+        sub.add_option("--fuse-size", a->fuse_size,
+                       "high-resolution pass WxH fused in (default none; the paper: 480x384, "
+                       "which biases the shipped model's tool pixels: docs/results.md)");
         sub.add_option("--normalize", a->normalize, "network input normalisation")
-            ->check(CLI::IsMember({"monodepth2", "none"}));
+            ->check(CLI::IsMember({"monodepth2", "none"}))
+            ->capture_default_str();
         sub.add_option("--precision", a->precision, "fp32 or bf16")
-            ->check(CLI::IsMember({"fp32", "bf16"}));
-        sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores");
-        sub.add_option("--device", o.model.device, "cpu, cuda, cuda:N");
+            ->check(CLI::IsMember({"fp32", "bf16"}))
+            ->capture_default_str();
+        sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores")
+            ->capture_default_str();
+        sub.add_option("--device", o.model.device, "cpu, cuda, cuda:N")->capture_default_str();
         sub.add_option("--scale-model", a->scale_model,
                        "scale: D = eta f(z), for scale-consistent networks (Monodepth2 and its "
                        "kind, the shipped model); affine: D = eta f(z) + gamma, for "
@@ -89,12 +107,15 @@ Command RunCommand() {
             ->capture_default_str();
         sub.add_flag("--refine-edges", o.refine_edges_on_image,
                      "refine the shaft edges on the image gradient (always, for segmented masks)");
-        sub.add_option("--start", o.start, "first frame index");
-        sub.add_option("--end", o.end, "stop before this frame index");
-        sub.add_option("--every", o.every, "every n-th frame");
-        sub.add_flag("--ply", o.ply, "write <stem>.ply point clouds");
-        sub.add_option("--ply-stride", o.ply_stride, "every n-th pixel in the point cloud");
-        sub.add_option("--max-depth-mm", o.max_depth_mm, "depths beyond are unknown (0)");
+        sub.add_option("--start", o.start, "first frame index (>= 0)")->capture_default_str();
+        sub.add_option("--end", o.end, "stop before this frame index (-1: the end)")
+            ->capture_default_str();
+        sub.add_option("--every", o.every, "every n-th frame (>= 1)")->capture_default_str();
+        sub.add_flag("--ply", o.ply, "write <stem>.ply point clouds (mm, camera frame)");
+        sub.add_option("--ply-stride", o.ply_stride, "every n-th pixel in the point cloud (>= 1)")
+            ->capture_default_str();
+        sub.add_option("--max-depth-mm", o.max_depth_mm, "depths beyond are unknown (0), mm")
+            ->capture_default_str();
         sub.add_flag("--resume", o.resume, "skip frames whose outputs are complete");
         sub.add_flag("--overwrite", o.overwrite,
                      "write into a non-empty folder that run did not write (never into an "

@@ -44,27 +44,27 @@ int RunSegment(SegmentArgs& a) {
 }  // namespace
 
 Command SegmentCommand() {
-  return {"segment", "instrument label mask of an image (colour classifier or UNet11)",
-          [](CLI::App& sub) -> std::function<int()> {
-            auto a = std::make_shared<SegmentArgs>();
-            sub.add_option("--input", a->input, "the image")->required();
-            sub.add_option(
-                   "--output", a->output,
-                   "the mask PNG (labels of docs/DESIGN.md: 0 tissue, 1 shaft, 2 wrist, 3 jaws)")
-                ->required();
-            sub.add_option("--segmenter", a->segmenter.name, "color (default), unet11 or lite")
-                ->check(CLI::IsMember({"color", "unet11", "lite"}));
-            sub.add_option(
-                "--weights", a->segmenter.weights,
-                "unet11: TernausNet checkpoint; lite: weights (default: the shipped model)");
-            sub.add_option("--head", a->head, "unet11 head")
-                ->check(CLI::IsMember({"binary", "parts", "instruments"}));
-            sub.add_option("--scores", a->scores,
-                           "unet11: raw output as .npy (classes, H, W) at the network's input");
-            sub.add_option("--threads", a->segmenter.threads, "threads, 0 = all cores");
-            sub.add_option("--device", a->segmenter.device, "cpu, cuda, cuda:N");
-            return [a] { return RunSegment(*a); };
-          }};
+  return {
+      "segment", "instrument label mask of an image (colour classifier, UNet11 or the lite U-Net)",
+      [](CLI::App& sub) -> std::function<int()> {
+        auto a = std::make_shared<SegmentArgs>();
+        sub.add_option("--input", a->input, "the image")->required();
+        sub.add_option(
+               "--output", a->output,
+               "the mask PNG (labels of docs/DESIGN.md: 0 tissue, 1 shaft, 2 wrist, 3 jaws)")
+            ->required();
+        sub.add_option("--segmenter", a->segmenter.name, "color (default), unet11 or lite")
+            ->check(CLI::IsMember({"color", "unet11", "lite"}));
+        sub.add_option("--weights", a->segmenter.weights,
+                       "unet11: TernausNet checkpoint; lite: weights (default: the shipped model)");
+        sub.add_option("--head", a->head, "unet11 head")
+            ->check(CLI::IsMember({"binary", "parts", "instruments"}));
+        sub.add_option("--scores", a->scores,
+                       "unet11: raw output as .npy (classes, H, W) at the network's input");
+        sub.add_option("--threads", a->segmenter.threads, "threads, 0 = all cores");
+        sub.add_option("--device", a->segmenter.device, "cpu, cuda, cuda:N");
+        return [a] { return RunSegment(*a); };
+      }};
 }
 
 }  // namespace endoscale::app

@@ -41,15 +41,12 @@ class FrameSource {
     if (fs::is_directory(o.input)) {
       std::vector<fs::path> files;
       for (const auto& e : fs::directory_iterator(o.input)) {
-        const std::string name = e.path().filename().string();
-        // Masks, our own outputs and synth's ground truth kept beside the frames are not frames.
-        if (!e.is_regular_file() || !HasImageExtension(e.path().string()) ||
-            EndsWith(name, ".mask.png") || EndsWith(name, ".depth.png") ||
-            EndsWith(name, ".overlay.png") || EndsWith(name, ".depth.tiff") ||
-            EndsWith(name, ".instances.png") || EndsWith(name, ".relative.tiff")) {
-          continue;
+        const std::string reason = SkipReason(e);
+        if (reason.empty()) {
+          files.push_back(e.path());
+        } else {
+          ++skipped_[reason];
         }
-        files.push_back(e.path());
       }
       std::sort(files.begin(), files.end());
       if (files.empty()) throw InputError(o.input, "folder holds no image");
@@ -99,8 +96,24 @@ class FrameSource {
     return peek_ok_;
   }
   int ended_early_at() const { return ended_early_at_; }
+  // What a folder held besides frames, counted by reason.
+  const std::map<std::string, int>& skipped() const { return skipped_; }
 
  private:
+  // Why a folder entry is not a frame, or an empty string when it is one. Masks, our own
+  // outputs and synth's ground truth are kept beside the frames.
+  static std::string SkipReason(const fs::directory_entry& e) {
+    const std::string name = e.path().filename().string();
+    if (e.is_directory()) return "folders (not searched)";
+    if (!e.is_regular_file()) return "not regular files";
+    if (EndsWith(name, ".mask.png")) return "masks (.mask.png)";
+    if (EndsWith(name, ".instances.png")) return "instance maps (.instances.png)";
+    if (EndsWith(name, ".depth.tiff") || EndsWith(name, ".relative.tiff")) return "depth maps";
+    if (EndsWith(name, ".depth.png") || EndsWith(name, ".overlay.png")) return "run's images";
+    if (!HasImageExtension(name)) return "not images";
+    return {};
+  }
+
   bool Read(std::string& stem, cv::Mat& image, std::string& error, std::string& where) {
     error.clear();
     if (!is_video_) {
@@ -151,6 +164,7 @@ class FrameSource {
   bool peeked_ = false, peek_ok_ = false;
   std::string peek_stem_, peek_error_, peek_where_;
   cv::Mat peek_image_;
+  std::map<std::string, int> skipped_;
 };
 
 std::string SizeText(int width, int height) {
@@ -594,6 +608,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     }
   }
   for (const auto& [k, v] : stage_totals) summary.mean_stage_ms[k] = processed ? v / processed : 0;
+  summary.skipped_files = source.skipped();
 
   nlohmann::json frames = nlohmann::json::array();
   std::ostringstream csv;
@@ -629,6 +644,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
                                        {"frames_carried", summary.frames_carried},
                                        {"frames_without_scale", summary.frames_without_scale},
                                        {"frames_failed", summary.frames_failed},
+                                       {"skipped_files", summary.skipped_files},
                                        {"mean_stage_ms", summary.mean_stage_ms}};
   WriteFileAtomic((fs::path(options.output_dir) / "summary.json").string(),
                   summary_json.dump(2) + "\n");

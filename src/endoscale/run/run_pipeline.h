@@ -14,8 +14,8 @@
 
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
-#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/run/metric_depth.h"
+#include "endoscale/segmentation/segmenter.h"
 
 namespace endoscale {
 
@@ -70,6 +70,7 @@ struct RunSummary {
   std::vector<RunFrameRow> rows;
   int frames_with_scale = 0, frames_carried = 0, frames_without_scale = 0, frames_failed = 0;
   std::map<std::string, double> mean_stage_ms;  // over the frames processed in this run
+  std::map<std::string, int> skipped_files;     // an input folder's non-frames, by reason
 };
 
 // Runs the pipeline; progress and per-frame problems go to `log`. A frame that fails (an

@@ -359,6 +359,21 @@ TEST(RunPipeline, SizeProblemsAreFoundBeforeAnyOutput) {
   EXPECT_FALSE(fs::exists(seq.dir / "out_size"));
 }
 
+// What an input folder holds besides frames is counted by reason.
+TEST(RunPipeline, SkippedFilesAreCountedByReason) {
+  const Sequence seq = MakeSequence("run_skipped", 1);
+  std::ofstream(seq.dir / "frames" / "notes.txt") << "x";
+  fs::create_directories(seq.dir / "frames" / "more");
+  cv::imwrite((seq.dir / "frames" / "0000.mask.png").string(), cv::Mat::zeros(8, 8, CV_8U));
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(Options(seq, "out"), log);
+  EXPECT_EQ(s.rows.size(), 1u);
+  const std::map<std::string, int> expected = {
+      {"folders (not searched)", 1}, {"masks (.mask.png)", 1}, {"not images", 1}};
+  EXPECT_EQ(s.skipped_files, expected);
+  EXPECT_EQ(Record(seq.dir / "out" / "summary.json")["skipped_files"]["not images"], 1);
+}
+
 // --quiet keeps the errors: a frame that fails is still reported.
 TEST(RunPipeline, QuietStillReportsErrors) {
   const Sequence seq = MakeSequence("run_quiet", 2);
