@@ -14,7 +14,7 @@ struct RunArgs {
   std::string relative_kind = "disparity";
   std::string size, fuse_size, normalize = "monodepth2", precision = "fp32", head = "parts";
   std::string scale_model = "scale";
-  bool verbose = false, quiet = false;
+  bool verbose = false, quiet = false, no_field_stop = false;
 };
 
 int RunRun(RunArgs& a) {
@@ -27,6 +27,7 @@ int RunRun(RunArgs& a) {
   o.model.normalization = ParseInputNormalization(a.normalize, "--normalize");
   o.model.precision = ParseInferencePrecision(a.precision, "--precision");
   o.verbosity = a.quiet ? Verbosity::kQuiet : a.verbose ? Verbosity::kVerbose : Verbosity::kNormal;
+  o.field_stop.enabled = !a.no_field_stop;
   const RunSummary s = RunPipeline(o, std::cerr);
   if (!a.quiet) {
     std::cerr << s.rows.size() << " frame(s): " << s.frames_with_scale << " with their own scale, "
@@ -36,6 +37,7 @@ int RunRun(RunArgs& a) {
     for (const auto& [stage, ms] : s.mean_stage_ms) {
       std::cerr << "  " << stage << ": " << ms << " ms/frame\n";
     }
+    std::cerr << "  field stop: " << s.field_stop << "\n";
     if (!s.skipped_files.empty()) {
       std::cerr << "  not frames, skipped:";
       const char* separator = " ";
@@ -105,6 +107,9 @@ Command RunCommand() {
                        "networks whose scale is not consistent over frames)")
             ->check(CLI::NonNegativeNumber)
             ->capture_default_str();
+        sub.add_flag("--no-field-stop", a->no_field_stop,
+                     "do not look for the lens's field stop (else pixels outside it, found on "
+                     "the first frame, get no depth)");
         sub.add_flag("--refine-edges", o.refine_edges_on_image,
                      "refine the shaft edges on the image gradient (always, for segmented masks)");
         sub.add_option("--start", o.start, "first frame index (>= 0)")->capture_default_str();

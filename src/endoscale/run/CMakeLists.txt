@@ -10,4 +10,4 @@ endoscale_test(NAME run_metric_depth_test SRCS metric_depth_test.cc
                DEPS endoscale::run endoscale::synth endoscale::metrics)
 endoscale_test(NAME run_pipeline_test SRCS run_pipeline_test.cc
                DEPS endoscale::run endoscale::synth endoscale::metrics opencv_imgcodecs
-                    opencv_videoio)
+                    opencv_imgproc opencv_videoio)

@@ -227,13 +227,19 @@ cv::Mat ReadFrameRelative(const RunOptions& o, const std::string& stem,
 
 // Before any work: the first frame against the calibration, and its mask and relative map (when
 // they exist) against the frame. Throws InputError naming the file, what is wrong and the fix.
-void CheckFirstFrame(FrameSource& source, const RunOptions& o, const Camera& camera) {
+// Returns the field stop found on it (every pixel inside when the frame cannot be read).
+FieldStop CheckFirstFrame(FrameSource& source, const RunOptions& o, const Camera& camera) {
   std::string stem, error, where;
   cv::Mat image;
   if (!source.PeekFirst(stem, image, error, where)) {
     throw InputError(o.input, "no frame selected (check --start / --end / --every)");
   }
-  if (image.empty()) return;  // unreadable: reported as that frame's error, the run goes on
+  if (image.empty()) {  // unreadable: reported as that frame's error, the run goes on
+    FieldStop none;
+    none.inside = cv::Mat(camera.height(), camera.width(), CV_8U, cv::Scalar(255));
+    none.note = "not looked for: the first frame cannot be read";
+    return none;
+  }
   const std::string problem = CalibrationSizeProblem(image.size(), camera, o.camera_path, where);
   if (!problem.empty()) throw InputError(problem);
   const auto exists = [&](const std::string& spec, const std::vector<std::string>& suffixes) {
@@ -249,6 +255,7 @@ void CheckFirstFrame(FrameSource& source, const RunOptions& o, const Camera& cam
   if (!o.relative_depth.empty() && exists(o.relative_depth, {".tiff", ".tif", ".npy", ".png"})) {
     ReadFrameRelative(o, stem, image.size());
   }
+  return DetectFieldStop(image, o.field_stop);
 }
 
 // What shapes a run's results: compared on --resume, recorded in every record and in
@@ -273,6 +280,7 @@ nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) 
     j["mask"] = o.mask;
   }
   j["refine_edges"] = o.refine_edges_on_image;
+  j["field_stop"] = o.field_stop.enabled;
   if (o.relative_depth.empty()) {
     j["depth_model"] = {{"weights", weights},
                         {"digest", FileDigest(weights)},
@@ -423,6 +431,7 @@ void RunOptions::Check() const {
   if (camera_path.empty()) throw InputError("--camera", "is required (the calibration file)");
   if (output_dir.empty()) throw InputError("--output", "is required");
   if (mask.empty()) segmenter.Check();
+  field_stop.Check();
   if (relative_depth.empty() && weights.empty() && ShippedDepthWeights().empty()) {
     throw InputError("--relative-depth",
                      "or --weights is required: the shipped depth model (models/monodepth2_synth) "
@@ -442,7 +451,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   options.Check();
   const Camera camera = LoadCamera(options.camera_path);
   FrameSource source(options);
-  CheckFirstFrame(source, options, camera);
+  const FieldStop field_stop = CheckFirstFrame(source, options, camera);
+  const cv::Mat outside_field_stop = field_stop.inside == 0;
   const std::string weights = !options.relative_depth.empty() ? std::string()
                               : options.weights.empty()       ? ShippedDepthWeights()
                                                               : options.weights;
@@ -536,7 +546,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       t = Clock::now();
       std::string caption;
       if (tracked.source != ScaleSource::kNone) {
-        const cv::Mat depth = ApplyScale(relative, tracked.fit, options.max_depth_mm);
+        cv::Mat depth = ApplyScale(relative, tracked.fit, options.max_depth_mm);
+        depth.setTo(0, outside_field_stop);  // nothing is seen there
         WriteImageAtomic(base.string() + ".depth.tiff", depth);
         WriteImageAtomic(base.string() + ".depth.png", ColorizeDepth(depth));
         if (options.ply) {
@@ -552,7 +563,9 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         caption = c.str();
       } else {
         // No scale at all: the map is written as what it is, relative.
-        WriteImageAtomic(base.string() + ".relative.tiff", relative);
+        cv::Mat seen = relative.clone();
+        seen.setTo(0, outside_field_stop);
+        WriteImageAtomic(base.string() + ".relative.tiff", seen);
         caption = stem + "  no scale: depth is relative only";
       }
       WriteImageAtomic(base.string() + ".overlay.png",
@@ -609,6 +622,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   }
   for (const auto& [k, v] : stage_totals) summary.mean_stage_ms[k] = processed ? v / processed : 0;
   summary.skipped_files = source.skipped();
+  summary.field_stop = field_stop.note;
 
   nlohmann::json frames = nlohmann::json::array();
   std::ostringstream csv;
@@ -645,6 +659,10 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
                                        {"frames_without_scale", summary.frames_without_scale},
                                        {"frames_failed", summary.frames_failed},
                                        {"skipped_files", summary.skipped_files},
+                                       {"field_stop",
+                                        {{"found", field_stop.found},
+                                         {"outside_fraction", field_stop.outside_fraction},
+                                         {"note", field_stop.note}}},
                                        {"mean_stage_ms", summary.mean_stage_ms}};
   WriteFileAtomic((fs::path(options.output_dir) / "summary.json").string(),
                   summary_json.dump(2) + "\n");

@@ -14,6 +14,7 @@
 
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
+#include "endoscale/perception/field_stop.h"
 #include "endoscale/run/metric_depth.h"
 #include "endoscale/segmentation/segmenter.h"
 
@@ -37,6 +38,8 @@ struct RunOptions {
   FrameScaleOptions frame;
   ScaleTrackerOptions tracker;
   bool refine_edges_on_image = false;  // always on when the masks come from the segmenter
+  // The lens's field stop, detected once on the first frame: pixels outside it get no depth.
+  FieldStopOptions field_stop;
   int start = 0, end = -1, every = 1;  // frame selection: indices [start, end), every n-th
   bool ply = false;
   int ply_stride = 2;
@@ -71,6 +74,7 @@ struct RunSummary {
   int frames_with_scale = 0, frames_carried = 0, frames_without_scale = 0, frames_failed = 0;
   std::map<std::string, double> mean_stage_ms;  // over the frames processed in this run
   std::map<std::string, int> skipped_files;     // an input folder's non-frames, by reason
+  std::string field_stop;                       // what DetectFieldStop found on the first frame
 };
 
 // Runs the pipeline; progress and per-frame problems go to `log`. A frame that fails (an

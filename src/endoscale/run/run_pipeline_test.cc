@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <sstream>
 
@@ -372,6 +373,34 @@ TEST(RunPipeline, SkippedFilesAreCountedByReason) {
       {"folders (not searched)", 1}, {"masks (.mask.png)", 1}, {"not images", 1}};
   EXPECT_EQ(s.skipped_files, expected);
   EXPECT_EQ(Record(seq.dir / "out" / "summary.json")["skipped_files"]["not images"], 1);
+}
+
+// Frames seen through a lens's field stop: the pixels outside it get no depth (0), and the
+// summary says what was found; without the field stop they have depth.
+TEST(RunPipeline, PixelsOutsideTheFieldStopGetNoDepth) {
+  const Sequence seq = MakeSequence("run_field_stop", 2);
+  cv::Mat outside = cv::Mat::zeros(512, 640, CV_8U);
+  cv::circle(outside, cv::Point(320, 256), 380, 255, cv::FILLED);
+  outside = outside == 0;
+  for (const char* stem : {"0000", "0001"}) {
+    const fs::path p = seq.dir / "frames" / (std::string(stem) + ".png");
+    cv::Mat image = cv::imread(p.string());
+    image.setTo(cv::Scalar(0, 0, 0), outside);
+    cv::imwrite(p.string(), image);
+  }
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(Options(seq, "out"), log);
+  EXPECT_NE(s.field_stop.find("found"), std::string::npos) << s.field_stop;
+  cv::Mat depth = cv::imread((seq.dir / "out" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(depth.type(), CV_32F);
+  EXPECT_GT(cv::countNonZero(depth > 0), 1000);
+  EXPECT_EQ(cv::countNonZero(depth.setTo(0, outside == 0) > 0), 0)
+      << "depth outside the field stop";
+  RunOptions off = Options(seq, "off");
+  off.field_stop.enabled = false;
+  RunPipeline(off, log);
+  cv::Mat all = cv::imread((seq.dir / "off" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
+  EXPECT_GT(cv::countNonZero(all.setTo(0, outside == 0) > 0), 1000);
 }
 
 // --quiet keeps the errors: a frame that fails is still reported.
