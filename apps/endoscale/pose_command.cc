@@ -86,7 +86,9 @@ int RunPose(const PoseArgs& args) {
 
 Command PoseCommand() {
   return {
-      "pose", "3D pose of each instrument shaft from a label mask (and optionally the image)",
+      "pose",
+      "3D pose of each instrument shaft from a label mask (and optionally the image); the "
+      "record: docs/FORMATS.md",
       [](CLI::App& sub) {
         auto args = std::make_shared<PoseArgs>();
         sub.add_option("--mask", args->mask_path,

@@ -56,8 +56,8 @@ int RunRun(RunArgs& a) {
 Command RunCommand() {
   return {
       "run",
-      "metric depth (mm) for an image, a folder of images or a video (outputs: docs/DESIGN.md, "
-      "File formats)",
+      "metric depth (mm) for an image, a folder of images or a video (outputs and how to load "
+      "them: docs/FORMATS.md)",
       [](CLI::App& sub) -> std::function<int()> {
         auto a = std::make_shared<RunArgs>();
         RunOptions& o = a->options;

@@ -112,7 +112,9 @@ int RunSynth(SynthArgs& a) {
 
 Command SynthCommand() {
   return {
-      "synth", "render a synthetic endoscopic dataset with ground truth (depth, labels, poses)",
+      "synth",
+      "render a synthetic endoscopic dataset with ground truth (depth, labels, poses; the layout: "
+      "docs/DESIGN.md, File formats)",
       [](CLI::App& sub) -> std::function<int()> {
         auto a = std::make_shared<SynthArgs>();
         SynthDatasetOptions& d = a->dataset;

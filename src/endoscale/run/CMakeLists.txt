@@ -11,3 +11,5 @@ endoscale_test(NAME run_metric_depth_test SRCS metric_depth_test.cc
 endoscale_test(NAME run_pipeline_test SRCS run_pipeline_test.cc
                DEPS endoscale::run endoscale::synth endoscale::metrics opencv_imgcodecs
                     opencv_imgproc opencv_videoio)
+endoscale_test(NAME run_frame_outputs_test SRCS frame_outputs_test.cc
+               DEPS endoscale::run endoscale::synth opencv_imgcodecs opencv_imgproc)

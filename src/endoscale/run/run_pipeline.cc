@@ -549,7 +549,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         cv::Mat depth = ApplyScale(relative, tracked.fit, options.max_depth_mm);
         depth.setTo(0, outside_field_stop);  // nothing is seen there
         WriteImageAtomic(base.string() + ".depth.tiff", depth);
-        WriteImageAtomic(base.string() + ".depth.png", ColorizeDepth(depth));
+        const std::vector<uchar> png = DepthPngWithLegend(depth);
+        WriteFileAtomic(base.string() + ".depth.png", std::string(png.begin(), png.end()));
         if (options.ply) {
           if (ray_grid.empty()) ray_grid = RayGrid(camera, options.ply_stride);
           WritePointCloudPly(base.string() + ".ply", depth, image, ray_grid, options.ply_stride);
