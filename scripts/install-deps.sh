@@ -15,7 +15,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch python3-torchvision
   libembree-dev
-  chromium
+  chromium libjs-three
   clang-format
 )
 

@@ -94,6 +94,15 @@ class MetricsAccumulator {
   std::vector<DepthMetrics> frames_;
 };
 
+// Sums (AddPoseErrors) to means over the matched instruments.
+void MeanPoseErrors(PoseSummary& pose) {
+  if (pose.instruments == 0) return;
+  const double n = pose.instruments;
+  for (double* v : {&pose.ori_x, &pose.ori_y, &pose.angle, &pose.tip_x, &pose.tip_y, &pose.tip_z}) {
+    *v /= n;
+  }
+}
+
 void AddPoseErrors(const nlohmann::json& pred, const nlohmann::json& gt, PoseSummary& sum) {
   if (!pred.contains("instruments") || !gt.contains("instruments")) return;
   std::vector<bool> used(gt["instruments"].size(), false);
@@ -212,14 +221,15 @@ DepthEvaluation EvaluateDepth(const std::vector<DepthPair>& pairs, double max_de
   out.ratio_std = out.median_scaled.std.ratio;
   out.unknown_fraction =
       counted + unknown > 0 ? static_cast<double>(unknown) / (counted + unknown) : 0;
-  if (out.pose.instruments > 0) {
-    const double n = out.pose.instruments;
-    for (double* v : {&out.pose.ori_x, &out.pose.ori_y, &out.pose.angle, &out.pose.tip_x,
-                      &out.pose.tip_y, &out.pose.tip_z}) {
-      *v /= n;
-    }
-  }
+  MeanPoseErrors(out.pose);
   return out;
+}
+
+PoseSummary FramePoseErrors(const DepthPair& pair) {
+  PoseSummary pose;
+  AddPoseErrors(ReadJson(pair.pred_record), ReadJson(pair.gt_record), pose);
+  MeanPoseErrors(pose);
+  return pose;
 }
 
 std::string DepthEvaluation::ToJson() const {

@@ -57,4 +57,8 @@ struct DepthEvaluation {
 // a size mismatch, naming the file.
 DepthEvaluation EvaluateDepth(const std::vector<DepthPair>& pairs, double max_depth_mm = 150);
 
+// The pose errors of one pair's records (means over its matched instruments), as EvaluateDepth
+// counts them. Throws InputError for a record that cannot be read.
+PoseSummary FramePoseErrors(const DepthPair& pair);
+
 }  // namespace endoscale

@@ -6,9 +6,9 @@
 #include <vector>
 
 #include "endoscale/metrics/pose_errors.h"
+#include "endoscale/pose/instrument_pose.h"
 #include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/segmentation/segmenter.h"
-#include "endoscale/pose/instrument_pose.h"
 #include "endoscale/synth/analytic_scene.h"
 #include "endoscale/synth/synth_sequence.h"
 

@@ -21,7 +21,9 @@ struct ReportOptions {
   double max_depth_mm = 150;        // as in the evaluation
   double max_relative_error = 0.5;  // the error map's and histogram's upper end
   bool overwrite = false;           // write into a non-empty folder eval did not write
-  void Check() const;               // throws InputError naming the field
+  // three.js, inlined for the 3D view (Debian's libjs-three); without it the page says so.
+  std::string three_js = "/usr/share/javascript/three/three.min.js";
+  void Check() const;  // throws InputError naming the field
 };
 
 // Writes `dir`/report.html for `pairs` (eval/depth_evaluation.h), with `evaluation` as its

@@ -1,7 +1,8 @@
 #!/bin/sh
 # The evaluation report in a real headless browser (Debian's chromium): synth -> run -> eval
-# --report, then chromium loads the page, and its inline check (every SVG figure laid out,
-# every image decoded) must have marked the body data-figures-ok="true"; a screenshot must come
+# --report, then chromium loads the page, and its inline checks must have marked the body
+# data-figures-ok="true" (every SVG figure laid out, every image decoded) and data-3d-ok="true"
+# (the three.js point cloud drew on its canvas), with no script error; a screenshot must come
 # out. No network: the page is self-contained.
 #   report_in_browser.sh ENDOSCALE PYTHON3 CHROMIUM WORKDIR
 set -eu
@@ -21,6 +22,8 @@ rm -rf "$work" && mkdir -p "$work"
 body=$(grep -o '<body[^>]*>' "$work/dom.html")
 echo "chromium: $body"
 case "$body" in *'data-figures-ok="true"'*) ;; *) echo "the figures did not render"; exit 1;; esac
+case "$body" in *'data-3d-ok="true"'*) ;; *) echo "the 3D view did not render"; exit 1;; esac
+case "$body" in *'data-js-error'*) echo "a script failed"; exit 1;; esac
 "$python" - "$work/report.png" <<'PY'
 import sys
 import numpy as np
