@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <tuple>
 
 #include "endoscale/core/errors.h"
@@ -55,6 +58,8 @@ class ProtocolAccumulator {
       const PoseErrors e =
           ComputePoseErrors(p.axis.direction, *p.tip_cam, truth.axis_direction_cam, truth.tip_cam);
       result_.errors.push_back(e);
+      result_.direction_std_deg.push_back(p.uncertainty.direction_std_deg);
+      result_.tip_std_mm.push_back(p.uncertainty.point_std_mm);
       angles_.push_back(e.angle_deg);
       tip_x_.push_back(e.tip_abs_mm.x());
       tip_y_.push_back(e.tip_abs_mm.y());
@@ -110,9 +115,67 @@ PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options) {
   return accumulator.Result();
 }
 
+double PoseProtocolResult::AxisCoverage(double k) const {
+  if (errors.empty()) return 0;
+  int within = 0;
+  for (size_t i = 0; i < errors.size(); ++i) {
+    within += errors[i].angle_deg <= k * direction_std_deg[i];
+  }
+  return static_cast<double>(within) / errors.size();
+}
+
+double PoseProtocolResult::TipCoverage(double k) const {
+  if (errors.empty()) return 0;
+  int within = 0;
+  for (size_t i = 0; i < errors.size(); ++i) {
+    for (int a = 0; a < 3; ++a) within += errors[i].tip_abs_mm[a] <= k * tip_std_mm[i][a];
+  }
+  return static_cast<double>(within) / (3.0 * errors.size());
+}
+
+namespace {
+
+// The frames of `sequence` the protocol uses, rendered, after `codec`.
+std::vector<RenderedFrame> RenderThroughCodec(const EndoscopeRenderer& renderer,
+                                              const RenderedPoseProtocolOptions& o,
+                                              const std::string& work_name) {
+  std::vector<RenderedFrame> frames;
+  for (int f = 0; f < o.frames_per_sequence; ++f)
+    frames.push_back(renderer.Render(f * o.frame_step));
+  if (o.codec == FrameCodec::kJpeg) {
+    for (RenderedFrame& frame : frames) {
+      std::vector<uchar> bytes;
+      cv::imencode(".jpg", frame.image, bytes, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
+      frame.image = cv::imdecode(bytes, cv::IMREAD_COLOR);
+    }
+  } else if (o.codec == FrameCodec::kH264) {
+    const std::string path =
+        (std::filesystem::temp_directory_path() / (work_name + ".mp4")).string();
+    {
+      cv::VideoWriter writer(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc('a', 'v', 'c', '1'), 25,
+                             frames.front().image.size());
+      if (!writer.isOpened()) throw InputError(path, "cannot write an H.264 video (FFmpeg)");
+      for (const RenderedFrame& frame : frames) writer.write(frame.image);
+    }
+    cv::VideoCapture reader(path);
+    for (RenderedFrame& frame : frames) {
+      cv::Mat decoded;
+      if (!reader.read(decoded)) throw InputError(path, "the H.264 video ended early");
+      frame.image = decoded;
+    }
+    std::filesystem::remove(path);
+  }
+  return frames;
+}
+
+}  // namespace
+
 void RenderedPoseProtocolOptions::Check() const {
   if (num_sequences < 1 || frames_per_sequence < 1 || frame_step < 1) {
     throw InputError("RenderedPoseProtocolOptions", "sequences, frames and step must be >= 1");
+  }
+  if (jpeg_quality < 1 || jpeg_quality > 100) {
+    throw InputError("RenderedPoseProtocolOptions", "jpeg_quality must be in [1, 100]");
   }
   sequence.Check();
   pose.Check();
@@ -127,9 +190,12 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
   for (int s = 0; s < options.num_sequences; ++s) {
     const SynthSequence sequence(options.sequence, options.seed * 1000003 + s);
     const EndoscopeRenderer renderer(sequence);
+    const std::vector<RenderedFrame> frames = RenderThroughCodec(
+        renderer, options,
+        "endoscale_protocol_" + std::to_string(options.seed) + "_" + std::to_string(s));
     for (int f = 0; f < options.frames_per_sequence; ++f) {
       const int frame_index = f * options.frame_step;
-      const RenderedFrame frame = renderer.Render(frame_index);
+      const RenderedFrame& frame = frames[f];
       const auto start = std::chrono::steady_clock::now();
       cv::Mat mask;
       switch (options.masks) {

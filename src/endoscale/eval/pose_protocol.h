@@ -33,12 +33,20 @@ struct PoseProtocolResult {
   int scenes = 0;
   int solved = 0;                  // status ok with a tip
   std::vector<PoseErrors> errors;  // one per solved scene
+  // The uncertainty each solved instrument reported (same order as errors): the direction's
+  // 1-sigma angle and the tip's per-axis 1-sigma (InstrumentPose::uncertainty).
+  std::vector<double> direction_std_deg;
+  std::vector<Eigen::Vector3d> tip_std_mm;
   double median_angle_deg = 0, mean_angle_deg = 0;
   double mean_ori_x_deg = 0, mean_ori_y_deg = 0;
   Eigen::Vector3d mean_tip_abs_mm = Eigen::Vector3d::Zero();
   Eigen::Vector3d median_tip_abs_mm = Eigen::Vector3d::Zero();
   double mean_solve_ms = 0;  // EstimateInstrumentPoses only, rendering excluded
   double SuccessRate() const { return scenes > 0 ? static_cast<double>(solved) / scenes : 0; }
+  // The fraction of solved instruments whose angle error is within k reported sigmas, and of
+  // their tip coordinates (x, y, z pooled) whose error is within k of that axis' sigma.
+  double AxisCoverage(double k) const;
+  double TipCoverage(double k) const;
 };
 
 PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options);
@@ -50,6 +58,10 @@ PoseProtocolResult RunPoseProtocol(const PoseProtocolOptions& options);
 // `segmenter` (MakeSegmenter: a network's part labels); with use_image
 // the edges are refined on the image. solve times include the colour segmenter.
 enum class RenderedMaskSource { kTrueLabels, kTrueBinary, kColorSegmenter, kSegmenter };
+// What the rendered frames go through before they are segmented and solved, as real endoscope
+// video does: nothing, JPEG at `quality` (an MJPG video's frames), or an H.264 video of the
+// sequence's frames (FFmpeg's default settings; written and read back by OpenCV).
+enum class FrameCodec { kNone, kJpeg, kH264 };
 struct RenderedPoseProtocolOptions {
   int num_sequences = 10;
   int frames_per_sequence = 3;
@@ -61,6 +73,8 @@ struct RenderedPoseProtocolOptions {
   ColorSegmenterOptions color;
   SegmenterOptions segmenter;  // kSegmenter: e.g. the lite U-Net's part labels
   bool use_image = false;
+  FrameCodec codec = FrameCodec::kNone;
+  int jpeg_quality = 75;  // 1-100, for kJpeg
   void Check() const;
 };
 PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& options);

@@ -1,0 +1,72 @@
+// Does the pose's reported uncertainty cover its errors on video as endoscopes record it? The
+// renderer's sequences (random blur, noise, smoke, lens distortion), their frames through no
+// codec, JPEG at qualities 95 / 75 / 50 (what an MJPG video holds) and H.264 (FFmpeg's
+// defaults), segmented by the lite U-Net (and the colour segmenter) with the edges refined on
+// the image, then solved. Per row: the instruments solved (status ok, with a tip) and, of
+// those, the fraction whose angle error lies within 2 reported sigmas (axis) and of the tip
+// coordinates within 2 sigmas of their axis (tip), with the gross errors (over 5 deg or 5 mm)
+// that were reported ok.
+//
+//   build/bench/pose_uncertainty_coverage [--sequences=N] [--frames=N] [--seed=S]
+//                                         [--lite=WEIGHTS] [--color]
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "endoscale/segmentation/segmenter.h"
+#include "endoscale/eval/pose_protocol.h"
+
+int main(int argc, char** argv) {
+  using namespace endoscale;
+  cv::setNumThreads(2);
+  RenderedPoseProtocolOptions base;
+  base.num_sequences = 8;
+  base.frames_per_sequence = 4;
+  base.sequence.distortion = SynthDistortion::kRandom;
+  base.use_image = true;
+  base.segmenter.name = "lite";
+  base.segmenter.weights = ShippedSegmenterWeights();
+  bool color = false;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--sequences=", 12) == 0) base.num_sequences = std::atoi(argv[i] + 12);
+    if (std::strncmp(argv[i], "--frames=", 9) == 0) base.frames_per_sequence = std::atoi(argv[i] + 9);
+    if (std::strncmp(argv[i], "--seed=", 7) == 0) base.seed = std::strtoull(argv[i] + 7, nullptr, 10);
+    if (std::strncmp(argv[i], "--lite=", 7) == 0) base.segmenter.weights = argv[i] + 7;
+    if (std::strcmp(argv[i], "--color") == 0) color = true;
+  }
+  std::printf("| masks | frames through | solved | axis within 2 sigma | tip within 2 sigma | "
+              "median angle (deg) | median abs tip (mm) | gross errors reported ok |\n"
+              "|---|---|---:|---:|---:|---:|---:|---:|\n");
+  struct Codec {
+    const char* name;
+    FrameCodec codec;
+    int quality;
+  };
+  const Codec codecs[] = {{"no codec", FrameCodec::kNone, 0},
+                          {"JPEG 95", FrameCodec::kJpeg, 95},
+                          {"JPEG 75", FrameCodec::kJpeg, 75},
+                          {"JPEG 50", FrameCodec::kJpeg, 50},
+                          {"H.264", FrameCodec::kH264, 0}};
+  std::vector<std::pair<const char*, RenderedMaskSource>> sources = {
+      {"lite U-Net", RenderedMaskSource::kSegmenter}};
+  if (color) sources.emplace_back("colour segmenter", RenderedMaskSource::kColorSegmenter);
+  for (const auto& [source_name, source] : sources) {
+    for (const Codec& c : codecs) {
+      RenderedPoseProtocolOptions o = base;
+      o.masks = source;
+      o.codec = c.codec;
+      if (c.quality > 0) o.jpeg_quality = c.quality;
+      const PoseProtocolResult r = RunRenderedPoseProtocol(o);
+      int gross = 0;
+      for (const PoseErrors& e : r.errors) gross += e.angle_deg > 5 || e.tip_abs_mm.maxCoeff() > 5;
+      std::printf("| %s | %s | %d/%d | %.0f %% | %.0f %% | %.2f | %.2f / %.2f / %.2f | %d |\n",
+                  source_name, c.name, r.solved, r.scenes, 100 * r.AxisCoverage(2),
+                  100 * r.TipCoverage(2), r.median_angle_deg, r.median_tip_abs_mm.x(),
+                  r.median_tip_abs_mm.y(), r.median_tip_abs_mm.z(), gross);
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
