@@ -8,15 +8,17 @@
 // that were reported ok.
 //
 //   build/bench/pose_uncertainty_coverage [--sequences=N] [--frames=N] [--seed=S]
-//                                         [--lite=WEIGHTS] [--color]
+//                                         [--lite=WEIGHTS] [--color] [--edge-correlation=PX]
+//                                         [--tip-rim=PX] [--tip-finish=PX] [--tip-edge-end=PX]
+//                                         [--min-edge-sigma=PX]
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <opencv2/core.hpp>
 #include <string>
 
-#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/eval/pose_protocol.h"
+#include "endoscale/segmentation/segmenter.h"
 
 int main(int argc, char** argv) {
   using namespace endoscale;
@@ -30,15 +32,31 @@ int main(int argc, char** argv) {
   base.segmenter.weights = ShippedSegmenterWeights();
   bool color = false;
   for (int i = 1; i < argc; ++i) {
-    if (std::strncmp(argv[i], "--sequences=", 12) == 0) base.num_sequences = std::atoi(argv[i] + 12);
-    if (std::strncmp(argv[i], "--frames=", 9) == 0) base.frames_per_sequence = std::atoi(argv[i] + 9);
-    if (std::strncmp(argv[i], "--seed=", 7) == 0) base.seed = std::strtoull(argv[i] + 7, nullptr, 10);
+    if (std::strncmp(argv[i], "--sequences=", 12) == 0)
+      base.num_sequences = std::atoi(argv[i] + 12);
+    if (std::strncmp(argv[i], "--frames=", 9) == 0)
+      base.frames_per_sequence = std::atoi(argv[i] + 9);
+    if (std::strncmp(argv[i], "--seed=", 7) == 0)
+      base.seed = std::strtoull(argv[i] + 7, nullptr, 10);
     if (std::strncmp(argv[i], "--lite=", 7) == 0) base.segmenter.weights = argv[i] + 7;
     if (std::strcmp(argv[i], "--color") == 0) color = true;
+    // PoseUncertaintyOptions, to calibrate them: --edge-correlation=PX --tip-rim=PX
+    // --tip-finish=PX --tip-edge-end=PX --min-edge-sigma=PX
+    PoseUncertaintyOptions& u = base.pose.uncertainty;
+    if (std::strncmp(argv[i], "--edge-correlation=", 19) == 0)
+      u.edge_correlation_px = std::atof(argv[i] + 19);
+    if (std::strncmp(argv[i], "--tip-rim=", 10) == 0) u.tip_sigma_rim_px = std::atof(argv[i] + 10);
+    if (std::strncmp(argv[i], "--tip-finish=", 13) == 0)
+      u.tip_sigma_finish_change_px = std::atof(argv[i] + 13);
+    if (std::strncmp(argv[i], "--tip-edge-end=", 15) == 0)
+      u.tip_sigma_edge_end_px = std::atof(argv[i] + 15);
+    if (std::strncmp(argv[i], "--min-edge-sigma=", 17) == 0)
+      u.min_edge_sigma_px = std::atof(argv[i] + 17);
   }
-  std::printf("| masks | frames through | solved | axis within 2 sigma | tip within 2 sigma | "
-              "median angle (deg) | median abs tip (mm) | gross errors reported ok |\n"
-              "|---|---|---:|---:|---:|---:|---:|---:|\n");
+  std::printf(
+      "| masks | frames through | solved | axis within 2 sigma | tip within 2 sigma | "
+      "median angle (deg) | median abs tip (mm) | gross errors reported ok |\n"
+      "|---|---|---:|---:|---:|---:|---:|---:|\n");
   struct Codec {
     const char* name;
     FrameCodec codec;

@@ -10,11 +10,11 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/timing.h"
+#include "endoscale/datasets/synth_layout.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/output_folder.h"
 #include "endoscale/segmentation/segmenter.h"
-#include "endoscale/datasets/synth_layout.h"
 
 namespace endoscale {
 namespace {

@@ -38,6 +38,60 @@ void FinishChangeOptions::Check() const {
   }
 }
 
+void PoseUncertaintyOptions::Check() const {
+  if (!(edge_correlation_px > 0) || !(min_edge_sigma_px >= 0) || !(tip_sigma_rim_px >= 0) ||
+      !(tip_sigma_finish_change_px >= 0) || !(tip_sigma_edge_end_px >= 0)) {
+    throw InputError("PoseUncertaintyOptions",
+                     "edge_correlation_px must be > 0, the sigmas >= 0 (pixels)");
+  }
+}
+
+namespace {
+
+// The edge fit with its variances counted over correlated residuals (PoseUncertaintyOptions).
+LineFit WithCorrelatedResiduals(LineFit fit, const PoseUncertaintyOptions& o) {
+  const double n = std::max(1, fit.num_inliers);
+  const double n_eff = std::min(n, std::max(2.0, fit.extent / o.edge_correlation_px));
+  const double sigma = std::max(fit.sigma, 1e-9);
+  const double inflate = std::pow(std::max(fit.sigma, o.min_edge_sigma_px) / sigma, 2) * n / n_eff;
+  fit.var_rho *= inflate;
+  fit.var_theta *= inflate;
+  return fit;
+}
+
+double TipSigmaPx(TipSource source, const PoseUncertaintyOptions& o) {
+  switch (source) {
+    case TipSource::kRim:
+      return o.tip_sigma_rim_px;
+    case TipSource::kFinishChange:
+      return o.tip_sigma_finish_change_px;
+    case TipSource::kEdgeEnd:
+      return o.tip_sigma_edge_end_px;
+    case TipSource::kNone:
+      return 0;
+  }
+  return 0;
+}
+
+// `u` with the tip's position along the axis uncertain by sigma_px pixels of the projected
+// axis at axial coordinate s: sigma_s = sigma_px / |d pixel / d s|, added as sigma_s^2 a a^T to
+// the point covariance; the per-axis stds follow.
+void AddTipAlongAxis(AxisUncertainty& u, const CylinderAxis& axis, const Camera& camera, double s,
+                     double sigma_px) {
+  if (!(sigma_px > 0)) return;
+  const Eigen::Vector3d p0 = axis.point + (s - 0.5) * axis.direction;
+  const Eigen::Vector3d p1 = axis.point + (s + 0.5) * axis.direction;
+  if (p0.z() <= 0 || p1.z() <= 0) return;
+  const double px_per_mm = (camera.ProjectToPixel(p1) - camera.ProjectToPixel(p0)).norm();
+  // An axis seen end-on moves its tip little per mm: its along-axis position is poorly known.
+  const double sigma_s = sigma_px / std::max(px_per_mm, 1e-3);
+  u.covariance.bottomRightCorner<3, 3>() +=
+      sigma_s * sigma_s * axis.direction * axis.direction.transpose();
+  u.point_std_mm = u.covariance.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
+}
+
+}  // namespace
+
 void InstrumentPoseOptions::Check() const {
   if (!(radius_mm > 0) || !std::isfinite(radius_mm)) {
     throw InputError("--radius-mm",
@@ -57,6 +111,7 @@ void InstrumentPoseOptions::Check() const {
     throw InputError("InstrumentPoseOptions", "min_silhouette_fill must be in [0, 1]");
   }
   finish.Check();
+  uncertainty.Check();
   edges.Check();
   refine.Check();
   axis.Check();
@@ -308,15 +363,22 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
   }
 
   const double s_ref = s_tip.value_or(0.0);
-  auto uncertainty = PropagateEdgeUncertainty(edges->fits[0], edges->fits[1], K, pose.axis, s_ref);
-  if (!uncertainty) return fail(uncertainty.error());
-  pose.uncertainty = *uncertainty;
+  auto scatter = PropagateEdgeUncertainty(edges->fits[0], edges->fits[1], K, pose.axis, s_ref);
+  if (!scatter) return fail(scatter.error());
+  // What is reported: with the mask's correlated boundary errors and the tip's along the axis.
+  auto reported = PropagateEdgeUncertainty(
+      WithCorrelatedResiduals(edges->fits[0], options.uncertainty),
+      WithCorrelatedResiduals(edges->fits[1], options.uncertainty), K, pose.axis, s_ref);
+  pose.uncertainty = reported ? *reported : *scatter;
+  if (s_tip) {
+    AddTipAlongAxis(pose.uncertainty, pose.axis, camera, s_ref,
+                    TipSigmaPx(pose.tip_source, options.uncertainty));
+  }
   pose.axis_solved = true;
-  if (pose.uncertainty.direction_std_deg > options.max_direction_std_deg) {
+  if (scatter->direction_std_deg > options.max_direction_std_deg) {
     pose.status = Status::kDegenerate;
-    pose.reason = "axis direction uncertain to " +
-                  std::to_string(pose.uncertainty.direction_std_deg) + " deg (limit " +
-                  std::to_string(options.max_direction_std_deg) +
+    pose.reason = "axis direction uncertain to " + std::to_string(scatter->direction_std_deg) +
+                  " deg (limit " + std::to_string(options.max_direction_std_deg) +
                   "): edges too short, too close or too noisy";
   }
   return pose;

@@ -44,13 +44,32 @@ struct FinishChangeOptions {
   void Check() const;        // throws InputError naming the field
 };
 
+// What the reported uncertainty (InstrumentPose::uncertainty) adds to the edges' pixel scatter,
+// so that it covers the errors masks really have (bench/pose_uncertainty_coverage):
+// - a mask's boundary errors are correlated along it: the edge fit's variances count
+//   n_eff = max(2, extent / edge_correlation_px) independent points instead of its n inliers,
+//   with a per-point sigma of at least min_edge_sigma_px;
+// - the tip's position along the axis: tip_sigma_px of the tip source, in pixels along the
+//   projected axis, converted to mm there and added to the tip's covariance along the axis.
+// Defaults chosen on bench/pose_uncertainty_coverage --seed=1 (rendered scenes, lite U-Net;
+// docs/results.md), checked on --seed=2.
+struct PoseUncertaintyOptions {
+  double edge_correlation_px = 60;
+  double min_edge_sigma_px = 0.5;
+  double tip_sigma_rim_px = 4;            // label masks: the shaft / wrist boundary
+  double tip_sigma_finish_change_px = 4;  // binary mask and image
+  double tip_sigma_edge_end_px = 10;      // binary mask alone: the clevis keeps the radius
+  void Check() const;                     // throws InputError naming the field
+};
+
 struct InstrumentPoseOptions {
   double radius_mm = 4.5;
   int min_shaft_area_px = 150;
   int max_instruments = 3;
-  // An instrument whose axis direction is this uncertain (1 sigma, from the edges' scatter)
-  // is reported as degenerate.
+  // An instrument whose axis direction is this uncertain (1 sigma, from the edges' scatter as
+  // if independent, before PoseUncertaintyOptions) is reported as degenerate.
   double max_direction_std_deg = 5;
+  PoseUncertaintyOptions uncertainty;
   // Binary masks: the straight part of an edge ends at the first gap this long (pixels, along
   // the edge) between its inlier points, walking from the proximal end.
   double max_edge_gap_px = 4;

@@ -43,6 +43,40 @@ void ExpectFiniteNumbers(const nlohmann::json& j) {
   }
 }
 
+// The reported uncertainty adds to the edges' scatter what masks really have: correlated
+// boundary errors (wider than the independent-pixel figure) and the tip's position along the
+// axis (tip_sigma px of the projected axis). Without those terms it is the scatter's.
+TEST(InstrumentPose, ReportedUncertaintyAddsCorrelatedEdgesAndTheTipAlongTheAxis) {
+  const RenderedFrame frame = Render(OneTool({8, 4, 70}, {1, 0.3, 0.6}));
+  const AnalyticScene scene = OneTool({8, 4, 70}, {1, 0.3, 0.6});
+  InstrumentPoseOptions scatter_only;
+  scatter_only.uncertainty.edge_correlation_px = 1e-9;  // n_eff = n
+  scatter_only.uncertainty.min_edge_sigma_px = 0;
+  scatter_only.uncertainty.tip_sigma_rim_px = 0;
+  const PoseEstimate plain = EstimateInstrumentPoses(frame.labels, scene.camera, {}, scatter_only);
+  const PoseEstimate reported = EstimateInstrumentPoses(frame.labels, scene.camera);
+  ASSERT_EQ(plain.instruments.size(), 1u);
+  ASSERT_EQ(reported.instruments.size(), 1u);
+  const InstrumentPose& a = plain.instruments[0];
+  const InstrumentPose& b = reported.instruments[0];
+  ASSERT_EQ(b.status, Status::kOk) << b.reason;
+  ASSERT_EQ(b.tip_source, TipSource::kRim);
+  EXPECT_GT(b.uncertainty.direction_std_deg, 1.5 * a.uncertainty.direction_std_deg);
+  // Along the axis, the tip's variance holds at least (tip_sigma / (px per mm))^2.
+  const Eigen::Vector3d dir = b.axis.direction;
+  const double px_per_mm = (scene.camera.ProjectToPixel(*b.tip_cam + 0.5 * dir) -
+                            scene.camera.ProjectToPixel(*b.tip_cam - 0.5 * dir))
+                               .norm();
+  const double along = dir.dot(b.uncertainty.covariance.bottomRightCorner<3, 3>() * dir);
+  EXPECT_GE(along, std::pow(InstrumentPoseOptions().uncertainty.tip_sigma_rim_px / px_per_mm, 2));
+  EXPECT_GT(b.uncertainty.point_std_mm.norm(), a.uncertainty.point_std_mm.norm());
+  // The same pose: only what is reported about it changed.
+  EXPECT_LT((*a.tip_cam - *b.tip_cam).norm(), 1e-9);
+  PoseUncertaintyOptions bad;
+  bad.edge_correlation_px = 0;
+  EXPECT_THROW(bad.Check(), InputError);
+}
+
 TEST(InstrumentPose, NoToolGivesNoToolWithAReason) {
   AnalyticScene scene;
   const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
