@@ -154,7 +154,8 @@ Command EvalCommand() {
         sub.add_option("--layout", d.layout, "auto, synth, scared, hamlyn")->capture_default_str();
         sub.add_option("--split", d.split, "synthetic split (train, val, test, all)")
             ->capture_default_str();
-        sub.add_option("--max-frames", d.convert.max_frames_per_sequence, "per sequence (0: all)");
+        sub.add_option("--max-frames", d.convert.max_frames_per_sequence, "per sequence (0: all)")
+            ->capture_default_str();
         sub.add_option("--every", d.convert.every, "every n-th frame")->capture_default_str();
         sub.add_flag("--tables", a->tables,
                      "run the paper's variants and write Tables 1-3 (Markdown, CSV, JSON)");

@@ -107,7 +107,8 @@ Command PoseCommand() {
         sub.add_option("--seg-weights", args->segmenter.weights,
                        "unet11 checkpoint / lite weights");
         sub.add_option("--head", args->head, "unet11 head: binary, parts, instruments")
-            ->check(CLI::IsMember({"binary", "parts", "instruments"}));
+            ->check(CLI::IsMember({"binary", "parts", "instruments"}))
+            ->capture_default_str();
         return [args] { return RunPose(*args); };
       }};
 }

@@ -58,7 +58,8 @@ Command SegmentCommand() {
         sub.add_option("--weights", a->segmenter.weights,
                        "unet11: TernausNet checkpoint; lite: weights (default: the shipped model)");
         sub.add_option("--head", a->head, "unet11 head")
-            ->check(CLI::IsMember({"binary", "parts", "instruments"}));
+            ->check(CLI::IsMember({"binary", "parts", "instruments"}))
+            ->capture_default_str();
         sub.add_option("--scores", a->scores,
                        "unet11: raw output as .npy (classes, H, W) at the network's input");
         sub.add_option("--threads", a->segmenter.threads, "threads, 0 = all cores");

@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"
+#include "endoscale/io/output_folder.h"
 #include "endoscale/train/depth_training.h"
 #include "endoscale/train/seg_training.h"
 
@@ -15,12 +16,14 @@ namespace {
 struct TrainSegArgs {
   train::SegTrainingOptions options;
   std::string size = "320x256";
-  bool quiet = false;
+  bool quiet = false, overwrite = false;
 };
 
 int RunTrainSeg(TrainSegArgs& a) {
   const cv::Size size = ParseSize(a.size, "--size");
   a.options.size = size;
+  if (a.options.out_dir.empty()) throw InputError("--out", "is required");
+  PrepareOutputFolder(a.options.out_dir, "train seg", {a.options.data_dir}, a.overwrite);
   const train::SegTrainingResult r =
       train::TrainSegmenter(a.options, std::cerr, !a.quiet && isatty(STDERR_FILENO));
   if (r.epochs.empty()) {
@@ -39,12 +42,14 @@ struct TrainDepthArgs {
   train::DepthTrainingOptions options;
   std::string size = "320x256";
   bool no_augment = false;
-  bool quiet = false;
+  bool quiet = false, overwrite = false;
   int bench_steps = 0;
 };
 
 int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
+  if (a.options.out_dir.empty()) throw InputError("--out", "is required");
+  PrepareOutputFolder(a.options.out_dir, "train depth", {a.options.data_dir}, a.overwrite);
   a.options.augment = !a.no_augment;
   const train::DepthTrainingResult r =
       train::TrainDepth(a.options, std::cerr, !a.quiet && isatty(STDERR_FILENO));
@@ -68,6 +73,8 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   auto a = std::make_shared<TrainDepthArgs>();
   train::DepthTrainingOptions& o = a->options;
   depth->add_option("--data", o.data_dir, "dataset in endoscale synth's layout")->required();
+  depth->add_flag("--overwrite", a->overwrite,
+                  "write into a non-empty folder that train depth did not write");
   depth->add_option("--out", o.out_dir, "output directory (checkpoint, log.csv, best/)")
       ->required();
   depth->add_option("--epochs", o.epochs)->capture_default_str();
@@ -112,6 +119,8 @@ Command TrainCommand() {
         auto a = std::make_shared<TrainSegArgs>();
         train::SegTrainingOptions& o = a->options;
         seg->add_option("--data", o.data_dir, "dataset in endoscale synth's layout")->required();
+        seg->add_flag("--overwrite", a->overwrite,
+                      "write into a non-empty folder that train seg did not write");
         seg->add_option("--out", o.out_dir, "output directory (checkpoint, log.csv, weights)")
             ->required();
         seg->add_option("--epochs", o.epochs)->capture_default_str();

@@ -1,7 +1,8 @@
 #!/bin/sh
 # The CLI never loses data: run refuses its input folder as the output (with --overwrite too)
 # and leaves the ground truth there untouched; synth, run, depth and eval refuse a non-empty
-# folder of files they did not write, before any work, and write into it with --overwrite.
+# folder of files they did not write (train too), before any work, and write into it with
+# --overwrite.
 #   no_overwrite.sh ENDOSCALE WORKDIR
 set -eu
 endoscale=$1 work=$2
@@ -28,6 +29,8 @@ expect_refusal "holds files endoscale synth did not write" \
   "$endoscale" synth --out "$work/foreign" --sequences 1 --frames 1 --size 192x160 --quiet
 expect_refusal "holds files endoscale run did not write" \
   "$endoscale" run --input "$seq" --camera "$seq/camera.yaml" --output "$work/foreign" --mask "$seq"
+expect_refusal "holds files endoscale train depth did not write" \
+  "$endoscale" train depth --data "$work/data" --out "$work/foreign" --epochs 1
 expect_refusal "holds the outputs of .endoscale synth" \
   "$endoscale" eval --pred "$seq" --gt "$seq" --report "$work/data"
 [ ! -e "$work/foreign/seq_000" ] && [ ! -e "$work/foreign/.endoscale-output" ] || { echo "FAIL: work started"; exit 1; }
