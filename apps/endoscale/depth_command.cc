@@ -11,6 +11,7 @@
 #include "endoscale/io/files.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/io/output_folder.h"
+#include "endoscale/run/frame_source.h"
 
 namespace endoscale::app {
 namespace {
@@ -61,18 +62,14 @@ int RunDepth(const DepthArgs& a) {
   options.fusion.guide =
       a.fusion_guide == "high" ? FusionGuide::kHighGuidesLow : FusionGuide::kLowGuidesHigh;
 
-  std::vector<fs::path> inputs;
-  const bool folder = fs::is_directory(a.input);
+  // The same frames `run` would take from the input (a folder's masks and outputs skipped).
+  if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
+  // A folder or a video gives many maps: the output is then a folder.
+  const bool folder = fs::is_directory(a.input) || !HasImageExtension(a.input);
+  FrameSource source(FrameSelection{a.input});
   if (folder) {
-    for (const auto& entry : fs::directory_iterator(a.input)) {
-      if (entry.is_regular_file() && HasImageExtension(entry.path().string()))
-        inputs.push_back(entry.path());
-    }
-    std::sort(inputs.begin(), inputs.end());
-    if (inputs.empty()) throw InputError(a.input, "folder holds no image (png, jpg, bmp, tiff)");
     PrepareOutputFolder(a.output, "depth", {a.input, a.weights}, a.overwrite);
   } else {
-    if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
     const std::string ext = fs::path(a.output).extension().string();
     if (ext != ".npy" && ext != ".tiff" && ext != ".tif") {
       throw InputError(a.output,
@@ -80,7 +77,6 @@ int RunDepth(const DepthArgs& a) {
                        "of images)");
     }
     CheckOutputIsNotAnInput(a.output, {a.input, a.weights});
-    inputs.push_back(a.input);
   }
 
   const auto model = LoadRelativeDepthModel(a.weights, model_options);  // loaded once
@@ -98,17 +94,21 @@ int RunDepth(const DepthArgs& a) {
   std::cerr << "\n";
 
   double total_network_ms = 0, total_fusion_ms = 0;
-  for (const fs::path& in : inputs) {
-    const cv::Mat bgr = ReadImageFile(in.string(), cv::IMREAD_COLOR);
+  int written = 0;
+  std::string stem, error, where;
+  cv::Mat bgr;
+  while (source.Next(stem, bgr, error, where)) {
+    if (bgr.empty()) throw InputError(error);
     const DepthEstimate estimate = EstimateRelativeDepth(*model, bgr, options);
     total_network_ms += estimate.network_ms;
     total_fusion_ms += estimate.fusion_ms;
     const std::string out =
-        folder ? (fs::path(a.output) / (in.stem().string() + "." + a.format)).string() : a.output;
+        folder ? (fs::path(a.output) / (stem + "." + a.format)).string() : a.output;
     WriteMap(out, estimate.values);
+    ++written;
   }
-  const double n = static_cast<double>(inputs.size());
-  std::cerr << "wrote " << inputs.size() << " " << a.output_kind << " map(s) to " << a.output
+  const double n = std::max(1, written);
+  std::cerr << "wrote " << written << " " << a.output_kind << " map(s) to " << a.output
             << "; network " << total_network_ms / n << " ms/frame";
   if (options.fuse_size.area() > 0) std::cerr << ", fusion " << total_fusion_ms / n << " ms/frame";
   std::cerr << "\n";
@@ -122,11 +122,12 @@ Command DepthCommand() {
       "depth", "relative depth (disparity or depth) of images with a Monodepth2-type network",
       [](CLI::App& sub) -> std::function<int()> {
         auto a = std::make_shared<DepthArgs>();
-        sub.add_option("--input", a->input, "an image or a folder of images")->required();
+        sub.add_option("--input", a->input, "an image, a folder of images or a video")->required();
         sub.add_option("--weights", a->weights,
                        "Monodepth2 folder (encoder.pth + depth.pth), TorchScript .pt or .onnx")
             ->required();
-        sub.add_option("--output", a->output, "OUT.npy / OUT.tiff, or a folder for a folder")
+        sub.add_option("--output", a->output,
+                       "OUT.npy / OUT.tiff, or a folder for a folder or a video")
             ->required();
         sub.add_option("--size", a->size,
                        "network input WxH, multiples of 32 (default: the encoder's training "
