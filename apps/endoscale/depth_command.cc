@@ -23,7 +23,7 @@ struct DepthArgs {
   std::string size, fuse_size;
   std::string normalize = "monodepth2";
   std::string output_kind = "disparity";
-  bool overwrite = false;
+  bool overwrite = false, recursive = false;
   std::string model_output = "disparity";
   std::string format = "npy";
   std::string precision = "fp32";
@@ -66,7 +66,7 @@ int RunDepth(const DepthArgs& a) {
   if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
   // A folder or a video gives many maps: the output is then a folder.
   const bool folder = fs::is_directory(a.input) || !HasImageExtension(a.input);
-  FrameSource source(FrameSelection{a.input});
+  FrameSource source(FrameSelection{a.input, 0, -1, 1, a.recursive});
   if (folder) {
     PrepareOutputFolder(a.output, "depth", {a.input, a.weights}, a.overwrite);
   } else {
@@ -104,6 +104,7 @@ int RunDepth(const DepthArgs& a) {
     total_fusion_ms += estimate.fusion_ms;
     const std::string out =
         folder ? (fs::path(a.output) / (stem + "." + a.format)).string() : a.output;
+    if (folder) fs::create_directories(fs::path(out).parent_path());  // --recursive: subfolders
     WriteMap(out, estimate.values);
     ++written;
   }
@@ -143,6 +144,8 @@ Command DepthCommand() {
             ->capture_default_str();
         sub.add_option("--model-output", a->model_output, "what a TorchScript / ONNX model outputs")
             ->check(CLI::IsMember({"disparity", "depth"}));
+        sub.add_flag("--recursive", a->recursive,
+                     "a folder's subfolders too (outputs mirror them)");
         sub.add_flag("--overwrite", a->overwrite,
                      "write into a non-empty output folder that depth did not write");
         sub.add_option("--format", a->format, "file type in an output folder")

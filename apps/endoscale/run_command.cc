@@ -116,6 +116,8 @@ Command RunCommand() {
         sub.add_option("--end", o.end, "stop before this frame index (-1: the end)")
             ->capture_default_str();
         sub.add_option("--every", o.every, "every n-th frame (>= 1)")->capture_default_str();
+        sub.add_flag("--recursive", o.recursive,
+                     "a folder's subfolders too (each a sequence; outputs mirror them)");
         sub.add_flag("--ply", o.ply, "write <stem>.ply point clouds (mm, camera frame)");
         sub.add_option("--ply-stride", o.ply_stride, "every n-th pixel in the point cloud (>= 1)")
             ->capture_default_str();

@@ -19,13 +19,20 @@ class FrameSource::Impl {
     if (!fs::exists(o.input)) throw InputError(o.input, "input not found");
     if (fs::is_directory(o.input)) {
       std::vector<fs::path> files;
-      for (const auto& e : fs::directory_iterator(o.input)) {
+      const auto consider = [&](const fs::directory_entry& e) {
         const std::string reason = SkipReason(e);
         if (reason.empty()) {
           files.push_back(e.path());
         } else {
           ++skipped_[reason];
         }
+      };
+      if (o.recursive) {
+        for (const auto& e : fs::recursive_directory_iterator(o.input)) {
+          if (!e.is_directory()) consider(e);
+        }
+      } else {
+        for (const auto& e : fs::directory_iterator(o.input)) consider(e);
       }
       std::sort(files.begin(), files.end());
       if (files.empty()) throw InputError(o.input, "folder holds no image");
@@ -98,7 +105,9 @@ class FrameSource::Impl {
     if (!is_video_) {
       if (next_ >= files_.size()) return false;
       const fs::path& p = files_[next_++];
-      stem = p.stem().string();
+      const fs::path below = fs::relative(p.parent_path(), options_.input);
+      stem =
+          below.empty() || below == "." ? p.stem().string() : (below / p.stem()).generic_string();
       where = p.string();
       try {
         image = ReadImageFile(p.string(), cv::IMREAD_COLOR);

@@ -1,8 +1,9 @@
 #pragma once
 
 // The frames of `run`'s (and `depth`'s) input, in order: an image, a folder of images (sorted by
-// name; masks, run's outputs and synth's ground truth beside them are skipped and counted), or
-// a video (frames named frame_NNNNNN by their index).
+// name; masks, run's outputs and synth's ground truth beside them are skipped and counted; its
+// subfolders too with FrameSelection::recursive), or a video (frames named frame_NNNNNN by
+// their index).
 
 #include <map>
 #include <memory>
@@ -11,10 +12,14 @@
 
 namespace endoscale {
 
-// Which frames: indices [start, end) (end -1: to the end), every n-th.
+// Which frames: indices [start, end) (end -1: to the end), every n-th, counted over the
+// folder's frames in path order.
 struct FrameSelection {
   std::string input;  // an image, a folder of images, or a video file
   int start = 0, end = -1, every = 1;
+  // A folder's subfolders too: a frame's stem is then its path below the folder without its
+  // extension ("seq_001/000004"), and each subfolder is a sequence of its own.
+  bool recursive = false;
 };
 
 class FrameSource {

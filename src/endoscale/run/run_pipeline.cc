@@ -24,16 +24,15 @@
 #include "endoscale/io/output_folder.h"
 #include "endoscale/io/ply.h"
 #include "endoscale/io/relative_map.h"
-#include "endoscale/run/frame_source.h"
 #include "endoscale/pose/pose_record.h"
 #include "endoscale/run/frame_outputs.h"
+#include "endoscale/run/frame_source.h"
 
 namespace endoscale {
 namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
 
 std::string SizeText(int width, int height) {
   return std::to_string(width) + "x" + std::to_string(height);
@@ -139,6 +138,7 @@ nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) 
   // --start / --end may change on --resume (a run goes on further); --every changes what the
   // scale filter sees.
   j["every"] = o.every;
+  j["recursive"] = o.recursive;
   j["radius_mm"] = o.frame.pose.radius_mm;
   if (o.mask.empty()) {
     j["segmenter"] = {{"name", o.segmenter.name},
@@ -191,7 +191,7 @@ std::string FirstDifference(const nlohmann::json& before, const nlohmann::json& 
 // new ones would be mixed). Throws InputError naming the first difference and the fix.
 void CheckResumable(const RunOptions& o, const nlohmann::json& settings) {
   if (!fs::is_directory(o.output_dir)) return;
-  for (const auto& e : fs::directory_iterator(o.output_dir)) {
+  for (const auto& e : fs::recursive_directory_iterator(o.output_dir)) {
     const std::string name = e.path().filename().string();
     if (!EndsWith(name, ".json") || name == "summary.json") continue;
     nlohmann::json record;
@@ -318,7 +318,7 @@ void RunOptions::Check() const {
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   options.Check();
   const Camera camera = LoadCamera(options.camera_path);
-  FrameSource source({options.input, options.start, options.end, options.every});
+  FrameSource source({options.input, options.start, options.end, options.every, options.recursive});
   const FieldStop field_stop = CheckFirstFrame(source, options, camera);
   const cv::Mat outside_field_stop = field_stop.inside == 0;
   const std::string weights = !options.relative_depth.empty() ? std::string()
@@ -349,9 +349,17 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
                        source.size_hint());
   std::string stem, read_error, where;
   cv::Mat image, ray_grid;
+  std::string sequence;  // a subfolder of a --recursive input: each is a sequence of its own
   while (source.Next(stem, image, read_error, where)) {
     const fs::path base = fs::path(options.output_dir) / stem;
     const std::string json_path = base.string() + ".json";
+    const std::string frame_sequence = fs::path(stem).parent_path().generic_string();
+    if (frame_sequence != sequence) {
+      sequence = frame_sequence;
+      tracker = ScaleTracker(tracker_options);  // a new scene: nothing carried over
+      std::error_code ec;
+      fs::create_directories(base.parent_path(), ec);
+    }
     if (resume && fs::exists(json_path)) {
       try {
         std::ifstream in(json_path);

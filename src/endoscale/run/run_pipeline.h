@@ -41,6 +41,9 @@ struct RunOptions {
   // The lens's field stop, detected once on the first frame: pixels outside it get no depth.
   FieldStopOptions field_stop;
   int start = 0, end = -1, every = 1;  // frame selection: indices [start, end), every n-th
+  // A folder's subfolders too (run/frame_source.h): outputs mirror them, and the scale filter
+  // starts afresh in each.
+  bool recursive = false;
   bool ply = false;
   int ply_stride = 2;
   bool resume = false;

@@ -403,6 +403,46 @@ TEST(RunPipeline, PixelsOutsideTheFieldStopGetNoDepth) {
   EXPECT_GT(cv::countNonZero(all.setTo(0, outside == 0) > 0), 1000);
 }
 
+// --recursive: a folder of sequence folders; outputs mirror them, and the scale filter starts
+// afresh in each (the first frame of the second sequence is its own fit, not filtered).
+TEST(RunPipeline, RecursiveFoldersAreSequencesOfTheirOwn) {
+  const Sequence seq = MakeSequence("run_recursive", 5);
+  for (const char* kind : {"frames", "masks", "relative"}) {
+    for (const auto& [sub, stems] : std::vector<std::pair<std::string, std::vector<std::string>>>{
+             {"a", {"0000", "0001"}}, {"b", {"0003", "0004"}}}) {
+      fs::create_directories(seq.dir / "nested" / kind / sub);
+      for (const std::string& stem : stems) {
+        const std::string ext = std::string(kind) == "relative" ? ".tiff" : ".png";
+        fs::copy_file(seq.dir / kind / (stem + ext),
+                      seq.dir / "nested" / kind / sub / (stem + ext));
+      }
+    }
+  }
+  RunOptions o = Options(seq, "out");
+  o.input = (seq.dir / "nested" / "frames").string();
+  o.mask = (seq.dir / "nested" / "masks").string();
+  o.relative_depth = (seq.dir / "nested" / "relative").string();
+  o.recursive = true;
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 4u);
+  EXPECT_EQ(s.rows[0].frame, "a/0000");
+  EXPECT_EQ(s.rows[2].frame, "b/0003");
+  EXPECT_TRUE(fs::exists(seq.dir / "out" / "b" / "0004.depth.tiff"));
+  const nlohmann::json first_of_b = Record(seq.dir / "out" / "b" / "0003.json");
+  const double own = first_of_b["scale"]["frame_fit"]["log_std"].get<double>();
+  EXPECT_DOUBLE_EQ(first_of_b["filter_state"]["variance"].get<double>(), own * own)
+      << "the filter restarted on the new sequence";
+  const nlohmann::json second_of_a = Record(seq.dir / "out" / "a" / "0001.json");
+  EXPECT_LT(second_of_a["filter_state"]["variance"].get<double>(),
+            std::pow(second_of_a["scale"]["frame_fit"]["log_std"].get<double>(), 2))
+      << "within a sequence the filter combines frames";
+  // Without --recursive the subfolders are skipped, and counted.
+  o.recursive = false;
+  o.output_dir = (seq.dir / "flat").string();
+  EXPECT_THROW(RunPipeline(o, log), InputError);  // the folder holds no image of its own
+}
+
 // --quiet keeps the errors: a frame that fails is still reported.
 TEST(RunPipeline, QuietStillReportsErrors) {
   const Sequence seq = MakeSequence("run_quiet", 2);
