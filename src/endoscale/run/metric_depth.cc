@@ -246,12 +246,7 @@ TrackedScale ScaleTracker::Update(const std::optional<ScaleFit>& frame_fit) {
   const double innovation_var = state_.variance + r;
   out.innovation_sigmas = std::abs(y - state_.log_eta) / std::sqrt(innovation_var);
   if (out.innovation_sigmas > options_.outlier_sigmas) {
-    if (++state_.consecutive_outliers >= options_.restart_after_outliers) {
-      const double sigmas = out.innovation_sigmas;
-      restart();
-      out.innovation_sigmas = sigmas;
-      return out;
-    }
+    if (++state_.consecutive_outliers >= options_.restart_after_outliers) return restart();
     ++state_.carried_frames;
     out.source = ScaleSource::kCarried;
     out.outlier = true;

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
 #include <ostream>
 #include <sstream>
 
@@ -51,24 +52,35 @@ std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& cam
 
 // A per-frame file: `spec` itself when it is a file, else <spec>/<stem><suffix> for the first
 // suffix that exists.
-std::string FindByStem(const std::string& spec, const std::string& stem,
-                       const std::vector<std::string>& suffixes, const std::string& what) {
-  if (!fs::is_directory(spec)) {
-    if (!fs::exists(spec)) throw InputError(spec, what + " not found");
-    return spec;
-  }
-  std::string tried;
+// Where a frame's mask and relative map are looked for in a folder, in this order.
+const std::vector<std::string> kMaskSuffixes = {".mask.png", ".png"};
+const std::vector<std::string> kRelativeSuffixes = {".tiff", ".tif", ".npy", ".png"};
+
+// `spec` itself when it is a file that exists, else <spec>/<stem><suffix> for the first suffix
+// that exists; none when nothing does.
+std::optional<std::string> FindExistingByStem(const std::string& spec, const std::string& stem,
+                                              const std::vector<std::string>& suffixes) {
+  if (!fs::is_directory(spec)) return fs::exists(spec) ? std::optional(spec) : std::nullopt;
   for (const auto& suffix : suffixes) {
     const fs::path p = fs::path(spec) / (stem + suffix);
     if (fs::exists(p)) return p.string();
-    tried += (tried.empty() ? "" : ", ") + p.filename().string();
   }
+  return std::nullopt;
+}
+
+// FindExistingByStem, or an InputError naming what was looked for.
+std::string FindByStem(const std::string& spec, const std::string& stem,
+                       const std::vector<std::string>& suffixes, const std::string& what) {
+  if (auto found = FindExistingByStem(spec, stem, suffixes)) return *found;
+  if (!fs::is_directory(spec)) throw InputError(spec, what + " not found");
+  std::string tried;
+  for (const auto& suffix : suffixes) tried += (tried.empty() ? "" : ", ") + stem + suffix;
   throw InputError(spec, "no " + what + " for frame " + stem + " (looked for " + tried + ")");
 }
 
 // The given mask of frame `stem`, checked against the frames' size.
 cv::Mat ReadFrameMask(const RunOptions& o, const std::string& stem, const cv::Size& frame_size) {
-  const std::string path = FindByStem(o.mask, stem, {".mask.png", ".png"}, "mask");
+  const std::string path = FindByStem(o.mask, stem, kMaskSuffixes, "mask");
   cv::Mat mask = ReadImageFile(path, cv::IMREAD_UNCHANGED);
   if (mask.size() != frame_size) {
     throw InputError(path, "mask is " + SizeText(mask.cols, mask.rows) + ", the frames " +
@@ -81,8 +93,7 @@ cv::Mat ReadFrameMask(const RunOptions& o, const std::string& stem, const cv::Si
 // The given relative map of frame `stem`, checked against the frames' size.
 cv::Mat ReadFrameRelative(const RunOptions& o, const std::string& stem,
                           const cv::Size& frame_size) {
-  const std::string path =
-      FindByStem(o.relative_depth, stem, {".tiff", ".tif", ".npy", ".png"}, "relative depth");
+  const std::string path = FindByStem(o.relative_depth, stem, kRelativeSuffixes, "relative depth");
   cv::Mat relative = ReadRelativeMap(path);
   if (relative.size() != frame_size) {
     throw InputError(path, "relative depth map is " + SizeText(relative.cols, relative.rows) +
@@ -109,17 +120,11 @@ FieldStop CheckFirstFrame(FrameSource& source, const RunOptions& o, const Camera
   }
   const std::string problem = CalibrationSizeProblem(image.size(), camera, o.camera_path, where);
   if (!problem.empty()) throw InputError(problem);
-  const auto exists = [&](const std::string& spec, const std::vector<std::string>& suffixes) {
-    if (!fs::is_directory(spec)) return fs::exists(spec);
-    for (const auto& s : suffixes) {
-      if (fs::exists(fs::path(spec) / (stem + s))) return true;
-    }
-    return false;
-  };
-  if (!o.mask.empty() && exists(o.mask, {".mask.png", ".png"})) {
+  // A missing one is that frame's error, not the run's.
+  if (!o.mask.empty() && FindExistingByStem(o.mask, stem, kMaskSuffixes)) {
     ReadFrameMask(o, stem, image.size());
   }
-  if (!o.relative_depth.empty() && exists(o.relative_depth, {".tiff", ".tif", ".npy", ".png"})) {
+  if (!o.relative_depth.empty() && FindExistingByStem(o.relative_depth, stem, kRelativeSuffixes)) {
     ReadFrameRelative(o, stem, image.size());
   }
   return DetectFieldStop(image, o.field_stop);
