@@ -19,6 +19,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/progress.h"
+#include "endoscale/core/statistics.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/core/version.h"
 #include "endoscale/io/files.h"
@@ -275,6 +276,25 @@ ScaleTrackerState StateFromJson(const nlohmann::json& j) {
   return s;
 }
 
+// The metric map's distribution over the pixels with a depth (> 0): what a user checks first
+// (is the scene at a plausible distance, does it stay there over a static camera's frames).
+nlohmann::json DepthStatsJson(const cv::Mat& depth_mm) {
+  std::vector<double> known;
+  known.reserve(depth_mm.total());
+  for (int v = 0; v < depth_mm.rows; ++v) {
+    const float* row = depth_mm.ptr<float>(v);
+    for (int u = 0; u < depth_mm.cols; ++u) {
+      if (row[u] > 0) known.push_back(row[u]);
+    }
+  }
+  nlohmann::json j = {{"known_fraction", known.size() / static_cast<double>(depth_mm.total())}};
+  if (known.empty()) return j;
+  j["median"] = Quantile(known, 0.5);
+  j["p10"] = Quantile(known, 0.1);
+  j["p90"] = Quantile(known, 0.9);
+  return j;
+}
+
 RunFrameRow RowFromRecord(const nlohmann::json& j) {
   RunFrameRow r;
   r.frame = j.value("frame", "");
@@ -293,6 +313,7 @@ RunFrameRow RowFromRecord(const nlohmann::json& j) {
   if (j.contains("instruments")) {
     for (const auto& i : j["instruments"]) r.instruments_ok += i.value("status", "") == "ok";
   }
+  if (j.contains("depth_mm")) r.median_depth_mm = j["depth_mm"].value("median", 0.0);
   if (j.contains("timings_ms")) r.total_ms = j["timings_ms"].value("total", 0.0);
   return r;
 }
@@ -426,9 +447,11 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
 
       t = Clock::now();
       std::string caption;
+      nlohmann::json depth_stats;
       if (tracked.source != ScaleSource::kNone) {
         cv::Mat depth = ApplyScale(relative, tracked.fit, options.max_depth_mm);
         depth.setTo(0, outside_field_stop);  // nothing is seen there
+        depth_stats = DepthStatsJson(depth);
         WriteImageAtomic(base.string() + ".depth.tiff", depth);
         const std::vector<uchar> png = DepthPngWithLegend(depth);
         WriteFileAtomic(base.string() + ".depth.png", std::string(png.begin(), png.end()));
@@ -466,6 +489,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       }
       record["scale"] = ScaleJson(tracked, frame_scale);
       record["depth_unit"] = tracked.source == ScaleSource::kNone ? "relative" : "mm";
+      if (!depth_stats.is_null()) record["depth_mm"] = depth_stats;
       record["filter_state"] = StateJson(tracker.state());
       record["settings"] = settings;
       WriteFileAtomic(json_path, record.dump(2) + "\n");  // last: marks the frame complete
@@ -509,7 +533,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   nlohmann::json frames = nlohmann::json::array();
   std::ostringstream csv;
   csv << "frame,status,scale_source,scale_model,eta,gamma,scale_log_std,samples,scale_instruments,"
-         "instruments_ok,total_ms,reason\n";
+         "instruments_ok,median_depth_mm,total_ms,reason\n";
   for (const auto& r : summary.rows) {
     frames.push_back({{"frame", r.frame},
                       {"status", r.status},
@@ -522,6 +546,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
                       {"samples", r.samples},
                       {"scale_instruments", r.scale_instruments},
                       {"instruments_ok", r.instruments_ok},
+                      {"median_depth_mm", r.median_depth_mm},
                       {"total_ms", r.total_ms}});
     std::string reason = r.reason;
     for (char& c : reason) {
@@ -530,7 +555,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     csv << r.frame << "," << r.status << "," << r.scale_source << "," << r.scale_model << ","
         << std::setprecision(10) << r.eta << "," << r.gamma << "," << std::setprecision(4)
         << r.log_std << "," << r.samples << "," << r.scale_instruments << "," << r.instruments_ok
-        << "," << std::setprecision(4) << r.total_ms << ",\"" << reason << "\"\n";
+        << "," << std::setprecision(4) << r.median_depth_mm << "," << r.total_ms << ",\"" << reason
+        << "\"\n";
   }
   const nlohmann::json summary_json = {{"input", options.input},
                                        {"camera", options.camera_path},

@@ -68,6 +68,7 @@ struct RunFrameRow {
   int samples = 0;            // this frame's scale samples...
   int scale_instruments = 0;  // ...from this many instruments (0: no fit of its own)
   int instruments_ok = 0;
+  double median_depth_mm = 0;  // over the pixels with a metric depth (0: none)
   double total_ms = 0;
   bool resumed = false;  // taken from a previous run's record
 };

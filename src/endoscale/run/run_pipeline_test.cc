@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -115,7 +116,16 @@ TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
     EXPECT_LE(AbsRelOfFrame(seq, "out", i), 0.03);
     EXPECT_TRUE(fs::exists(base.string() + ".depth.png"));
     EXPECT_TRUE(fs::exists(base.string() + ".overlay.png"));
-    EXPECT_EQ(Record(base.string() + ".json")["depth_unit"], "mm");
+    const nlohmann::json record = Record(base.string() + ".json");
+    EXPECT_EQ(record["depth_unit"], "mm");
+    // The record's depth statistics are those of the scene (3 % scale error allowed).
+    const cv::Mat& truth = seq.depth_mm[i];
+    std::vector<float> known(truth.begin<float>(), truth.end<float>());
+    std::nth_element(known.begin(), known.begin() + known.size() / 2, known.end());
+    EXPECT_NEAR(record["depth_mm"]["median"].get<double>() / known[known.size() / 2], 1, 0.03);
+    EXPECT_LE(record["depth_mm"]["p10"], record["depth_mm"]["median"]);
+    EXPECT_LE(record["depth_mm"]["median"], record["depth_mm"]["p90"]);
+    EXPECT_NEAR(s.rows[i].median_depth_mm, record["depth_mm"]["median"].get<double>(), 1e-9);
   }
   EXPECT_TRUE(fs::exists(seq.dir / "out" / "summary.json"));
   EXPECT_TRUE(fs::exists(seq.dir / "out" / "summary.csv"));

@@ -16,3 +16,5 @@ endoscale_test(NAME segmentation_segmenter_test SRCS segmenter_test.cc
                DEPS endoscale::segmentation endoscale::io endoscale::synth opencv_imgcodecs
                FIXTURE unet11
                DEFINITIONS ENDOSCALE_UNET11_FIXTURE="${CMAKE_CURRENT_BINARY_DIR}/unet11_fixture")
+endoscale_test(NAME segmentation_color_segmenter_test SRCS color_segmenter_test.cc
+               DEPS endoscale::segmentation opencv_imgproc)

@@ -28,6 +28,7 @@ void ColorSegmenterOptions::Check() const {
   if (!(min_area_fraction >= 0 && min_area_fraction < 1)) {
     throw InputError("ColorSegmenterOptions", "min_area_fraction must be in [0, 1)");
   }
+  field_stop.Check();
 }
 
 namespace {
@@ -138,8 +139,10 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
         }
       },
       4);
-  // The dark frame border and vignetted corners are not instruments.
-  tool.setTo(0, DarkBorder(dark_mask));
+  // With a field stop, the dark frame and the vignetting along it are not instruments; without
+  // one (a full-frame view) a dark region at the border may be a black shaft entering.
+  const FieldStop field_stop = DetectFieldStop(bgr, options.field_stop);
+  if (field_stop.found) tool.setTo(0, DarkBorder(dark_mask));
 
   const double scale = bgr.cols / 640.0;
   const int open_r = static_cast<int>(std::lround(options.open_radius_px * scale));
@@ -148,6 +151,7 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
   // stay background.
   OpenThenCloseDisk(tool, open_r, close_r);
   FillHolesAndDropSmall(tool, static_cast<int>(options.min_area_fraction * bgr.total()));
+  if (field_stop.found) tool.setTo(0, field_stop.inside == 0);  // the closing reached past it
   return tool;
 }
 
