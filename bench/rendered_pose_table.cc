@@ -1,5 +1,6 @@
 // The pose accuracy table on the Embree renderer's sequences (RunRenderedPoseProtocol): pose
-// from the true label masks, from the true tool / not-tool masks, and from the colour
+// from the true label masks (alone and with the edges refined on the image), from the true
+// tool / not-tool masks, and from the colour
 // segmenter's masks with the edges refined on the image, without and with lens distortion.
 //
 //   build/bench/rendered_pose_table [--sequences=N] [--frames=N] [--lite=WEIGHTS]
@@ -49,6 +50,9 @@ int main(int argc, char** argv) {
     if (!binary_only) {
       o.masks = RenderedMaskSource::kTrueLabels;
       rows.emplace_back("true labels" + suffix, RunRenderedPoseProtocol(o));
+      o.use_image = true;
+      rows.emplace_back("true labels + image" + suffix, RunRenderedPoseProtocol(o));
+      o.use_image = false;
     }
     o.masks = RenderedMaskSource::kTrueBinary;
     rows.emplace_back("true binary" + suffix, RunRenderedPoseProtocol(o));

@@ -10,15 +10,16 @@
 #include "endoscale/core/errors.h"
 
 namespace endoscale {
-namespace {
-
-using Kind = PickleValue::Kind;
 
 std::string ShapeString(at::IntArrayRef shape) {
   std::string s = "[";
   for (size_t d = 0; d < shape.size(); ++d) s += (d ? ", " : "") + std::to_string(shape[d]);
   return s + "]";
 }
+
+namespace {
+
+using Kind = PickleValue::Kind;
 
 struct StorageId {
   at::ScalarType dtype;

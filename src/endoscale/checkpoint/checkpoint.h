@@ -50,6 +50,9 @@ struct StateDictOptions {
 // is not a dict with string keys, or holds no tensor.
 StateDict ExtractStateDict(const Checkpoint& checkpoint, const StateDictOptions& options = {});
 
+// "[512, 256, 4, 4]": a shape as error messages give it.
+std::string ShapeString(at::IntArrayRef shape);
+
 // The tensor `name` with exactly `shape` (an empty shape accepts any), as float32. Throws
 // InputError "<source>: parameter <name> is missing" or "... has shape [..], expected [..]".
 at::Tensor RequireTensor(const StateDict& state, const std::string& name,

@@ -18,12 +18,13 @@ std::string Fixture(const std::string& name) {
   return std::string(ENDOSCALE_UNET11_FIXTURE) + "/" + name;
 }
 
+// A fixture file: unet11_<name>.pt and its PyTorch scores scores_<scores>.npy.
 struct Case {
-  std::string head, format;
+  std::string name, scores, head;
   int classes;
 };
 
-void PrintTo(const Case& c, std::ostream* os) { *os << c.head << " " << c.format; }
+void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
 
 class Unet11Parity : public ::testing::TestWithParam<Case> {};
 
@@ -31,11 +32,11 @@ TEST_P(Unet11Parity, ScoresMatchPyTorch) {
   SegmenterOptions options;
   options.name = "unet11";
   options.head = ParseSegmentationHead(GetParam().head);
-  options.weights = Fixture("unet11_" + GetParam().head + "_" + GetParam().format + ".pt");
+  options.weights = Fixture("unet11_" + GetParam().name + ".pt");
   const auto segmenter = MakeSegmenter(options);
   const cv::Mat image = cv::imread(Fixture("image.png"), cv::IMREAD_COLOR);
   const Segmentation seg = segmenter->Segment(image);
-  const NpyArray expected = ReadNpy(Fixture("scores_" + GetParam().head + ".npy"));
+  const NpyArray expected = ReadNpy(Fixture("scores_" + GetParam().scores + ".npy"));
   ASSERT_EQ(expected.shape, (std::vector<int64_t>{GetParam().classes, 256, 320}));
   ASSERT_EQ(seg.scores.channels(), GetParam().classes);
   // Relative to the scores' spread, as the issue asks.
@@ -55,12 +56,17 @@ TEST_P(Unet11Parity, ScoresMatchPyTorch) {
   EXPECT_EQ(seg.labels.size(), image.size());
 }
 
-INSTANTIATE_TEST_SUITE_P(HeadsAndFormats, Unet11Parity,
-                         ::testing::Values(Case{"parts", "zip", 4}, Case{"parts", "legacy", 4},
-                                           Case{"binary", "zip", 1}, Case{"instruments", "zip", 8}),
-                         [](const auto& info) {
-                           return info.param.head + "_" + info.param.format;
-                         });
+// robot-surgery-segmentation's checkpoints (kernel-4 decoder, {'model': DataParallel state
+// dict}) for the three heads and both file formats, and the TernausNet package's (kernel 3,
+// a plain state dict).
+INSTANTIATE_TEST_SUITE_P(VariantsHeadsAndFormats, Unet11Parity,
+                         ::testing::Values(Case{"parts_zip", "parts", "parts", 4},
+                                           Case{"parts_legacy", "parts", "parts", 4},
+                                           Case{"binary_zip", "binary", "binary", 1},
+                                           Case{"instruments_zip", "instruments", "instruments", 8},
+                                           Case{"ternausnet_binary", "ternausnet_binary", "binary",
+                                                1}),
+                         [](const auto& info) { return info.param.name; });
 
 TEST(Segmenter, HeadMismatchAndBadOptionsAreInputErrors) {
   SegmenterOptions options;

@@ -34,12 +34,26 @@ Unet11Network::Unet11Network(const StateDict& s, const std::string& device) : de
   const int b_in[5] = {f * 16, f * 24, f * 24, f * 12, f * 6};
   const int b_mid[5] = {f * 16, f * 16, f * 16, f * 8, f * 4};
   const int b_out[5] = {f * 8, f * 8, f * 4, f * 2, f};
+  // The two published decoders differ only in the transposed convolution's kernel: the file
+  // says which (the first block's weight), and every block must then agree.
+  const at::Tensor first_up = RequireTensor(s, "center.block.1.weight", {});
+  const int64_t k = first_up.dim() == 4 ? first_up.size(3) : 0;
+  if (k == 4) {
+    decoder_ = Unet11Decoder::kKernel4;
+  } else if (k == 3) {
+    decoder_ = Unet11Decoder::kKernel3;
+  } else {
+    throw InputError(s.source,
+                     "parameter center.block.1.weight has shape " + ShapeString(first_up.sizes()) +
+                         ", expected [512, 256, 4, 4] (robot-surgery-segmentation's UNet11) or "
+                         "[512, 256, 3, 3] (the TernausNet package's)");
+  }
   for (int i = 0; i < 5; ++i) {
     const std::string p = blocks[i];
     block_conv_[i] = {RequireTensor(s, p + ".block.0.conv.weight", {b_mid[i], b_in[i], 3, 3}),
                       RequireTensor(s, p + ".block.0.conv.bias", {b_mid[i]})};
     // ConvTranspose2d weights are in x out x k x k.
-    block_transpose_[i] = {RequireTensor(s, p + ".block.1.weight", {b_mid[i], b_out[i], 3, 3}),
+    block_transpose_[i] = {RequireTensor(s, p + ".block.1.weight", {b_mid[i], b_out[i], k, k}),
                            RequireTensor(s, p + ".block.1.bias", {b_out[i]})};
   }
   dec1_ = {RequireTensor(s, "dec1.conv.weight", {f, f * 3, 3, 3}),
@@ -81,8 +95,10 @@ at::Tensor Unet11Network::Forward(const at::Tensor& rgb) const {
   const auto pool = [](const at::Tensor& in) { return at::max_pool2d(in, 2, 2); };
   const auto block = [&](int i, const at::Tensor& in) {
     const at::Tensor y = conv_relu(block_conv_[i], in);
+    // Both double the size: (H - 1) 2 - 2 + k + output_padding = 2 H.
+    const int64_t output_padding = decoder_ == Unet11Decoder::kKernel3 ? 1 : 0;
     return at::relu(at::conv_transpose2d(y, block_transpose_[i].weight, block_transpose_[i].bias,
-                                         /*stride=*/2, /*padding=*/1, /*output_padding=*/1));
+                                         /*stride=*/2, /*padding=*/1, output_padding));
   };
   const at::Tensor c1 = conv_relu(conv_[0], x);
   const at::Tensor c2 = conv_relu(conv_[1], pool(c1));

@@ -7,10 +7,15 @@
 // Encoder: conv1 (3->64) | pool | conv2 (64->128) | pool | conv3s, conv3 (256) | pool |
 // conv4s, conv4 (512) | pool | conv5s, conv5 (512), each 3x3 + ReLU; center = DecoderBlock(
 // pool(conv5)); dec5..dec2 = DecoderBlock(cat(previous, skip)); dec1 = ConvRelu(cat(dec2,
-// conv1)); final 1x1. DecoderBlock(in, mid, out) = ConvRelu(in, mid), ConvTranspose 3x3 / 2
-// (padding 1, output padding 1), ReLU. Output: log-softmax over classes (> 1) or the logit.
-// Names: "conv1.weight" ... "conv5.weight" (aliases of "encoder.<n>"), "center.block.0.conv
-// .weight", "center.block.1.weight", ..., "dec1.conv.weight", "final.weight".
+// conv1)); final 1x1. DecoderBlock(in, mid, out) = ConvRelu(in, mid), ConvTranspose / 2, ReLU,
+// in one of the two published variants, told apart by the kernel's shape in the file:
+// - robot-surgery-segmentation's models.py (the EndoVis 2017 winners' code): kernel 4,
+//   padding 1; its conv1..conv5 are nn.Sequential aliases ("conv3.0.weight", ...);
+// - the TernausNet package: kernel 3, padding 1, output padding 1; aliases "conv1.weight",
+//   "conv3s.weight", ....
+// Both hold the encoder as "encoder.<n>", which is what is read. Output: log-softmax over
+// classes (> 1) or the logit. Other names: "center.block.0.conv.weight", "center.block.1.weight",
+// ..., "dec1.conv.weight", "final.weight".
 
 #include <ATen/core/Tensor.h>
 
@@ -19,6 +24,11 @@
 #include "endoscale/checkpoint/checkpoint.h"
 
 namespace endoscale {
+
+enum class Unet11Decoder {
+  kKernel4,  // robot-surgery-segmentation: ConvTranspose2d(kernel 4, stride 2, padding 1)
+  kKernel3,  // TernausNet package: ConvTranspose2d(kernel 3, stride 2, padding 1, output padding 1)
+};
 
 class Unet11Network {
  public:
@@ -31,6 +41,7 @@ class Unet11Network {
   // Returns N x classes x H x W float32 on the CPU.
   at::Tensor Forward(const at::Tensor& rgb) const;
   int num_classes() const { return num_classes_; }
+  Unet11Decoder decoder() const { return decoder_; }
 
  private:
   struct Conv {
@@ -41,6 +52,7 @@ class Unet11Network {
   Conv block_transpose_[5];  // and their ConvTranspose2d
   Conv dec1_, final_;
   int num_classes_ = 0;
+  Unet11Decoder decoder_ = Unet11Decoder::kKernel4;
   std::string device_;
 };
 
