@@ -12,6 +12,9 @@
 // where a binary mask's straight edges are taken to end (a large value: at their last inlier).
 // --no-finish: binary masks' tips from the edges alone, not from the image's change of finish.
 // --no-binary-split: touching tools in binary masks left as one region.
+// --min-disagreement=PX, --min-coverage=F: EdgeChoiceOptions (when the image's edge replaces
+// the mask's). --binary-refit=MM: InstrumentPoseOptions::binary_refit_margin_mm (0: no refit).
+// --lite-only: only the lite U-Net's rows (with --lite), mask alone and with the image.
 // --min-silhouette-fill: InstrumentPoseOptions::min_silhouette_fill (0: no such check).
 #include <cstdio>
 #include <cstdlib>
@@ -24,7 +27,7 @@ int main(int argc, char** argv) {
   using namespace endoscale;
   cv::setNumThreads(1);
   RenderedPoseProtocolOptions base;
-  bool binary_only = false;
+  bool binary_only = false, lite_only = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strncmp(argv[i], "--sequences=", 12) == 0)
       base.num_sequences = std::atoi(argv[i] + 12);
@@ -35,6 +38,13 @@ int main(int argc, char** argv) {
     if (std::strncmp(argv[i], "--min-silhouette-fill=", 22) == 0)
       base.pose.min_silhouette_fill = std::atof(argv[i] + 22);
     if (std::strcmp(argv[i], "--no-binary-split") == 0) base.pose.binary_split = BinarySplit::kNone;
+    if (std::strncmp(argv[i], "--min-disagreement=", 19) == 0)
+      base.pose.edge_choice.min_disagreement_px = std::atof(argv[i] + 19);
+    if (std::strncmp(argv[i], "--min-coverage=", 15) == 0)
+      base.pose.edge_choice.min_image_coverage = std::atof(argv[i] + 15);
+    if (std::strncmp(argv[i], "--binary-refit=", 15) == 0)
+      base.pose.binary_refit_margin_mm = std::atof(argv[i] + 15);
+    if (std::strcmp(argv[i], "--lite-only") == 0) lite_only = true;
     if (std::strncmp(argv[i], "--max-edge-gap=", 15) == 0)
       base.pose.max_edge_gap_px = std::atof(argv[i] + 15);
     if (std::strncmp(argv[i], "--lite=", 7) == 0) {
@@ -47,6 +57,13 @@ int main(int argc, char** argv) {
     base.sequence.distortion = distortion ? SynthDistortion::kRandom : SynthDistortion::kNone;
     const std::string suffix = distortion ? " (distortion)" : "";
     RenderedPoseProtocolOptions o = base;
+    if (lite_only) {
+      o.masks = RenderedMaskSource::kSegmenter;
+      rows.emplace_back("lite U-Net" + suffix, RunRenderedPoseProtocol(o));
+      o.use_image = true;
+      rows.emplace_back("lite U-Net + image" + suffix, RunRenderedPoseProtocol(o));
+      continue;
+    }
     if (!binary_only) {
       o.masks = RenderedMaskSource::kTrueLabels;
       rows.emplace_back("true labels" + suffix, RunRenderedPoseProtocol(o));
@@ -62,6 +79,9 @@ int main(int argc, char** argv) {
     rows.emplace_back("colour segmenter + image" + suffix, RunRenderedPoseProtocol(o));
     if (!binary_only && !base.segmenter.weights.empty()) {
       o.masks = RenderedMaskSource::kSegmenter;
+      o.use_image = false;
+      rows.emplace_back("lite U-Net" + suffix, RunRenderedPoseProtocol(o));
+      o.use_image = true;
       rows.emplace_back("lite U-Net + image" + suffix, RunRenderedPoseProtocol(o));
     }
   }

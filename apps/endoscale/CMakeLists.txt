@@ -68,19 +68,19 @@ if(ENDOSCALE_BUILD_TESTS)
 endif()
 
 if(ENDOSCALE_BUILD_TESTS)
-  # `segment` with UNet11: the scores file equals PyTorch's; and `pose --image` without a mask.
-  set(unet ${PROJECT_BINARY_DIR}/src/endoscale/segmentation/unet11_fixture)
-  add_test(NAME cli_segment_unet11_scores
+  # `segment` with LinkNet34: the scores file equals PyTorch's.
+  set(unet ${PROJECT_BINARY_DIR}/src/endoscale/segmentation/ternaus_fixtures)
+  add_test(NAME cli_segment_linknet34_scores
            COMMAND sh -c "$<TARGET_FILE:endoscale> segment --input ${unet}/image.png \
-                            --segmenter unet11 --weights ${unet}/unet11_parts_legacy.pt \
+                            --segmenter linknet34 --weights ${unet}/linknet34_parts_legacy.pt \
                             --output ${unet}/cli_mask.png --scores ${unet}/cli_scores.npy && \
                           ${ENDOSCALE_PYTHON3} -c \"import numpy as n; a=n.load('${unet}/cli_scores.npy'); \
-b=n.load('${unet}/scores_parts.npy'); d=abs(a-b).max()/(b.max()-b.min()); assert a.shape==b.shape and d<1e-4, d; print('relative diff', d)\"")
-  set_tests_properties(cli_segment_unet11_scores PROPERTIES FIXTURES_REQUIRED unet11
+b=n.load('${unet}/scores_linknet34_parts.npy'); d=abs(a-b).max()/(b.max()-b.min()); assert a.shape==b.shape and d<1e-4, d; print('relative diff', d)\"")
+  set_tests_properties(cli_segment_linknet34_scores PROPERTIES FIXTURES_REQUIRED ternaus
                        PASS_REGULAR_EXPRESSION "relative diff")
   add_test(NAME cli_segment_color_rejects_scores
            COMMAND endoscale segment --input ${unet}/image.png --output x.png --scores s.npy)
-  set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED unet11
+  set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED ternaus
                        PASS_REGULAR_EXPRESSION "the colour segmenter has no scores")
 endif()
 

@@ -46,7 +46,7 @@ int RunPose(const PoseArgs& args) {
     // image (its boundary is biased by the shading where tool meets tissue).
     SegmenterOptions segmenter = args.segmenter;
     segmenter.head = ParseSegmentationHead(args.head);
-    mask = MakeSegmenter(segmenter)->Segment(image).labels;
+    mask = PoseMask(MakeSegmenter(segmenter)->Segment(image));
     mask_source = args.image_path + " (segmented: " + segmenter.name + ")";
   } else {
     mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
@@ -102,11 +102,14 @@ Command PoseCommand() {
                        "the frame: refines each edge on its intensity gradient");
         sub.add_option("--json", args->json_path, "write the record here (default: stdout)");
         sub.add_option("--segmenter", args->segmenter.name,
-                       "without --mask: color, unet11 or lite (default color)")
-            ->check(CLI::IsMember({"color", "unet11", "lite"}));
+                       "without --mask: color (default), lite, or a checkpoint of unet11, unet16, "
+                       "albunet, linknet34")
+            ->check(CLI::IsMember({"color", "unet11", "unet16", "albunet", "linknet34", "lite"}));
         sub.add_option("--seg-weights", args->segmenter.weights,
-                       "unet11 checkpoint / lite weights");
-        sub.add_option("--head", args->head, "unet11 head: binary, parts, instruments")
+                       "the network's checkpoint / lite weights");
+        sub.add_option("--head", args->head,
+                       "the network's head: binary, parts (shaft, wrist, claspers), instruments (7 "
+                       "types: taken as tool / not tool)")
             ->check(CLI::IsMember({"binary", "parts", "instruments"}))
             ->capture_default_str();
         return [args] { return RunPose(*args); };

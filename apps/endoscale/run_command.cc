@@ -79,9 +79,16 @@ Command RunCommand() {
         sub.add_option("--weights", o.weights,
                        "built-in network (as `depth --weights`), when no --relative-depth");
         sub.add_option("--segmenter", o.segmenter.name,
-                       "without --mask: color (default), unet11 or lite")
-            ->check(CLI::IsMember({"color", "unet11", "lite"}));
-        sub.add_option("--seg-weights", o.segmenter.weights, "unet11 checkpoint / lite weights");
+                       "without --mask: color (default), lite, or a checkpoint of unet11, unet16, "
+                       "albunet, linknet34 (robot-surgery-segmentation / TernausNet)")
+            ->check(CLI::IsMember({"color", "unet11", "unet16", "albunet", "linknet34", "lite"}));
+        sub.add_option("--seg-weights", o.segmenter.weights,
+                       "the network's checkpoint / lite weights");
+        sub.add_option("--head", a->head,
+                       "the network's head: binary, parts (shaft, wrist, claspers), instruments "
+                       "(7 types: taken as tool / not tool)")
+            ->check(CLI::IsMember({"binary", "parts", "instruments"}))
+            ->capture_default_str();
         sub.add_option("--size", a->size, "network input WxH, multiples of 32 (default 320x256)");
         sub.add_option("--fuse-size", a->fuse_size,
                        "high-resolution pass WxH fused in (default none; the paper: 480x384, "

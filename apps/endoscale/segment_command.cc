@@ -16,15 +16,17 @@ namespace {
 
 struct SegmentArgs {
   std::string input, output, scores;
-  std::string head = "parts";
+  std::string head = "parts", precision = "fp32";
   SegmenterOptions segmenter;
 };
 
 int RunSegment(SegmentArgs& a) {
   a.segmenter.head = ParseSegmentationHead(a.head);
+  a.segmenter.bfloat16 = a.precision == "bf16";
   if (!a.scores.empty() && a.segmenter.name == "color") {
     throw InputError("--scores",
-                     "the colour segmenter has no scores (use --segmenter unet11 or lite)");
+                     "the colour segmenter has no scores (use a network: --segmenter unet11, "
+                     "unet16, albunet, linknet34 or lite)");
   }
   CheckOutputIsNotAnInput(a.output, {a.input, a.segmenter.weights});
   if (!a.scores.empty()) CheckOutputIsNotAnInput(a.scores, {a.input, a.segmenter.weights});
@@ -53,16 +55,25 @@ Command SegmentCommand() {
                "--output", a->output,
                "the mask PNG (labels of docs/DESIGN.md: 0 tissue, 1 shaft, 2 wrist, 3 jaws)")
             ->required();
-        sub.add_option("--segmenter", a->segmenter.name, "color (default), unet11 or lite")
-            ->check(CLI::IsMember({"color", "unet11", "lite"}));
+        sub.add_option("--segmenter", a->segmenter.name,
+                       "color (default), lite, or a checkpoint of unet11, unet16, albunet, "
+                       "linknet34 (robot-surgery-segmentation / TernausNet)")
+            ->check(CLI::IsMember({"color", "unet11", "unet16", "albunet", "linknet34", "lite"}));
         sub.add_option("--weights", a->segmenter.weights,
-                       "unet11: TernausNet checkpoint; lite: weights (default: the shipped model)");
-        sub.add_option("--head", a->head, "unet11 head")
+                       "unet11 .. linknet34: the checkpoint as its training saved it; lite: "
+                       "weights (default: the shipped model)");
+        sub.add_option("--head", a->head,
+                       "the network's head: binary, parts, instruments (1, 4, 8 classes)")
             ->check(CLI::IsMember({"binary", "parts", "instruments"}))
             ->capture_default_str();
         sub.add_option("--scores", a->scores,
-                       "unet11: raw output as .npy (classes, H, W) at the network's input");
+                       "the network's raw output as .npy (classes, H, W) at its input size: the "
+                       "logit (binary) or log-softmax");
         sub.add_option("--threads", a->segmenter.threads, "threads, 0 = all cores");
+        sub.add_option("--precision", a->precision,
+                       "the network's precision: fp32, or bf16 (CPUs with AVX512-BF16 or AMX)")
+            ->check(CLI::IsMember({"fp32", "bf16"}))
+            ->capture_default_str();
         sub.add_option("--device", a->segmenter.device, "cpu, cuda, cuda:N");
         return [a] { return RunSegment(*a); };
       }};

@@ -206,7 +206,7 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
           mask = (frame.labels > 0) / 255;
           break;
         case RenderedMaskSource::kSegmenter:
-          mask = segmenter->Segment(frame.image).labels;
+          mask = PoseMask(segmenter->Segment(frame.image));
           break;
         case RenderedMaskSource::kColorSegmenter:
           mask = SegmentInstrumentsByColor(frame.image, options.color) / 255;

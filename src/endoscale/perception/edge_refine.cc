@@ -117,7 +117,10 @@ Expected<LineFit> RefineEdgeOnImage(const cv::Mat& gray, const Camera& camera,
     }
     auto refit = FitLineRobust(camera.PixelsToIdeal(refined_px), options.line_fit);
     if (!refit) return Fail(Status::kInsufficientData, "image edge: " + refit.error().reason);
-    refit->line = refit->line.OrientedTowards(current.centroid + 2 * inward);
+    // Oriented by a point farther inside than the search reaches: the refined line may lie up
+    // to search_px inside the current one (a generous mask), and a nearer point could fall on
+    // it or past it and flip the side.
+    refit->line = refit->line.OrientedTowards(current.centroid + (options.search_px + 2) * inward);
     current = std::move(*refit);
   }
   return current;

@@ -113,7 +113,11 @@ void InstrumentPoseOptions::Check() const {
   finish.Check();
   uncertainty.Check();
   edges.Check();
+  if (!(binary_refit_margin_mm >= 0)) {
+    throw InputError("InstrumentPoseOptions", "binary_refit_margin_mm must be >= 0");
+  }
   refine.Check();
+  edge_choice.Check();
   axis.Check();
 }
 
@@ -284,7 +288,96 @@ CylinderAxis OrientAwayFromTip(const CylinderAxis& axis, const Camera& camera,
   return image_dir.dot(edges.distal_direction_px) > 0 ? axis.Flipped() : axis;
 }
 
+// A binary mask's edges were fitted over its whole straight silhouette, the clevis and the wrist
+// included where they line up with the shaft. Once the tip is placed, the edges are fitted
+// again on the points behind it alone (each keeping the source its evidence chose) and the
+// axis solved again; `s_tip` is carried over to the new axis through its pixel. Nothing changes
+// when a side has too few points left or the new axis cannot be solved.
+void RefitBehindTip(const Camera& camera, const cv::Mat& gray, const InstrumentPoseOptions& options,
+                    ShaftEdges& edges, const std::array<LineFit, 2>& mask_fits,
+                    InstrumentPose& pose, double& s_tip) {
+  std::array<LineFit, 2> fits;
+  for (int side = 0; side < 2; ++side) {
+    std::vector<Eigen::Vector2d> behind;
+    for (const Eigen::Vector2d& p : edges.points_ideal[side]) {
+      const auto closest = ClosestAxisPointToRay(pose.axis, camera.IdealToNormalized(p));
+      if (closest && pose.axis.AxialCoordinate(*closest) > s_tip + options.binary_refit_margin_mm) {
+        behind.push_back(p);
+      }
+    }
+    auto fit = FitLineRobust(behind, options.edges.line_fit);
+    if (!fit || fit->extent < options.edges.min_edge_length_px) return;
+    // The shaft on the positive side, as for the first fit.
+    fit->line = fit->line.OrientedTowards(fit->centroid + 2 * mask_fits[side].line.Normal());
+    fits[side] = std::move(*fit);
+    if (pose.edge_evidence[side].source == EdgeSource::kImage) {
+      auto refined = RefineEdgeOnImage(gray, camera, fits[side], options.refine);
+      if (!refined) return;
+      fits[side] = std::move(*refined);
+    }
+  }
+  const Eigen::Matrix3d K = camera.K();
+  auto axis =
+      AxisFromEdgeNormals(IdealLineToNormal(fits[0].line, K), IdealLineToNormal(fits[1].line, K),
+                          options.radius_mm, options.axis);
+  if (!axis) return;
+  const Eigen::Vector3d tip = pose.axis.point + s_tip * pose.axis.direction;
+  if (tip.z() <= 0) return;
+  const CylinderAxis oriented = OrientAwayFromTip(*axis, camera, edges);
+  const auto tip_on_new = ClosestAxisPointToRay(oriented, (tip / tip.z()).head<2>());
+  if (!tip_on_new) return;
+  const double shift = oriented.AxialCoordinate(*tip_on_new) - s_tip;
+  if (pose.cylinder_end_axial_mm) {
+    const Eigen::Vector3d end = pose.axis.point + *pose.cylinder_end_axial_mm * pose.axis.direction;
+    std::optional<double> end_s;
+    if (end.z() > 0) {
+      if (auto e = ClosestAxisPointToRay(oriented, (end / end.z()).head<2>())) {
+        end_s = oriented.AxialCoordinate(*e);
+      }
+    }
+    pose.cylinder_end_axial_mm = end_s ? *end_s : *pose.cylinder_end_axial_mm + shift;
+  }
+  s_tip += shift;
+  pose.axis = oriented;
+  edges.fits = fits;
+  for (int s = 0; s < 2; ++s) {
+    pose.edges_ideal_px[s] = fits[s].line.coeffs;
+    pose.edge_rms_px[s] = fits[s].rms_residual;
+    pose.edge_inliers[s] = fits[s].num_inliers;
+  }
+}
+
 }  // namespace
+
+const char* ToString(EdgeSource source) { return source == EdgeSource::kImage ? "image" : "mask"; }
+
+void EdgeChoiceOptions::Check() const {
+  if (!(min_image_coverage >= 0 && min_image_coverage <= 1)) {
+    throw InputError("EdgeChoiceOptions", "min_image_coverage must be in [0, 1]");
+  }
+  if (!(min_disagreement_px >= 0)) {
+    throw InputError("EdgeChoiceOptions", "min_disagreement_px must be >= 0");
+  }
+}
+
+EdgeEvidence ChooseEdgeSource(const LineFit& mask, const LineFit* refined, double sample_step_px,
+                              const EdgeChoiceOptions& options) {
+  ENDOSCALE_CHECK(sample_step_px > 0, "a positive sample step");
+  EdgeEvidence e;
+  if (refined == nullptr) return e;
+  e.image_refined = true;
+  e.image_rms_px = refined->rms_residual;
+  const double samples = std::floor(mask.extent / sample_step_px) + 1;
+  e.image_coverage = std::min(1.0, refined->num_inliers / samples);
+  const Eigen::Vector2d half = 0.5 * mask.extent * mask.line.Direction();
+  e.disagreement_px = std::max(std::abs(refined->line.SignedDistance(mask.centroid + half)),
+                               std::abs(refined->line.SignedDistance(mask.centroid - half)));
+  const bool image_better = e.image_coverage >= options.min_image_coverage &&
+                            e.disagreement_px > options.min_disagreement_px &&
+                            refined->rms_residual < mask.rms_residual;
+  e.source = image_better ? EdgeSource::kImage : EdgeSource::kMask;
+  return e;
+}
 
 InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Camera& camera,
                                       const cv::Mat& gray, const InstrumentPoseOptions& options) {
@@ -299,19 +392,14 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
 
   const std::array<LineFit, 2> mask_fits = edges->fits;
   if (!gray.empty()) {
-    bool all_refined = true;
-    std::array<LineFit, 2> refined;
-    for (int s = 0; s < 2 && all_refined; ++s) {
-      auto r = RefineEdgeOnImage(gray, camera, edges->fits[s], options.refine);
-      if (r) {
-        refined[s] = std::move(*r);
-      } else {
-        all_refined = false;
+    for (int s = 0; s < 2; ++s) {
+      const auto refined = RefineEdgeOnImage(gray, camera, mask_fits[s], options.refine);
+      pose.edge_evidence[s] = ChooseEdgeSource(mask_fits[s], refined ? &*refined : nullptr,
+                                               options.refine.sample_step_px, options.edge_choice);
+      if (pose.edge_evidence[s].source == EdgeSource::kImage) {
+        edges->fits[s] = *refined;
+        pose.refined_on_image = true;
       }
-    }
-    if (all_refined) {
-      edges->fits = refined;
-      pose.refined_on_image = true;
     }
   }
 
@@ -349,6 +437,9 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
         pose.tip_source = TipSource::kFinishChange;
       }
     }
+  }
+  if (s_tip && instrument.kind == MaskKind::kBinary && options.binary_refit_margin_mm > 0) {
+    RefitBehindTip(camera, gray, options, *edges, mask_fits, pose, *s_tip);
   }
   if (s_tip) {
     const Eigen::Vector3d tip = pose.axis.point + *s_tip * pose.axis.direction;

@@ -62,6 +62,35 @@ struct PoseUncertaintyOptions {
   void Check() const;                     // throws InputError naming the field
 };
 
+// When an edge refined on the image replaces the mask's (ChooseEdgeSource). The image's edge is
+// taken only where it carries evidence the mask lacks: seen along most of the edge, tighter
+// than the mask's boundary, and away from the mask's line by more than a pixel-exact mask's
+// quantisation. A rendered or hand-labelled mask is already on the edge to within that (its
+// image is sampled at the same pixel centres), and the image's shading and noise can only pull
+// it off; a segmenter's soft, offset boundary is what the image corrects.
+struct EdgeChoiceOptions {
+  // Fraction of the samples along the edge that show the edge's contrast.
+  double min_image_coverage = 0.6;
+  // The image's line must leave the mask's by more than this, at one end of the edge at least.
+  double min_disagreement_px = 0.5;
+  void Check() const;  // throws InputError naming the field
+};
+
+enum class EdgeSource {
+  kMask,   // the mask's boundary line
+  kImage,  // the mask's line refined on the image's intensity edge
+};
+const char* ToString(EdgeSource source);  // "mask", "image"
+
+// The evidence one edge's choice was made on (the image's fields are 0 when refinement failed).
+struct EdgeEvidence {
+  EdgeSource source = EdgeSource::kMask;
+  double image_coverage = 0;   // samples with contrast, over the samples along the edge
+  double disagreement_px = 0;  // the image line's largest distance from the mask's, at the ends
+  double image_rms_px = 0;     // the refined points' residual
+  bool image_refined = false;  // refinement gave a line
+};
+
 struct InstrumentPoseOptions {
   double radius_mm = 4.5;
   int min_shaft_area_px = 150;
@@ -73,6 +102,9 @@ struct InstrumentPoseOptions {
   // Binary masks: the straight part of an edge ends at the first gap this long (pixels, along
   // the edge) between its inlier points, walking from the proximal end.
   double max_edge_gap_px = 4;
+  // Binary masks: once the tip is placed, the edges are fitted again on the points this far
+  // (mm, along the axis) or more behind it, off the clevis and wrist (0: not).
+  double binary_refit_margin_mm = 2;
   FinishChangeOptions finish;
   BinarySplit binary_split = BinarySplit::kByThickParts;  // touching tools in binary masks
   // A solved instrument is refused (degenerate) when less than this fraction of its cylinder's
@@ -81,9 +113,16 @@ struct InstrumentPoseOptions {
   double min_silhouette_fill = 0.8;
   ShaftEdgeOptions edges;
   EdgeRefineOptions refine;
+  EdgeChoiceOptions edge_choice;
   AxisFromEdgesOptions axis;
   void Check() const;  // throws InputError naming the field
 };
+
+// Which line an edge keeps: the image's when `refined` is set and passes every test of
+// EdgeChoiceOptions against the mask's line `mask` (both in ideal pixels, over the mask line's
+// extent sampled every `sample_step_px`), else the mask's.
+EdgeEvidence ChooseEdgeSource(const LineFit& mask, const LineFit* refined, double sample_step_px,
+                              const EdgeChoiceOptions& options);
 
 // One instrument's pose, camera frame, mm. The axis direction points from the tip back along
 // the shaft; axis.point is the axis point closest to the camera centre.
@@ -104,7 +143,8 @@ struct InstrumentPose {
   std::array<Eigen::Vector3d, 2> edges_ideal_px{};  // undistorted pixel lines, unit (a, b)
   std::array<double, 2> edge_rms_px{};
   std::array<int, 2> edge_inliers{};
-  bool refined_on_image = false;
+  bool refined_on_image = false;                // at least one edge is the image's
+  std::array<EdgeEvidence, 2> edge_evidence{};  // set when an image was given
   AxisUncertainty uncertainty;
   std::optional<double> silhouette_fill;  // SilhouetteFill, for solved axes
 };
@@ -122,7 +162,8 @@ struct PoseEstimate {
 // split into instruments (SplitInstruments), fit the two shaft edges, solve the axis in closed
 // form, orient it by the distal end, place the tip (TipSource), and propagate the edges'
 // scatter to an uncertainty. With a non-empty `image` (BGR or grey, same size) each edge is
-// refined on the image gradient, and a binary mask's tip is moved to the shaft's change of
+// refined on the image gradient and keeps the refined line where the evidence says it is
+// better (ChooseEdgeSource), and a binary mask's tip is moved to the shaft's change of
 // finish where the image shows one (FinishChangeOptions).
 // Frame status: "no_tool" if the mask has no instrument, "degenerate" if none could be
 // solved, "ok" otherwise (individual instruments may still be degenerate, with a reason).

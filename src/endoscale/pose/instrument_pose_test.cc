@@ -206,7 +206,9 @@ TEST(InstrumentPose, BinaryMaskWithImageRefinementKeepsTheTip) {
     ASSERT_EQ(e.status, Status::kOk) << seed;
     const auto& p = e.instruments.front();
     ASSERT_TRUE(p.tip_cam) << seed;
-    EXPECT_TRUE(p.refined_on_image);
+    // Both edges were refined and their evidence weighed (on a pixel-exact mask the mask's
+    // line may well be kept).
+    EXPECT_TRUE(p.edge_evidence[0].image_refined && p.edge_evidence[1].image_refined);
     // The straight edges run on a little past the shaft's end; the image may correct that.
     EXPECT_TRUE(p.tip_source == TipSource::kEdgeEnd || p.tip_source == TipSource::kFinishChange);
     EXPECT_LT((*p.tip_cam - scene.instruments.front().tip_cam).norm(), 4.0) << seed;
@@ -389,6 +391,128 @@ TEST(SilhouetteFill, TellsACorrectPoseFromAWrongOne) {
   ASSERT_FALSE(refused.instruments.empty());
   EXPECT_EQ(refused.instruments.front().status, Status::kDegenerate);
   EXPECT_NE(refused.instruments.front().reason.find("tool pixels"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace endoscale
+
+namespace endoscale {
+namespace {
+
+LineFit FitOf(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double rms, int inliers) {
+  LineFit f;
+  f.line = Line2::Through(a, b);
+  f.centroid = 0.5 * (a + b);
+  f.extent = (b - a).norm();
+  f.rms_residual = rms;
+  f.num_inliers = inliers;
+  return f;
+}
+
+// The image's edge replaces the mask's only with evidence the mask lacks: seen along most of the
+// edge, tighter, and off the mask's line by more than a pixel-exact mask's quantisation.
+TEST(ChooseEdgeSource, TakesTheImageOnlyWithEvidence) {
+  const EdgeChoiceOptions options;
+  const LineFit mask = FitOf({100, 200}, {300, 200}, 0.6, 180);  // 201 samples along it
+  const LineFit off = FitOf({100, 201.5}, {300, 201.0}, 0.15, 190);
+  EdgeEvidence e = ChooseEdgeSource(mask, &off, 1.0, options);
+  EXPECT_EQ(e.source, EdgeSource::kImage);
+  EXPECT_NEAR(e.disagreement_px, 1.5, 1e-4);  // across a line 0.14 deg off the mask's
+  EXPECT_NEAR(e.image_coverage, 190 / 201.0, 1e-9);
+  // On the mask's line already (a rendered or hand-labelled mask): the mask's.
+  const LineFit close = FitOf({100, 200.3}, {300, 199.8}, 0.15, 190);
+  EXPECT_EQ(ChooseEdgeSource(mask, &close, 1.0, options).source, EdgeSource::kMask);
+  // Seen on too little of the edge (a shadow, the background matching the shaft): the mask's.
+  const LineFit sparse = FitOf({100, 201.5}, {300, 201.0}, 0.15, 80);
+  EXPECT_EQ(ChooseEdgeSource(mask, &sparse, 1.0, options).source, EdgeSource::kMask);
+  // Looser than the mask's boundary: the mask's.
+  const LineFit loose = FitOf({100, 201.5}, {300, 201.0}, 0.9, 190);
+  EXPECT_EQ(ChooseEdgeSource(mask, &loose, 1.0, options).source, EdgeSource::kMask);
+  // No refined line at all.
+  e = ChooseEdgeSource(mask, nullptr, 1.0, options);
+  EXPECT_EQ(e.source, EdgeSource::kMask);
+  EXPECT_FALSE(e.image_refined);
+  EdgeChoiceOptions bad;
+  bad.min_image_coverage = 1.5;
+  EXPECT_THROW(bad.Check(), InputError);
+}
+
+// A segmenter's boundary lies off the silhouette (here 2 px outside it all round, as a generous
+// network's does): the mask alone makes the shaft look wider, so nearer. The image's edges are
+// taken, the record says so, and the axis is where the true mask with the image puts it.
+// Regression: the refined line 2 px inside the mask's was oriented by a point 2 px inside, on
+// the line itself, and its side flipped (the axis 180 mm off).
+TEST(InstrumentPose, OffsetMaskTakesTheImagesEdges) {
+  RenderOptions render;
+  render.supersampling = 2;
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    const AnalyticScene scene = RandomAnalyticScene({}, seed);
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+    cv::Mat generous;
+    cv::dilate(frame.labels > 0, generous, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+    const cv::Mat binary = generous / 255;
+    const PoseEstimate alone = EstimateInstrumentPoses(binary, scene.camera);
+    const PoseEstimate with_image = EstimateInstrumentPoses(binary, scene.camera, frame.image);
+    const PoseEstimate exact =
+        EstimateInstrumentPoses((frame.labels > 0) / 255, scene.camera, frame.image);
+    ASSERT_EQ(alone.status, Status::kOk) << seed;
+    ASSERT_EQ(with_image.status, Status::kOk) << seed;
+    ASSERT_EQ(exact.status, Status::kOk) << seed;
+    const InstrumentPose& p = with_image.instruments.front();
+    EXPECT_EQ(p.edge_evidence[0].source, EdgeSource::kImage) << seed;
+    EXPECT_EQ(p.edge_evidence[1].source, EdgeSource::kImage) << seed;
+    const nlohmann::json quality = PoseRecordJson("f", with_image, {})["instruments"][0]["quality"];
+    EXPECT_EQ(quality["edges_from"], nlohmann::json({"image", "image"}));
+    EXPECT_TRUE(quality["image_edges"][0].contains("disagreement_px"));
+    // How far the true tip lies off each solved axis: a shaft taken too wide is solved too near.
+    const Eigen::Vector3d tip = scene.instruments.front().tip_cam;
+    const auto off_axis = [&](const PoseEstimate& e) {
+      const CylinderAxis& a = e.instruments.front().axis;
+      const Eigen::Vector3d d = tip - a.point;
+      return (d - d.dot(a.direction) * a.direction).norm();
+    };
+    // (Seed 1000005's scene has an error of its own, which the exact mask shares.)
+    EXPECT_LT(off_axis(with_image), std::max(0.5 * off_axis(alone), off_axis(exact) + 0.05))
+        << seed << ": " << off_axis(with_image) << " mm, alone " << off_axis(alone);
+    const Eigen::Vector3d truth = scene.instruments.front().axis_direction_cam.normalized();
+    const auto angle_deg = [&](const PoseEstimate& e) {
+      const double c = std::abs(e.instruments.front().axis.direction.dot(truth));
+      return std::acos(std::min(1.0, c)) * 180 / kPiForTests;
+    };
+    EXPECT_LT(angle_deg(with_image), std::max(1.0, angle_deg(exact) + 0.1)) << seed;
+  }
+}
+
+// A binary mask's clevis a little wider than its shaft (the da Vinci's bosses): fitted over
+// both, the edges bend towards the clevis. Fitted again behind the tip the image placed, they
+// are the shaft's.
+TEST(InstrumentPose, BinaryMaskEdgesAreFittedAgainBehindTheTip) {
+  RenderOptions render;
+  render.supersampling = 2;
+  double sum_with = 0, sum_without = 0;
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    AnalyticScene scene = RandomAnalyticScene({}, seed);
+    InstrumentModel& tool = scene.instruments.front();
+    tool.wrist_radius_mm = tool.shaft_radius_mm + 0.15;
+    tool.wrist_length_mm = 14;
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+    const cv::Mat binary = (frame.labels > 0) / 255;
+    InstrumentPoseOptions no_refit;
+    no_refit.binary_refit_margin_mm = 0;
+    const PoseEstimate with = EstimateInstrumentPoses(binary, scene.camera, frame.image);
+    const PoseEstimate without =
+        EstimateInstrumentPoses(binary, scene.camera, frame.image, no_refit);
+    ASSERT_EQ(with.status, Status::kOk) << seed;
+    ASSERT_EQ(without.status, Status::kOk) << seed;
+    const Eigen::Vector3d truth = tool.axis_direction_cam.normalized();
+    const auto angle = [&](const PoseEstimate& e) {
+      return std::acos(std::min(1.0, std::abs(e.instruments.front().axis.direction.dot(truth)))) *
+             180 / kPiForTests;
+    };
+    sum_with += angle(with);
+    sum_without += angle(without);
+  }
+  EXPECT_LT(sum_with, sum_without);
 }
 
 }  // namespace

@@ -31,9 +31,21 @@ nlohmann::json InstrumentJson(const InstrumentPose& p) {
       {"edge_rms_px", {p.edge_rms_px[0], p.edge_rms_px[1]}},
       {"edge_inliers", {p.edge_inliers[0], p.edge_inliers[1]}},
       {"refined_on_image", p.refined_on_image},
+      {"edges_from", {ToString(p.edge_evidence[0].source), ToString(p.edge_evidence[1].source)}},
       {"silhouette_fill",
        p.silhouette_fill ? nlohmann::json(*p.silhouette_fill) : nlohmann::json(nullptr)},
   };
+  if (p.edge_evidence[0].image_refined || p.edge_evidence[1].image_refined) {
+    // What the choice of each edge's source was made on (ChooseEdgeSource).
+    nlohmann::json evidence = nlohmann::json::array();
+    for (const EdgeEvidence& e : p.edge_evidence) {
+      evidence.push_back(e.image_refined ? nlohmann::json{{"coverage", e.image_coverage},
+                                                          {"disagreement_px", e.disagreement_px},
+                                                          {"rms_px", e.image_rms_px}}
+                                         : nlohmann::json(nullptr));
+    }
+    j["quality"]["image_edges"] = evidence;
+  }
   return j;
 }
 

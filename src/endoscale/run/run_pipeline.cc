@@ -416,7 +416,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       if (segmenter) {
         ms["read"] = MsSince(t);
         t = Clock::now();
-        mask = segmenter->Segment(image).labels;
+        mask = PoseMask(segmenter->Segment(image));
         ms["segmentation"] = MsSince(t);
       } else {
         mask = ReadFrameMask(options, stem, image.size());

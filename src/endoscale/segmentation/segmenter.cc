@@ -13,9 +13,14 @@
 #include "endoscale/core/threads.h"
 #include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/segmentation/lite_unet.h"
-#include "endoscale/segmentation/unet11_network.h"
+#include "endoscale/segmentation/ternaus_networks.h"
 
 namespace endoscale {
+
+cv::Mat PoseMask(const Segmentation& segmentation) {
+  if (segmentation.head == SegmentationHead::kInstruments) return segmentation.labels > 0;
+  return segmentation.labels;
+}
 
 SegmentationHead ParseSegmentationHead(const std::string& name) {
   if (name == "binary") return SegmentationHead::kBinary;
@@ -24,12 +29,22 @@ SegmentationHead ParseSegmentationHead(const std::string& name) {
   throw InputError("--head", "'" + name + "' is not binary, parts or instruments");
 }
 
+namespace {
+
+bool IsTernausNetwork(const std::string& name) {
+  return name == "unet11" || name == "unet16" || name == "albunet" || name == "linknet34";
+}
+
+}  // namespace
+
 void SegmenterOptions::Check() const {
-  if (name != "color" && name != "unet11" && name != "lite") {
-    throw InputError("--segmenter", "'" + name + "' is not a segmenter (color, unet11, lite)");
+  if (name != "color" && name != "lite" && !IsTernausNetwork(name)) {
+    throw InputError("--segmenter", "'" + name +
+                                        "' is not a segmenter (color, lite, unet11, unet16, "
+                                        "albunet, linknet34)");
   }
-  if (name == "unet11" && weights.empty()) {
-    throw InputError("--weights", "the " + name + " segmenter needs its weights");
+  if (IsTernausNetwork(name) && weights.empty()) {
+    throw InputError("--weights", "the " + name + " segmenter needs its checkpoint");
   }
   if (threads < 0) throw InputError("--threads", "must be >= 0");
 }
@@ -59,34 +74,49 @@ class ColorSegmenter final : public Segmenter {
  public:
   Segmentation Segment(const cv::Mat& bgr) const override {
     CheckBgr(bgr);
-    return {SegmentInstrumentsByColor(bgr), cv::Mat()};
+    return {SegmentInstrumentsByColor(bgr), SegmentationHead::kBinary, cv::Mat()};
   }
   std::string Describe() const override { return "colour segmenter (no weights)"; }
 };
 
-class Unet11Segmenter final : public Segmenter {
+int HeadClasses(SegmentationHead head) {
+  return head == SegmentationHead::kBinary ? 1 : head == SegmentationHead::kParts ? 4 : 8;
+}
+
+const char* HeadName(SegmentationHead head) {
+  return head == SegmentationHead::kBinary  ? "binary"
+         : head == SegmentationHead::kParts ? "parts"
+                                            : "instruments";
+}
+
+// A network of robot-surgery-segmentation (ternaus_networks.h), at the image's size rounded to
+// the sides it takes, as that repository's inference runs it.
+class TernausSegmenter final : public Segmenter {
  public:
-  explicit Unet11Segmenter(const SegmenterOptions& o)
-      : network_(Unet11Network::FromCheckpoint(o.weights, o.device)), options_(o) {
-    const int expected = o.head == SegmentationHead::kBinary  ? 1
-                         : o.head == SegmentationHead::kParts ? 4
-                                                              : 8;
+  explicit TernausSegmenter(const SegmenterOptions& o)
+      : network_(TernausNetwork::FromCheckpoint(ParseTernausArchitecture(o.name, "--segmenter"),
+                                                o.weights, {o.device, o.bfloat16, true})),
+        options_(o) {
+    const int expected = HeadClasses(o.head);
     if (network_.num_classes() != expected) {
       throw InputError(o.weights, "has " + std::to_string(network_.num_classes()) +
-                                      " output classes; the requested head needs " +
+                                      " output classes; the " + HeadName(o.head) + " head needs " +
                                       std::to_string(expected));
     }
   }
 
   Segmentation Segment(const cv::Mat& bgr) const override {
     CheckBgr(bgr);
-    // The network takes sides that are multiples of 32: the image is resized to the nearest.
-    const auto round32 = [](int v) { return std::max(32, (v + 16) / 32 * 32); };
-    const cv::Size size(round32(bgr.cols), round32(bgr.rows));
+    // The network takes sides that are multiples of 32 (AlbuNet: 64): the image is resized to
+    // the nearest.
+    const int m = network_.input_multiple();
+    const auto round = [m](int v) { return std::max(m, (v + m / 2) / m * m); };
+    const cv::Size size(round(bgr.cols), round(bgr.rows));
     c10::InferenceMode guard;
     const at::Tensor out = network_.Forward(RgbTensor(bgr, size))[0];  // classes x H x W
     const int classes = static_cast<int>(out.size(0));
     Segmentation seg;
+    seg.head = options_.head;
     // Scores as an H x W x classes Mat, written as (classes, H, W) by WriteNpy.
     const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();
     seg.scores = cv::Mat(size, CV_32FC(classes), hwc.data_ptr<float>()).clone();
@@ -101,10 +131,13 @@ class Unet11Segmenter final : public Segmenter {
     seg.labels = labels;
     return seg;
   }
-  std::string Describe() const override { return "UNet11 (TernausNet) from " + options_.weights; }
+  std::string Describe() const override {
+    return std::string(ToString(network_.architecture())) + " (" + ToString(network_.upsampling()) +
+           " decoder) from " + options_.weights;
+  }
 
  private:
-  Unet11Network network_;
+  TernausNetwork network_;
   SegmenterOptions options_;
 };
 
@@ -126,6 +159,7 @@ class LiteUnetSegmenter final : public Segmenter {
     const at::Tensor out =
         at::log_softmax(network_->forward(NormalizeImageNet(RgbTensor(bgr, size))), 1)[0];
     Segmentation seg;
+    seg.head = SegmentationHead::kParts;
     const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();
     seg.scores = cv::Mat(size, CV_32FC(4), hwc.data_ptr<float>()).clone();
     const at::Tensor arg = out.argmax(0).to(at::kByte).contiguous();
@@ -158,7 +192,7 @@ std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& requested) {
   }
   at::set_num_threads(ResolveThreadCount(options.threads));
   if (options.name == "lite") return std::make_unique<LiteUnetSegmenter>(options);
-  return std::make_unique<Unet11Segmenter>(options);
+  return std::make_unique<TernausSegmenter>(options);
 }
 
 std::string ShippedSegmenterWeights() { return ShippedModelPath("lite_unet_parts.pt"); }

@@ -1,8 +1,9 @@
 #pragma once
 
 // Instrument segmentation behind one interface, chosen by name: "color" (no weights: a
-// colour-space classifier), "unet11" (TernausNet-11 in LibTorch, from its checkpoints) or
-// "lite" (the project's small U-Net, lite_unet.h, trained by `endoscale train seg`).
+// colour-space classifier), "unet11", "unet16", "albunet", "linknet34" (the EndoVis 2017
+// winners' networks in LibTorch, from their checkpoints: ternaus_networks.h) or "lite" (the
+// project's small U-Net, lite_unet.h, trained by `endoscale train seg`).
 // Light header: no LibTorch include.
 
 #include <memory>
@@ -19,10 +20,15 @@ enum class SegmentationHead {
 
 struct Segmentation {
   cv::Mat labels;  // CV_8U at the input's size: 0/255 (binary), 0..3 (parts), 0..7 (types)
+  SegmentationHead head = SegmentationHead::kBinary;  // what `labels` holds
   // The network's raw output at its input size, classes x H x W float32 (log-softmax for
   // parts / instruments, the logit for binary); empty for the colour segmenter.
   cv::Mat scores;
 };
+
+// The mask the pose takes (docs/DESIGN.md's labels): part labels as they are, and tool / not tool
+// (0 / 255) from a binary or instrument-type segmentation, whose types are no parts.
+cv::Mat PoseMask(const Segmentation& segmentation);
 
 class Segmenter {
  public:
@@ -33,12 +39,15 @@ class Segmenter {
 };
 
 struct SegmenterOptions {
-  std::string name = "color";  // color | unet11 | lite
-  std::string weights;  // unet11: the checkpoint (.pt / .pth); lite: weights (default: shipped)
+  std::string name = "color";  // color | unet11 | unet16 | albunet | linknet34 | lite
+  // The networks' checkpoint (.pt / .pth, as their training saved it); lite: its weights
+  // (default: the shipped model).
+  std::string weights;
   SegmentationHead head = SegmentationHead::kParts;
-  int threads = 0;  // unet11 intra-op threads, 0 = all cores
+  int threads = 0;  // the networks' intra-op threads, 0 = all cores
   std::string device = "cpu";
-  void Check() const;  // throws InputError naming the option
+  bool bfloat16 = false;  // unet11 .. linknet34 in bf16 (CPUs with AVX512-BF16 or AMX)
+  void Check() const;     // throws InputError naming the option
 };
 
 // Throws InputError for an unknown name, missing weights (lite: and no shipped model), or

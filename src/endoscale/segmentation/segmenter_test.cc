@@ -13,26 +13,26 @@
 namespace endoscale {
 namespace {
 
-// Written by the CTest fixture perception_make_unet11_fixture (python3-torch), run first.
+// Written by the CTest fixture segmentation_make_ternaus_fixtures (python3-torch), run first.
 std::string Fixture(const std::string& name) {
-  return std::string(ENDOSCALE_UNET11_FIXTURE) + "/" + name;
+  return std::string(ENDOSCALE_TERNAUS_FIXTURES) + "/" + name;
 }
 
-// A fixture file: unet11_<name>.pt and its PyTorch scores scores_<scores>.npy.
+// A fixture file <file>.pt of the network `segmenter` and its PyTorch scores scores_<scores>.npy.
 struct Case {
-  std::string name, scores, head;
+  std::string segmenter, file, scores, head;
   int classes;
 };
 
-void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
+void PrintTo(const Case& c, std::ostream* os) { *os << c.file; }
 
-class Unet11Parity : public ::testing::TestWithParam<Case> {};
+class TernausParity : public ::testing::TestWithParam<Case> {};
 
-TEST_P(Unet11Parity, ScoresMatchPyTorch) {
+TEST_P(TernausParity, ScoresMatchPyTorch) {
   SegmenterOptions options;
-  options.name = "unet11";
+  options.name = GetParam().segmenter;
   options.head = ParseSegmentationHead(GetParam().head);
-  options.weights = Fixture("unet11_" + GetParam().name + ".pt");
+  options.weights = Fixture(GetParam().file + ".pt");
   const auto segmenter = MakeSegmenter(options);
   const cv::Mat image = cv::imread(Fixture("image.png"), cv::IMREAD_COLOR);
   const Segmentation seg = segmenter->Segment(image);
@@ -56,24 +56,52 @@ TEST_P(Unet11Parity, ScoresMatchPyTorch) {
   EXPECT_EQ(seg.labels.size(), image.size());
 }
 
-// robot-surgery-segmentation's checkpoints (kernel-4 decoder, {'model': DataParallel state
-// dict}) for the three heads and both file formats, and the TernausNet package's (kernel 3,
-// a plain state dict).
-INSTANTIATE_TEST_SUITE_P(VariantsHeadsAndFormats, Unet11Parity,
-                         ::testing::Values(Case{"parts_zip", "parts", "parts", 4},
-                                           Case{"parts_legacy", "parts", "parts", 4},
-                                           Case{"binary_zip", "binary", "binary", 1},
-                                           Case{"instruments_zip", "instruments", "instruments", 8},
-                                           Case{"ternausnet_binary", "ternausnet_binary", "binary",
-                                                1}),
-                         [](const auto& info) { return info.param.name; });
+// robot-surgery-segmentation's checkpoints ({'model': DataParallel state dict}) of every network,
+// in both file formats, the three heads and both decoder forms; and the TernausNet package's
+// (plain state dicts: UNet11's kernel-3 decoder, UNet16's bilinear one).
+INSTANTIATE_TEST_SUITE_P(
+    NetworksHeadsAndFormats, TernausParity,
+    ::testing::Values(Case{"unet11", "unet11_parts_zip", "parts", "parts", 4},
+                      Case{"unet11", "unet11_parts_legacy", "parts", "parts", 4},
+                      Case{"unet11", "unet11_binary_zip", "binary", "binary", 1},
+                      Case{"unet11", "unet11_instruments_zip", "instruments", "instruments", 8},
+                      Case{"unet11", "unet11_ternausnet_binary", "ternausnet_binary", "binary", 1},
+                      Case{"unet16", "unet16_parts_zip", "unet16_parts", "parts", 4},
+                      Case{"unet16", "unet16_parts_legacy", "unet16_parts", "parts", 4},
+                      Case{"unet16", "unet16_binary_zip", "unet16_binary", "binary", 1},
+                      Case{"unet16", "unet16_ternausnet_binary", "unet16_ternausnet_binary",
+                           "binary", 1},
+                      Case{"albunet", "albunet_parts_zip", "albunet_parts", "parts", 4},
+                      Case{"albunet", "albunet_parts_legacy", "albunet_parts", "parts", 4},
+                      Case{"albunet", "albunet_deconv_instruments_zip",
+                           "albunet_deconv_instruments", "instruments", 8},
+                      Case{"linknet34", "linknet34_parts_zip", "linknet34_parts", "parts", 4},
+                      Case{"linknet34", "linknet34_parts_legacy", "linknet34_parts", "parts", 4},
+                      Case{"linknet34", "linknet34_binary_zip", "linknet34_binary", "binary", 1}),
+    [](const auto& info) { return info.param.file; });
 
 TEST(Segmenter, HeadMismatchAndBadOptionsAreInputErrors) {
   SegmenterOptions options;
   options.name = "unet11";
   options.head = SegmentationHead::kBinary;
   options.weights = Fixture("unet11_parts_zip.pt");
-  EXPECT_THROW(MakeSegmenter(options), InputError);
+  try {
+    MakeSegmenter(options);
+    ADD_FAILURE() << "a parts checkpoint for the binary head";
+  } catch (const InputError& e) {  // the message names both counts
+    EXPECT_NE(std::string(e.what()).find("has 4 output classes; the binary head needs 1"),
+              std::string::npos)
+        << e.what();
+  }
+  // Another network's file: its missing parameter is named.
+  options.name = "linknet34";
+  options.head = SegmentationHead::kParts;
+  try {
+    MakeSegmenter(options);
+    ADD_FAILURE() << "a UNet11 file read as LinkNet34";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("firstconv.weight"), std::string::npos) << e.what();
+  }
   options.weights = "/nonexistent.pt";
   EXPECT_THROW(MakeSegmenter(options), InputError);
   options.name = "sam";
