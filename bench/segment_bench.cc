@@ -1,7 +1,9 @@
-// UNet11 forward speed in C++ (run it through bench/segment_bench.py, which times PyTorch eager
-// on the same weights in the same run and prints the ratios).
+// The segmentation networks' speed in C++ (run it through bench/segment_bench.py, which times
+// PyTorch eager on the same weights in the same run and prints the ratios). Each forward
+// includes the pre- and post-processing a frame gets (resize, normalisation, arg max).
 //
-//   build/bench/segment_bench --weights=UNET11.pt [--threads=N] [--benchmark_format=json]
+//   build/bench/segment_bench --network=unet11|unet16|albunet|linknet34 --weights=FILE.pt
+//                             [--head=parts] [--threads=N] [--bf16] [--benchmark_format=json]
 #include <benchmark/benchmark.h>
 
 #include <cstring>
@@ -14,15 +16,10 @@ namespace {
 
 using namespace endoscale;
 
-std::string g_weights;
-int g_threads = 0;
+SegmenterOptions g_options;
 
-void BM_Unet11(benchmark::State& state, cv::Size size) {
-  SegmenterOptions options;
-  options.name = "unet11";
-  options.weights = g_weights;
-  options.threads = g_threads;
-  const auto segmenter = MakeSegmenter(options);
+void BM_Segment(benchmark::State& state, cv::Size size) {
+  const auto segmenter = MakeSegmenter(g_options);
   cv::Mat bgr(size, CV_8UC3);
   cv::RNG(3).fill(bgr, cv::RNG::UNIFORM, 0, 255);
   segmenter->Segment(bgr);  // warm-up
@@ -32,17 +29,22 @@ void BM_Unet11(benchmark::State& state, cv::Size size) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  g_options.name = "unet11";
   for (int i = 1; i < argc; ++i) {
-    if (std::strncmp(argv[i], "--weights=", 10) == 0) g_weights = argv[i] + 10;
-    if (std::strncmp(argv[i], "--threads=", 10) == 0) g_threads = std::atoi(argv[i] + 10);
+    if (std::strncmp(argv[i], "--network=", 10) == 0) g_options.name = argv[i] + 10;
+    if (std::strncmp(argv[i], "--weights=", 10) == 0) g_options.weights = argv[i] + 10;
+    if (std::strncmp(argv[i], "--head=", 7) == 0)
+      g_options.head = ParseSegmentationHead(argv[i] + 7);
+    if (std::strncmp(argv[i], "--threads=", 10) == 0) g_options.threads = std::atoi(argv[i] + 10);
+    if (std::strcmp(argv[i], "--bf16") == 0) g_options.bfloat16 = true;
   }
-  if (!g_weights.empty()) {
+  if (!g_options.weights.empty()) {
     for (const cv::Size size : {cv::Size(320, 256), cv::Size(640, 512)}) {
-      const std::string name =
-          "Unet11/" + std::to_string(size.width) + "x" + std::to_string(size.height);
-      benchmark::RegisterBenchmark(name.c_str(), BM_Unet11, size)
+      const std::string name = g_options.name + "/" + std::to_string(size.width) + "x" +
+                               std::to_string(size.height) + (g_options.bfloat16 ? "/bf16" : "");
+      benchmark::RegisterBenchmark(name.c_str(), BM_Segment, size)
           ->Unit(benchmark::kMillisecond)
-          ->MinTime(1.0);
+          ->MinTime(0.5);
     }
   }
   benchmark::Initialize(&argc, argv);

@@ -63,6 +63,13 @@ int main(int argc, char** argv) {
     std::printf("; shaft IoU of the binary solver's shaft %.3f (%zu instruments, %s)",
                 iou(solved_shaft, shaft), poses.instruments.size(),
                 std::string(ToString(poses.status)).c_str());
+    for (const InstrumentPose& p : poses.instruments) {  // what became of each candidate
+      std::printf("\n  instrument %d: %s, silhouette fill %s, edges from %s / %s%s%s", p.id,
+                  std::string(ToString(p.status)).c_str(),
+                  p.silhouette_fill ? std::to_string(*p.silhouette_fill).c_str() : "-",
+                  ToString(p.edge_evidence[0].source), ToString(p.edge_evidence[1].source),
+                  p.reason.empty() ? "" : ": ", p.reason.c_str());
+    }
   }
   std::printf("\n");
   if (!out.empty()) cv::imwrite(out, pred);

@@ -118,6 +118,7 @@ void InstrumentPoseOptions::Check() const {
   }
   refine.Check();
   edge_choice.Check();
+  field_stop.Check();
   axis.Check();
 }
 
@@ -515,10 +516,15 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
     return estimate;
   }
   const cv::Mat tool_mask = labels.labels > 0;
+  // What the lens sees: the whole image, or the inside of its field stop.
+  const cv::Mat seen =
+      image.channels() == 3 ? DetectFieldStop(image, options.field_stop).inside : cv::Mat();
   for (size_t i = 0; i < instruments.size(); ++i) {
     InstrumentPose pose = EstimateInstrumentPose(instruments[i], camera, gray, options);
     pose.id = static_cast<int>(i);
-    if (pose.axis_solved) pose.silhouette_fill = SilhouetteFill(pose, camera, tool_mask);
+    if (pose.axis_solved) {
+      pose.silhouette_fill = SilhouetteFill(pose, camera, tool_mask, 3, seen);
+    }
     if (pose.status == Status::kOk && pose.silhouette_fill &&
         *pose.silhouette_fill < options.min_silhouette_fill) {
       pose.status = Status::kDegenerate;
@@ -544,10 +550,12 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
 }
 
 std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& camera,
-                                     const cv::Mat& tool_mask, int stride_px) {
+                                     const cv::Mat& tool_mask, int stride_px, const cv::Mat& seen) {
   ENDOSCALE_CHECK(tool_mask.type() == CV_8U && tool_mask.cols == camera.width() &&
                       tool_mask.rows == camera.height(),
                   "SilhouetteFill: a CV_8U mask of the camera's size");
+  ENDOSCALE_CHECK(seen.empty() || (seen.type() == CV_8U && seen.size() == tool_mask.size()),
+                  "SilhouetteFill: a CV_8U seen mask of the camera's size");
   const bool has_tip = pose.tip_cam.has_value();
   const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
   // The grid's rays are the camera's, undistorted once for every frame and instrument.
@@ -561,9 +569,10 @@ std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& c
     if (!depth || !(*depth > 0)) continue;
     const Eigen::Vector3d p = *depth * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
     if (has_tip && pose.axis.AxialCoordinate(p) < s_tip) continue;
-    ++inside;
     const int u = stride_px / 2 + static_cast<int>(k % columns) * stride_px;
     const int v = stride_px / 2 + static_cast<int>(k / columns) * stride_px;
+    if (!seen.empty() && !seen.at<uint8_t>(v, u)) continue;
+    ++inside;
     if (tool_mask.at<uint8_t>(v, u)) ++on_tool;
   }
   if (inside == 0) return std::nullopt;

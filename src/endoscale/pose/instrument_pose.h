@@ -12,6 +12,7 @@
 #include "endoscale/geometry/axis_uncertainty.h"
 #include "endoscale/geometry/cylinder.h"
 #include "endoscale/perception/edge_refine.h"
+#include "endoscale/perception/field_stop.h"
 #include "endoscale/perception/shaft_edges.h"
 
 namespace endoscale {
@@ -71,8 +72,11 @@ struct PoseUncertaintyOptions {
 struct EdgeChoiceOptions {
   // Fraction of the samples along the edge that show the edge's contrast.
   double min_image_coverage = 0.6;
-  // The image's line must leave the mask's by more than this, at one end of the edge at least.
-  double min_disagreement_px = 0.5;
+  // The image's line must leave the mask's by more than this, at one end of the edge at least:
+  // about the RMS of a pixel-exact mask's boundary points about its line (0.2-0.3 px). Chosen
+  // on rendered sequences (bench/rendered_pose_table): at 0.5 the lite U-Net's soft masks kept
+  // too many of their own edges (median angle 0.46 deg, against 0.36 at 0.25).
+  double min_disagreement_px = 0.25;
   void Check() const;  // throws InputError naming the field
 };
 
@@ -109,8 +113,11 @@ struct InstrumentPoseOptions {
   BinarySplit binary_split = BinarySplit::kByThickParts;  // touching tools in binary masks
   // A solved instrument is refused (degenerate) when less than this fraction of its cylinder's
   // image behind the tip lies on tool pixels of the mask: edges fitted on two different tools,
-  // or on a shadow, give an axis whose silhouette covers tissue (SilhouetteFill).
+  // or on a shadow, give an axis whose silhouette covers tissue (SilhouetteFill). With an image,
+  // pixels outside its field stop (found with `field_stop`) do not count: a shaft entering
+  // through a lens's image circle runs on, unseen, over the dark frame.
   double min_silhouette_fill = 0.8;
+  FieldStopOptions field_stop;
   ShaftEdgeOptions edges;
   EdgeRefineOptions refine;
   EdgeChoiceOptions edge_choice;
@@ -182,11 +189,14 @@ cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera);
 
 // The fraction of the pixels where the ray meets `pose`'s cylinder behind the tip (the whole
 // visible cylinder without a tip), sampled every `stride_px` over the image, that are tool
-// pixels (non-zero) of `tool_mask` (CV_8U, the camera's size). Nullopt when the cylinder's image
-// has no sample at all. A correct pose covers its own shaft: about 1, less a margin of pixels
-// at the silhouette; a wrong one covers tissue too.
+// pixels (non-zero) of `tool_mask` (CV_8U, the camera's size). With a non-empty `seen` (CV_8U,
+// the camera's size), pixels where it is 0 (outside a lens's field stop: nothing is seen there,
+// the shaft included) are not counted. Nullopt when the cylinder's image has no sample at all.
+// A correct pose covers its own shaft: about 1, less a margin of pixels at the silhouette; a
+// wrong one covers tissue too.
 std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& camera,
-                                     const cv::Mat& tool_mask, int stride_px = 3);
+                                     const cv::Mat& tool_mask, int stride_px = 3,
+                                     const cv::Mat& seen = cv::Mat());
 
 // The solver for one instrument, for callers that split the mask themselves.
 InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Camera& camera,

@@ -393,6 +393,28 @@ TEST(SilhouetteFill, TellsACorrectPoseFromAWrongOne) {
   EXPECT_NE(refused.instruments.front().reason.find("tool pixels"), std::string::npos);
 }
 
+// A shaft that runs on over the dark frame outside a lens's field stop is not seen there: those
+// pixels are no evidence against the pose. Regression: the real EndoVis frame's solved shaft was
+// refused at 52 % fill, its cylinder reaching over the frame's black side border.
+TEST(SilhouetteFill, PixelsOutsideTheFieldStopDoNotCount) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1000003ULL);
+  const cv::Mat labels = Render(scene).labels;
+  const PoseEstimate e = EstimateInstrumentPoses(labels, scene.camera);
+  ASSERT_EQ(e.status, Status::kOk);
+  const InstrumentPose& p = e.instruments.front();
+  // The lens sees a disc that leaves out much of the shaft; there the mask has no tool pixels.
+  cv::Mat seen = cv::Mat::zeros(labels.size(), CV_8U);
+  cv::circle(seen, cv::Point(labels.cols / 2, labels.rows / 2), labels.rows / 3, cv::Scalar(255),
+             cv::FILLED);
+  const cv::Mat tool_seen = (labels > 0) & seen;
+  ASSERT_GT(cv::countNonZero(tool_seen), 500) << "the shaft must be partly inside";
+  const auto unseen_counted = SilhouetteFill(p, scene.camera, tool_seen);
+  const auto seen_only = SilhouetteFill(p, scene.camera, tool_seen, 3, seen);
+  ASSERT_TRUE(unseen_counted && seen_only);
+  EXPECT_LT(*unseen_counted, 0.8);
+  EXPECT_GT(*seen_only, 0.95);
+}
+
 }  // namespace
 }  // namespace endoscale
 
@@ -420,7 +442,7 @@ TEST(ChooseEdgeSource, TakesTheImageOnlyWithEvidence) {
   EXPECT_NEAR(e.disagreement_px, 1.5, 1e-4);  // across a line 0.14 deg off the mask's
   EXPECT_NEAR(e.image_coverage, 190 / 201.0, 1e-9);
   // On the mask's line already (a rendered or hand-labelled mask): the mask's.
-  const LineFit close = FitOf({100, 200.3}, {300, 199.8}, 0.15, 190);
+  const LineFit close = FitOf({100, 200.2}, {300, 199.85}, 0.15, 190);
   EXPECT_EQ(ChooseEdgeSource(mask, &close, 1.0, options).source, EdgeSource::kMask);
   // Seen on too little of the edge (a shadow, the background matching the shaft): the mask's.
   const LineFit sparse = FitOf({100, 201.5}, {300, 201.0}, 0.15, 80);

@@ -244,8 +244,11 @@ TernausNetwork::TernausNetwork(TernausArchitecture architecture, const StateDict
 
   // Every weight once to the device, precision and layout inference uses.
   const auto prepare = [this](Conv& c) {
-    c.weight = Prepare(c.weight);
-    if (c.bias.defined()) c.bias = Prepare(c.bias);
+    // LibTorch 1.13's bf16 transposed convolution on the CPU gives outputs of the wrong size
+    // (measured): those layers stay in fp32 (Run converts around them).
+    const bool fp32 = c.transposed;
+    c.weight = Prepare(c.weight, fp32);
+    if (c.bias.defined()) c.bias = Prepare(c.bias, fp32);
   };
   for (auto& stage : vgg_stages_) {
     for (Conv& c : stage) prepare(c);
@@ -279,9 +282,9 @@ TernausNetwork TernausNetwork::FromCheckpoint(TernausArchitecture architecture,
   return TernausNetwork(architecture, ExtractStateDict(LoadCheckpoint(path)), options);
 }
 
-at::Tensor TernausNetwork::Prepare(const at::Tensor& t) const {
+at::Tensor TernausNetwork::Prepare(const at::Tensor& t, bool keep_fp32) const {
   at::Tensor out = t.to(at::Device(options_.device));
-  if (options_.bfloat16) out = out.to(at::kBFloat16);
+  if (options_.bfloat16 && !keep_fp32) out = out.to(at::kBFloat16);
   if (options_.channels_last && out.dim() == 4) {
     out = out.contiguous(at::MemoryFormat::ChannelsLast);
   }
@@ -290,7 +293,9 @@ at::Tensor TernausNetwork::Prepare(const at::Tensor& t) const {
 
 at::Tensor TernausNetwork::Run(const Conv& c, const at::Tensor& x) const {
   if (c.transposed) {
-    return at::conv_transpose2d(x, c.weight, c.bias, c.stride, c.padding, c.output_padding);
+    const at::Tensor y = at::conv_transpose2d(x.to(at::kFloat), c.weight, c.bias, c.stride,
+                                              c.padding, c.output_padding);
+    return y.to(x.scalar_type());
   }
   return at::conv2d(x, c.weight, c.bias, c.stride, c.padding);
 }

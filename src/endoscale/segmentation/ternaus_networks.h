@@ -56,7 +56,9 @@ const char* ToString(DecoderUpsampling upsampling);
 
 struct TernausNetworkOptions {
   std::string device = "cpu";
-  bool bfloat16 = false;      // weights and activations in bf16 (CPUs with AVX512-BF16 / AMX)
+  // Weights and activations in bf16 (CPUs with AVX512-BF16 / AMX), but for the transposed
+  // convolutions, which LibTorch 1.13 gets wrong in bf16 on the CPU.
+  bool bfloat16 = false;
   bool channels_last = true;  // NHWC memory layout (faster convolutions on CPU)
 };
 
@@ -97,7 +99,7 @@ class TernausNetwork {
   };
 
  private:
-  at::Tensor Prepare(const at::Tensor& t) const;
+  at::Tensor Prepare(const at::Tensor& t, bool keep_fp32 = false) const;
   at::Tensor Run(const Conv& c, const at::Tensor& x) const;
   at::Tensor RunDecoder(const DecoderBlock& b, const at::Tensor& x) const;
   at::Tensor RunResNetLayers(at::Tensor x, std::vector<at::Tensor>& skips) const;
