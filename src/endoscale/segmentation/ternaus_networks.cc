@@ -83,6 +83,41 @@ Conv FoldBatchNorm(Conv c, const StateDict& s, const std::string& bn, int channe
   return c;
 }
 
+// A stride-2 transposed convolution as one ordinary 3x3 convolution into its four output
+// phases, then a pixel shuffle. ConvTranspose2d(k, stride 2, padding p) gives
+//   y[n] = sum_m x[m] w[n + p - 2 m],
+// so the output phase a = n mod 2 at n = 2 i + a reads x[i + d] with tap t = a + p - 2 d
+// (0 <= t < k); for k <= 4 and p <= 1, d is in {-1, 0, 1}: a 3x3 kernel over x padded by one,
+// zero where no tap falls. LibTorch 1.13 runs transposed convolutions on the CPU by im2col
+// (measured: most of UNet11's time); the ordinary convolution takes oneDNN's kernels, and bf16.
+// The phase channels are ordered (out, a, b), as pixel_shuffle expects.
+Conv ToPhaseConvolution(const Conv& t) {
+  ENDOSCALE_CHECK(t.transposed && t.stride == 2, "a stride-2 transposed convolution");
+  const int64_t in = t.weight.size(0), out = t.weight.size(1), k = t.weight.size(2);
+  at::Tensor phases = at::zeros({out, 2, 2, in, 3, 3}, t.weight.options());
+  for (int a = 0; a < 2; ++a) {
+    for (int b = 0; b < 2; ++b) {
+      for (int dy = 0; dy < 3; ++dy) {
+        for (int dx = 0; dx < 3; ++dx) {
+          const int64_t ty = a + t.padding - 2 * (dy - 1), tx = b + t.padding - 2 * (dx - 1);
+          if (ty < 0 || ty >= k || tx < 0 || tx >= k) continue;
+          // w[c][o][ty][tx] -> phases[o][a][b][c][dy][dx]
+          phases.select(1, a).select(1, b).select(2, dy).select(2, dx).copy_(
+              t.weight.select(2, ty).select(2, tx).t());
+        }
+      }
+    }
+  }
+  Conv c;
+  c.weight = phases.reshape({out * 4, in, 3, 3}).contiguous();
+  c.bias = t.bias.repeat_interleave(4);
+  c.stride = 1;
+  c.padding = 1;
+  c.phase_output_padding = t.output_padding - 2 * t.padding + static_cast<int>(k) - 2;
+  c.phases = true;
+  return c;
+}
+
 // The decoder's form, from its first block (`center`).
 DecoderUpsampling DetectUpsampling(const StateDict& s) {
   const auto up = s.tensors.find("center.block.1.weight");
@@ -242,13 +277,12 @@ TernausNetwork::TernausNetwork(TernausArchitecture architecture, const StateDict
     final_ = LoadConv(s, "final", num_classes_, f, 1, 1, 0);
   }
 
-  // Every weight once to the device, precision and layout inference uses.
+  // Every weight once to the device, precision and layout inference uses; transposed
+  // convolutions as their four phases.
   const auto prepare = [this](Conv& c) {
-    // LibTorch 1.13's bf16 transposed convolution on the CPU gives outputs of the wrong size
-    // (measured): those layers stay in fp32 (Run converts around them).
-    const bool fp32 = c.transposed;
-    c.weight = Prepare(c.weight, fp32);
-    if (c.bias.defined()) c.bias = Prepare(c.bias, fp32);
+    if (c.transposed) c = ToPhaseConvolution(c);
+    c.weight = Prepare(c.weight);
+    if (c.bias.defined()) c.bias = Prepare(c.bias);
   };
   for (auto& stage : vgg_stages_) {
     for (Conv& c : stage) prepare(c);
@@ -282,9 +316,9 @@ TernausNetwork TernausNetwork::FromCheckpoint(TernausArchitecture architecture,
   return TernausNetwork(architecture, ExtractStateDict(LoadCheckpoint(path)), options);
 }
 
-at::Tensor TernausNetwork::Prepare(const at::Tensor& t, bool keep_fp32) const {
+at::Tensor TernausNetwork::Prepare(const at::Tensor& t) const {
   at::Tensor out = t.to(at::Device(options_.device));
-  if (options_.bfloat16 && !keep_fp32) out = out.to(at::kBFloat16);
+  if (options_.bfloat16) out = out.to(at::kBFloat16);
   if (options_.channels_last && out.dim() == 4) {
     out = out.contiguous(at::MemoryFormat::ChannelsLast);
   }
@@ -292,11 +326,17 @@ at::Tensor TernausNetwork::Prepare(const at::Tensor& t, bool keep_fp32) const {
 }
 
 at::Tensor TernausNetwork::Run(const Conv& c, const at::Tensor& x) const {
-  if (c.transposed) {
-    const at::Tensor y = at::conv_transpose2d(x.to(at::kFloat), c.weight, c.bias, c.stride,
-                                              c.padding, c.output_padding);
-    return y.to(x.scalar_type());
+  if (c.phases) {
+    // Output 2 H + e (e = phase_output_padding, 0 or 1 here): the phases of 2 H + 2 e rows
+    // from x padded by e more at the bottom and right, cropped.
+    const int64_t e = c.phase_output_padding;
+    ENDOSCALE_CHECK(e >= 0 && e <= 1, "phase convolution output padding 0 or 1");
+    const at::Tensor padded = e ? at::constant_pad_nd(x, {0, e, 0, e}) : x;
+    at::Tensor y = at::pixel_shuffle(at::conv2d(padded, c.weight, c.bias, 1, 1), 2);
+    if (e) y = y.narrow(2, 0, 2 * x.size(2) + e).narrow(3, 0, 2 * x.size(3) + e);
+    return options_.channels_last ? y.contiguous(at::MemoryFormat::ChannelsLast) : y;
   }
+  ENDOSCALE_CHECK(!c.transposed, "transposed convolutions run as their phases");
   return at::conv2d(x, c.weight, c.bias, c.stride, c.padding);
 }
 

@@ -29,7 +29,8 @@
 //   ReLU (the TernausNet package's UNet11);
 // - bilinear 2x upsampling (align_corners false), ConvRelu(in, mid), ConvRelu(mid, out)
 //   (is_deconv=False: AlbuNet's default, the TernausNet package's UNet16).
-// Batch norm (ResNet34's, LinkNet's decoders) is folded into the convolutions at load.
+// Batch norm (ResNet34's, LinkNet's decoders) is folded into the convolutions at load, and the
+// transposed convolutions run as ordinary ones into their four output phases.
 
 #include <ATen/core/Tensor.h>
 
@@ -56,9 +57,7 @@ const char* ToString(DecoderUpsampling upsampling);
 
 struct TernausNetworkOptions {
   std::string device = "cpu";
-  // Weights and activations in bf16 (CPUs with AVX512-BF16 / AMX), but for the transposed
-  // convolutions, which LibTorch 1.13 gets wrong in bf16 on the CPU.
-  bool bfloat16 = false;
+  bool bfloat16 = false;      // weights and activations in bf16 (CPUs with AVX512-BF16 / AMX)
   bool channels_last = true;  // NHWC memory layout (faster convolutions on CPU)
 };
 
@@ -85,7 +84,11 @@ class TernausNetwork {
   struct Conv {
     at::Tensor weight, bias;
     int stride = 1, padding = 0, output_padding = 0;
-    bool transposed = false;
+    bool transposed = false;  // as loaded: ConvTranspose2d's weight (in x out x k x k)
+    // As run: a transposed convolution's four output phases (ToPhaseConvolution), whose output
+    // is 2 H + phase_output_padding.
+    bool phases = false;
+    int phase_output_padding = 0;
   };
   struct DecoderBlock {
     Conv first, second;  // ConvRelu and ConvTranspose, or the two ConvRelu after upsampling
@@ -99,7 +102,7 @@ class TernausNetwork {
   };
 
  private:
-  at::Tensor Prepare(const at::Tensor& t, bool keep_fp32 = false) const;
+  at::Tensor Prepare(const at::Tensor& t) const;
   at::Tensor Run(const Conv& c, const at::Tensor& x) const;
   at::Tensor RunDecoder(const DecoderBlock& b, const at::Tensor& x) const;
   at::Tensor RunResNetLayers(at::Tensor x, std::vector<at::Tensor>& skips) const;
