@@ -78,6 +78,14 @@ if(ENDOSCALE_BUILD_TESTS)
 b=n.load('${unet}/scores_linknet34_parts.npy'); d=abs(a-b).max()/(b.max()-b.min()); assert a.shape==b.shape and d<1e-4, d; print('relative diff', d)\"")
   set_tests_properties(cli_segment_linknet34_scores PROPERTIES FIXTURES_REQUIRED ternaus
                        PASS_REGULAR_EXPRESSION "relative diff")
+  # `pose --image` with a network's instrument-type head: its 7 types taken as tool / not tool
+  # (the binary path), a record with a status whatever the random weights find.
+  add_test(NAME cli_pose_albunet_instruments
+           COMMAND endoscale pose --image ${unet}/image.png --segmenter albunet
+                   --seg-weights ${unet}/albunet_deconv_instruments_zip.pt --head instruments
+                   --camera ${CMAKE_CURRENT_SOURCE_DIR}/testdata/camera_320x256.yaml)
+  set_tests_properties(cli_pose_albunet_instruments PROPERTIES FIXTURES_REQUIRED ternaus
+                       PASS_REGULAR_EXPRESSION "\"status\": \"(ok|degenerate|no_tool)\"")
   add_test(NAME cli_segment_color_rejects_scores
            COMMAND endoscale segment --input ${unet}/image.png --output x.png --scores s.npy)
   set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED ternaus
