@@ -15,6 +15,7 @@ option(ENDOSCALE_BUILD_BENCH "Build the benchmarks in bench/" ON)
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
+find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn ximgproc videoio)
 # LibTorch: Debian's libtorch-dev, or another build (a CUDA one) through -DTorch_DIR=...

@@ -1,10 +1,10 @@
 endoscale_library(NAME core
   SRCS status.cc errors.cc statistics.cc threads.cc progress.cc camera.cc calibration_io.cc
-       models.cc version.cc
+       models.cc version.cc ordered_worker.cc
   HDRS status.h errors.h statistics.h threads.h progress.h timing.h camera.h calibration_io.h
-       models.h version.h
+       models.h version.h ordered_worker.h
   DEPS Eigen3::Eigen tl::expected opencv_core
-  PRIVATE_DEPS opencv_calib3d)
+  PRIVATE_DEPS opencv_calib3d Threads::Threads)
 # The version recorded in outputs: git describe at configure time, else the project's version.
 execute_process(COMMAND git describe --always --dirty --tags
                 WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE endoscale_git_describe
@@ -23,3 +23,4 @@ target_compile_definitions(endoscale_core PRIVATE
 endoscale_test(NAME core_camera_test SRCS camera_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_calibration_io_test SRCS calibration_io_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_statistics_test SRCS statistics_test.cc DEPS endoscale::core)
+endoscale_test(NAME core_ordered_worker_test SRCS ordered_worker_test.cc DEPS endoscale::core)

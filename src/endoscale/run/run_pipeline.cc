@@ -18,6 +18,7 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
+#include "endoscale/core/ordered_worker.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/statistics.h"
 #include "endoscale/core/timing.h"
@@ -318,6 +319,78 @@ RunFrameRow RowFromRecord(const nlohmann::json& j) {
   return r;
 }
 
+// One frame as computed, for the writer: its outputs, or its final row (resumed or failed).
+struct FrameToWrite {
+  std::string stem;
+  fs::path base;
+  bool done = false;  // `row` is final, nothing to write
+  RunFrameRow row;
+  std::string error;  // logged with the frame's name
+  cv::Mat image, relative;
+  FrameScale frame_scale;
+  TrackedScale tracked;
+  ScaleTrackerState filter_state;
+  std::map<std::string, double> ms;
+};
+
+// Writes a computed frame's outputs (the metric or relative map, its PNG, the point cloud, the
+// overlay, and last the JSON record that marks the frame complete) and returns its row.
+RunFrameRow WriteFrameOutputs(FrameToWrite& f, const RunOptions& options, const Camera& camera,
+                              const nlohmann::json& settings, const cv::Mat& outside_field_stop,
+                              cv::Mat& ray_grid) {
+  const auto t = Clock::now();
+  const std::string& stem = f.stem;
+  const std::string base = f.base.string();
+  const TrackedScale& tracked = f.tracked;
+  const FrameScale& frame_scale = f.frame_scale;
+  std::string caption;
+  nlohmann::json depth_stats;
+  if (tracked.source != ScaleSource::kNone) {
+    cv::Mat depth = ApplyScale(f.relative, tracked.fit, options.max_depth_mm);
+    depth.setTo(0, outside_field_stop);  // nothing is seen there
+    depth_stats = DepthStatsJson(depth);
+    WriteImageAtomic(base + ".depth.tiff", depth);
+    const std::vector<uchar> png = DepthPngWithLegend(depth);
+    WriteFileAtomic(base + ".depth.png", std::string(png.begin(), png.end()));
+    if (options.ply) {
+      if (ray_grid.empty()) ray_grid = RayGrid(camera, options.ply_stride);
+      WritePointCloudPly(base + ".ply", depth, f.image, ray_grid, options.ply_stride);
+    }
+    std::ostringstream c;
+    c << stem << "  scale " << ToString(tracked.source) << "  eta " << std::setprecision(4)
+      << tracked.fit.eta << " +-" << std::setprecision(2) << 100 * tracked.fit.log_std << "%";
+    if (tracked.fit.model == ScaleModel::kAffine) {
+      c << "  gamma " << std::setprecision(4) << tracked.fit.gamma;
+    }
+    caption = c.str();
+  } else {
+    // No scale at all: the map is written as what it is, relative.
+    cv::Mat seen = f.relative.clone();
+    seen.setTo(0, outside_field_stop);
+    WriteImageAtomic(base + ".relative.tiff", seen);
+    caption = stem + "  no scale: depth is relative only";
+  }
+  WriteImageAtomic(base + ".overlay.png", DrawOverlay(f.image, frame_scale.poses, camera, caption));
+  f.ms["write"] = MsSince(t);
+  f.ms["total"] += f.ms["write"];  // the frame's own work, not its wait in the queue
+
+  nlohmann::json record = PoseRecordJson(stem, frame_scale.poses, f.ms);
+  if (tracked.source == ScaleSource::kNone) {
+    record["status"] =
+        frame_scale.poses.status == Status::kOk ? "no_scale" : record["status"].get<std::string>();
+    record["reason"] = frame_scale.failure;
+  } else if (!frame_scale.fit) {
+    record["reason"] = frame_scale.failure + " (scale carried from an earlier frame)";
+  }
+  record["scale"] = ScaleJson(tracked, frame_scale);
+  record["depth_unit"] = tracked.source == ScaleSource::kNone ? "relative" : "mm";
+  if (!depth_stats.is_null()) record["depth_mm"] = depth_stats;
+  record["filter_state"] = StateJson(f.filter_state);
+  record["settings"] = settings;
+  WriteFileAtomic(base + ".json", record.dump(2) + "\n");  // last: marks the frame complete
+  return RowFromRecord(record);
+}
+
 }  // namespace
 
 void RunOptions::Check() const {
@@ -373,8 +446,39 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   int processed = 0;
   ProgressBar progress(log, options.verbosity == Verbosity::kNormal && isatty(STDERR_FILENO),
                        source.size_hint());
+  cv::Mat ray_grid;  // the writer's
+
+  // Frame N's outputs are encoded and written on the writer's thread while frame N + 1 is
+  // computed here; the writer also keeps the summary, the log and the progress, in frame order.
+  // Two frames wait at most (memory stays bounded); a failed write stops the run.
+  const auto write_frame = [&](FrameToWrite& f) {
+    RunFrameRow row = f.row;
+    if (!f.done) {
+      try {
+        row = WriteFrameOutputs(f, options, camera, settings, outside_field_stop, ray_grid);
+        for (const auto& [k, v] : f.ms) stage_totals[k] += v;
+        ++processed;
+        if (options.verbosity == Verbosity::kVerbose) {
+          log << f.stem << ": " << row.status << ", scale " << row.scale_source << ", "
+              << std::setprecision(3) << f.ms["total"] << " ms\n";
+        }
+      } catch (const InputError& e) {
+        row.status = "error";
+        row.reason = e.what();
+        f.error = e.what();
+      }
+    }
+    if (!f.error.empty()) log << "\n" << f.stem << ": " << f.error << "\n";  // even with --quiet
+    summary.rows.push_back(row);
+    progress.Tick(static_cast<int>(summary.rows.size()));
+  };
+  OrderedWorker writer(2);
+  const auto queue = [&](std::shared_ptr<FrameToWrite> f) {
+    writer.Push([f, &write_frame] { write_frame(*f); });
+  };
+
   std::string stem, read_error, where;
-  cv::Mat image, ray_grid;
+  cv::Mat image;
   std::string sequence;  // a subfolder of a --recursive input: each is a sequence of its own
   while (source.Next(stem, image, read_error, where)) {
     const fs::path base = fs::path(options.output_dir) / stem;
@@ -386,6 +490,10 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       std::error_code ec;
       fs::create_directories(base.parent_path(), ec);
     }
+    auto f = std::make_shared<FrameToWrite>();
+    f->stem = stem;
+    f->base = base;
+    f->row.frame = stem;
     if (resume && fs::exists(json_path)) {
       try {
         std::ifstream in(json_path);
@@ -393,19 +501,17 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
         if (record.contains("filter_state")) {
           tracker = ScaleTracker(tracker_options, StateFromJson(record["filter_state"]));
         }
-        RunFrameRow row = RowFromRecord(record);
-        row.resumed = true;
-        summary.rows.push_back(row);
-        progress.Tick(static_cast<int>(summary.rows.size()));
+        f->row = RowFromRecord(record);
+        f->row.resumed = true;
+        f->done = true;
+        queue(f);
         continue;
       } catch (const std::exception&) {
         // An unreadable record: the frame is done again.
       }
     }
-    RunFrameRow row;
-    row.frame = stem;
     const auto frame_start = Clock::now();
-    std::map<std::string, double> ms;
+    std::map<std::string, double>& ms = f->ms;
     try {
       if (image.empty()) throw InputError(read_error);
       const std::string size_problem =
@@ -424,91 +530,38 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       }
 
       t = Clock::now();
-      cv::Mat relative;
       bool is_disparity = true;
       if (model) {
         DepthEstimatorOptions depth = options.depth;
         depth.output_kind = RelativeDepthKind::kDisparity;
         const DepthEstimate e = EstimateRelativeDepth(*model, image, depth);
-        relative = e.values;
+        f->relative = e.values;
         ms["fusion"] = e.fusion_ms;
       } else {
-        relative = ReadFrameRelative(options, stem, image.size());
+        f->relative = ReadFrameRelative(options, stem, image.size());
         is_disparity = options.relative_kind == RelativeDepthKind::kDisparity;
       }
       ms["relative_depth"] = MsSince(t);
 
       t = Clock::now();
-      const FrameScale frame_scale = SolveFrameScale(
-          mask, refine_edges ? image : cv::Mat(), relative,
+      f->frame_scale = SolveFrameScale(
+          mask, refine_edges ? image : cv::Mat(), f->relative,
           is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera, options.frame);
       ms["pose_and_scale"] = MsSince(t);
-      const TrackedScale tracked = tracker.Update(frame_scale.fit);
-
-      t = Clock::now();
-      std::string caption;
-      nlohmann::json depth_stats;
-      if (tracked.source != ScaleSource::kNone) {
-        cv::Mat depth = ApplyScale(relative, tracked.fit, options.max_depth_mm);
-        depth.setTo(0, outside_field_stop);  // nothing is seen there
-        depth_stats = DepthStatsJson(depth);
-        WriteImageAtomic(base.string() + ".depth.tiff", depth);
-        const std::vector<uchar> png = DepthPngWithLegend(depth);
-        WriteFileAtomic(base.string() + ".depth.png", std::string(png.begin(), png.end()));
-        if (options.ply) {
-          if (ray_grid.empty()) ray_grid = RayGrid(camera, options.ply_stride);
-          WritePointCloudPly(base.string() + ".ply", depth, image, ray_grid, options.ply_stride);
-        }
-        std::ostringstream c;
-        c << stem << "  scale " << ToString(tracked.source) << "  eta " << std::setprecision(4)
-          << tracked.fit.eta << " +-" << std::setprecision(2) << 100 * tracked.fit.log_std << "%";
-        if (tracked.fit.model == ScaleModel::kAffine) {
-          c << "  gamma " << std::setprecision(4) << tracked.fit.gamma;
-        }
-        caption = c.str();
-      } else {
-        // No scale at all: the map is written as what it is, relative.
-        cv::Mat seen = relative.clone();
-        seen.setTo(0, outside_field_stop);
-        WriteImageAtomic(base.string() + ".relative.tiff", seen);
-        caption = stem + "  no scale: depth is relative only";
-      }
-      WriteImageAtomic(base.string() + ".overlay.png",
-                       DrawOverlay(image, frame_scale.poses, camera, caption));
-      ms["write"] = MsSince(t);
-      ms["total"] = MsSince(frame_start);
-
-      nlohmann::json record = PoseRecordJson(stem, frame_scale.poses, ms);
-      if (tracked.source == ScaleSource::kNone) {
-        record["status"] = frame_scale.poses.status == Status::kOk
-                               ? "no_scale"
-                               : record["status"].get<std::string>();
-        record["reason"] = frame_scale.failure;
-      } else if (!frame_scale.fit) {
-        record["reason"] = frame_scale.failure + " (scale carried from an earlier frame)";
-      }
-      record["scale"] = ScaleJson(tracked, frame_scale);
-      record["depth_unit"] = tracked.source == ScaleSource::kNone ? "relative" : "mm";
-      if (!depth_stats.is_null()) record["depth_mm"] = depth_stats;
-      record["filter_state"] = StateJson(tracker.state());
-      record["settings"] = settings;
-      WriteFileAtomic(json_path, record.dump(2) + "\n");  // last: marks the frame complete
-      row = RowFromRecord(record);
-      for (const auto& [k, v] : ms) stage_totals[k] += v;
-      ++processed;
-      if (options.verbosity == Verbosity::kVerbose) {
-        log << stem << ": " << row.status << ", scale " << row.scale_source << ", "
-            << std::setprecision(3) << ms["total"] << " ms\n";
-      }
+      f->tracked = tracker.Update(f->frame_scale.fit);
+      f->filter_state = tracker.state();
+      f->image = image.clone();            // the source reuses its buffer for the next frame
+      ms["total"] = MsSince(frame_start);  // the writer adds its own time
     } catch (const InputError& e) {
-      row.status = "error";
-      row.reason = e.what();
-      row.total_ms = MsSince(frame_start);
-      log << "\n" << stem << ": " << e.what() << "\n";  // errors, even with --quiet
+      f->row.status = "error";
+      f->row.reason = e.what();
+      f->row.total_ms = MsSince(frame_start);
+      f->error = e.what();
+      f->done = true;
     }
-    summary.rows.push_back(row);
-    progress.Tick(static_cast<int>(summary.rows.size()));
+    queue(f);
   }
+  writer.Finish();
   progress.Done();
   if (source.ended_early_at() >= 0 && options.verbosity != Verbosity::kQuiet) {
     log << options.input << ": the video ended after " << source.ended_early_at()
