@@ -290,7 +290,7 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
         total_ms += ms;
       } else {
         const RunSummary summary = RunPipeline(run, log);
-        for (const RunFrameRow& row : summary.rows) total_ms += row.total_ms;
+        total_ms += summary.frames_wall_ms;  // the stages overlap: their sum overstates it
         result.frames += static_cast<int>(summary.rows.size());
       }
       SequenceEvaluation s;

@@ -59,7 +59,7 @@ struct VariantResult {
   PipelineVariant variant;
   DepthEvaluation overall;
   std::vector<SequenceEvaluation> sequences;
-  double ms_per_frame = 0;  // the pipeline's mean total per frame
+  double ms_per_frame = 0;  // wall-clock time per frame of the frame loop (model load excluded)
   int frames = 0;
 };
 

@@ -477,6 +477,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     writer.Push([f, &write_frame] { write_frame(*f); });
   };
 
+  const auto loop_start = Clock::now();
   std::string stem, read_error, where;
   cv::Mat image;
   std::string sequence;  // a subfolder of a --recursive input: each is a sequence of its own
@@ -562,6 +563,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
     queue(f);
   }
   writer.Finish();
+  summary.frames_wall_ms = MsSince(loop_start);
   progress.Done();
   if (source.ended_early_at() >= 0 && options.verbosity != Verbosity::kQuiet) {
     log << options.input << ": the video ended after " << source.ended_early_at()
@@ -624,7 +626,8 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
                                         {{"found", field_stop.found},
                                          {"outside_fraction", field_stop.outside_fraction},
                                          {"note", field_stop.note}}},
-                                       {"mean_stage_ms", summary.mean_stage_ms}};
+                                       {"mean_stage_ms", summary.mean_stage_ms},
+                                       {"frames_wall_ms", summary.frames_wall_ms}};
   WriteFileAtomic((fs::path(options.output_dir) / "summary.json").string(),
                   summary_json.dump(2) + "\n");
   WriteFileAtomic((fs::path(options.output_dir) / "summary.csv").string(), csv.str());

@@ -76,9 +76,12 @@ struct RunFrameRow {
 struct RunSummary {
   std::vector<RunFrameRow> rows;
   int frames_with_scale = 0, frames_carried = 0, frames_without_scale = 0, frames_failed = 0;
-  std::map<std::string, double> mean_stage_ms;  // over the frames processed in this run
-  std::map<std::string, int> skipped_files;     // an input folder's non-frames, by reason
-  std::string field_stop;                       // what DetectFieldStop found on the first frame
+  // Over the frames processed in this run. The stages overlap (a frame is written while the
+  // next is computed), so their sum is not the run's time per frame...
+  std::map<std::string, double> mean_stage_ms;
+  double frames_wall_ms = 0;  // ...this is: the frame loop's wall-clock time, the load excluded
+  std::map<std::string, int> skipped_files;  // an input folder's non-frames, by reason
+  std::string field_stop;                    // what DetectFieldStop found on the first frame
 };
 
 // Runs the pipeline; progress and per-frame problems go to `log`. A frame that fails (an
