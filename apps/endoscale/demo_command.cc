@@ -1,4 +1,5 @@
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -140,7 +141,11 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
       "%.2f mm\n",
       e.pose.instruments, e.pose.missed, e.pose.ori_x, e.pose.ori_y, e.pose.tip_x, e.pose.tip_y,
       e.pose.tip_z);
-  std::printf("  time per frame (ms):");
+  const double frame_count = std::max<size_t>(1, summary.rows.size());
+  std::printf(
+      "  time per frame (ms): %.1f wall clock; stages, which overlap (a frame is written\n"
+      "  while the next is computed):",
+      summary.frames_wall_ms / frame_count);
   for (const auto& [stage, ms] : summary.mean_stage_ms) std::printf(" %s %.1f", stage.c_str(), ms);
   std::printf(
       "\n  Paper (real data, its recovered scale): scale 0.959 +- 0.043, Abs Rel 0.110.\n\n");
