@@ -16,6 +16,8 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/timing.h"
+#include "endoscale/depth/relative_depth.h"
+#include "endoscale/depth/relative_depth.h"
 #include "endoscale/eval/depth_evaluation.h"
 #include "endoscale/eval/pose_protocol.h"
 #include "endoscale/io/files.h"
@@ -93,7 +95,8 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   run.input = frames.string();
   run.camera_path = (frames / "camera.yaml").string();
   run.output_dir = (dir / "output").string();
-  run.weights.clear();  // the shipped depth model
+  run.weights.clear();                                            // the shipped depth model
+  run.model.precision = ParseInferencePrecision("auto", "demo");  // as `run`'s default
   // The shipped lite U-Net when it is there: on rendered frames it solves twice the
   // instruments the colour segmenter does (docs/results.md); `run`'s default stays the colour
   // one, which is what works on real images.

@@ -26,7 +26,7 @@ struct DepthArgs {
   bool overwrite = false, recursive = false;
   std::string model_output = "disparity";
   std::string format = "npy";
-  std::string precision = "fp32";
+  std::string precision = "auto";
   std::string device = "cpu";
   std::string fusion_guide = "low";
   int threads = 0, fusion_radius = 8;
@@ -49,8 +49,8 @@ int RunDepth(const DepthArgs& a) {
   model_options.normalization = ParseInputNormalization(a.normalize, "--normalize");
   model_options.model_output = ParseRelativeDepthKind(a.model_output, "--model-output");
   model_options.threads = a.threads;
-  model_options.precision = ParseInferencePrecision(a.precision, "--precision");
   model_options.device = a.device;
+  model_options.precision = ParseInferencePrecision(a.precision, "--precision", a.device);
 
   DepthEstimatorOptions options;
   if (!a.fuse_size.empty()) options.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
@@ -155,8 +155,10 @@ Command DepthCommand() {
         sub.add_option("--max-depth", a->max_depth, "(AF-SfMLearner uses 150)")
             ->capture_default_str();
         sub.add_option("--threads", a->threads, "intra-op threads, 0 = all cores");
-        sub.add_option("--precision", a->precision, "fp32, or bf16 (fast with AVX512-BF16)")
-            ->check(CLI::IsMember({"fp32", "bf16"}));
+        sub.add_option(
+               "--precision", a->precision,
+               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16"}));
         sub.add_option("--device", a->device, "cpu, cuda, cuda:N");
         sub.add_option("--fusion-radius", a->fusion_radius, "guided filter radius (px)");
         sub.add_option("--fusion-eps", a->fusion_eps, "guided filter eps (relative)");

@@ -22,7 +22,7 @@ struct EvalArgs {
   DatasetBenchmarkOptions dataset;
   bool tables = false;
   RunOptions run;
-  std::string size, fuse_size, scale_model = "scale";
+  std::string size, fuse_size, scale_model = "scale", precision = "auto";
   bool overwrite = false;
 };
 
@@ -62,6 +62,7 @@ int RunDatasetEval(EvalArgs& a) {
   if (!a.size.empty()) a.run.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) a.run.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   a.run.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
+  a.run.model.precision = ParseInferencePrecision(a.precision, "--precision", a.run.model.device);
   std::vector<PipelineVariant> variants;
   if (a.tables) {
     const std::string layout = a.dataset.layout == "auto"
@@ -160,9 +161,15 @@ Command EvalCommand() {
         sub.add_flag("--tables", a->tables,
                      "run the paper's variants and write Tables 1-3 (Markdown, CSV, JSON)");
         sub.add_option("--weights", a->run.weights, "depth model (default: the shipped one)");
-        sub.add_option("--segmenter", a->run.segmenter.name, "color, unet11, lite")
+        sub.add_option("--segmenter", a->run.segmenter.name,
+                       "color, lite, unet11, unet16, albunet, linknet34")
             ->capture_default_str();
         sub.add_option("--seg-weights", a->run.segmenter.weights, "segmenter weights");
+        sub.add_option(
+               "--precision", a->precision,
+               "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32, bf16")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16"}))
+            ->capture_default_str();
         sub.add_option("--scale-model", a->scale_model,
                        "with --dataset: scale (D = eta f(z)) or affine (D = eta f(z) + gamma); "
                        "--tables adds a row for the other")

@@ -12,7 +12,7 @@ namespace {
 struct RunArgs {
   RunOptions options;
   std::string relative_kind = "disparity";
-  std::string size, fuse_size, normalize = "monodepth2", precision = "fp32", head = "parts";
+  std::string size, fuse_size, normalize = "monodepth2", precision = "auto", head = "parts";
   std::string scale_model = "scale";
   bool verbose = false, quiet = false, no_field_stop = false;
 };
@@ -25,7 +25,7 @@ int RunRun(RunArgs& a) {
   if (!a.size.empty()) o.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) o.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   o.model.normalization = ParseInputNormalization(a.normalize, "--normalize");
-  o.model.precision = ParseInferencePrecision(a.precision, "--precision");
+  o.model.precision = ParseInferencePrecision(a.precision, "--precision", o.model.device);
   o.verbosity = a.quiet ? Verbosity::kQuiet : a.verbose ? Verbosity::kVerbose : Verbosity::kNormal;
   o.field_stop.enabled = !a.no_field_stop;
   const RunSummary s = RunPipeline(o, std::cerr);
@@ -96,8 +96,10 @@ Command RunCommand() {
         sub.add_option("--normalize", a->normalize, "network input normalisation")
             ->check(CLI::IsMember({"monodepth2", "none"}))
             ->capture_default_str();
-        sub.add_option("--precision", a->precision, "fp32 or bf16")
-            ->check(CLI::IsMember({"fp32", "bf16"}))
+        sub.add_option(
+               "--precision", a->precision,
+               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16"}))
             ->capture_default_str();
         sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores")
             ->capture_default_str();

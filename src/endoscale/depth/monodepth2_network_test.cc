@@ -227,5 +227,15 @@ TEST(EstimateRelativeDepth, RejectsBadOptions) {
   EXPECT_EQ(ParseSize("480x384", "--size"), cv::Size(480, 384));
 }
 
+TEST(InferencePrecision, AutoIsBf16OnlyOnACpuThatHasIt) {
+  EXPECT_EQ(ParseInferencePrecision("fp32", "--precision"), InferencePrecision::kFloat32);
+  EXPECT_EQ(ParseInferencePrecision("bf16", "--precision"), InferencePrecision::kBFloat16);
+  EXPECT_EQ(ParseInferencePrecision("auto", "--precision", "cpu"),
+            CpuHasFastBfloat16() ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32);
+  EXPECT_EQ(ParseInferencePrecision("auto", "--precision", "cuda:0"),
+            InferencePrecision::kFloat32);
+  EXPECT_THROW(ParseInferencePrecision("fp16", "--precision"), InputError);
+}
+
 }  // namespace
 }  // namespace endoscale

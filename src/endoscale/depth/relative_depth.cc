@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/threads.h"
@@ -172,10 +174,33 @@ InputNormalization ParseInputNormalization(const std::string& name, const std::s
   throw InputError(option, "'" + name + "' is not monodepth2 or none");
 }
 
-InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option) {
+bool CpuHasFastBfloat16() {
+  static const bool has = [] {
+    std::ifstream cpuinfo("/proc/cpuinfo");
+    std::string line;
+    while (std::getline(cpuinfo, line)) {
+      if (line.rfind("flags", 0) != 0) continue;
+      std::istringstream flags(line.substr(line.find(':') + 1));
+      std::string flag;
+      while (flags >> flag) {
+        if (flag == "avx512_bf16" || flag == "amx_bf16") return true;
+      }
+      return false;  // every core lists the same flags
+    }
+    return false;
+  }();
+  return has;
+}
+
+InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
+                                           const std::string& device) {
   if (name == "fp32") return InferencePrecision::kFloat32;
   if (name == "bf16") return InferencePrecision::kBFloat16;
-  throw InputError(option, "'" + name + "' is not fp32 or bf16");
+  if (name == "auto") {
+    return device == "cpu" && CpuHasFastBfloat16() ? InferencePrecision::kBFloat16
+                                                   : InferencePrecision::kFloat32;
+  }
+  throw InputError(option, "'" + name + "' is not auto, fp32 or bf16");
 }
 
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option) {

@@ -75,7 +75,15 @@ void CheckNetworkInputSize(cv::Size size, const std::string& option);
 // The command-line spellings: "monodepth2" | "none", "fp32" | "bf16", "disparity" | "depth".
 // Throw InputError naming `option` for anything else.
 InputNormalization ParseInputNormalization(const std::string& name, const std::string& option);
-InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option);
+// "fp32", "bf16", or "auto": bf16 on a CPU `device` that has AVX512-BF16 or AMX
+// (CpuHasFastBfloat16), fp32 elsewhere. Throws InputError naming `option` for other names.
+InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
+                                           const std::string& device = "cpu");
+
+// Whether this CPU runs bf16 natively (the avx512_bf16 or amx_bf16 flag of /proc/cpuinfo; false
+// where that cannot be read). There the shipped model's metric depth is the same to the third
+// decimal in bf16 and 1.5-1.8 times faster (docs/results.md).
+bool CpuHasFastBfloat16();
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
 
 // The input tensor a network is fed: BGR CV_8UC3 images resized to `size` (INTER_AREA when
