@@ -33,11 +33,12 @@ if(ENDOSCALE_BUILD_TESTS)
   set_tests_properties(cli_pose_bad_radius PROPERTIES
                        PASS_REGULAR_EXPRESSION "--radius-mm: must be a positive number")
 
-  # `depth` end to end: the raw scale-0 disparity at the image's size equals PyTorch's.
+  # `depth` end to end, in fp32: the raw scale-0 disparity at the image's size equals PyTorch's.
   set(md2 ${PROJECT_BINARY_DIR}/src/endoscale/depth/monodepth2_fixture)
   add_test(NAME cli_depth_matches_pytorch
            COMMAND sh -c "$<TARGET_FILE:endoscale> depth --input ${md2}/image_480x384.png \
-                            --weights ${md2}/legacy --size 480x384 --output ${md2}/cli.npy && \
+                            --weights ${md2}/legacy --size 480x384 --precision fp32 \
+                            --output ${md2}/cli.npy && \
                           ${ENDOSCALE_PYTHON3} -c \"import numpy as n; a=n.load('${md2}/cli.npy'); \
 b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b).max()<1e-5, abs(a-b).max(); print('max diff', abs(a-b).max())\"")
   set_tests_properties(cli_depth_matches_pytorch PROPERTIES FIXTURES_REQUIRED monodepth2
