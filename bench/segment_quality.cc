@@ -14,8 +14,8 @@
 #include <string>
 #include <vector>
 
-#include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/pose/instrument_pose.h"
+#include "endoscale/segmentation/color_segmenter.h"
 
 int main(int argc, char** argv) {
   if (argc < 3) {

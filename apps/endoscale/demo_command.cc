@@ -17,7 +17,6 @@
 #include "endoscale/core/models.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/depth/relative_depth.h"
-#include "endoscale/depth/relative_depth.h"
 #include "endoscale/eval/depth_evaluation.h"
 #include "endoscale/eval/pose_protocol.h"
 #include "endoscale/io/files.h"

@@ -232,8 +232,7 @@ TEST(InferencePrecision, AutoIsBf16OnlyOnACpuThatHasIt) {
   EXPECT_EQ(ParseInferencePrecision("bf16", "--precision"), InferencePrecision::kBFloat16);
   EXPECT_EQ(ParseInferencePrecision("auto", "--precision", "cpu"),
             CpuHasFastBfloat16() ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32);
-  EXPECT_EQ(ParseInferencePrecision("auto", "--precision", "cuda:0"),
-            InferencePrecision::kFloat32);
+  EXPECT_EQ(ParseInferencePrecision("auto", "--precision", "cuda:0"), InferencePrecision::kFloat32);
   EXPECT_THROW(ParseInferencePrecision("fp16", "--precision"), InputError);
 }
 
