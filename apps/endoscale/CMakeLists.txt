@@ -142,6 +142,23 @@ if(ENDOSCALE_BUILD_TESTS)
                    $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/scale_link)
   set_tests_properties(cli_scale_link PROPERTIES PASS_REGULAR_EXPRESSION "scale-link: all bounds hold")
   # The demo end to end with the shipped models (from the source tree's models/).
+  # scripts/real_video_stats.py, on a rendered sequence (the real videos stay out of the
+  # repository): its totals, its per-frame table and its contact sheet.
+  set(rvs ${PROJECT_BINARY_DIR}/apps/endoscale/real_video_stats)
+  add_test(NAME cli_real_video_stats
+           COMMAND sh -c "rm -rf ${rvs} && \
+                          $<TARGET_FILE:endoscale> synth --out ${rvs}/data --sequences 1 --frames 4 \
+                            --size 320x256 --seed 5 --quiet && \
+                          ${ENDOSCALE_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/real_video_stats.py \
+                            --endoscale $<TARGET_FILE:endoscale> --input ${rvs}/data/seq_000 \
+                            --camera ${rvs}/data/seq_000/camera.yaml --radius-mm 4.2 \
+                            --output ${rvs}/out > /dev/null && \
+                          ${ENDOSCALE_PYTHON3} -c \"import json, csv; t=json.load(open('${rvs}/out/real_stats.json')); \
+rows=list(csv.DictReader(open('${rvs}/out/real_stats.csv'))); \
+assert t['frames']==4 and t['frames_with_metric_depth']==4 and t['frames_with_plausible_depth']==4, t; \
+assert len(rows)==4 and all(25<float(r['median_depth_mm'])<150 for r in rows), rows; \
+open('${rvs}/out/contact_sheet.html').read(); print('real-video-stats ok', t['median_depth_cv'])\"")
+  set_tests_properties(cli_real_video_stats PROPERTIES PASS_REGULAR_EXPRESSION "real-video-stats ok")
   add_test(NAME cli_demo_small
            COMMAND endoscale demo --output ${PROJECT_BINARY_DIR}/apps/endoscale/demo_small
                    --frames 4 --scenes 2)
