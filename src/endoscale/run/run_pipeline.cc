@@ -325,7 +325,6 @@ struct FrameToWrite {
   fs::path base;
   bool done = false;  // `row` is final, nothing to write
   RunFrameRow row;
-  std::string error;  // logged with the frame's name
   cv::Mat image, relative;
   FrameScale frame_scale;
   TrackedScale tracked;
@@ -465,10 +464,11 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       } catch (const InputError& e) {
         row.status = "error";
         row.reason = e.what();
-        f.error = e.what();
       }
     }
-    if (!f.error.empty()) log << "\n" << f.stem << ": " << f.error << "\n";  // even with --quiet
+    if (row.status == "error") {
+      log << "\n" << f.stem << ": " << row.reason << "\n";  // even with --quiet
+    }
     summary.rows.push_back(row);
     progress.Tick(static_cast<int>(summary.rows.size()));
   };
@@ -557,7 +557,6 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
       f->row.status = "error";
       f->row.reason = e.what();
       f->row.total_ms = MsSince(frame_start);
-      f->error = e.what();
       f->done = true;
     }
     queue(f);
