@@ -223,4 +223,14 @@ at::Tensor RequireTensor(const StateDict& state, const std::string& name,
   return t.to(at::kFloat).contiguous();
 }
 
+void FoldBatchNorm(at::Tensor& weight, at::Tensor& bias, const at::Tensor& gamma,
+                   const at::Tensor& beta, const at::Tensor& mean, const at::Tensor& var,
+                   bool transposed) {
+  constexpr double kBatchNormEps = 1e-5;  // torch.nn.BatchNorm2d's default
+  const at::Tensor scale = gamma / at::sqrt(var + kBatchNormEps);
+  weight = weight * (transposed ? scale.view({1, -1, 1, 1}) : scale.view({-1, 1, 1, 1}));
+  const at::Tensor b = bias.defined() ? bias : at::zeros_like(scale);
+  bias = beta + (b - mean) * scale;
+}
+
 }  // namespace endoscale

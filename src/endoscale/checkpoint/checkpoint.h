@@ -58,4 +58,13 @@ std::string ShapeString(at::IntArrayRef shape);
 at::Tensor RequireTensor(const StateDict& state, const std::string& name,
                          const std::vector<int64_t>& shape);
 
+// Folds an eval-mode BatchNorm2d (gamma, beta, running mean and variance, eps 1e-5, torch's
+// default) into the convolution before it, which then computes both:
+//   conv(x) g / sqrt(v + eps) + (b - m) g / sqrt(v + eps) + beta.
+// `weight` is out x in x k x k, or in x out x k x k when `transposed` (ConvTranspose2d); `bias`
+// may be undefined (a bias-free convolution) and is defined on return.
+void FoldBatchNorm(at::Tensor& weight, at::Tensor& bias, const at::Tensor& gamma,
+                   const at::Tensor& beta, const at::Tensor& mean, const at::Tensor& var,
+                   bool transposed = false);
+
 }  // namespace endoscale

@@ -27,12 +27,10 @@ Monodepth2Network::BatchNorm LoadBn(const StateDict& s, const std::string& name,
           RequireTensor(s, name + ".running_var", {ch})};
 }
 
-// conv(x) * g / sqrt(v + eps) + (b - m * g / sqrt(v + eps)) is one convolution.
+// The layer with its batch norm folded into the convolution (checkpoint.h).
 Monodepth2Network::ConvBn Fold(Monodepth2Network::ConvBn layer) {
-  const at::Tensor scale = layer.bn.weight / at::sqrt(layer.bn.var + kBatchNormEps);
-  layer.conv.weight = layer.conv.weight * scale.view({-1, 1, 1, 1});
-  const at::Tensor bias = layer.conv.bias.defined() ? layer.conv.bias : at::zeros_like(scale);
-  layer.conv.bias = layer.bn.bias + (bias - layer.bn.mean) * scale;
+  FoldBatchNorm(layer.conv.weight, layer.conv.bias, layer.bn.weight, layer.bn.bias, layer.bn.mean,
+                layer.bn.var);
   layer.folded = true;
   return layer;
 }

@@ -43,8 +43,7 @@ const char* ToString(DecoderUpsampling upsampling) {
 namespace {
 
 using Conv = TernausNetwork::Conv;
-constexpr int kFilters = 32;            // num_filters, every network's default
-constexpr double kBatchNormEps = 1e-5;  // torch.nn.BatchNorm2d's default
+constexpr int kFilters = 32;  // num_filters, every network's default
 
 Conv LoadConv(const StateDict& s, const std::string& name, int out, int in, int k, int stride,
               int padding, bool bias = true) {
@@ -69,17 +68,12 @@ Conv LoadTransposed(const StateDict& s, const std::string& name, int in, int out
   return c;
 }
 
-// conv(x) * g / sqrt(v + eps) + (b - m) g / sqrt(v + eps) + beta is one convolution. The output
-// channels are a convolution's dimension 0 and a transposed one's dimension 1.
+// The convolution with the batch norm `bn` of `s` folded in (checkpoint.h's FoldBatchNorm).
 Conv FoldBatchNorm(Conv c, const StateDict& s, const std::string& bn, int channels) {
-  const at::Tensor gamma = RequireTensor(s, bn + ".weight", {channels});
-  const at::Tensor beta = RequireTensor(s, bn + ".bias", {channels});
-  const at::Tensor mean = RequireTensor(s, bn + ".running_mean", {channels});
-  const at::Tensor var = RequireTensor(s, bn + ".running_var", {channels});
-  const at::Tensor scale = gamma / at::sqrt(var + kBatchNormEps);
-  c.weight = c.weight * (c.transposed ? scale.view({1, -1, 1, 1}) : scale.view({-1, 1, 1, 1}));
-  const at::Tensor bias = c.bias.defined() ? c.bias : at::zeros_like(scale);
-  c.bias = beta + (bias - mean) * scale;
+  endoscale::FoldBatchNorm(c.weight, c.bias, RequireTensor(s, bn + ".weight", {channels}),
+                           RequireTensor(s, bn + ".bias", {channels}),
+                           RequireTensor(s, bn + ".running_mean", {channels}),
+                           RequireTensor(s, bn + ".running_var", {channels}), c.transposed);
   return c;
 }
 
