@@ -322,21 +322,21 @@ void RefitBehindTip(const Camera& camera, const cv::Mat& gray, const InstrumentP
       AxisFromEdgeNormals(IdealLineToNormal(fits[0].line, K), IdealLineToNormal(fits[1].line, K),
                           options.radius_mm, options.axis);
   if (!axis) return;
-  const Eigen::Vector3d tip = pose.axis.point + s_tip * pose.axis.direction;
-  if (tip.z() <= 0) return;
   const CylinderAxis oriented = OrientAwayFromTip(*axis, camera, edges);
-  const auto tip_on_new = ClosestAxisPointToRay(oriented, (tip / tip.z()).head<2>());
+  // An axial coordinate of the old axis on the new one: through the point's pixel ray.
+  const auto carried = [&](double s) -> std::optional<double> {
+    const Eigen::Vector3d p = pose.axis.point + s * pose.axis.direction;
+    if (p.z() <= 0) return std::nullopt;
+    const auto on_new = ClosestAxisPointToRay(oriented, (p / p.z()).head<2>());
+    if (!on_new) return std::nullopt;
+    return oriented.AxialCoordinate(*on_new);
+  };
+  const std::optional<double> tip_on_new = carried(s_tip);
   if (!tip_on_new) return;
-  const double shift = oriented.AxialCoordinate(*tip_on_new) - s_tip;
+  const double shift = *tip_on_new - s_tip;
   if (pose.cylinder_end_axial_mm) {
-    const Eigen::Vector3d end = pose.axis.point + *pose.cylinder_end_axial_mm * pose.axis.direction;
-    std::optional<double> end_s;
-    if (end.z() > 0) {
-      if (auto e = ClosestAxisPointToRay(oriented, (end / end.z()).head<2>())) {
-        end_s = oriented.AxialCoordinate(*e);
-      }
-    }
-    pose.cylinder_end_axial_mm = end_s ? *end_s : *pose.cylinder_end_axial_mm + shift;
+    pose.cylinder_end_axial_mm =
+        carried(*pose.cylinder_end_axial_mm).value_or(*pose.cylinder_end_axial_mm + shift);
   }
   s_tip += shift;
   pose.axis = oriented;
