@@ -34,7 +34,7 @@ target_link_libraries(color_segmenter_bench PRIVATE endoscale::segmentation endo
 
 add_executable(scale_sample_bias scale_sample_bias.cc)
 target_link_libraries(scale_sample_bias PRIVATE endoscale::depth endoscale::synth
-                      nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+                      endoscale::record opencv_imgcodecs opencv_imgproc)
 
 add_executable(pose_uncertainty_coverage pose_uncertainty_coverage.cc)
 target_link_libraries(pose_uncertainty_coverage PRIVATE endoscale::eval)

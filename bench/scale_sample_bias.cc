@@ -17,8 +17,6 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -27,9 +25,10 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/statistics.h"
+#include "endoscale/datasets/synth_layout.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
-#include "endoscale/datasets/synth_layout.h"
+#include "endoscale/record/frame_record.h"
 
 namespace {
 
@@ -149,8 +148,7 @@ int main(int argc, char** argv) {
           cv::imread((dir / (stem + ".mask.png")).string(), cv::IMREAD_UNCHANGED);
       const cv::Mat instances =
           cv::imread((dir / (stem + ".instances.png")).string(), cv::IMREAD_UNCHANGED);
-      std::ifstream truth_file(dir / (stem + ".json"));
-      const nlohmann::json truth = nlohmann::json::parse(truth_file);
+      const FrameTruthRecord truth = ReadFrameTruthRecord((dir / (stem + ".json")).string());
       const cv::Mat disparity = EstimateRelativeDepth(*model, image, depth_options).values;
 
       std::vector<double> tissue;
@@ -164,12 +162,10 @@ int main(int argc, char** argv) {
       const double reference = Median(tissue);
       ++frames;
       std::vector<std::vector<double>> rule_bias(rules.size());
-      for (const auto& instrument : truth.at("instruments")) {
-        const int id = instrument.at("id").get<int>();
-        const auto tip = instrument.at("tip_mm").get<std::vector<double>>();
-        const auto dir_v = instrument.at("axis_direction").get<std::vector<double>>();
-        const Eigen::Vector3d tip_cam(tip[0], tip[1], tip[2]);
-        const Eigen::Vector3d axis_cam = Eigen::Vector3d(dir_v[0], dir_v[1], dir_v[2]).normalized();
+      for (const TrueInstrumentRecord& instrument : truth.instruments) {
+        const int id = instrument.id.value_or(0);
+        const Eigen::Vector3d& tip_cam = instrument.tip_mm;
+        const Eigen::Vector3d axis_cam = instrument.axis_direction.normalized();
         cv::Mat shaft = (labels == 1) & (instances == id + 1);
         if (cv::countNonZero(shaft) < 50) continue;
         cv::Mat padded;  // the image border is no silhouette: the shaft goes on outside

@@ -19,3 +19,6 @@ set_tests_properties(readme_quotes_results PROPERTIES
 add_test(NAME module_graph
          COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/module_graph.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(module_graph PROPERTIES PASS_REGULAR_EXPRESSION "module-graph: [0-9]+ targets")
+add_test(NAME option_flags
+         COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/option_flags.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(option_flags PROPERTIES PASS_REGULAR_EXPRESSION "option-flags: [0-9]+ fields")

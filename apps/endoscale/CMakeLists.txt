@@ -1,9 +1,17 @@
-add_executable(endoscale main.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
-                         synth_command.cc eval_command.cc train_command.cc demo_command.cc)
-target_link_libraries(endoscale PRIVATE endoscale::train endoscale::pose endoscale::run endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
-                      endoscale::io endoscale::core CLI11::CLI11 nlohmann_json::nlohmann_json
-                      opencv_imgcodecs opencv_imgproc)
+# The subcommands and the CLI's vocabulary (flags for the library's fields, text parsing), as a
+# library of their own so that the tests can build the command table too.
+add_library(endoscale_commands STATIC
+            cli_vocabulary.cc pose_command.cc segment_command.cc depth_command.cc run_command.cc
+            synth_command.cc eval_command.cc train_command.cc demo_command.cc)
+target_link_libraries(endoscale_commands PUBLIC endoscale::train endoscale::pose endoscale::run
+                      endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
+                      endoscale::record endoscale::io endoscale::core CLI11::CLI11
+                      nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+target_compile_options(endoscale_commands PRIVATE -Wall -Wextra)
+add_executable(endoscale main.cc)
+target_link_libraries(endoscale PRIVATE endoscale_commands)
 target_compile_options(endoscale PRIVATE -Wall -Wextra)
+endoscale_test(NAME apps_cli_vocabulary_test SRCS cli_vocabulary_test.cc DEPS endoscale_commands)
 install(TARGETS endoscale RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(ENDOSCALE_BUILD_TESTS)

@@ -56,17 +56,16 @@ void WriteExampleFrames(const DemoArgs& args, const std::filesystem::path& dir, 
     WriteImageAtomic(base + ".mask.png", frame.labels);
     WriteImageAtomic(base + ".depth.tiff", frame.depth_mm);
     const PoseEstimate estimate = EstimateInstrumentPoses(frame.labels, scene.camera, frame.image);
-    nlohmann::json record = PoseRecordJson(std::string(stem) + ".png", estimate, {});
-    nlohmann::json truth = nlohmann::json::array();
+    FrameRecord record = PoseFrameRecord(std::string(stem) + ".png", estimate, {});
+    record.ground_truth.emplace();
     for (const auto& m : scene.instruments) {
-      truth.push_back(
-          {{"tip_mm", {m.tip_cam.x(), m.tip_cam.y(), m.tip_cam.z()}},
-           {"axis_direction",
-            {m.axis_direction_cam.x(), m.axis_direction_cam.y(), m.axis_direction_cam.z()}},
-           {"radius_mm", m.shaft_radius_mm}});
+      TrueInstrumentRecord truth;
+      truth.tip_mm = m.tip_cam;
+      truth.axis_direction = m.axis_direction_cam;
+      truth.radius_mm = m.shaft_radius_mm;
+      record.ground_truth->push_back(truth);
     }
-    record["ground_truth"] = truth;
-    WriteFileAtomic(base + ".pose.json", record.dump(2) + "\n");
+    WriteFileAtomic(base + ".pose.json", RecordText(record));
     WriteImageAtomic(base + ".overlay.png",
                      DrawOverlay(frame.image, estimate, scene.camera, std::string(stem)));
   }
@@ -127,9 +126,9 @@ void RunSequenceDemo(const DemoArgs& args, const std::filesystem::path& out) {
   int scaled = 0;
   std::string model;
   for (const RunFrameRow& r : summary.rows) {
-    if (r.scale_source == "none" || r.status == "error") continue;
+    if (r.scale_source == ScaleSource::kNone || r.status == FrameStatus::kError) continue;
     log_std_sum += r.log_std;
-    model = r.scale_model;
+    if (r.scale_model) model = ToString(*r.scale_model);
     ++scaled;
   }
   if (scaled > 0) {

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "cli_vocabulary.h"
 #include "commands.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"

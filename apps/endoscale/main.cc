@@ -4,6 +4,7 @@
 #include <iostream>
 #include <map>
 
+#include "cli_vocabulary.h"
 #include "commands.h"
 #include "endoscale/core/errors.h"
 
@@ -85,6 +86,10 @@ int main(int argc, char** argv) {
   for (const auto* sub : app.get_subcommands()) {
     try {
       return runners.at(sub->get_name())();
+    } catch (const endoscale::OptionError& e) {
+      std::cerr << "endoscale " << sub->get_name()
+                << ": error: " << endoscale::app::CommandLineMessage(sub->get_name(), e) << "\n";
+      return 2;
     } catch (const endoscale::InputError& e) {
       std::cerr << "endoscale " << sub->get_name() << ": error: " << e.what() << "\n";
       return 2;

@@ -3,7 +3,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "commands.h"
@@ -66,12 +65,11 @@ int RunPose(const PoseArgs& args) {
   const auto start = std::chrono::steady_clock::now();
   const PoseEstimate estimate = EstimateInstrumentPoses(mask, camera, image, options);
   const double ms = MsSince(start);
-  const nlohmann::json record = PoseRecordJson(
+  const std::string text = RecordText(PoseFrameRecord(
       std::filesystem::path(args.mask_path.empty() ? args.image_path : args.mask_path)
           .filename()
           .string(),
-      estimate, {{"pose", ms}});
-  const std::string text = record.dump(2) + "\n";
+      estimate, {{"pose", ms}}));
   if (args.json_path.empty()) {
     std::cout << text;
   } else {

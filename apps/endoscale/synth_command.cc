@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "cli_vocabulary.h"
 #include "commands.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"

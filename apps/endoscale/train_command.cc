@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
+#include "cli_vocabulary.h"
 #include "commands.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"

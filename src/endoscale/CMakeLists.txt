@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(geometry)
+add_subdirectory(record)
 add_subdirectory(io)
 add_subdirectory(metrics)
 add_subdirectory(synth)

@@ -2,6 +2,7 @@
 // target (so that an installed header's includes resolve), solves a shaft axis from the forward
 // model's edges, and links endoscale::run (and through it the networks).
 #include <cstdio>
+#include <string>
 
 #include "endoscale/checkpoint/checkpoint.h"
 #include "endoscale/core/camera.h"
@@ -15,6 +16,7 @@
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/perception/instrument_mask.h"
 #include "endoscale/pose/instrument_pose.h"
+#include "endoscale/record/frame_record.h"
 #include "endoscale/run/run_pipeline.h"
 #include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/analytic_scene.h"
@@ -35,7 +37,12 @@ int main() {
   } catch (const endoscale::InputError&) {
     refused = true;
   }
-  std::printf("axis point error %.3g mm; empty run options refused: %s\n", error,
-              refused ? "yes" : "no");
-  return error < 1e-9 && refused ? 0 : 1;
+  // The record writes its schema's keys.
+  endoscale::FrameRecord record;
+  record.frame = "000000";
+  const bool written =
+      endoscale::RecordText(record).find("\"frame\": \"000000\"") != std::string::npos;
+  std::printf("axis point error %.3g mm; empty run options refused: %s; record written: %s\n",
+              error, refused ? "yes" : "no", written ? "yes" : "no");
+  return error < 1e-9 && refused && written ? 0 : 1;
 }

@@ -17,6 +17,20 @@ class InputError : public std::runtime_error {
       : std::runtime_error(where + ": " + what) {}
 };
 
+// Bad value of one field of an options struct (a Check() of the library): "<Struct>.<field>:
+// <problem>", e.g. "RunOptions.every: must be >= 1". Callers with names of their own for the
+// fields map them: the CLI prints its flag instead ("--every: must be >= 1").
+class OptionError : public InputError {
+ public:
+  OptionError(const std::string& field, const std::string& problem)
+      : InputError(field, problem), field_(field), problem_(problem) {}
+  const std::string& field() const { return field_; }      // "RunOptions.every"
+  const std::string& problem() const { return problem_; }  // "must be >= 1"
+
+ private:
+  std::string field_, problem_;
+};
+
 // A broken invariant inside the library (a bug, never a user's mistake).
 class InternalError : public std::logic_error {
  public:

@@ -11,8 +11,8 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
-#include "endoscale/io/files.h"
 #include "endoscale/datasets/synth_layout.h"
+#include "endoscale/io/files.h"
 
 namespace endoscale {
 namespace {
@@ -160,7 +160,7 @@ DatasetLayout ParseDatasetLayout(const std::string& name, const std::string& wha
   for (DatasetLayout l : {DatasetLayout::kSynth, DatasetLayout::kScared, DatasetLayout::kHamlyn}) {
     if (name == ToString(l)) return l;
   }
-  throw InputError(what, "unknown dataset layout '" + name + "' (synth, scared or hamlyn)");
+  throw OptionError(what, "unknown dataset layout '" + name + "' (synth, scared or hamlyn)");
 }
 
 DatasetLayout DetectDatasetLayout(const std::string& dir) {
@@ -181,8 +181,9 @@ DatasetLayout DetectDatasetLayout(const std::string& dir) {
 }
 
 void ConvertOptions::Check() const {
-  if (max_frames_per_sequence < 0) throw InputError("--max-frames", "must be >= 0");
-  if (every < 1) throw InputError("--every", "must be >= 1");
+  if (max_frames_per_sequence < 0)
+    throw OptionError("ConvertOptions.max_frames_per_sequence", "must be >= 0");
+  if (every < 1) throw OptionError("ConvertOptions.every", "must be >= 1");
 }
 
 bool ConvertOptions::Keeps(int index, int kept) const {

@@ -1,6 +1,8 @@
 endoscale_library(NAME depth
-  SRCS relative_depth.cc monodepth2_network.cc guided_fusion.cc depth_estimator.cc
-  HDRS relative_depth.h monodepth2_network.h guided_fusion.h depth_estimator.h
+  SRCS relative_depth.cc monodepth2_layout.cc monodepth2_network.cc guided_fusion.cc
+       depth_estimator.cc
+  HDRS relative_depth.h monodepth2_layout.h monodepth2_network.h guided_fusion.h
+       depth_estimator.h
   DEPS endoscale::core endoscale::checkpoint opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_dnn opencv_ximgproc)
 

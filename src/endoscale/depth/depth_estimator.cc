@@ -8,32 +8,15 @@
 #include "endoscale/core/timing.h"
 
 namespace endoscale {
-namespace {
-
-cv::Mat ResizedTo(const cv::Mat& m, cv::Size size) {
-  if (m.size() == size) return m;
-  cv::Mat out;
-  cv::resize(m, out, size, 0, 0, cv::INTER_LINEAR);
-  return out;
-}
-
-}  // namespace
 
 void DepthEstimatorOptions::Check() const {
-  CheckNetworkInputSize(size, "--size");
-  if (fuse_size.area() > 0) CheckNetworkInputSize(fuse_size, "--fuse-size");
+  CheckNetworkInputSize(size, "DepthEstimatorOptions.size");
+  if (fuse_size.area() > 0) CheckNetworkInputSize(fuse_size, "DepthEstimatorOptions.fuse_size");
   if (!(min_depth > 0 && max_depth > min_depth)) {
-    throw InputError("--min-depth/--max-depth", "need 0 < min < max");
+    throw OptionError("DepthEstimatorOptions.min_depth",
+                      "and max_depth: need 0 < min_depth < max_depth");
   }
   fusion.Check();
-}
-
-cv::Size ParseSize(const std::string& text, const std::string& option) {
-  std::smatch m;
-  if (!std::regex_match(text, m, std::regex("(\\d{1,5})x(\\d{1,5})"))) {
-    throw InputError(option, "'" + text + "' is not a size WxH (e.g. 480x384)");
-  }
-  return {std::stoi(m[1]), std::stoi(m[2])};
 }
 
 DepthEstimate EstimateRelativeDepth(const RelativeDepthModel& model, const cv::Mat& bgr,
@@ -45,7 +28,7 @@ DepthEstimate EstimateRelativeDepth(const RelativeDepthModel& model, const cv::M
   const RelativeDepth low = model.Predict({bgr}, options.size).front();
   if (options.fuse_size.area() == 0) {
     out.network_ms = MsSince(start);
-    RelativeDepth at_image{ResizedTo(low.values, bgr.size()), low.kind};
+    RelativeDepth at_image{ResizedBilinear(low.values, bgr.size()), low.kind};
     out.kind = options.output_kind;
     out.values = options.output_kind == RelativeDepthKind::kDisparity
                      ? ToDisparity(at_image, options.min_depth, options.max_depth)

@@ -36,7 +36,4 @@ struct DepthEstimate {
 DepthEstimate EstimateRelativeDepth(const RelativeDepthModel& model, const cv::Mat& bgr,
                                     const DepthEstimatorOptions& options);
 
-// Parses "WxH" ("480x384"). Throws InputError naming `option` otherwise.
-cv::Size ParseSize(const std::string& text, const std::string& option);
-
 }  // namespace endoscale

@@ -8,8 +8,8 @@
 namespace endoscale {
 
 void GuidedFusionOptions::Check() const {
-  if (radius < 1) throw InputError("--fusion-radius", "must be >= 1");
-  if (!(eps > 0)) throw InputError("--fusion-eps", "must be > 0");
+  if (radius < 1) throw OptionError("GuidedFusionOptions.radius", "must be >= 1");
+  if (!(eps > 0)) throw OptionError("GuidedFusionOptions.eps", "must be > 0");
   if (output_size.width < 0 || output_size.height < 0) {
     throw InputError("fusion output size", "must not be negative");
   }
@@ -26,14 +26,14 @@ double MapScale(const cv::Mat& m, const char* what) {
   return mean;
 }
 
-cv::Mat ToSize(const cv::Mat& m, cv::Size size) {
-  if (m.size() == size) return m;
+}  // namespace
+
+cv::Mat ResizedBilinear(const cv::Mat& map, cv::Size size) {
+  if (map.size() == size) return map;
   cv::Mat out;
-  cv::resize(m, out, size, 0, 0, cv::INTER_LINEAR);
+  cv::resize(map, out, size, 0, 0, cv::INTER_LINEAR);
   return out;
 }
-
-}  // namespace
 
 cv::Mat FuseMultiResolution(const cv::Mat& low, const cv::Mat& high,
                             const GuidedFusionOptions& options) {
@@ -44,8 +44,8 @@ cv::Mat FuseMultiResolution(const cv::Mat& low, const cv::Mat& high,
   }
   const cv::Size size = options.output_size.area() > 0 ? options.output_size : high.size();
   const bool low_guides = options.guide == FusionGuide::kLowGuidesHigh;
-  const cv::Mat guide = ToSize(low_guides ? low : high, size);
-  const cv::Mat src = ToSize(low_guides ? high : low, size);
+  const cv::Mat guide = ResizedBilinear(low_guides ? low : high, size);
+  const cv::Mat src = ResizedBilinear(low_guides ? high : low, size);
   // eps is relative: it means the same for any network's output scale. The filter is linear in
   // the filtered map and, with eps scaled by the square of the guide's scale, invariant to the
   // guide's scale, so filtering (I / s, p / t) with eps equals filtering (I, p) with eps s^2,

@@ -24,6 +24,10 @@ struct GuidedFusionOptions {
   void Check() const;
 };
 
+// `map` at `size`, resized bilinearly (itself, not a copy, when it is that size already): how
+// both fusion inputs, and a single pass's map, are brought to the output's size.
+cv::Mat ResizedBilinear(const cv::Mat& map, cv::Size size);
+
 // Fuses two relative-depth maps of one frame (CV_32F, any sizes; both resized bilinearly to the
 // output size). The result is in the filtered map's units (its mean is preserved), so a
 // disparity stays a disparity. Uses OpenCV contrib's guidedFilter. Throws InputError for empty

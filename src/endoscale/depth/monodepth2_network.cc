@@ -3,21 +3,20 @@
 #include <ATen/ATen.h>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/depth/monodepth2_layout.h"
 
 namespace endoscale {
 namespace {
 
 constexpr double kBatchNormEps = 1e-5;  // torchvision's BatchNorm2d default
-constexpr int kEncoderChannels[5] = {64, 64, 128, 256, 512};
-constexpr int kDecoderChannels[5] = {16, 32, 64, 128, 256};
 
-Monodepth2Network::Conv LoadConv(const StateDict& s, const std::string& name, int out, int in,
-                                 int k, bool bias, int stride, int padding) {
+Monodepth2Network::Conv LoadConv(const StateDict& s, const monodepth2::ConvLayer& layer) {
   Monodepth2Network::Conv c;
-  c.weight = RequireTensor(s, name + ".weight", {out, in, k, k});
-  if (bias) c.bias = RequireTensor(s, name + ".bias", {out});
-  c.stride = stride;
-  c.padding = padding;
+  c.weight =
+      RequireTensor(s, layer.name + ".weight", {layer.out, layer.in, layer.kernel, layer.kernel});
+  if (layer.bias) c.bias = RequireTensor(s, layer.name + ".bias", {layer.out});
+  c.stride = layer.stride;
+  c.padding = layer.padding;
   return c;
 }
 
@@ -35,11 +34,9 @@ Monodepth2Network::ConvBn Fold(Monodepth2Network::ConvBn layer) {
   return layer;
 }
 
-Monodepth2Network::ConvBn LoadConvBn(const StateDict& s, const std::string& conv,
-                                     const std::string& bn, int out, int in, int k, int stride,
-                                     int padding, bool fold) {
-  Monodepth2Network::ConvBn layer{LoadConv(s, conv, out, in, k, false, stride, padding),
-                                  LoadBn(s, bn, out), false};
+Monodepth2Network::ConvBn LoadConvBn(const StateDict& s, const monodepth2::ConvBnLayer& spec,
+                                     bool fold) {
+  Monodepth2Network::ConvBn layer{LoadConv(s, spec.conv), LoadBn(s, spec.bn, spec.conv.out), false};
   return fold ? Fold(std::move(layer)) : layer;
 }
 
@@ -66,37 +63,22 @@ Monodepth2Network::Monodepth2Network(const StateDict& encoder, const StateDict& 
     : options_(options) {
   options_.Check();
   const bool fold = options.fold_batchnorm;
-  conv1_ = LoadConvBn(encoder, "encoder.conv1", "encoder.bn1", 64, 3, 7, 2, 3, fold);
-  int in = 64;
-  for (int layer = 1; layer <= 4; ++layer) {
-    const int out = kEncoderChannels[layer];
-    for (int b = 0; b < 2; ++b) {
-      const std::string p = "encoder.layer" + std::to_string(layer) + "." + std::to_string(b);
-      const int stride = (layer > 1 && b == 0) ? 2 : 1;
-      BasicBlock block;
-      block.conv1 = LoadConvBn(encoder, p + ".conv1", p + ".bn1", out, in, 3, stride, 1, fold);
-      block.conv2 = LoadConvBn(encoder, p + ".conv2", p + ".bn2", out, out, 3, 1, 1, fold);
-      if (stride != 1 || in != out) {
-        block.has_downsample = true;
-        block.downsample = LoadConvBn(encoder, p + ".downsample.0", p + ".downsample.1", out, in, 1,
-                                      stride, 0, fold);
-      }
-      blocks_.push_back(std::move(block));
-      in = out;
+  conv1_ = LoadConvBn(encoder, monodepth2::EncoderStem(1), fold);
+  for (const monodepth2::BasicBlockLayers& spec : monodepth2::EncoderBlocks()) {
+    BasicBlock block;
+    block.conv1 = LoadConvBn(encoder, spec.conv1, fold);
+    block.conv2 = LoadConvBn(encoder, spec.conv2, fold);
+    if (spec.downsample) {
+      block.has_downsample = true;
+      block.downsample = LoadConvBn(encoder, *spec.downsample, fold);
     }
+    blocks_.push_back(std::move(block));
   }
-  int n = 0;
-  for (int i = 4; i >= 0; --i) {
-    const int in0 = i == 4 ? kEncoderChannels[4] : kDecoderChannels[i + 1];
-    upconvs_.push_back(LoadConv(decoder, "decoder." + std::to_string(n++) + ".conv.conv",
-                                kDecoderChannels[i], in0, 3, true, 1, 0));
-    const int in1 = kDecoderChannels[i] + (i > 0 ? kEncoderChannels[i - 1] : 0);
-    upconvs_.push_back(LoadConv(decoder, "decoder." + std::to_string(n++) + ".conv.conv",
-                                kDecoderChannels[i], in1, 3, true, 1, 0));
+  for (const monodepth2::ConvLayer& spec : monodepth2::DecoderUpconvs()) {
+    upconvs_.push_back(LoadConv(decoder, spec));
   }
-  for (int s = 0; s < 4; ++s) {
-    dispconvs_.push_back(LoadConv(decoder, "decoder." + std::to_string(n++) + ".conv", 1,
-                                  kDecoderChannels[s], 3, true, 1, 0));
+  for (const monodepth2::ConvLayer& spec : monodepth2::DecoderDispconvs()) {
+    dispconvs_.push_back(LoadConv(decoder, spec));
   }
   trained_width_ = ExtraInt(encoder, "width");
   trained_height_ = ExtraInt(encoder, "height");

@@ -223,8 +223,6 @@ TEST(EstimateRelativeDepth, RejectsBadOptions) {
   DepthEstimatorOptions options;
   options.fuse_size = {500, 384};
   EXPECT_THROW(options.Check(), InputError);
-  EXPECT_THROW(ParseSize("480by384", "--size"), InputError);
-  EXPECT_EQ(ParseSize("480x384", "--size"), cv::Size(480, 384));
 }
 
 TEST(InferencePrecision, AutoIsBf16OnlyOnACpuThatHasIt) {

@@ -19,15 +19,18 @@
 namespace endoscale {
 
 void RelativeDepthOptions::Check() const {
-  if (threads < 0) throw InputError("--threads", "must be >= 0 (0 = all cores)");
+  if (threads < 0)
+    throw OptionError("RelativeDepthOptions.threads", "must be >= 0 (0 = all cores)");
   at::Device parsed(at::kCPU);
   try {
     parsed = at::Device(device);
   } catch (const c10::Error&) {
-    throw InputError("--device", "'" + device + "' is not a device (cpu, cuda, cuda:N)");
+    throw OptionError("RelativeDepthOptions.device",
+                      "'" + device + "' is not a device (cpu, cuda, cuda:N)");
   }
   if (parsed.is_cuda() && !at::hasCUDA()) {
-    throw InputError("--device", "'" + device + "' requested but this LibTorch has no CUDA");
+    throw OptionError("RelativeDepthOptions.device",
+                      "'" + device + "' requested but this LibTorch has no CUDA");
   }
 }
 
@@ -163,15 +166,15 @@ class OnnxModel final : public RelativeDepthModel {
 
 void CheckNetworkInputSize(cv::Size size, const std::string& option) {
   if (size.width <= 0 || size.height <= 0 || size.width % 32 || size.height % 32) {
-    throw InputError(option, std::to_string(size.width) + "x" + std::to_string(size.height) +
-                                 ": both sides must be positive multiples of 32");
+    throw OptionError(option, std::to_string(size.width) + "x" + std::to_string(size.height) +
+                                  ": both sides must be positive multiples of 32");
   }
 }
 
 InputNormalization ParseInputNormalization(const std::string& name, const std::string& option) {
   if (name == "monodepth2") return InputNormalization::kMonodepth2;
   if (name == "none") return InputNormalization::kNone;
-  throw InputError(option, "'" + name + "' is not monodepth2 or none");
+  throw OptionError(option, "'" + name + "' is not monodepth2 or none");
 }
 
 bool CpuHasFastBfloat16() {
@@ -200,13 +203,13 @@ InferencePrecision ParseInferencePrecision(const std::string& name, const std::s
     return device == "cpu" && CpuHasFastBfloat16() ? InferencePrecision::kBFloat16
                                                    : InferencePrecision::kFloat32;
   }
-  throw InputError(option, "'" + name + "' is not auto, fp32 or bf16");
+  throw OptionError(option, "'" + name + "' is not auto, fp32 or bf16");
 }
 
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option) {
   if (name == "disparity") return RelativeDepthKind::kDisparity;
   if (name == "depth") return RelativeDepthKind::kDepth;
-  throw InputError(option, "'" + name + "' is not disparity or depth");
+  throw OptionError(option, "'" + name + "' is not disparity or depth");
 }
 
 cv::Mat ImagesToBlob(const std::vector<cv::Mat>& bgr_images, cv::Size size) {
@@ -263,9 +266,9 @@ std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& we
 namespace {
 void CheckDepthRange(double min_depth, double max_depth) {
   if (!(min_depth > 0 && max_depth > min_depth)) {
-    throw InputError("--min-depth/--max-depth", "need 0 < min < max, got " +
-                                                    std::to_string(min_depth) + " and " +
-                                                    std::to_string(max_depth));
+    throw OptionError("min_depth", "and max_depth: need 0 < min_depth < max_depth, got " +
+                                       std::to_string(min_depth) + " and " +
+                                       std::to_string(max_depth));
   }
 }
 }  // namespace

@@ -68,7 +68,7 @@ cv::Mat ToDepth(const RelativeDepth& prediction, double min_depth, double max_de
 // The inverse: a depth becomes the matching sigmoid disparity (values outside [min, max] clip).
 cv::Mat ToDisparity(const RelativeDepth& prediction, double min_depth, double max_depth);
 
-// Throws InputError "<option>: WxH: both sides must be positive multiples of 32" unless both
+// Throws OptionError "<option>: WxH: both sides must be positive multiples of 32" unless both
 // sides of a network input size are positive multiples of 32.
 void CheckNetworkInputSize(cv::Size size, const std::string& option);
 

@@ -3,7 +3,7 @@ endoscale_library(NAME eval
   HDRS depth_evaluation.h pose_protocol.h dataset_benchmark.h report.h
   DEPS endoscale::core endoscale::metrics endoscale::pose endoscale::run endoscale::datasets
        endoscale::segmentation endoscale::synth Eigen3::Eigen
-  PRIVATE_DEPS endoscale::io opencv_core opencv_imgcodecs opencv_imgproc opencv_videoio
+  PRIVATE_DEPS endoscale::io endoscale::record opencv_core opencv_imgcodecs opencv_imgproc opencv_videoio
                nlohmann_json::nlohmann_json)
 
 endoscale_test(NAME eval_pose_protocol_test SRCS pose_protocol_test.cc DEPS endoscale::eval)

@@ -139,7 +139,8 @@ DepthEvaluation EvaluateRun(const std::string& pred_dir, const std::string& gt_d
 std::pair<int, double> RunNetworkOnly(const RunOptions& run, const fs::path& sequence_dir,
                                       const ConvertOptions& selection, bool select) {
   const std::string weights = run.weights.empty() ? ShippedDepthWeights() : run.weights;
-  if (weights.empty()) throw InputError("--weights", "no depth model (none given, none shipped)");
+  if (weights.empty())
+    throw OptionError("RunOptions.weights", "no depth model (none given, none shipped)");
   const std::unique_ptr<RelativeDepthModel> model = LoadRelativeDepthModel(weights, run.model);
   DepthEstimatorOptions options = run.depth;
   options.output_kind = RelativeDepthKind::kDepth;
@@ -222,12 +223,13 @@ std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_
 }
 
 void DatasetBenchmarkOptions::Check() const {
-  if (dataset_dir.empty()) throw InputError("--dataset", "is required");
-  if (out_dir.empty()) throw InputError("--out", "is required");
-  if (layout != "auto") ParseDatasetLayout(layout, "--layout");
-  if (split.empty()) throw InputError("--split", "must not be empty");
+  if (dataset_dir.empty()) throw OptionError("DatasetBenchmarkOptions.dataset_dir", "is required");
+  if (out_dir.empty()) throw OptionError("DatasetBenchmarkOptions.out_dir", "is required");
+  if (layout != "auto") ParseDatasetLayout(layout, "DatasetBenchmarkOptions.layout");
+  if (split.empty()) throw OptionError("DatasetBenchmarkOptions.split", "must not be empty");
   convert.Check();
-  if (!(max_depth_mm > 0)) throw InputError("--max-depth", "must be positive");
+  if (!(max_depth_mm > 0))
+    throw OptionError("DatasetBenchmarkOptions.max_depth_mm", "must be positive");
 }
 
 DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
@@ -238,7 +240,7 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
   PrepareOutputFolder(o.out_dir, "eval", {o.dataset_dir}, o.overwrite);
   DatasetBenchmark b;
   b.layout = o.layout == "auto" ? DetectDatasetLayout(o.dataset_dir)
-                                : ParseDatasetLayout(o.layout, "--layout");
+                                : ParseDatasetLayout(o.layout, "DatasetBenchmarkOptions.layout");
   if (b.layout == DatasetLayout::kSynth) {
     b.gt_root = o.dataset_dir;
     if (o.split == "all") {

@@ -3,13 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/metrics/pose_errors.h"
+#include "endoscale/record/frame_record.h"
 
 namespace endoscale {
 namespace {
@@ -51,19 +51,6 @@ cv::Mat ReadDepth(const std::string& path) {
   return depth;
 }
 
-nlohmann::json ReadJson(const std::string& path) {
-  std::ifstream in(path);
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    throw InputError(path, std::string("not valid JSON: ") + e.what());
-  }
-}
-
-Eigen::Vector3d Vector(const nlohmann::json& j) {
-  return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()};
-}
-
 // Accumulates per-frame metrics into means and stds.
 class MetricsAccumulator {
  public:
@@ -103,17 +90,18 @@ void MeanPoseErrors(PoseSummary& pose) {
   }
 }
 
-void AddPoseErrors(const nlohmann::json& pred, const nlohmann::json& gt, PoseSummary& sum) {
-  if (!pred.contains("instruments") || !gt.contains("instruments")) return;
-  std::vector<bool> used(gt["instruments"].size(), false);
-  for (const auto& p : pred["instruments"]) {
-    if (!p.contains("axis_direction") || !p.contains("tip_mm") || p["tip_mm"].is_null()) continue;
-    const Eigen::Vector3d a = Vector(p["axis_direction"]);
+// Matches each predicted instrument with a tip to the unused true one nearest in direction, and
+// adds their errors; true instruments left unmatched count as missed.
+void AddPoseErrors(const FrameRecord& pred, const FrameTruthRecord& gt, PoseSummary& sum) {
+  std::vector<bool> used(gt.instruments.size(), false);
+  for (const InstrumentRecord& p : pred.instruments) {
+    if (!p.solved || !p.solved->tip_mm) continue;
+    const Eigen::Vector3d& a = p.solved->axis_direction;
     int best = -1;
     double best_angle = 1e9;
-    for (size_t g = 0; g < gt["instruments"].size(); ++g) {
+    for (size_t g = 0; g < gt.instruments.size(); ++g) {
       if (used[g]) continue;
-      const double angle = AngleBetweenDeg(a, Vector(gt["instruments"][g]["axis_direction"]));
+      const double angle = AngleBetweenDeg(a, gt.instruments[g].axis_direction);
       if (angle < best_angle) {
         best_angle = angle;
         best = static_cast<int>(g);
@@ -121,9 +109,8 @@ void AddPoseErrors(const nlohmann::json& pred, const nlohmann::json& gt, PoseSum
     }
     if (best < 0) continue;
     used[best] = true;
-    const auto& g = gt["instruments"][best];
-    const PoseErrors e =
-        ComputePoseErrors(a, Vector(p["tip_mm"]), Vector(g["axis_direction"]), Vector(g["tip_mm"]));
+    const TrueInstrumentRecord& g = gt.instruments[best];
+    const PoseErrors e = ComputePoseErrors(a, *p.solved->tip_mm, g.axis_direction, g.tip_mm);
     sum.ori_x += e.ori_x_deg;
     sum.ori_y += e.ori_y_deg;
     sum.angle += e.angle_deg;
@@ -133,6 +120,10 @@ void AddPoseErrors(const nlohmann::json& pred, const nlohmann::json& gt, PoseSum
     ++sum.instruments;
   }
   sum.missed += static_cast<int>(std::count(used.begin(), used.end(), false));
+}
+
+void AddPoseErrors(const DepthPair& pair, PoseSummary& sum) {
+  AddPoseErrors(ReadFrameRecord(pair.pred_record), ReadFrameTruthRecord(pair.gt_record), sum);
 }
 
 nlohmann::json MetricsJson(const MetricsSummary& s) {
@@ -212,7 +203,7 @@ DepthEvaluation EvaluateDepth(const std::vector<DepthPair>& pairs, double max_de
     counted += m->counted;
     unknown += m->unknown;
     if (!pair.pred_record.empty() && !pair.gt_record.empty()) {
-      AddPoseErrors(ReadJson(pair.pred_record), ReadJson(pair.gt_record), out.pose);
+      AddPoseErrors(pair, out.pose);
     }
   }
   out.metric = metric_frames.Summary();
@@ -227,7 +218,7 @@ DepthEvaluation EvaluateDepth(const std::vector<DepthPair>& pairs, double max_de
 
 PoseSummary FramePoseErrors(const DepthPair& pair) {
   PoseSummary pose;
-  AddPoseErrors(ReadJson(pair.pred_record), ReadJson(pair.gt_record), pose);
+  AddPoseErrors(pair, pose);
   MeanPoseErrors(pose);
   return pose;
 }

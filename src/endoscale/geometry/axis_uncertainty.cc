@@ -1,5 +1,6 @@
 #include "endoscale/geometry/axis_uncertainty.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace endoscale {
@@ -70,6 +71,19 @@ Expected<AxisUncertainty> PropagateEdgeUncertainty(const LineFit& edge1_ideal,
   const Eigen::Vector3d n2 = IdealLineToNormal(edge2_ideal.line, K);
   u.angular_width_deg = (M_PI - std::acos(std::clamp(n1.dot(n2), -1.0, 1.0))) * 180 / M_PI;
   return u;
+}
+
+void AddAxialPositionUncertainty(AxisUncertainty& u, const CylinderAxis& axis, const Camera& camera,
+                                 double s_mm, double sigma_px) {
+  if (!(sigma_px > 0)) return;
+  const Eigen::Vector3d p0 = axis.point + (s_mm - 0.5) * axis.direction;
+  const Eigen::Vector3d p1 = axis.point + (s_mm + 0.5) * axis.direction;
+  if (p0.z() <= 0 || p1.z() <= 0) return;
+  const double px_per_mm = (camera.ProjectToPixel(p1) - camera.ProjectToPixel(p0)).norm();
+  const double sigma_s = sigma_px / std::max(px_per_mm, 1e-3);
+  u.covariance.bottomRightCorner<3, 3>() +=
+      sigma_s * sigma_s * axis.direction * axis.direction.transpose();
+  u.point_std_mm = u.covariance.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
 }
 
 }  // namespace endoscale

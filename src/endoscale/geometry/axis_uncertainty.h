@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 
+#include "endoscale/core/camera.h"
 #include "endoscale/core/status.h"
 #include "endoscale/geometry/cylinder.h"
 #include "endoscale/geometry/line2d.h"
@@ -31,6 +32,14 @@ Expected<AxisUncertainty> PropagateEdgeUncertainty(const LineFit& edge1_ideal,
                                                    const LineFit& edge2_ideal,
                                                    const Eigen::Matrix3d& K,
                                                    const CylinderAxis& reference, double s_ref_mm);
+
+// `u` (at axial coordinate `s_mm`) with the point's position along the axis uncertain by
+// `sigma_px` pixels of the projected axis there: sigma_s = sigma_px / |d pixel / d s|, added as
+// sigma_s^2 a a^T to the point covariance, and the per-axis stds recomputed. An axis seen
+// end-on moves its image little per mm, so its along-axis position is poorly known. Nothing is
+// added for sigma_px <= 0 or when the axis at s is not in front of the camera.
+void AddAxialPositionUncertainty(AxisUncertainty& u, const CylinderAxis& axis, const Camera& camera,
+                                 double s_mm, double sigma_px);
 
 // Tangent-plane normal (normalised coordinates) of a line in ideal pixels: n = K^T l.
 Eigen::Vector3d IdealLineToNormal(const Line2& line_ideal, const Eigen::Matrix3d& K);

@@ -51,5 +51,27 @@ TEST(AxisUncertainty, PredictedDirectionStdMatchesMonteCarlo) {
   EXPECT_LT(ratio, 1.3) << "uncertainty underestimated";
 }
 
+// sigma_px of the image along the axis is sigma_px / (pixels per mm) mm along it: nothing
+// across, and the farther (smaller in the image) the shaft, the larger.
+TEST(AxisUncertainty, AxialPositionUncertaintyIsAlongTheAxisInMm) {
+  const Camera camera(CameraParams{640, 512, 500, 500, 320, 256, DistortionModel::kNone, {}});
+  for (double z : {50.0, 100.0}) {
+    // Parallel to the image plane: 500 / z pixels per mm.
+    const CylinderAxis axis = CylinderAxis::Through({0, 0, z}, {1, 0, 0}, 4);
+    AxisUncertainty u;
+    AddAxialPositionUncertainty(u, axis, camera, 0, 2.0);
+    const double sigma_mm = 2.0 / (500 / z);
+    EXPECT_NEAR(u.point_std_mm.x(), sigma_mm, 1e-6 * sigma_mm) << z;
+    EXPECT_NEAR(u.point_std_mm.y(), 0, 1e-12);
+    EXPECT_NEAR(u.point_std_mm.z(), 0, 1e-12);
+  }
+  // Nothing to add: no sigma, or the axis behind the camera.
+  AxisUncertainty u;
+  AddAxialPositionUncertainty(u, CylinderAxis::Through({0, 0, 50}, {1, 0, 0}, 4), camera, 0, 0);
+  EXPECT_EQ(u.point_std_mm.norm(), 0);
+  AddAxialPositionUncertainty(u, CylinderAxis::Through({0, 0, -50}, {1, 0, 0}, 4), camera, 0, 2);
+  EXPECT_EQ(u.point_std_mm.norm(), 0);
+}
+
 }  // namespace
 }  // namespace endoscale

@@ -1,6 +1,7 @@
 #include "endoscale/geometry/cylinder.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -107,6 +108,29 @@ Expected<double> CylinderSurfaceDepth(const CylinderAxis& axis, const Eigen::Vec
   const double t = (B - std::sqrt(disc)) / A;
   if (!(t > 0)) return Fail(Status::kDegenerate, "cylinder surface behind the camera");
   return t;
+}
+
+std::optional<double> AxialCoordinateSeen(const CylinderAxis& axis, const Eigen::Vector2d& ray_xy) {
+  if (const auto depth = CylinderSurfaceDepth(axis, ray_xy)) {
+    return axis.AxialCoordinate(*depth * Eigen::Vector3d(ray_xy.x(), ray_xy.y(), 1));
+  }
+  if (const auto closest = ClosestAxisPointToRay(axis, ray_xy)) {
+    return axis.AxialCoordinate(*closest);
+  }
+  return std::nullopt;
+}
+
+CylinderAxis OrientAwayFromTip(const CylinderAxis& axis, const Camera& camera,
+                               const Eigen::Vector2d& centroid_px,
+                               const Eigen::Vector2d& distal_direction_px) {
+  const auto base = ClosestAxisPointToRay(axis, camera.PixelToNormalized(centroid_px));
+  const Eigen::Vector3d p = base ? *base : axis.point;
+  // A step that stays in front of the camera; its direction in the image is what counts.
+  const double step = std::max(0.5, 0.01 * p.z());
+  const Eigen::Vector3d q = p + step * axis.direction;
+  if (q.z() <= 0 || p.z() <= 0) return axis.direction.z() > 0 ? axis.Flipped() : axis;
+  const Eigen::Vector2d image_dir = camera.ProjectToPixel(q) - camera.ProjectToPixel(p);
+  return image_dir.dot(distal_direction_px) > 0 ? axis.Flipped() : axis;
 }
 
 }  // namespace endoscale

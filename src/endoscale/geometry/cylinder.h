@@ -2,7 +2,9 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <optional>
 
+#include "endoscale/core/camera.h"
 #include "endoscale/core/status.h"
 
 namespace endoscale {
@@ -77,5 +79,20 @@ Expected<Eigen::Vector3d> ClosestAxisPointToRay(const CylinderAxis& axis,
 // Fails (kDegenerate) when the ray misses the cylinder, runs parallel to its axis or meets
 // it only behind the camera.
 Expected<double> CylinderSurfaceDepth(const CylinderAxis& axis, const Eigen::Vector2d& ray_xy);
+
+// The axial coordinate a ray t * (x, y, 1) sees: where it meets the cylinder, the first surface
+// point's (CylinderSurfaceDepth); where it passes just outside (a silhouette pixel, or the
+// axis a little off), that of the axis point nearest to it (ClosestAxisPointToRay); nullopt
+// when neither exists.
+std::optional<double> AxialCoordinateSeen(const CylinderAxis& axis, const Eigen::Vector2d& ray_xy);
+
+// `axis` with its direction pointing away from the distal end, as the image shows it: the image
+// of a step along the direction, from the axis point seen at `centroid_px` (distorted pixels of
+// the shaft's centroid), must point against `distal_direction_px` (the image direction towards
+// the tool's tip). When the step leaves the space in front of the camera, the direction is the
+// one pointing towards the camera (z < 0).
+CylinderAxis OrientAwayFromTip(const CylinderAxis& axis, const Camera& camera,
+                               const Eigen::Vector2d& centroid_px,
+                               const Eigen::Vector2d& distal_direction_px);
 
 }  // namespace endoscale

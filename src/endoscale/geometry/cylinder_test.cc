@@ -168,5 +168,63 @@ TEST(Cylinder, SurfaceDepthFailsWithAReason) {
   EXPECT_NEAR(*hit, 80 - 4.5, 1e-12);
 }
 
+// A ray through a surface point sees that point's axial coordinate; a ray through an axis
+// point just outside the silhouette sees the nearest axis point's.
+TEST(Cylinder, AxialCoordinateSeenOnAndBesideTheSurface) {
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int on_surface = 0;
+  for (int i = 0; i < 500; ++i) {
+    const CylinderAxis axis = RandomAxis(rng);
+    const double s = 30 * u(rng);
+    const Eigen::Vector3d centre = axis.point + s * axis.direction;
+    if (centre.z() < axis.radius_mm + 5) continue;
+    // The surface point facing the camera at s: the first intersection of its ray.
+    Eigen::Vector3d towards = -centre - (-centre).dot(axis.direction) * axis.direction;
+    const Eigen::Vector3d p = centre + axis.radius_mm * towards.normalized();
+    const auto seen = AxialCoordinateSeen(axis, (p / p.z()).head<2>());
+    ASSERT_TRUE(seen);
+    EXPECT_NEAR(*seen, s, 1e-6);
+    ++on_surface;
+  }
+  EXPECT_GT(on_surface, 200);
+  // Beside it: an axis 10 mm to the side of the ray through its point at s = 0 (camera-facing
+  // offset), seen from (0, 0): the ray misses, the nearest axis point is s = 0.
+  const CylinderAxis beside = CylinderAxis::Through({10, 0, 100}, {0, 1, 0}, 2);
+  const auto s = AxialCoordinateSeen(beside, Eigen::Vector2d(0, 0));
+  ASSERT_TRUE(s);
+  EXPECT_NEAR(*s, 0, 1e-9);
+  // Along the axis, towards the camera: neither exists.
+  const CylinderAxis end_on = CylinderAxis::Through({0, 0, 100}, {0, 0, 1}, 2);
+  EXPECT_FALSE(AxialCoordinateSeen(end_on, Eigen::Vector2d(0, 0)));
+}
+
+// Whatever the solver's sign, the oriented direction points away from the distal end the image
+// shows; with the distal direction reversed, so is the axis.
+TEST(Cylinder, OrientAwayFromTipFollowsTheImage) {
+  const Camera camera(CameraParams{640, 512, 520, 515, 320, 256, DistortionModel::kNone, {}});
+  std::mt19937_64 rng(5);
+  int checked = 0;
+  for (int i = 0; i < 300; ++i) {
+    const CylinderAxis axis = RandomAxis(rng);
+    const Eigen::Vector3d tip = axis.point;  // the shaft runs from here along +direction
+    const Eigen::Vector3d back = axis.point + 20 * axis.direction;
+    if (tip.z() < 20 || back.z() < 20) continue;
+    const Eigen::Vector2d tip_px = camera.ProjectToPixel(tip),
+                          back_px = camera.ProjectToPixel(back);
+    if ((tip_px - back_px).norm() < 5) continue;  // seen end-on: the image cannot tell
+    const Eigen::Vector2d centroid_px = camera.ProjectToPixel(axis.point + 10 * axis.direction);
+    const Eigen::Vector2d distal_px = (tip_px - back_px).normalized();
+    for (const CylinderAxis& given : {axis, axis.Flipped()}) {
+      const CylinderAxis oriented = OrientAwayFromTip(given, camera, centroid_px, distal_px);
+      EXPECT_GT(oriented.direction.dot(axis.direction), 0.999);
+      const CylinderAxis reversed = OrientAwayFromTip(given, camera, centroid_px, -distal_px);
+      EXPECT_LT(reversed.direction.dot(axis.direction), -0.999);
+    }
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+}
+
 }  // namespace
 }  // namespace endoscale

@@ -110,7 +110,7 @@ std::string_view ToString(ScaleEstimator e) {
 ScaleModel ParseScaleModel(const std::string& text, const std::string& what) {
   if (text == "scale") return ScaleModel::kScale;
   if (text == "affine") return ScaleModel::kAffine;
-  throw InputError(
+  throw OptionError(
       what,
       "must be 'scale' (D = eta f(z)) or 'affine' (D = eta f(z) + gamma), got '" + text + "'");
 }

@@ -8,7 +8,7 @@
 namespace endoscale {
 
 cv::Mat RayGrid(const Camera& camera, int stride) {
-  if (stride < 1) throw InputError("--ply-stride", "must be >= 1");
+  if (stride < 1) throw OptionError("ply stride", "must be >= 1");
   const int rows = (camera.height() + stride - 1) / stride;
   const int cols = (camera.width() + stride - 1) / stride;
   std::vector<Eigen::Vector2d> px;
@@ -39,7 +39,7 @@ size_t WritePointCloudPly(const std::string& path, const cv::Mat& depth_mm, cons
   if (!bgr.empty() && (bgr.size() != depth_mm.size() || bgr.type() != CV_8UC3)) {
     throw InputError(path, "point cloud colours need an 8-bit BGR image of the depth's size");
   }
-  if (stride < 1) throw InputError("--ply-stride", "must be >= 1");
+  if (stride < 1) throw OptionError("ply stride", "must be >= 1");
   if (ray_grid.type() != CV_32FC2 || ray_grid.rows != (depth_mm.rows + stride - 1) / stride ||
       ray_grid.cols != (depth_mm.cols + stride - 1) / stride) {
     throw InputError(path, "ray grid does not match the depth map and stride");

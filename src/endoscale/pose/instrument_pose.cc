@@ -8,35 +8,11 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
+#include "endoscale/pose/edge_end_tip.h"
+#include "endoscale/pose/rim_tip.h"
+#include "endoscale/pose/silhouette_check.h"
 
 namespace endoscale {
-
-std::string_view ToString(TipSource source) {
-  switch (source) {
-    case TipSource::kRim:
-      return "rim";
-    case TipSource::kEdgeEnd:
-      return "edge_end";
-    case TipSource::kFinishChange:
-      return "finish_change";
-    case TipSource::kNone:
-      return "none";
-  }
-  return "none";
-}
-
-void FinishChangeOptions::Check() const {
-  const auto positive = [](double v, const char* name) {
-    if (!(v > 0)) throw InputError("FinishChangeOptions", std::string(name) + " must be > 0");
-  };
-  positive(search_mm, "search_mm");
-  positive(min_step_grey, "min_step_grey");
-  positive(min_step_ratio, "min_step_ratio");
-  positive(window_mm, "window_mm");
-  if (!(min_collar_mm >= 0 && min_collar_mm < search_mm)) {
-    throw InputError("FinishChangeOptions", "min_collar_mm must be in [0, search_mm)");
-  }
-}
 
 void PoseUncertaintyOptions::Check() const {
   if (!(edge_correlation_px > 0) || !(min_edge_sigma_px >= 0) || !(tip_sigma_rim_px >= 0) ||
@@ -73,29 +49,12 @@ double TipSigmaPx(TipSource source, const PoseUncertaintyOptions& o) {
   return 0;
 }
 
-// `u` with the tip's position along the axis uncertain by sigma_px pixels of the projected
-// axis at axial coordinate s: sigma_s = sigma_px / |d pixel / d s|, added as sigma_s^2 a a^T to
-// the point covariance; the per-axis stds follow.
-void AddTipAlongAxis(AxisUncertainty& u, const CylinderAxis& axis, const Camera& camera, double s,
-                     double sigma_px) {
-  if (!(sigma_px > 0)) return;
-  const Eigen::Vector3d p0 = axis.point + (s - 0.5) * axis.direction;
-  const Eigen::Vector3d p1 = axis.point + (s + 0.5) * axis.direction;
-  if (p0.z() <= 0 || p1.z() <= 0) return;
-  const double px_per_mm = (camera.ProjectToPixel(p1) - camera.ProjectToPixel(p0)).norm();
-  // An axis seen end-on moves its tip little per mm: its along-axis position is poorly known.
-  const double sigma_s = sigma_px / std::max(px_per_mm, 1e-3);
-  u.covariance.bottomRightCorner<3, 3>() +=
-      sigma_s * sigma_s * axis.direction * axis.direction.transpose();
-  u.point_std_mm = u.covariance.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
-}
-
 }  // namespace
 
 void InstrumentPoseOptions::Check() const {
   if (!(radius_mm > 0) || !std::isfinite(radius_mm)) {
-    throw InputError("--radius-mm",
-                     "must be a positive number of millimetres, got " + std::to_string(radius_mm));
+    throw OptionError("InstrumentPoseOptions.radius_mm",
+                      "must be a positive number of millimetres, got " + std::to_string(radius_mm));
   }
   if (min_shaft_area_px < 1)
     throw InputError("InstrumentPoseOptions", "min_shaft_area_px must be >= 1");
@@ -123,171 +82,6 @@ void InstrumentPoseOptions::Check() const {
 }
 
 namespace {
-
-// The axial coordinate a ray sees: where it meets the cylinder, the surface point's; where it
-// passes just outside (a silhouette pixel, or the axis a little off), that of the axis point
-// nearest to it; nullopt when neither exists.
-std::optional<double> AxialCoordinateSeen(const CylinderAxis& axis, const Eigen::Vector2d& xy) {
-  if (const auto depth = CylinderSurfaceDepth(axis, xy)) {
-    return axis.AxialCoordinate(*depth * Eigen::Vector3d(xy.x(), xy.y(), 1));
-  }
-  if (const auto closest = ClosestAxisPointToRay(axis, xy)) return axis.AxialCoordinate(*closest);
-  return std::nullopt;
-}
-
-// Axial coordinate of the shaft surface point seen along each rim ray (the rim of the shaft's
-// end lies on the cylinder's near side, so the first intersection is the rim point).
-std::vector<double> RimAxialCoordinates(const CylinderAxis& axis, const Camera& camera,
-                                        const std::vector<Eigen::Vector2d>& rim_px) {
-  std::vector<double> s;
-  for (const auto& xy : camera.PixelsToNormalized(rim_px)) {
-    if (const auto a = AxialCoordinateSeen(axis, xy)) s.push_back(*a);
-  }
-  return s;
-}
-
-// Where the straight part of a binary mask's silhouette ends, as an axial coordinate. On each
-// side the inlier edge points are walked from the proximal end (largest axial coordinate)
-// towards the tip, and the run stops at the first gap of more than `max_gap_px` along the
-// edge: past it the silhouette (the clevis' bosses, jaws held in line) only touches the line
-// now and then. The farther of the two sides' ends is the tip, so that one side cut short (a
-// dent in the mask, another tool over the edge) does not pull it back.
-// `mask_fits` are the fits of the mask's edge points (their inlier flags index
-// edges.points_ideal), which image refinement replaces in edges.fits.
-std::optional<double> StraightEdgeEnd(const CylinderAxis& axis, const Camera& camera,
-                                      const ShaftEdges& edges,
-                                      const std::array<LineFit, 2>& mask_fits, double max_gap_px) {
-  std::optional<double> tip_s;
-  for (int side = 0; side < 2; ++side) {
-    const auto& pts = edges.points_ideal[side];
-    ENDOSCALE_CHECK(mask_fits[side].inliers.size() == pts.size(), "one flag per edge point");
-    const Eigen::Vector2d along = mask_fits[side].line.Direction();
-    struct Sample {
-      double s, t;  // axial coordinate (mm), position along the edge (ideal pixels)
-    };
-    std::vector<Sample> samples;
-    for (size_t i = 0; i < pts.size(); ++i) {
-      if (!mask_fits[side].inliers[i]) continue;
-      if (auto closest = ClosestAxisPointToRay(axis, camera.IdealToNormalized(pts[i]))) {
-        samples.push_back({axis.AxialCoordinate(*closest), along.dot(pts[i])});
-      }
-    }
-    if (samples.size() < 10) continue;
-    std::sort(samples.begin(), samples.end(),
-              [](const Sample& a, const Sample& b) { return a.s > b.s; });
-    // Along the edge the proximal end's t may be the larger or the smaller: follow the run in
-    // whichever sense it goes.
-    const double sense = samples.back().t >= samples.front().t ? 1.0 : -1.0;
-    double reach_t = samples.front().t;
-    size_t end = 0;
-    for (size_t i = 1; i < samples.size(); ++i) {
-      if (sense * (samples[i].t - reach_t) > max_gap_px) break;
-      if (sense * (samples[i].t - reach_t) > 0) reach_t = samples[i].t;
-      end = i;
-    }
-    if (end + 1 < 10) continue;  // too short a run to place a tip on
-    if (!tip_s || samples[end].s < *tip_s) tip_s = samples[end].s;
-  }
-  return tip_s;
-}
-
-constexpr double kPi = 3.14159265358979323846;
-
-// Bilinear grey value at a distorted pixel, nullopt outside the image.
-std::optional<double> GreyAt(const cv::Mat& gray, const Eigen::Vector2d& px) {
-  const double u = px.x(), v = px.y();
-  if (!(u >= 0 && v >= 0 && u <= gray.cols - 1.0 && v <= gray.rows - 1.0)) return std::nullopt;
-  const int u0 = std::min(static_cast<int>(u), gray.cols - 2),
-            v0 = std::min(static_cast<int>(v), gray.rows - 2);
-  const double fu = u - u0, fv = v - v0;
-  const float* r0 = gray.ptr<float>(v0);
-  const float* r1 = gray.ptr<float>(v0 + 1);
-  return (1 - fv) * ((1 - fu) * r0[u0] + fu * r0[u0 + 1]) +
-         fv * ((1 - fu) * r1[u0] + fu * r1[u0 + 1]);
-}
-
-// The median grey of 7 points across the visible half of the cylinder's cross-section at
-// axial coordinate s (within 60 deg of the side facing the camera); nullopt when the section
-// is behind the camera or leaves the image.
-std::optional<double> SectionGrey(const CylinderAxis& axis, const Camera& camera,
-                                  const cv::Mat& gray, double s) {
-  const Eigen::Vector3d centre = axis.point + s * axis.direction;
-  Eigen::Vector3d towards_camera = -centre - (-centre).dot(axis.direction) * axis.direction;
-  if (towards_camera.norm() < 1e-9 || centre.z() <= axis.radius_mm) return std::nullopt;
-  towards_camera.normalize();
-  const Eigen::Vector3d sideways = axis.direction.cross(towards_camera);
-  std::vector<double> greys;
-  for (int k = -3; k <= 3; ++k) {
-    const double theta = k * (kPi / 3) / 3;  // -60 .. 60 deg
-    const Eigen::Vector3d p =
-        centre + axis.radius_mm * (std::cos(theta) * towards_camera + std::sin(theta) * sideways);
-    const auto g = GreyAt(gray, camera.ProjectToPixel(p));
-    if (!g) return std::nullopt;
-    greys.push_back(*g);
-  }
-  return Median(greys);
-}
-
-// FinishChangeOptions: the axial coordinate of the shaft's end, proximal of the straight
-// edges' end `s_edge`, or nullopt when the image shows no change of finish there.
-std::optional<double> FinishChange(const CylinderAxis& axis, const Camera& camera,
-                                   const cv::Mat& gray, double s_edge,
-                                   const FinishChangeOptions& options) {
-  // Steps of about one pixel, from the image scale at the edges' end.
-  const Eigen::Vector3d end = axis.point + s_edge * axis.direction;
-  if (end.z() <= axis.radius_mm) return std::nullopt;
-  const double px_per_mm =
-      (camera.ProjectToPixel(end + axis.direction) - camera.ProjectToPixel(end)).norm();
-  if (!(px_per_mm > 0.05)) return std::nullopt;  // the axis points at the camera
-  const double step_mm = 1 / px_per_mm;
-  std::vector<double> profile;  // from the edges' end (index 0) towards the proximal shaft
-  for (double ds = 0; ds <= options.search_mm; ds += step_mm) {
-    const auto g = SectionGrey(axis, camera, gray, s_edge + ds);
-    if (!g) break;
-    profile.push_back(*g);
-  }
-  const int n = static_cast<int>(profile.size());
-  const int window = std::max(3, static_cast<int>(std::ceil(options.window_mm / step_mm)));
-  const int min_collar =
-      std::max(window, static_cast<int>(std::ceil(options.min_collar_mm / step_mm)));
-  if (n < min_collar + window) return std::nullopt;
-  // The profile's noise from one sample to the next: a ramp of light along the metal (which
-  // two levels would fit badly) hardly raises it, a step of finish stands out from it.
-  std::vector<double> differences;
-  for (int i = 1; i < n; ++i) differences.push_back(std::abs(profile[i] - profile[i - 1]));
-  const double noise = std::max(1.0, 1.4826 * Median(differences));
-  const auto median_of = [&](int from, int to) {
-    return Median(std::vector<double>(profile.begin() + from, profile.begin() + to));
-  };
-  int best = -1;
-  double best_step = 0;
-  for (int c = min_collar; c + window <= n; ++c) {
-    const double step = std::abs(median_of(c, c + window) - median_of(c - window, c));
-    if (step > best_step) {
-      best = c;
-      best_step = step;
-    }
-  }
-  if (best < 0 || best_step < options.min_step_grey || best_step < options.min_step_ratio * noise) {
-    return std::nullopt;
-  }
-  return s_edge + best * step_mm;
-}
-
-// Orients the axis direction away from the distal end: the image of a step along `direction`
-// from the shaft centroid's axis point must point against the distal direction.
-CylinderAxis OrientAwayFromTip(const CylinderAxis& axis, const Camera& camera,
-                               const ShaftEdges& edges) {
-  const Eigen::Vector2d centroid_xy = camera.PixelToNormalized(edges.centroid_px);
-  const auto base = ClosestAxisPointToRay(axis, centroid_xy);
-  const Eigen::Vector3d p = base ? *base : axis.point;
-  // A step that stays in front of the camera; its direction in the image is what counts.
-  const double step = std::max(0.5, 0.01 * p.z());
-  const Eigen::Vector3d q = p + step * axis.direction;
-  if (q.z() <= 0 || p.z() <= 0) return axis.direction.z() > 0 ? axis.Flipped() : axis;
-  const Eigen::Vector2d image_dir = camera.ProjectToPixel(q) - camera.ProjectToPixel(p);
-  return image_dir.dot(edges.distal_direction_px) > 0 ? axis.Flipped() : axis;
-}
 
 // A binary mask's edges were fitted over its whole straight silhouette, the clevis and the wrist
 // included where they line up with the shaft. Once the tip is placed, the edges are fitted
@@ -322,7 +116,8 @@ void RefitBehindTip(const Camera& camera, const cv::Mat& gray, const InstrumentP
       AxisFromEdgeNormals(IdealLineToNormal(fits[0].line, K), IdealLineToNormal(fits[1].line, K),
                           options.radius_mm, options.axis);
   if (!axis) return;
-  const CylinderAxis oriented = OrientAwayFromTip(*axis, camera, edges);
+  const CylinderAxis oriented =
+      OrientAwayFromTip(*axis, camera, edges.centroid_px, edges.distal_direction_px);
   // An axial coordinate of the old axis on the new one: through the point's pixel ray.
   const auto carried = [&](double s) -> std::optional<double> {
     const Eigen::Vector3d p = pose.axis.point + s * pose.axis.direction;
@@ -349,8 +144,6 @@ void RefitBehindTip(const Camera& camera, const cv::Mat& gray, const InstrumentP
 }
 
 }  // namespace
-
-const char* ToString(EdgeSource source) { return source == EdgeSource::kImage ? "image" : "mask"; }
 
 void EdgeChoiceOptions::Check() const {
   if (!(min_image_coverage >= 0 && min_image_coverage <= 1)) {
@@ -409,7 +202,7 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
                                   IdealLineToNormal(edges->fits[1].line, K), options.radius_mm,
                                   options.axis);
   if (!axis) return fail(axis.error());
-  pose.axis = OrientAwayFromTip(*axis, camera, *edges);
+  pose.axis = OrientAwayFromTip(*axis, camera, edges->centroid_px, edges->distal_direction_px);
   for (int s = 0; s < 2; ++s) {
     pose.edges_ideal_px[s] = edges->fits[s].line.coeffs;
     pose.edge_rms_px[s] = edges->fits[s].rms_residual;
@@ -463,8 +256,8 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
       WithCorrelatedResiduals(edges->fits[1], options.uncertainty), K, pose.axis, s_ref);
   pose.uncertainty = reported ? *reported : *scatter;
   if (s_tip) {
-    AddTipAlongAxis(pose.uncertainty, pose.axis, camera, s_ref,
-                    TipSigmaPx(pose.tip_source, options.uncertainty));
+    AddAxialPositionUncertainty(pose.uncertainty, pose.axis, camera, s_ref,
+                                TipSigmaPx(pose.tip_source, options.uncertainty));
   }
   pose.axis_solved = true;
   if (scatter->direction_std_deg > options.max_direction_std_deg) {
@@ -547,36 +340,6 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
     estimate.reason = estimate.instruments.front().reason;
   }
   return estimate;
-}
-
-std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& camera,
-                                     const cv::Mat& tool_mask, int stride_px, const cv::Mat& seen) {
-  ENDOSCALE_CHECK(tool_mask.type() == CV_8U && tool_mask.cols == camera.width() &&
-                      tool_mask.rows == camera.height(),
-                  "SilhouetteFill: a CV_8U mask of the camera's size");
-  ENDOSCALE_CHECK(seen.empty() || (seen.type() == CV_8U && seen.size() == tool_mask.size()),
-                  "SilhouetteFill: a CV_8U seen mask of the camera's size");
-  const bool has_tip = pose.tip_cam.has_value();
-  const double s_tip = has_tip ? pose.axis.AxialCoordinate(*pose.tip_cam) : 0.0;
-  // The grid's rays are the camera's, undistorted once for every frame and instrument.
-  const std::vector<Eigen::Vector2d>& rays = camera.NormalizedGrid(stride_px);
-  const int columns = (tool_mask.cols - stride_px / 2 + stride_px - 1) / stride_px;
-  const int rows = (tool_mask.rows - stride_px / 2 + stride_px - 1) / stride_px;
-  ENDOSCALE_CHECK(rays.size() == static_cast<size_t>(columns) * rows, "the camera's grid layout");
-  int inside = 0, on_tool = 0;
-  for (size_t k = 0; k < rays.size(); ++k) {
-    const auto depth = CylinderSurfaceDepth(pose.axis, rays[k]);
-    if (!depth || !(*depth > 0)) continue;
-    const Eigen::Vector3d p = *depth * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
-    if (has_tip && pose.axis.AxialCoordinate(p) < s_tip) continue;
-    const int u = stride_px / 2 + static_cast<int>(k % columns) * stride_px;
-    const int v = stride_px / 2 + static_cast<int>(k / columns) * stride_px;
-    if (!seen.empty() && !seen.at<uint8_t>(v, u)) continue;
-    ++inside;
-    if (tool_mask.at<uint8_t>(v, u)) ++on_tool;
-  }
-  if (inside == 0) return std::nullopt;
-  return static_cast<double>(on_tool) / inside;
 }
 
 cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera) {

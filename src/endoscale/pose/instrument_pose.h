@@ -14,36 +14,10 @@
 #include "endoscale/perception/edge_refine.h"
 #include "endoscale/perception/field_stop.h"
 #include "endoscale/perception/shaft_edges.h"
+#include "endoscale/pose/finish_change_tip.h"
+#include "endoscale/record/frame_record.h"  // TipSource, EdgeSource
 
 namespace endoscale {
-
-// How the tip's position along the axis was found.
-enum class TipSource {
-  kRim,           // the visible rim of the shaft's distal end (label masks: shaft / wrist boundary)
-  kEdgeEnd,       // where the straight silhouette edges stop (binary masks)
-  kFinishChange,  // binary mask and image: where the shaft's finish gives way to the clevis'
-  kNone,          // the distal end is out of view
-};
-// "rim", "edge_end", "finish_change", "none"
-std::string_view ToString(TipSource source);
-
-// The shaft's end on a binary mask, from the image. The silhouette's straight part may run on
-// past the shaft: the da Vinci clevis keeps the shaft's radius for its first 5 mm. But the shaft
-// and the clevis differ in finish (a black coating, bare steel). From the straight edges' end
-// back over `search_mm` along the axis, each step of about a pixel is given the median grey of
-// 7 points across the visible half of the cylinder. At each split of that profile the step is
-// the difference of the medians over `window_mm` on either side; the largest step is the
-// shaft's end when it is at least `min_step_grey` and `min_step_ratio` times the profile's
-// noise from one sample to the next (a ramp of light along the metal is not a step).
-struct FinishChangeOptions {
-  bool enabled = true;
-  double search_mm = 20;      // past the clevis, with shaft to compare it with
-  double window_mm = 1.5;     // on either side of a split (at least 3 samples)
-  double min_step_grey = 12;  // grey levels (0-255)
-  double min_step_ratio = 6;
-  double min_collar_mm = 1;  // a split closer to the edges' end is no change of finish
-  void Check() const;        // throws InputError naming the field
-};
 
 // What the reported uncertainty (InstrumentPose::uncertainty) adds to the edges' pixel scatter,
 // so that it covers the errors masks really have (bench/pose_uncertainty_coverage):
@@ -79,12 +53,6 @@ struct EdgeChoiceOptions {
   double min_disagreement_px = 0.25;
   void Check() const;  // throws InputError naming the field
 };
-
-enum class EdgeSource {
-  kMask,   // the mask's boundary line
-  kImage,  // the mask's line refined on the image's intensity edge
-};
-const char* ToString(EdgeSource source);  // "mask", "image"
 
 // The evidence one edge's choice was made on (the image's fields are 0 when refinement failed).
 struct EdgeEvidence {
@@ -186,17 +154,6 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
 // the straight part the binary solver found. For comparing with a shaft label (segmentation
 // quality) and for overlays.
 cv::Mat ShaftPixels(const PoseEstimate& estimate, const Camera& camera);
-
-// The fraction of the pixels where the ray meets `pose`'s cylinder behind the tip (the whole
-// visible cylinder without a tip), sampled every `stride_px` over the image, that are tool
-// pixels (non-zero) of `tool_mask` (CV_8U, the camera's size). With a non-empty `seen` (CV_8U,
-// the camera's size), pixels where it is 0 (outside a lens's field stop: nothing is seen there,
-// the shaft included) are not counted. Nullopt when the cylinder's image has no sample at all.
-// A correct pose covers its own shaft: about 1, less a margin of pixels at the silhouette; a
-// wrong one covers tissue too.
-std::optional<double> SilhouetteFill(const InstrumentPose& pose, const Camera& camera,
-                                     const cv::Mat& tool_mask, int stride_px = 3,
-                                     const cv::Mat& seen = cv::Mat());
 
 // The solver for one instrument, for callers that split the mask themselves.
 InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Camera& camera,

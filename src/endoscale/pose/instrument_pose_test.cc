@@ -10,6 +10,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/metrics/pose_errors.h"
 #include "endoscale/pose/pose_record.h"
+#include "endoscale/pose/silhouette_check.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {
@@ -82,7 +83,7 @@ TEST(InstrumentPose, NoToolGivesNoToolWithAReason) {
   const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
   EXPECT_EQ(e.status, Status::kNoTool);
   EXPECT_FALSE(e.reason.empty());
-  EXPECT_EQ(PoseRecordJson("f.png", e, {})["status"], "no_tool");
+  EXPECT_EQ(ToJson(PoseFrameRecord("f.png", e, {}))["status"], "no_tool");
 }
 
 TEST(InstrumentPose, ToolPointingAtTheCameraIsDegenerate) {
@@ -90,7 +91,7 @@ TEST(InstrumentPose, ToolPointingAtTheCameraIsDegenerate) {
   const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
   EXPECT_NE(e.status, Status::kOk);
   for (const auto& p : e.instruments) EXPECT_FALSE(p.reason.empty());
-  ExpectFiniteNumbers(PoseRecordJson("f.png", e, {}));
+  ExpectFiniteNumbers(ToJson(PoseFrameRecord("f.png", e, {})));
 }
 
 TEST(InstrumentPose, FarToolIsRefusedOrUncertainNeverNaN) {
@@ -102,7 +103,7 @@ TEST(InstrumentPose, FarToolIsRefusedOrUncertainNeverNaN) {
   } else {
     EXPECT_FALSE(e.reason.empty());
   }
-  ExpectFiniteNumbers(PoseRecordJson("f.png", e, {}));
+  ExpectFiniteNumbers(ToJson(PoseFrameRecord("f.png", e, {})));
 }
 
 TEST(InstrumentPose, TipOutOfViewKeepsTheAxisWithoutATip) {
@@ -115,7 +116,7 @@ TEST(InstrumentPose, TipOutOfViewKeepsTheAxisWithoutATip) {
   EXPECT_LT(AngleBetweenDeg(p.axis.direction.cwiseAbs(),
                             Eigen::Vector3d(1, 0.05, -0.3).normalized().cwiseAbs()),
             1.0);
-  EXPECT_TRUE(PoseRecordJson("f.png", e, {})["instruments"][0]["tip_mm"].is_null());
+  EXPECT_TRUE(ToJson(PoseFrameRecord("f.png", e, {}))["instruments"][0]["tip_mm"].is_null());
 }
 
 TEST(InstrumentPose, TwoInstrumentsAreSolvedSeparately) {
@@ -174,7 +175,7 @@ TEST(InstrumentPose, BadInputThrowsWithTheProblem) {
 TEST(InstrumentPose, RecordHasTheDesignKeys) {
   const AnalyticScene scene = RandomAnalyticScene({}, 4);
   const PoseEstimate e = EstimateInstrumentPoses(Render(scene).labels, scene.camera);
-  const nlohmann::json j = PoseRecordJson("000004.png", e, {{"pose", 1.0}});
+  const nlohmann::json j = ToJson(PoseFrameRecord("000004.png", e, {{"pose", 1.0}}));
   for (const char* key : {"frame", "status", "reason", "instruments", "timings_ms"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
@@ -483,7 +484,8 @@ TEST(InstrumentPose, OffsetMaskTakesTheImagesEdges) {
     const InstrumentPose& p = with_image.instruments.front();
     EXPECT_EQ(p.edge_evidence[0].source, EdgeSource::kImage) << seed;
     EXPECT_EQ(p.edge_evidence[1].source, EdgeSource::kImage) << seed;
-    const nlohmann::json quality = PoseRecordJson("f", with_image, {})["instruments"][0]["quality"];
+    const nlohmann::json quality =
+        ToJson(PoseFrameRecord("f", with_image, {}))["instruments"][0]["quality"];
     EXPECT_EQ(quality["edges_from"], nlohmann::json({"image", "image"}));
     EXPECT_TRUE(quality["image_edges"][0].contains("disagreement_px"));
     // How far the true tip lies off each solved axis: a shaft taken too wide is solved too near.

@@ -1,67 +1,55 @@
 #include "endoscale/pose/pose_record.h"
 
-#include <nlohmann/json.hpp>
-
 namespace endoscale {
-namespace {
 
-nlohmann::json Vec(const Eigen::VectorXd& v) {
-  nlohmann::json out = nlohmann::json::array();
-  for (int i = 0; i < v.size(); ++i) out.push_back(v(i));
-  return out;
-}
-
-nlohmann::json InstrumentJson(const InstrumentPose& p) {
-  nlohmann::json j;
-  j["id"] = p.id;
-  j["status"] = std::string(ToString(p.status));
-  j["reason"] = p.reason;
-  if (!p.axis_solved) return j;
-  j["axis_direction"] = Vec(p.axis.direction);
-  j["axis_point_mm"] = Vec(p.axis.point);
-  j["radius_mm"] = p.axis.radius_mm;
-  j["tip_mm"] = p.tip_cam ? Vec(*p.tip_cam) : nlohmann::json(nullptr);
-  j["tip_px"] = p.tip_px ? Vec(*p.tip_px) : nlohmann::json(nullptr);
-  j["tip_source"] = std::string(ToString(p.tip_source));
-  j["edges_px"] = {Vec(p.edges_ideal_px[0]), Vec(p.edges_ideal_px[1])};
-  j["quality"] = {
-      {"angular_width_deg", p.uncertainty.angular_width_deg},
-      {"direction_std_deg", p.uncertainty.direction_std_deg},
-      {"tip_std_mm", Vec(p.uncertainty.point_std_mm)},
-      {"edge_rms_px", {p.edge_rms_px[0], p.edge_rms_px[1]}},
-      {"edge_inliers", {p.edge_inliers[0], p.edge_inliers[1]}},
-      {"refined_on_image", p.refined_on_image},
-      {"edges_from", {ToString(p.edge_evidence[0].source), ToString(p.edge_evidence[1].source)}},
-      {"silhouette_fill",
-       p.silhouette_fill ? nlohmann::json(*p.silhouette_fill) : nlohmann::json(nullptr)},
-  };
+InstrumentRecord ToInstrumentRecord(const InstrumentPose& p) {
+  InstrumentRecord r;
+  r.id = p.id;
+  r.status = p.status;
+  r.reason = p.reason;
+  if (!p.axis_solved) return r;
+  SolvedInstrumentRecord s;
+  s.axis_direction = p.axis.direction;
+  s.axis_point_mm = p.axis.point;
+  s.radius_mm = p.axis.radius_mm;
+  s.tip_mm = p.tip_cam;
+  s.tip_px = p.tip_px;
+  s.tip_source = p.tip_source;
+  s.edges_px = p.edges_ideal_px;
+  InstrumentQualityRecord& q = s.quality;
+  q.angular_width_deg = p.uncertainty.angular_width_deg;
+  q.direction_std_deg = p.uncertainty.direction_std_deg;
+  q.tip_std_mm = p.uncertainty.point_std_mm;
+  q.edge_rms_px = p.edge_rms_px;
+  q.edge_inliers = p.edge_inliers;
+  q.refined_on_image = p.refined_on_image;
+  q.edges_from = {p.edge_evidence[0].source, p.edge_evidence[1].source};
+  q.silhouette_fill = p.silhouette_fill;
   if (p.edge_evidence[0].image_refined || p.edge_evidence[1].image_refined) {
     // What the choice of each edge's source was made on (ChooseEdgeSource).
-    nlohmann::json evidence = nlohmann::json::array();
-    for (const EdgeEvidence& e : p.edge_evidence) {
-      evidence.push_back(e.image_refined ? nlohmann::json{{"coverage", e.image_coverage},
-                                                          {"disagreement_px", e.disagreement_px},
-                                                          {"rms_px", e.image_rms_px}}
-                                         : nlohmann::json(nullptr));
+    std::array<std::optional<ImageEdgeRecord>, 2> evidence;
+    for (int i = 0; i < 2; ++i) {
+      const EdgeEvidence& e = p.edge_evidence[i];
+      if (e.image_refined) {
+        evidence[i] = ImageEdgeRecord{e.image_coverage, e.disagreement_px, e.image_rms_px};
+      }
     }
-    j["quality"]["image_edges"] = evidence;
+    q.image_edges = evidence;
   }
-  return j;
+  r.solved = s;
+  return r;
 }
 
-}  // namespace
-
-nlohmann::json PoseRecordJson(const std::string& frame, const PoseEstimate& estimate,
-                              const std::map<std::string, double>& timings_ms) {
-  nlohmann::json j;
-  j["frame"] = frame;
-  j["status"] = std::string(ToString(estimate.status));
-  j["reason"] = estimate.reason;
-  j["instruments"] = nlohmann::json::array();
-  for (const auto& p : estimate.instruments) j["instruments"].push_back(InstrumentJson(p));
-  j["timings_ms"] = nlohmann::json::object();
-  for (const auto& [name, ms] : timings_ms) j["timings_ms"][name] = ms;
-  return j;
+FrameRecord PoseFrameRecord(const std::string& frame, const PoseEstimate& estimate,
+                            const std::map<std::string, double>& timings_ms) {
+  FrameRecord r;
+  r.frame = frame;
+  r.status = ToFrameStatus(estimate.status);
+  r.reason = estimate.reason;
+  for (const InstrumentPose& p : estimate.instruments)
+    r.instruments.push_back(ToInstrumentRecord(p));
+  r.timings_ms = timings_ms;
+  return r;
 }
 
 }  // namespace endoscale

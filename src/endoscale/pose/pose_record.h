@@ -1,20 +1,20 @@
 #pragma once
 
 #include <map>
-#include <nlohmann/json_fwd.hpp>
 #include <string>
 
 #include "endoscale/pose/instrument_pose.h"
+#include "endoscale/record/frame_record.h"
 
 namespace endoscale {
 
-// The per-frame JSON record of docs/DESIGN.md without "scale" (what `endoscale pose --json`
-// writes): {"frame", "status", "reason", "instruments": [{"id", "status", "reason",
-// "axis_direction", "axis_point_mm", "tip_mm", "tip_px", "tip_source", "edges_px",
-// "quality": {...}}], "timings_ms"}. Lengths in mm, angles in degrees; "edges_px" are the
-// undistorted (ideal) pixel lines [a, b, c], a u + b v + c = 0 with a^2 + b^2 = 1 and the
-// shaft on the positive side; "tip_mm" / "tip_px" are null when the tip is out of view.
-nlohmann::json PoseRecordJson(const std::string& frame, const PoseEstimate& estimate,
-                              const std::map<std::string, double>& timings_ms);
+// The frame record (record/frame_record.h) of one frame's poses, without `run`'s additions:
+// what `endoscale pose --json` writes. Instruments whose axis was not solved get only their id,
+// status and reason.
+FrameRecord PoseFrameRecord(const std::string& frame, const PoseEstimate& estimate,
+                            const std::map<std::string, double>& timings_ms);
+
+// One instrument's entry of the record.
+InstrumentRecord ToInstrumentRecord(const InstrumentPose& pose);
 
 }  // namespace endoscale

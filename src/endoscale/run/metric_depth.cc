@@ -113,18 +113,6 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
   return out;
 }
 
-std::string_view ToString(ScaleSource source) {
-  switch (source) {
-    case ScaleSource::kThisFrame:
-      return "this_frame";
-    case ScaleSource::kCarried:
-      return "carried";
-    case ScaleSource::kNone:
-      return "none";
-  }
-  return "none";
-}
-
 std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Camera& camera,
                                            const cv::Mat& relative,
                                            const ShaftSamplingOptions& options) {

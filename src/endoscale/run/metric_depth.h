@@ -12,6 +12,7 @@
 #include "endoscale/core/camera.h"
 #include "endoscale/geometry/scale_fit.h"
 #include "endoscale/pose/instrument_pose.h"
+#include "endoscale/record/frame_record.h"  // ScaleSource, ScaleTrackerState
 
 namespace endoscale {
 
@@ -81,14 +82,6 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
                            DepthSpace relative_space, const Camera& camera,
                            const FrameScaleOptions& options = {});
 
-// Where a frame's scale came from.
-enum class ScaleSource {
-  kThisFrame,  // fitted on this frame (and filtered with the frames before it)
-  kCarried,    // this frame gave none (or an outlier): the last good one
-  kNone,       // no scale yet: the depth is relative only
-};
-std::string_view ToString(ScaleSource source);  // "this_frame", "carried", "none"
-
 struct ScaleTrackerOptions {
   // A scalar Kalman filter of x = log(eta), whose process noise is set by a time constant: a
   // frame whose fit is as uncertain as nominal_log_std moves the settled filter by
@@ -111,17 +104,8 @@ struct ScaleTrackerOptions {
   double ProcessVariance() const;
 };
 
-// The filter's state: what a resumed run restores from the last finished frame's record.
-struct ScaleTrackerState {
-  bool initialised = false;
-  double log_eta = 0;   // the filtered log(eta)
-  double variance = 0;  // its variance after the last frame (P+)
-  double gamma = 0;     // affine models: smoothed with the same gain as log(eta)
-  DepthSpace space = DepthSpace::kInverseDepth;
-  ScaleModel model = ScaleModel::kScale;
-  int consecutive_outliers = 0;
-  int carried_frames = 0;  // frames since the last accepted fit
-};
+// The filter's state, ScaleTrackerState, is the record's (record/frame_record.h): what a
+// resumed run restores from the last finished frame's record.
 
 struct TrackedScale {
   ScaleSource source = ScaleSource::kNone;

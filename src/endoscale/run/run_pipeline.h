@@ -9,12 +9,14 @@
 
 #include <iosfwd>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/relative_depth.h"
 #include "endoscale/perception/field_stop.h"
+#include "endoscale/record/frame_record.h"
 #include "endoscale/run/metric_depth.h"
 #include "endoscale/segmentation/segmenter.h"
 
@@ -59,10 +61,10 @@ struct RunOptions {
 
 struct RunFrameRow {
   std::string frame;
-  std::string status;  // ok, no_tool, degenerate, no_scale, error, ...
+  FrameStatus status = FrameStatus::kOk;
   std::string reason;
-  std::string scale_source;  // this_frame, carried, none
-  std::string scale_model;   // scale, affine ("" without a scale)
+  ScaleSource scale_source = ScaleSource::kNone;
+  std::optional<ScaleModel> scale_model;  // the applied scale's (none without a scale)
   double eta = 0, gamma = 0;
   double log_std = 0;         // the applied scale's standard deviation in log(eta)
   int samples = 0;            // this frame's scale samples...

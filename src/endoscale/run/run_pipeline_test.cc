@@ -109,7 +109,7 @@ TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
   ASSERT_EQ(s.rows.size(), 5u);
   EXPECT_EQ(s.frames_with_scale, 4);
   EXPECT_EQ(s.frames_carried, 1);
-  EXPECT_EQ(s.rows[2].scale_source, "carried");
+  EXPECT_EQ(s.rows[2].scale_source, ScaleSource::kCarried);
   for (int i = 0; i < 5; ++i) {
     SCOPED_TRACE(i);
     const fs::path base = seq.dir / "out" / s.rows[i].frame;
@@ -159,7 +159,7 @@ TEST(RunPipeline, AffineMapsAreRecoveredWithTheAffineModel) {
   std::ostringstream log;
   const RunSummary s = RunPipeline(o, log);
   ASSERT_EQ(s.rows.size(), 2u);
-  EXPECT_EQ(s.rows[0].scale_model, "affine");
+  EXPECT_EQ(s.rows[0].scale_model, ScaleModel::kAffine);
   EXPECT_LE(AbsRelOfFrame(seq, "affine", 0), 0.03);
 }
 
@@ -224,7 +224,7 @@ TEST(RunPipeline, WithoutAnyScaleTheDepthStaysRelative) {
   std::ostringstream log;
   const RunSummary s = RunPipeline(o, log);
   ASSERT_EQ(s.rows.size(), 1u);
-  EXPECT_EQ(s.rows[0].scale_source, "none");
+  EXPECT_EQ(s.rows[0].scale_source, ScaleSource::kNone);
   const fs::path base = seq.dir / "out" / s.rows[0].frame;
   EXPECT_FALSE(fs::exists(base.string() + ".depth.tiff"));
   EXPECT_TRUE(fs::exists(base.string() + ".relative.tiff"));
@@ -241,9 +241,9 @@ TEST(RunPipeline, BadFramesAreReportedAndTheRunGoesOn) {
   const RunSummary s = RunPipeline(o, log);
   ASSERT_EQ(s.rows.size(), 4u);
   EXPECT_EQ(s.frames_failed, 2);
-  EXPECT_EQ(s.rows[1].status, "error");
+  EXPECT_EQ(s.rows[1].status, FrameStatus::kError);
   EXPECT_NE(s.rows[1].reason.find("0001.png"), std::string::npos) << s.rows[1].reason;
-  EXPECT_EQ(s.rows[3].status, "error");
+  EXPECT_EQ(s.rows[3].status, FrameStatus::kError);
   EXPECT_NE(s.rows[3].reason.find("relative depth map is 10x10"), std::string::npos)
       << s.rows[3].reason;
   EXPECT_NE(log.str().find("0003"), std::string::npos);
@@ -257,7 +257,7 @@ TEST(RunPipeline, WithoutMasksTheColourSegmenterFindsTheTool) {
   std::ostringstream log;
   const RunSummary s = RunPipeline(o, log);
   ASSERT_EQ(s.rows.size(), 2u);
-  EXPECT_EQ(s.rows[0].scale_source, "this_frame") << s.rows[0].reason;
+  EXPECT_EQ(s.rows[0].scale_source, ScaleSource::kThisFrame) << s.rows[0].reason;
   EXPECT_LE(AbsRelOfFrame(seq, "out", 0), 0.05);
   EXPECT_GT(s.mean_stage_ms.at("segmentation"), 0);
 }
@@ -293,7 +293,7 @@ TEST(RunPipeline, VideoFramesAreSelectedAndAnEarlyEndIsReported) {
   ASSERT_EQ(s.rows.size(), 2u);  // frames 1 and 3
   EXPECT_EQ(s.rows[0].frame, "frame_000001");
   EXPECT_EQ(s.rows[1].frame, "frame_000003");
-  EXPECT_EQ(s.rows[1].status, "ok");
+  EXPECT_EQ(s.rows[1].status, FrameStatus::kOk);
   EXPECT_NE(log.str().find("ended after 4 frames, before --end 9"), std::string::npos) << log.str();
 }
 
@@ -366,7 +366,7 @@ TEST(RunPipeline, SizeProblemsAreFoundBeforeAnyOutput) {
   o.relative_depth.clear();
   o.depth.size = cv::Size(300, 200);
   m = message_of(o);
-  EXPECT_NE(m.find("--size"), std::string::npos) << m;
+  EXPECT_NE(m.find("DepthEstimatorOptions.size: 300x200"), std::string::npos) << m;
   EXPECT_FALSE(fs::exists(seq.dir / "out_size"));
 }
 

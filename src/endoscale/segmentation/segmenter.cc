@@ -26,7 +26,7 @@ SegmentationHead ParseSegmentationHead(const std::string& name) {
   if (name == "binary") return SegmentationHead::kBinary;
   if (name == "parts") return SegmentationHead::kParts;
   if (name == "instruments") return SegmentationHead::kInstruments;
-  throw InputError("--head", "'" + name + "' is not binary, parts or instruments");
+  throw OptionError("SegmenterOptions.head", "'" + name + "' is not binary, parts or instruments");
 }
 
 namespace {
@@ -39,14 +39,16 @@ bool IsTernausNetwork(const std::string& name) {
 
 void SegmenterOptions::Check() const {
   if (name != "color" && name != "lite" && !IsTernausNetwork(name)) {
-    throw InputError("--segmenter", "'" + name +
-                                        "' is not a segmenter (color, lite, unet11, unet16, "
-                                        "albunet, linknet34)");
+    throw OptionError("SegmenterOptions.name",
+                      "'" + name +
+                          "' is not a segmenter (color, lite, unet11, unet16, "
+                          "albunet, linknet34)");
   }
   if (IsTernausNetwork(name) && weights.empty()) {
-    throw InputError("--weights", "the " + name + " segmenter needs its checkpoint");
+    throw OptionError("SegmenterOptions.weights",
+                      "the " + name + " segmenter needs its checkpoint");
   }
-  if (threads < 0) throw InputError("--threads", "must be >= 0");
+  if (threads < 0) throw OptionError("SegmenterOptions.threads", "must be >= 0");
 }
 
 namespace {
@@ -94,8 +96,9 @@ const char* HeadName(SegmentationHead head) {
 class TernausSegmenter final : public Segmenter {
  public:
   explicit TernausSegmenter(const SegmenterOptions& o)
-      : network_(TernausNetwork::FromCheckpoint(ParseTernausArchitecture(o.name, "--segmenter"),
-                                                o.weights, {o.device, o.bfloat16, true})),
+      : network_(TernausNetwork::FromCheckpoint(
+            ParseTernausArchitecture(o.name, "SegmenterOptions.name"), o.weights,
+            {o.device, o.bfloat16, true})),
         options_(o) {
     const int expected = HeadClasses(o.head);
     if (network_.num_classes() != expected) {
@@ -183,8 +186,9 @@ std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& requested) {
   if (options.name == "lite" && options.weights.empty()) {
     options.weights = ShippedSegmenterWeights();
     if (options.weights.empty()) {
-      throw InputError("--segmenter lite",
-                       "no --weights given and no shipped model found (models/lite_unet_parts.pt)");
+      throw OptionError("SegmenterOptions.weights",
+                        "the lite segmenter needs weights: none given and no shipped model found "
+                        "(models/lite_unet_parts.pt)");
     }
   }
   if (!std::filesystem::exists(options.weights)) {

@@ -25,7 +25,7 @@ TernausArchitecture ParseTernausArchitecture(const std::string& name, const std:
                  TernausArchitecture::kAlbuNet, TernausArchitecture::kLinkNet34}) {
     if (name == ToString(a)) return a;
   }
-  throw InputError(what, "'" + name + "' is not unet11, unet16, albunet or linknet34");
+  throw OptionError(what, "'" + name + "' is not unet11, unet16, albunet or linknet34");
 }
 
 const char* ToString(DecoderUpsampling upsampling) {

@@ -19,7 +19,7 @@ endoscale_library(NAME synth
   HDRS analytic_scene.h ray_cylinder.h mesh.h tissue.h psm_meshes.h synth_sequence.h
        endoscope_renderer.h synth_dataset.h
   DEPS endoscale::core endoscale::datasets Eigen3::Eigen opencv_core
-  PRIVATE_DEPS embree opencv_imgproc endoscale::io nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS embree opencv_imgproc endoscale::io endoscale::record nlohmann_json::nlohmann_json)
 
 endoscale_test(NAME synth_analytic_scene_test SRCS analytic_scene_test.cc
                DEPS endoscale::synth endoscale::geometry)

@@ -15,18 +15,16 @@
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/output_folder.h"
+#include "endoscale/record/frame_record.h"
 
 namespace endoscale {
-namespace {
-
-nlohmann::json Vector(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
-}  // namespace
-
 void SynthDatasetOptions::Check() const {
-  if (out_dir.empty()) throw InputError("--out", "an output directory is required");
-  if (sequences < 1 || sequences > 10000) throw InputError("--sequences", "must be in [1, 10000]");
-  if (frames < 1 || frames > 1000000) throw InputError("--frames", "must be in [1, 1000000]");
+  if (out_dir.empty())
+    throw OptionError("SynthDatasetOptions.out_dir", "an output directory is required");
+  if (sequences < 1 || sequences > 10000)
+    throw OptionError("SynthDatasetOptions.sequences", "must be in [1, 10000]");
+  if (frames < 1 || frames > 1000000)
+    throw OptionError("SynthDatasetOptions.frames", "must be in [1, 1000000]");
   if (!(val_fraction >= 0 && test_fraction >= 0 && val_fraction + test_fraction < 1)) {
     throw InputError("splits", "val and test fractions must be >= 0 and sum to less than 1");
   }
@@ -43,23 +41,19 @@ uint64_t SequenceSeed(uint64_t seed, int index) {
 }
 
 std::string FrameTruthJson(const SynthFrameState& state) {
-  nlohmann::json record;
-  record["instruments"] = nlohmann::json::array();
+  FrameTruthRecord record;
   for (const SynthInstrument& instrument : state.instruments) {
-    record["instruments"].push_back({{"id", instrument.id},
-                                     {"tip_mm", Vector(instrument.tip_cam)},
-                                     {"axis_direction", Vector(instrument.axis_direction_cam)},
-                                     {"radius_mm", instrument.radius_mm},
-                                     {"roll_rad", instrument.roll_rad},
-                                     {"jaw_opening_rad", instrument.jaw_opening_rad}});
+    TrueInstrumentRecord truth;
+    truth.id = instrument.id;
+    truth.tip_mm = instrument.tip_cam;
+    truth.axis_direction = instrument.axis_direction_cam;
+    truth.radius_mm = instrument.radius_mm;
+    truth.roll_rad = instrument.roll_rad;
+    truth.jaw_opening_rad = instrument.jaw_opening_rad;
+    record.instruments.push_back(truth);
   }
-  nlohmann::json pose = nlohmann::json::array();
-  const Eigen::Matrix4d m = state.world_from_cam.matrix();
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) pose.push_back(m(r, c));
-  }
-  record["world_from_cam"] = pose;
-  return record.dump(1) + "\n";
+  record.world_from_cam = state.world_from_cam.matrix();
+  return RecordText(record);
 }
 
 SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,

@@ -90,7 +90,7 @@ TEST(WriteSynthDataset, RejectsBadOptionsByName) {
     WriteSynthDataset(o);
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--frames"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("SynthDatasetOptions.frames"), std::string::npos);
   }
 }
 

@@ -22,8 +22,8 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
-#include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/datasets/synth_layout.h"
+#include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/train/epoch_data.h"
 #include "endoscale/train/losses.h"
 #include "endoscale/train/monodepth2_model.h"
@@ -357,24 +357,18 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
 }  // namespace
 
 void DepthTrainingOptions::Check() const {
-  if (data_dir.empty()) throw InputError("--data", "a dataset directory is required");
-  if (out_dir.empty()) throw InputError("--out", "an output directory is required");
-  if (epochs < 1) throw InputError("--epochs", "must be >= 1");
-  if (batch < 1) throw InputError("--batch", "must be >= 1");
-  if (size.width < 32 || size.height < 32 || size.width % 32 || size.height % 32) {
-    throw InputError("--size", std::to_string(size.width) + "x" + std::to_string(size.height) +
-                                   ": both sides must be positive multiples of 32");
-  }
-  if (!(learning_rate > 0)) throw InputError("--lr", "must be positive");
-  if (lr_step_epochs < 0) throw InputError("--lr-step", "must be >= 0");
-  if (!(smoothness_weight >= 0)) throw InputError("--smoothness", "must be >= 0");
-  if (!(supervised_weight >= 0)) throw InputError("--supervised-weight", "must be >= 0");
+  CheckTrainingBasics("DepthTrainingOptions", {data_dir, out_dir, epochs, batch, size, 32,
+                                               learning_rate, lr_step_epochs, threads});
+  if (!(smoothness_weight >= 0))
+    throw OptionError("DepthTrainingOptions.smoothness_weight", "must be >= 0");
+  if (!(supervised_weight >= 0))
+    throw OptionError("DepthTrainingOptions.supervised_weight", "must be >= 0");
   if (!(min_depth > 0 && max_depth > min_depth))
-    throw InputError("--min-depth/--max-depth", "need 0 < min < max");
-  if (!(max_gt_mm > 0)) throw InputError("--max-gt", "must be positive");
-  if (threads < 0) throw InputError("--threads", "must be >= 0");
+    throw OptionError("DepthTrainingOptions.min_depth",
+                      "and max_depth: need 0 < min_depth < max_depth");
+  if (!(max_gt_mm > 0)) throw OptionError("DepthTrainingOptions.max_gt_mm", "must be positive");
   if (max_samples < 0 || max_val_frames < 0)
-    throw InputError("--max-samples/--max-val-frames", "must be >= 0");
+    throw OptionError("DepthTrainingOptions.max_samples", "and max_val_frames: must be >= 0");
 }
 
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,

@@ -6,6 +6,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "endoscale/core/errors.h"
@@ -44,6 +45,43 @@ TEST(Monodepth2Model, ParameterNamesAreMonodepth2s) {
   EXPECT_TRUE(depth.contains("decoder.13.conv.bias"));
   EXPECT_EQ(depth["decoder.9.conv.conv.weight"].size(1), 16);  // upconv (0, 1): no skip
   EXPECT_EQ(m.pose->named_parameters()["net.3.weight"].size(0), 12);
+}
+
+// The training modules are built from the architecture's one definition
+// (depth/monodepth2_layout.h): their parameters are its layers, by name and shape, and no more
+// (fc aside, kept for the official state dict).
+TEST(Monodepth2Model, ParametersAreTheLayoutsLayers) {
+  namespace md2 = monodepth2;
+  std::map<std::string, std::vector<int64_t>> expected;
+  const auto conv = [&](const md2::ConvLayer& c) {
+    expected[c.name + ".weight"] = {c.out, c.in, c.kernel, c.kernel};
+    if (c.bias) expected[c.name + ".bias"] = {c.out};
+  };
+  const auto conv_bn = [&](const md2::ConvBnLayer& l) {
+    conv(l.conv);
+    expected[l.bn + ".weight"] = {l.conv.out};
+    expected[l.bn + ".bias"] = {l.conv.out};
+  };
+  conv_bn(md2::EncoderStem(1));
+  for (const md2::BasicBlockLayers& b : md2::EncoderBlocks()) {
+    conv_bn(b.conv1);
+    conv_bn(b.conv2);
+    if (b.downsample) conv_bn(*b.downsample);
+  }
+  for (const md2::ConvLayer& c : md2::DecoderUpconvs()) conv(c);
+  for (const md2::ConvLayer& c : md2::DecoderDispconvs()) conv(c);
+  Monodepth2Model m;
+  for (const torch::nn::Module* module :
+       std::vector<const torch::nn::Module*>{m.encoder.get(), m.depth.get()}) {
+    for (const auto& p : module->named_parameters()) {
+      if (p.key().rfind("encoder.fc.", 0) == 0) continue;
+      const auto it = expected.find(p.key());
+      ASSERT_NE(it, expected.end()) << p.key() << " is not in the layout";
+      EXPECT_EQ(p.value().sizes().vec(), it->second) << p.key();
+      expected.erase(it);
+    }
+  }
+  for (const auto& [name, shape] : expected) ADD_FAILURE() << name << " has no parameter";
 }
 
 // The networks written in Monodepth2's format are what the inference path reads: same

@@ -37,12 +37,14 @@ struct ConvBlockImpl : nn::Module {
 };
 TORCH_MODULE(ConvBlock);
 
-nn::Sequential MakeLayer(int in, int out, int stride) {
-  return nn::Sequential(BasicBlock(in, out, stride), BasicBlock(out, out, 1));
+nn::Conv2d Conv(const monodepth2::ConvLayer& layer) {
+  return Conv(layer.in, layer.out, layer.kernel, layer.stride, layer.padding, layer.bias);
 }
 
-constexpr int kDecoderChannels[5] = {16, 32, 64, 128, 256};
-constexpr int kEncoderChannels[5] = {64, 64, 128, 256, 512};
+// layer<k> (k = 1..4): its two blocks of the layout.
+nn::Sequential MakeLayer(const std::vector<monodepth2::BasicBlockLayers>& blocks, int k) {
+  return nn::Sequential(BasicBlock(blocks[2 * (k - 1)]), BasicBlock(blocks[2 * (k - 1) + 1]));
+}
 
 c10::impl::GenericDict StateDictOf(const nn::Module& module, bool half) {
   c10::impl::GenericDict dict(c10::StringType::get(), c10::AnyType::get());
@@ -92,15 +94,15 @@ void LoadInto(nn::Module& module, const fs::path& path) {
 
 }  // namespace
 
-BasicBlockImpl::BasicBlockImpl(int in_channels, int out_channels, int stride) {
-  conv1 = register_module("conv1", Conv(in_channels, out_channels, 3, stride, 1, false));
-  bn1 = register_module("bn1", nn::BatchNorm2d(out_channels));
-  conv2 = register_module("conv2", Conv(out_channels, out_channels, 3, 1, 1, false));
-  bn2 = register_module("bn2", nn::BatchNorm2d(out_channels));
-  if (stride != 1 || in_channels != out_channels) {
-    downsample = register_module(
-        "downsample", nn::Sequential(Conv(in_channels, out_channels, 1, stride, 0, false),
-                                     nn::BatchNorm2d(out_channels)));
+BasicBlockImpl::BasicBlockImpl(const monodepth2::BasicBlockLayers& layers) {
+  conv1 = register_module("conv1", Conv(layers.conv1.conv));
+  bn1 = register_module("bn1", nn::BatchNorm2d(layers.conv1.conv.out));
+  conv2 = register_module("conv2", Conv(layers.conv2.conv));
+  bn2 = register_module("bn2", nn::BatchNorm2d(layers.conv2.conv.out));
+  if (layers.downsample) {
+    downsample =
+        register_module("downsample", nn::Sequential(Conv(layers.downsample->conv),
+                                                     nn::BatchNorm2d(layers.downsample->conv.out)));
   }
 }
 
@@ -111,13 +113,15 @@ at::Tensor BasicBlockImpl::forward(const at::Tensor& x) {
 }
 
 ResNet18Impl::ResNet18Impl(int input_images) {
-  conv1 = register_module("conv1", Conv(3 * input_images, 64, 7, 2, 3, false));
-  bn1 = register_module("bn1", nn::BatchNorm2d(64));
-  layer1 = register_module("layer1", MakeLayer(64, 64, 1));
-  layer2 = register_module("layer2", MakeLayer(64, 128, 2));
-  layer3 = register_module("layer3", MakeLayer(128, 256, 2));
-  layer4 = register_module("layer4", MakeLayer(256, 512, 2));
-  fc = register_module("fc", nn::Linear(512, 1000));
+  const monodepth2::ConvBnLayer stem = monodepth2::EncoderStem(input_images);
+  conv1 = register_module("conv1", Conv(stem.conv));
+  bn1 = register_module("bn1", nn::BatchNorm2d(stem.conv.out));
+  const std::vector<monodepth2::BasicBlockLayers> blocks = monodepth2::EncoderBlocks();
+  layer1 = register_module("layer1", MakeLayer(blocks, 1));
+  layer2 = register_module("layer2", MakeLayer(blocks, 2));
+  layer3 = register_module("layer3", MakeLayer(blocks, 3));
+  layer4 = register_module("layer4", MakeLayer(blocks, 4));
+  fc = register_module("fc", nn::Linear(monodepth2::kEncoderChannels[4], 1000));
   // torchvision's initialisation: He (fan out, ReLU) for convolutions, BN weight 1, bias 0.
   for (auto& m : modules(/*include_self=*/false)) {
     if (auto* conv = m->as<nn::Conv2d>()) {
@@ -149,13 +153,13 @@ std::vector<at::Tensor> ResnetEncoderImpl::forward(const at::Tensor& rgb01) {
 
 DepthDecoderImpl::DepthDecoderImpl() {
   decoder = register_module("decoder", nn::ModuleList());
-  for (int i = 4; i >= 0; --i) {
-    const int in0 = i == 4 ? kEncoderChannels[4] : kDecoderChannels[i + 1];
-    decoder->push_back(ConvBlock(in0, kDecoderChannels[i]));
-    const int in1 = kDecoderChannels[i] + (i > 0 ? kEncoderChannels[i - 1] : 0);
-    decoder->push_back(ConvBlock(in1, kDecoderChannels[i]));
+  // Conv3x3 pads by reflection itself: the layout's padding is 0, its kernel 3.
+  for (const monodepth2::ConvLayer& c : monodepth2::DecoderUpconvs()) {
+    decoder->push_back(ConvBlock(c.in, c.out));
   }
-  for (int s = 0; s < 4; ++s) decoder->push_back(Conv3x3(kDecoderChannels[s], 1));
+  for (const monodepth2::ConvLayer& c : monodepth2::DecoderDispconvs()) {
+    decoder->push_back(Conv3x3(c.in, c.out));
+  }
 }
 
 std::vector<at::Tensor> DepthDecoderImpl::forward(const std::vector<at::Tensor>& features) {

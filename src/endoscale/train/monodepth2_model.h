@@ -8,8 +8,10 @@
 //                                   for i = 4..0, j = 0, 1), "decoder.<10 + s>.conv.weight"
 //   pose.pth                        "net.0" squeeze 1x1 512->256, "net.1", "net.2" 3x3 256->256,
 //                                   "net.3" 1x1 256->12 (axis-angle and translation of 2 frames)
-// The inference path (depth/monodepth2_network.h) reads the first two files. LibTorch header:
-// include only where the networks are trained.
+// The depth networks' layers (channels, kernels, strides, names) are those of
+// depth/monodepth2_layout.h, the architecture's one definition, which the inference path
+// (depth/monodepth2_network.h) reads the first two files by. LibTorch header: include only
+// where the networks are trained.
 
 #include <torch/nn/module.h>
 #include <torch/nn/modules/batchnorm.h>
@@ -21,11 +23,14 @@
 #include <string>
 #include <vector>
 
+#include "endoscale/depth/monodepth2_layout.h"
+
 namespace endoscale::train {
 
-// ResNet18's BasicBlock: conv3x3-BN-ReLU-conv3x3-BN plus the (projected) identity, ReLU.
+// ResNet18's BasicBlock: conv3x3-BN-ReLU-conv3x3-BN plus the (projected) identity, ReLU; its
+// layers as depth/monodepth2_layout.h defines them.
 struct BasicBlockImpl : torch::nn::Module {
-  BasicBlockImpl(int in_channels, int out_channels, int stride);
+  explicit BasicBlockImpl(const monodepth2::BasicBlockLayers& layers);
   at::Tensor forward(const at::Tensor& x);
 
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};

@@ -16,8 +16,8 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
-#include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/datasets/synth_layout.h"
+#include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/train/epoch_data.h"
 
 namespace endoscale::train {
@@ -149,18 +149,9 @@ void AppendCsv(const fs::path& path, const SegEpochLog& e) {
 }  // namespace
 
 void SegTrainingOptions::Check() const {
-  if (data_dir.empty()) throw InputError("--data", "a dataset directory is required");
-  if (out_dir.empty()) throw InputError("--out", "an output directory is required");
-  if (epochs < 1) throw InputError("--epochs", "must be >= 1");
-  if (batch < 1) throw InputError("--batch", "must be >= 1");
-  if (size.width < 16 || size.height < 16 || size.width % 16 || size.height % 16) {
-    throw InputError("--size", std::to_string(size.width) + "x" + std::to_string(size.height) +
-                                   ": both sides must be positive multiples of 16");
-  }
-  if (!(learning_rate > 0)) throw InputError("--lr", "must be positive");
-  if (lr_step_epochs < 0 || max_frames < 0)
-    throw InputError("options", "lr step and max frames must be >= 0");
-  if (threads < 0) throw InputError("--threads", "must be >= 0");
+  CheckTrainingBasics("SegTrainingOptions", {data_dir, out_dir, epochs, batch, size, 16,
+                                             learning_rate, lr_step_epochs, threads});
+  if (max_frames < 0) throw OptionError("SegTrainingOptions.max_frames", "must be >= 0");
 }
 
 SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,

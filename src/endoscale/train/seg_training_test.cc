@@ -103,7 +103,7 @@ TEST(TrainSegmenter, BadOptionsAreNamed) {
     TrainSegmenter(o, log, false);
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--size: 100x80"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("SegTrainingOptions.size: 100x80"), std::string::npos);
   }
   o = TinyOptions("endoscale_seg_training_bad");
   o.data_dir = "/nonexistent";

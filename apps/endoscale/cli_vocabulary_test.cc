@@ -1,0 +1,87 @@
+#include "cli_vocabulary.h"
+
+#include <gtest/gtest.h>
+
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <map>
+
+#include "commands.h"
+#include "endoscale/pose/instrument_pose.h"
+#include "endoscale/run/run_pipeline.h"
+#include "endoscale/segmentation/segmenter.h"
+
+namespace endoscale::app {
+namespace {
+
+// Whether `app` or one of its subcommands (`train depth`, `train seg`) has option `flag`.
+bool HasOption(const CLI::App& app, const std::string& flag) {
+  for (const CLI::Option* option : app.get_options()) {
+    for (const std::string& name : option->get_lnames()) {
+      if ("--" + name == flag) return true;
+    }
+  }
+  for (const CLI::App* sub : app.get_subcommands({})) {
+    if (HasOption(*sub, flag)) return true;
+  }
+  return false;
+}
+
+// Every flag the table names is an option of each command it lists: a renamed flag cannot
+// leave the messages naming one that no longer exists.
+TEST(CliVocabulary, EveryMappedFlagIsAnOptionOfItsCommands) {
+  CLI::App app;
+  std::map<std::string, std::function<int()>> runners;
+  for (const Command& command : {PoseCommand(), SegmentCommand(), DepthCommand(), RunCommand(),
+                                 SynthCommand(), EvalCommand(), TrainCommand(), DemoCommand()}) {
+    runners[command.name] = command.setup(*app.add_subcommand(command.name, ""));
+  }
+  for (const FieldFlag& entry : FieldFlags()) {
+    ASSERT_FALSE(entry.commands.empty()) << entry.field;
+    for (const std::string& command : entry.commands) {
+      const CLI::App* sub = nullptr;
+      for (const CLI::App* s : app.get_subcommands({})) {
+        if (s->get_name() == command) sub = s;
+      }
+      ASSERT_NE(sub, nullptr) << command;
+      EXPECT_TRUE(HasOption(*sub, entry.flag))
+          << command << " has no " << entry.flag << " for " << entry.field;
+    }
+  }
+}
+
+TEST(CliVocabulary, LibraryFieldsReadAsTheCommandsFlags) {
+  RunOptions options;
+  options.input = "in";
+  options.camera_path = "camera.yaml";
+  options.output_dir = "out";
+  options.relative_depth = "maps";
+  options.mask = "masks";
+  options.every = 0;
+  try {
+    options.Check();
+    FAIL() << "every = 0 accepted";
+  } catch (const OptionError& e) {
+    EXPECT_EQ(e.field(), "RunOptions.every");
+    EXPECT_EQ(std::string(e.what()), "RunOptions.every: must be >= 1");
+    EXPECT_EQ(CommandLineMessage("run", e), "--every: must be >= 1");
+  }
+  // One field, two spellings: the segmenter's weights are --weights in `segment`, --seg-weights
+  // where --weights is the depth model's.
+  EXPECT_EQ(FlagForField("segment", "SegmenterOptions.weights"), "--weights");
+  EXPECT_EQ(FlagForField("run", "SegmenterOptions.weights"), "--seg-weights");
+  // A field without a flag in that command keeps the library's name.
+  const OptionError unmapped("InstrumentPoseOptions.radius_mm", "must be positive");
+  EXPECT_EQ(CommandLineMessage("eval", unmapped),
+            "InstrumentPoseOptions.radius_mm: must be positive");
+  EXPECT_EQ(CommandLineMessage("pose", unmapped), "--radius-mm: must be positive");
+}
+
+TEST(CliVocabulary, SizesParse) {
+  EXPECT_EQ(ParseSize("480x384", "--size"), cv::Size(480, 384));
+  EXPECT_THROW(ParseSize("480by384", "--size"), InputError);
+  EXPECT_THROW(ParseSize("x384", "--size"), InputError);
+}
+
+}  // namespace
+}  // namespace endoscale::app

@@ -1,0 +1,40 @@
+#pragma once
+
+// Tip strategy for binary masks with an image: where the shaft's finish gives way to the
+// clevis' (TipSource::kFinishChange).
+
+#include <opencv2/core/mat.hpp>
+#include <optional>
+
+#include "endoscale/core/camera.h"
+#include "endoscale/geometry/cylinder.h"
+
+namespace endoscale {
+
+// The shaft's end on a binary mask, from the image. The silhouette's straight part may run on
+// past the shaft: the da Vinci clevis keeps the shaft's radius for its first 5 mm. But the shaft
+// and the clevis differ in finish (a black coating, bare steel). From the straight edges' end
+// back over `search_mm` along the axis, each step of about a pixel is given the median grey of
+// 7 points across the visible half of the cylinder. At each split of that profile the step is
+// the difference of the medians over `window_mm` on either side; the largest step is the
+// shaft's end when it is at least `min_step_grey` and `min_step_ratio` times the profile's
+// noise from one sample to the next (a ramp of light along the metal is not a step).
+struct FinishChangeOptions {
+  bool enabled = true;
+  double search_mm = 20;      // past the clevis, with shaft to compare it with
+  double window_mm = 1.5;     // on either side of a split (at least 3 samples)
+  double min_step_grey = 12;  // grey levels (0-255)
+  double min_step_ratio = 6;
+  double min_collar_mm = 1;  // a split closer to the edges' end is no change of finish
+  void Check() const;        // throws InputError naming the field
+};
+
+// FinishChangeOptions: the axial coordinate (mm, camera frame, along `axis` from axis.point) of
+// the shaft's end, proximal of the straight edges' end `s_edge`, on `gray` (CV_32F, the
+// camera's distorted image); nullopt when the image shows no change of finish there, or the
+// axis points at the camera.
+std::optional<double> FinishChange(const CylinderAxis& axis, const Camera& camera,
+                                   const cv::Mat& gray, double s_edge,
+                                   const FinishChangeOptions& options);
+
+}  // namespace endoscale

@@ -1,0 +1,107 @@
+#include "endoscale/run/frame_step.h"
+
+#include <chrono>
+
+#include "endoscale/core/errors.h"
+#include "endoscale/core/timing.h"
+#include "endoscale/depth/depth_estimator.h"
+#include "endoscale/pose/pose_record.h"
+#include "endoscale/run/frame_inputs.h"
+
+namespace endoscale {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+ScaleRecord ToScaleRecord(const TrackedScale& t, const FrameScale& fs) {
+  ScaleRecord r;
+  r.source = t.source;
+  r.applied = t.fit;
+  r.samples = static_cast<int>(fs.samples.size());
+  r.instruments = fs.fit ? fs.fit->instruments : 0;
+  r.frame_fit = fs.fit;
+  r.innovation_sigmas = t.innovation_sigmas;
+  r.residual = fs.fit ? fs.fit->residual : 0.0;
+  r.outlier_rejected = t.outlier;
+  if (!fs.fit) r.failure = fs.failure;
+  return r;
+}
+
+// The record of a computed frame: its poses, and what the scale made of them.
+FrameRecord ComputedRecord(const std::string& stem, const FrameScale& frame_scale,
+                           const TrackedScale& tracked, const ScaleTrackerState& filter_state,
+                           const std::map<std::string, double>& ms,
+                           const std::string& settings_json) {
+  FrameRecord record = PoseFrameRecord(stem, frame_scale.poses, ms);
+  if (tracked.source == ScaleSource::kNone) {
+    if (frame_scale.poses.status == Status::kOk) record.status = FrameStatus::kNoScale;
+    record.reason = frame_scale.failure;
+  } else if (!frame_scale.fit) {
+    record.reason = frame_scale.failure + " (scale carried from an earlier frame)";
+  }
+  record.scale = ToScaleRecord(tracked, frame_scale);
+  record.filter_state = filter_state;
+  record.settings_json = settings_json;
+  return record;
+}
+
+}  // namespace
+
+FrameStep::FrameStep(const RunOptions& options, const Camera& camera, const std::string& weights,
+                     std::string settings_json)
+    : options_(options), camera_(camera), settings_json_(std::move(settings_json)) {
+  if (options.mask.empty()) segmenter_ = MakeSegmenter(options.segmenter);
+  // A predicted mask's boundary is biased where the tool's shading meets the tissue (a pixel or
+  // so on the darker side): its edges are then refined on the image.
+  refine_edges_ = options.refine_edges_on_image || segmenter_ != nullptr;
+  if (options.relative_depth.empty()) model_ = LoadRelativeDepthModel(weights, options.model);
+}
+
+FrameStep::~FrameStep() = default;
+
+void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std::string& where,
+                        ScaleTracker& tracker, ComputedFrame& out) const {
+  const auto frame_start = Clock::now();
+  std::map<std::string, double> ms;
+  const std::string size_problem =
+      CalibrationSizeProblem(image.size(), camera_, options_.camera_path, where);
+  if (!size_problem.empty()) throw InputError(size_problem);
+  auto t = Clock::now();
+  cv::Mat mask;
+  if (segmenter_) {
+    ms["read"] = MsSince(t);
+    t = Clock::now();
+    mask = PoseMask(segmenter_->Segment(image));
+    ms["segmentation"] = MsSince(t);
+  } else {
+    mask = ReadFrameMask(options_, stem, image.size());
+    ms["read"] = MsSince(t);
+  }
+
+  t = Clock::now();
+  bool is_disparity = true;
+  if (model_) {
+    DepthEstimatorOptions depth = options_.depth;
+    depth.output_kind = RelativeDepthKind::kDisparity;
+    const DepthEstimate e = EstimateRelativeDepth(*model_, image, depth);
+    out.relative = e.values;
+    ms["fusion"] = e.fusion_ms;
+  } else {
+    out.relative = ReadFrameRelative(options_, stem, image.size());
+    is_disparity = options_.relative_kind == RelativeDepthKind::kDisparity;
+  }
+  ms["relative_depth"] = MsSince(t);
+
+  t = Clock::now();
+  FrameScale frame_scale = SolveFrameScale(
+      mask, refine_edges_ ? image : cv::Mat(), out.relative,
+      is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_, options_.frame);
+  ms["pose_and_scale"] = MsSince(t);
+  const TrackedScale tracked = tracker.Update(frame_scale.fit);
+  out.image = image.clone();           // the source reuses its buffer for the next frame
+  ms["total"] = MsSince(frame_start);  // the writer adds its own time
+  out.record = ComputedRecord(stem, frame_scale, tracked, tracker.state(), ms, settings_json_);
+  out.poses = std::move(frame_scale.poses);
+}
+
+}  // namespace endoscale

@@ -1,0 +1,60 @@
+#pragma once
+
+// One frame of a run computed, before anything is written: its mask (segmented, or the given
+// one), its relative map (the network's, or the given one), the instruments' poses and the
+// frame's scale through the filter, and the frame's record.
+
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+
+#include "endoscale/core/camera.h"
+#include "endoscale/depth/relative_depth.h"
+#include "endoscale/pose/instrument_pose.h"
+#include "endoscale/record/frame_record.h"
+#include "endoscale/run/metric_depth.h"
+#include "endoscale/run/run_pipeline.h"
+#include "endoscale/segmentation/segmenter.h"
+
+namespace endoscale {
+
+// A frame as computed, for the writer (run/frame_writer.h).
+struct ComputedFrame {
+  std::string stem;  // the frame's name, with its subfolder in a --recursive run
+  std::string base;  // <output>/<stem>: the outputs' path without their suffixes
+  // `row` is final (a resumed frame, or one that failed): nothing to write.
+  bool done = false;
+  RunFrameRow row;
+  cv::Mat image;     // BGR, the frame's own copy
+  cv::Mat relative;  // the relative map (a disparity for the network's), the frame's size
+  PoseEstimate poses;
+  // The frame's record, complete but for what writing adds: "depth_mm" and the write time.
+  FrameRecord record;
+};
+
+class FrameStep {
+ public:
+  // Loads what the run computes with: the segmenter (when options.mask is empty) and the depth
+  // model `weights` (when options.relative_depth is empty). `settings_json` goes into every
+  // record. Throws InputError for a model or segmenter that cannot be loaded.
+  FrameStep(const RunOptions& options, const Camera& camera, const std::string& weights,
+            std::string settings_json);
+  ~FrameStep();
+
+  // Computes frame `stem` (`image`, BGR; `where` names it in messages) into `out`, feeding its
+  // scale fit to `tracker`. The stage times go to out.record.timings_ms. Throws InputError for
+  // the frame's own bad input (an unreadable image, a size the calibration does not have, a
+  // missing or misfit mask or map): the caller records the frame as failed and goes on.
+  void Compute(const std::string& stem, const cv::Mat& image, const std::string& where,
+               ScaleTracker& tracker, ComputedFrame& out) const;
+
+ private:
+  const RunOptions& options_;
+  const Camera& camera_;
+  std::string settings_json_;
+  std::unique_ptr<Segmenter> segmenter_;
+  std::unique_ptr<RelativeDepthModel> model_;
+  bool refine_edges_ = false;
+};
+
+}  // namespace endoscale
