@@ -35,6 +35,17 @@ if(ENDOSCALE_BUILD_TESTS)
   add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
   set_tests_properties(cli_help_gives_exit_codes PROPERTIES
                        PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")
+  # A mask of another size than the calibration's: named, with the fix.
+  set(pose_size ${PROJECT_BINARY_DIR}/apps/endoscale/pose_size)
+  add_test(NAME cli_pose_mask_of_another_size
+           COMMAND sh -c "rm -rf ${pose_size} && \
+                          $<TARGET_FILE:endoscale> synth --out ${pose_size} --sequences 1 --frames 1 \
+                            --size 192x160 --quiet && \
+                          $<TARGET_FILE:endoscale> pose --mask ${pose_size}/seq_000/000000.mask.png \
+                            --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml; \
+                          echo rc=$?")
+  set_tests_properties(cli_pose_mask_of_another_size PROPERTIES PASS_REGULAR_EXPRESSION
+                       "000000.mask.png: mask: is 192x160, the calibration 1280x1024: give a calibration for this size.*rc=2")
   add_test(NAME cli_pose_bad_radius
            COMMAND endoscale pose --mask missing.png --radius-mm -1
                    --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml)

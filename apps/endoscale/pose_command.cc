@@ -38,38 +38,32 @@ int RunPose(const PoseArgs& args) {
   const Camera camera = LoadCamera(args.camera_path);
   cv::Mat image;
   if (!args.image_path.empty()) image = ReadImageFile(args.image_path, cv::IMREAD_COLOR);
+  // The mask's and the image's sizes and content are checked by EstimateInstrumentPoses; its
+  // messages get the file's name.
   cv::Mat mask;
-  std::string mask_source = args.mask_path;
   if (args.mask_path.empty()) {
     // No mask: segment the image first; the edges of a predicted mask are then refined on the
     // image (its boundary is biased by the shading where tool meets tissue).
     SegmenterOptions segmenter = args.segmenter;
     segmenter.head = ParseSegmentationHead(args.head);
     mask = PoseMask(MakeSegmenter(segmenter)->Segment(image));
-    mask_source = args.image_path + " (segmented: " + segmenter.name + ")";
   } else {
     mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
   }
-  if (mask.cols != camera.width() || mask.rows != camera.height()) {
-    throw InputError(mask_source, "mask is " + std::to_string(mask.cols) + "x" +
-                                      std::to_string(mask.rows) + " but " + args.camera_path +
-                                      " is calibrated for " + std::to_string(camera.width()) + "x" +
-                                      std::to_string(camera.height()));
-  }
-  if (!image.empty() && image.size() != mask.size()) {
-    throw InputError(args.image_path, "image size differs from the mask's");
-  }
-  LabelMask checked = InterpretMask(mask, mask_source);  // names the file on bad content
-  (void)checked;
 
   const auto start = std::chrono::steady_clock::now();
-  const PoseEstimate estimate = EstimateInstrumentPoses(mask, camera, image, options);
+  const std::string frame_file = args.mask_path.empty() ? args.image_path : args.mask_path;
+  PoseEstimate estimate;
+  try {
+    estimate = EstimateInstrumentPoses(mask, camera, image, options);
+  } catch (const OptionError&) {
+    throw;
+  } catch (const InputError& e) {
+    throw InputError(frame_file, e.what());  // "x.png: mask: is 10x10, the calibration ..."
+  }
   const double ms = MsSince(start);
   const std::string text = RecordText(PoseFrameRecord(
-      std::filesystem::path(args.mask_path.empty() ? args.image_path : args.mask_path)
-          .filename()
-          .string(),
-      estimate, {{"pose", ms}}));
+      std::filesystem::path(frame_file).filename().string(), estimate, {{"pose", ms}}));
   if (args.json_path.empty()) {
     std::cout << text;
   } else {

@@ -273,20 +273,18 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
                                      const cv::Mat& image, const InstrumentPoseOptions& options) {
   options.Check();
   const cv::Size expected(camera.width(), camera.height());
-  if (mask.size() != expected) {
-    throw InputError("mask", "size " + std::to_string(mask.cols) + "x" + std::to_string(mask.rows) +
-                                 " differs from the calibration's image size " +
-                                 std::to_string(expected.width) + "x" +
-                                 std::to_string(expected.height));
-  }
+  // The image first: a mask segmented from it has its size.
+  const auto size_problem = [&](const cv::Mat& m, const char* what) {
+    if (m.size() == expected) return;
+    throw InputError(what, "is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                               ", the calibration " + std::to_string(expected.width) + "x" +
+                               std::to_string(expected.height) +
+                               ": give a calibration for this size, or frames of that size");
+  };
+  if (!image.empty()) size_problem(image, "image");
+  size_problem(mask, "mask");
   cv::Mat gray;
   if (!image.empty()) {
-    if (image.size() != expected) {
-      throw InputError("image",
-                       "size " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-                           " differs from the calibration's image size " +
-                           std::to_string(expected.width) + "x" + std::to_string(expected.height));
-    }
     cv::Mat gray8;
     if (image.channels() == 3) {
       cv::cvtColor(image, gray8, cv::COLOR_BGR2GRAY);

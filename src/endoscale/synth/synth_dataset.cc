@@ -112,4 +112,20 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
   return summary;
 }
 
+std::string WriteSmallSynthDataset(const std::string& out_dir, int sequences, int frames, int width,
+                                   int height, int instruments, bool distortion) {
+  std::error_code ignored;
+  std::filesystem::remove_all(out_dir, ignored);
+  SynthDatasetOptions o;
+  o.out_dir = out_dir;
+  o.sequences = sequences;
+  o.frames = frames;
+  o.sequence.width = width;
+  o.sequence.height = height;
+  o.sequence.min_instruments = o.sequence.max_instruments = instruments;
+  if (!distortion) o.sequence.distortion = SynthDistortion::kNone;
+  WriteSynthDataset(o);
+  return out_dir;
+}
+
 }  // namespace endoscale

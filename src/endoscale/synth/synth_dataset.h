@@ -41,6 +41,13 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
 // The seed of sequence `index` of a dataset seeded `seed`.
 uint64_t SequenceSeed(uint64_t seed, int index);
 
+// A small dataset for tests and examples (synthetic data as library code): `sequences` of
+// `frames` frames of `size` (pixels), `instruments` tools in each (1..3), without lens
+// distortion unless `distortion`, seed 1, written into `out_dir` (emptied first: it must be a
+// scratch folder). Returns out_dir. Throws as WriteSynthDataset.
+std::string WriteSmallSynthDataset(const std::string& out_dir, int sequences, int frames, int width,
+                                   int height, int instruments, bool distortion = false);
+
 // The per-frame record of the layout above, as JSON text.
 std::string FrameTruthJson(const SynthFrameState& state);
 

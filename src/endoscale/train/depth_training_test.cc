@@ -162,20 +162,11 @@ TEST(Monodepth2Model, LoadingTheWrongFileNamesTheParameter) {
 // A tiny rendered dataset (5 sequences of 5 frames: 3 train, 1 val, 1 test), made once per
 // test process under a name of its own (CTest may run this file's tests at the same time).
 const std::string& TinyDataset() {
-  static const std::string dir = [] {
-    const fs::path d = TempDir(
-        "data_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    SynthDatasetOptions o;
-    o.out_dir = d.string();
-    o.sequences = 5;
-    o.frames = 5;
-    o.sequence.width = 96;
-    o.sequence.height = 64;
-    o.sequence.distortion = SynthDistortion::kNone;
-    o.sequence.max_instruments = 1;
-    WriteSynthDataset(o);
-    return d.string();
-  }();
+  static const std::string dir = WriteSmallSynthDataset(
+      TempDir("data_" +
+              std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()))
+          .string(),
+      /*sequences=*/5, /*frames=*/5, 96, 64, /*instruments=*/1);
   return dir;
 }
 

@@ -18,22 +18,13 @@ namespace fs = std::filesystem;
 // A tiny rendered dataset, made once per test process: CTest runs the tests of this file as
 // separate processes, perhaps at the same time, so each gets its own folder.
 const std::string& TinyDataset() {
-  static const std::string dir = [] {
-    const fs::path d =
-        fs::temp_directory_path() /
-        ("endoscale_seg_training_test_data_" +
-         std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(d);
-    SynthDatasetOptions o;
-    o.out_dir = d.string();
-    o.sequences = 2;  // fewer than 3: no val split, validation on the training frames
-    o.frames = 3;
-    o.sequence.width = 96;
-    o.sequence.height = 80;
-    o.sequence.min_instruments = o.sequence.max_instruments = 2;
-    WriteSynthDataset(o);
-    return d.string();
-  }();
+  // Fewer than 3 sequences: no val split, validation on the training frames.
+  static const std::string dir = WriteSmallSynthDataset(
+      (fs::temp_directory_path() /
+       ("endoscale_seg_training_test_data_" +
+        std::string(::testing::UnitTest::GetInstance()->current_test_info()->name())))
+          .string(),
+      /*sequences=*/2, /*frames=*/3, 96, 80, /*instruments=*/2, /*distortion=*/true);
   return dir;
 }
 
