@@ -178,6 +178,24 @@ assert t['frames']==4 and t['frames_with_metric_depth']==4 and t['frames_with_pl
 assert len(rows)==4 and all(25<float(r['median_depth_mm'])<150 for r in rows), rows; \
 open('${rvs}/out/contact_sheet.html').read(); print('real-video-stats ok', t['median_depth_cv'])\"")
   set_tests_properties(cli_real_video_stats PROPERTIES PASS_REGULAR_EXPRESSION "real-video-stats ok")
+  # `run --preset paper`: the paper's two sizes, fused, as the record's settings say; an explicit
+  # --fuse-size wins over the preset's.
+  set(preset ${PROJECT_BINARY_DIR}/apps/endoscale/preset)
+  add_test(NAME cli_run_preset_paper
+           COMMAND sh -c "rm -rf ${preset} && \
+                          $<TARGET_FILE:endoscale> synth --out ${preset}/data --sequences 1 --frames 2 \
+                            --size 192x160 --seed 4 --quiet && \
+                          $<TARGET_FILE:endoscale> run --input ${preset}/data/seq_000 --quiet \
+                            --camera ${preset}/data/seq_000/camera.yaml --output ${preset}/paper --preset paper && \
+                          $<TARGET_FILE:endoscale> run --input ${preset}/data/seq_000 --quiet \
+                            --camera ${preset}/data/seq_000/camera.yaml --output ${preset}/own --preset paper \
+                            --fuse-size 640x512 && \
+                          ${ENDOSCALE_PYTHON3} -c \"import json; \
+p=json.load(open('${preset}/paper/summary.json'))['settings']['depth_model']; \
+o=json.load(open('${preset}/own/summary.json'))['settings']['depth_model']; \
+assert (p['size'], p['fuse_size'], o['fuse_size']) == ('320x256', '480x384', '640x512'), (p, o); \
+print('preset paper', p['size'], p['fuse_size'])\"")
+  set_tests_properties(cli_run_preset_paper PROPERTIES PASS_REGULAR_EXPRESSION "preset paper 320x256 480x384")
   add_test(NAME cli_demo_small
            COMMAND endoscale demo --output ${PROJECT_BINARY_DIR}/apps/endoscale/demo_small
                    --frames 4 --scenes 2)

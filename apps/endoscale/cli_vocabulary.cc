@@ -12,6 +12,15 @@ cv::Size ParseSize(const std::string& text, const std::string& option) {
   return {std::stoi(m[1]), std::stoi(m[2])};
 }
 
+void ApplyPreset(const std::string& preset, std::string& size, std::string& fuse_size) {
+  if (preset == "fast") return;  // the network's defaults: its training size, one pass
+  if (preset != "paper") {
+    throw InputError("--preset", "'" + preset + "' is not fast or paper");
+  }
+  if (size.empty()) size = "320x256";
+  if (fuse_size.empty()) fuse_size = "480x384";
+}
+
 const std::vector<FieldFlag>& FieldFlags() {
   static const std::vector<FieldFlag> table = {
       // run (and eval --dataset, which runs it)

@@ -15,6 +15,18 @@ namespace endoscale::app {
 // Parses "WxH" ("480x384"). Throws InputError naming `option` otherwise.
 cv::Size ParseSize(const std::string& text, const std::string& option);
 
+// `--preset`: named network sizes, for `run` and `eval --dataset`. An explicit --size or
+// --fuse-size (non-empty `size` / `fuse_size`) wins over the preset's.
+//   fast   one pass at the model's training size (the shipped model: 320x256), no fusion:
+//          `run`'s default, the best accuracy per millisecond on results/ (Table 3);
+//   paper  the paper's pipeline: 320x256 + 480x384, fused by the guided filter.
+// Throws InputError naming --preset for any other name.
+void ApplyPreset(const std::string& preset, std::string& size, std::string& fuse_size);
+inline constexpr const char* kPresetHelp =
+    "fast: one pass at the model's training size, no fusion (the default); paper: 320x256 + "
+    "480x384 fused (the paper's pipeline; it biases the shipped model's tool pixels: "
+    "docs/results.md). --size / --fuse-size win over it";
+
 // One options field and the flag that sets it, in the commands listed.
 struct FieldFlag {
   std::string field;                  // OptionError::field(): "RunOptions.every"

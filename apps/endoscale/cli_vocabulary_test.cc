@@ -77,6 +77,21 @@ TEST(CliVocabulary, LibraryFieldsReadAsTheCommandsFlags) {
   EXPECT_EQ(CommandLineMessage("pose", unmapped), "--radius-mm: must be positive");
 }
 
+TEST(CliVocabulary, PresetsSetSizesTheUserDidNotGive) {
+  std::string size, fuse;
+  ApplyPreset("fast", size, fuse);
+  EXPECT_EQ(size, "");  // the network's defaults: its training size, one pass
+  EXPECT_EQ(fuse, "");
+  ApplyPreset("paper", size, fuse);
+  EXPECT_EQ(size, "320x256");
+  EXPECT_EQ(fuse, "480x384");
+  std::string own_size = "640x512", own_fuse;
+  ApplyPreset("paper", own_size, own_fuse);
+  EXPECT_EQ(own_size, "640x512");  // an explicit --size wins
+  EXPECT_EQ(own_fuse, "480x384");
+  EXPECT_THROW(ApplyPreset("fastest", size, fuse), InputError);
+}
+
 TEST(CliVocabulary, SizesParse) {
   EXPECT_EQ(ParseSize("480x384", "--size"), cv::Size(480, 384));
   EXPECT_THROW(ParseSize("480by384", "--size"), InputError);

@@ -23,7 +23,7 @@ struct EvalArgs {
   DatasetBenchmarkOptions dataset;
   bool tables = false;
   RunOptions run;
-  std::string size, fuse_size, scale_model = "scale", precision = "auto";
+  std::string size, fuse_size, scale_model = "scale", precision = "auto", preset = "fast";
   bool overwrite = false;
 };
 
@@ -60,6 +60,7 @@ void PrintEvaluation(const DepthEvaluation& e) {
 int RunDatasetEval(EvalArgs& a) {
   a.dataset.max_depth_mm = a.max_depth_mm;
   a.dataset.overwrite = a.overwrite;
+  ApplyPreset(a.preset, a.size, a.fuse_size);
   if (!a.size.empty()) a.run.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) a.run.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   a.run.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
@@ -175,6 +176,9 @@ Command EvalCommand() {
                        "with --dataset: scale (D = eta f(z)) or affine (D = eta f(z) + gamma); "
                        "--tables adds a row for the other")
             ->check(CLI::IsMember({"scale", "affine"}))
+            ->capture_default_str();
+        sub.add_option("--preset", a->preset, std::string(kPresetHelp) + " (without --tables)")
+            ->check(CLI::IsMember({"fast", "paper"}))
             ->capture_default_str();
         sub.add_option("--size", a->size, "network size WxH (without --tables)");
         sub.add_option("--fuse-size", a->fuse_size, "fusion size WxH (without --tables)");

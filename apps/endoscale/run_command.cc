@@ -14,7 +14,7 @@ struct RunArgs {
   RunOptions options;
   std::string relative_kind = "disparity";
   std::string size, fuse_size, normalize = "monodepth2", precision = "auto", head = "parts";
-  std::string scale_model = "scale";
+  std::string scale_model = "scale", preset = "fast";
   bool verbose = false, quiet = false, no_field_stop = false;
 };
 
@@ -23,6 +23,7 @@ int RunRun(RunArgs& a) {
   o.segmenter.head = ParseSegmentationHead(a.head);
   o.relative_kind = ParseRelativeDepthKind(a.relative_kind, "--relative-kind");
   o.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
+  ApplyPreset(a.preset, a.size, a.fuse_size);
   if (!a.size.empty()) o.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) o.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   o.model.normalization = ParseInputNormalization(a.normalize, "--normalize");
@@ -89,6 +90,9 @@ Command RunCommand() {
                        "the network's head: binary, parts (shaft, wrist, claspers), instruments "
                        "(7 types: taken as tool / not tool)")
             ->check(CLI::IsMember({"binary", "parts", "instruments"}))
+            ->capture_default_str();
+        sub.add_option("--preset", a->preset, kPresetHelp)
+            ->check(CLI::IsMember({"fast", "paper"}))
             ->capture_default_str();
         sub.add_option("--size", a->size, "network input WxH, multiples of 32 (default 320x256)");
         sub.add_option("--fuse-size", a->fuse_size,
