@@ -319,6 +319,17 @@ TEST(RunPipeline, ResumeWithChangedSettingsIsRefusedNamingTheDifference) {
     EXPECT_NE(std::string(e.what()).find("radius_mm: 4.5 then, 4.0 now"), std::string::npos)
         << e.what();
   }
+  // A record of an older schema (a key this version's reader requires is gone) still tells its
+  // settings: the resume is refused all the same.
+  {
+    nlohmann::json old = Record(seq.dir / "out" / "0000.json");
+    old.erase("timings_ms");
+    std::ofstream(seq.dir / "out" / "0000.json") << old.dump(2);
+    nlohmann::json old1 = Record(seq.dir / "out" / "0001.json");
+    old1.erase("timings_ms");
+    std::ofstream(seq.dir / "out" / "0001.json") << old1.dump(2);
+    EXPECT_THROW(RunPipeline(changed, log), InputError);
+  }
   changed.overwrite = true;
   const RunSummary redone = RunPipeline(changed, log);
   for (const auto& r : redone.rows) EXPECT_FALSE(r.resumed) << r.frame;

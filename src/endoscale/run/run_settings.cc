@@ -1,13 +1,13 @@
 #include "endoscale/run/run_settings.h"
 
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/version.h"
 #include "endoscale/io/files.h"
-#include "endoscale/record/frame_record.h"
 
 namespace endoscale {
 namespace {
@@ -83,16 +83,18 @@ void CheckResumable(const RunOptions& o, const nlohmann::json& settings) {
   for (const auto& e : fs::recursive_directory_iterator(o.output_dir)) {
     const std::string name = e.path().filename().string();
     if (!EndsWith(name, ".json") || name == "summary.json") continue;
-    FrameRecord record;
+    // Only the settings are compared, read as JSON: a record an older version wrote (whose
+    // schema FrameRecordFromJson may refuse) still tells what it was made with.
+    nlohmann::json record;
     try {
-      record = ReadFrameRecord(e.path().string());
-    } catch (const InputError&) {
+      std::ifstream in(e.path());
+      record = nlohmann::json::parse(in);
+    } catch (const std::exception&) {
       continue;  // unreadable: that frame is done again
     }
-    const std::string difference =
-        record.settings_json.empty()
-            ? "settings: not recorded (an older version's run)"
-            : FirstDifference(nlohmann::json::parse(record.settings_json), settings);
+    const std::string difference = record.is_object() && record.contains("settings")
+                                       ? FirstDifference(record["settings"], settings)
+                                       : "settings: not recorded (an older version's run)";
     if (!difference.empty()) {
       throw InputError(o.output_dir,
                        "--resume: its frames were made with other settings (" + difference +
