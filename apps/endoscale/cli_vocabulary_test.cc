@@ -5,11 +5,14 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <map>
+#include <vector>
 
 #include "commands.h"
 #include "endoscale/pose/instrument_pose.h"
 #include "endoscale/run/run_pipeline.h"
 #include "endoscale/segmentation/segmenter.h"
+#include "endoscale/train/depth_training.h"
+#include "endoscale/train/seg_training.h"
 
 namespace endoscale::app {
 namespace {
@@ -75,6 +78,59 @@ TEST(CliVocabulary, LibraryFieldsReadAsTheCommandsFlags) {
   EXPECT_EQ(CommandLineMessage("eval", unmapped),
             "InstrumentPoseOptions.radius_mm: must be positive");
   EXPECT_EQ(CommandLineMessage("pose", unmapped), "--radius-mm: must be positive");
+}
+
+// The trainings' Check()s build their field names ("SegTrainingOptions." + field), which
+// tests/option_flags.py cannot see: each refusal they make reads as a flag of `train`.
+template <typename Options>
+void ExpectEveryRefusalNamesAFlag(const std::vector<std::function<void(Options&)>>& breaks) {
+  for (size_t i = 0; i < breaks.size(); ++i) {
+    Options o;
+    o.data_dir = "data";
+    o.out_dir = "out";
+    breaks[i](o);
+    try {
+      o.Check();
+      ADD_FAILURE() << "break " << i << " accepted";
+    } catch (const OptionError& e) {
+      EXPECT_EQ(CommandLineMessage("train", e).rfind("--", 0), 0u) << e.what();
+    }
+  }
+}
+
+TEST(CliVocabulary, TrainingRefusalsNameTheirFlags) {
+  using train::DepthTrainingOptions;
+  using train::SegTrainingOptions;
+  ExpectEveryRefusalNamesAFlag<DepthTrainingOptions>({
+      [](auto& o) { o.data_dir.clear(); },
+      [](auto& o) { o.out_dir.clear(); },
+      [](auto& o) { o.epochs = 0; },
+      [](auto& o) { o.batch = 0; },
+      [](auto& o) {
+        o.size = {100, 64};
+      },
+      [](auto& o) { o.learning_rate = 0; },
+      [](auto& o) { o.lr_step_epochs = -1; },
+      [](auto& o) { o.threads = -1; },
+      [](auto& o) { o.smoothness_weight = -1; },
+      [](auto& o) { o.supervised_weight = -1; },
+      [](auto& o) { o.min_depth = 0; },
+      [](auto& o) { o.max_gt_mm = 0; },
+      [](auto& o) { o.max_samples = -1; },
+  });
+  ExpectEveryRefusalNamesAFlag<SegTrainingOptions>({
+      [](auto& o) { o.data_dir.clear(); },
+      [](auto& o) { o.out_dir.clear(); },
+      [](auto& o) { o.epochs = 0; },
+      [](auto& o) { o.batch = 0; },
+      [](auto& o) {
+        o.size = {100, 80};
+      },
+      [](auto& o) { o.learning_rate = 0; },
+      [](auto& o) { o.lr_step_epochs = -1; },
+      [](auto& o) { o.threads = -1; },
+      [](auto& o) { o.max_frames = -1; },
+  });
 }
 
 TEST(CliVocabulary, PresetsSetSizesTheUserDidNotGive) {
