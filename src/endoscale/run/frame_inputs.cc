@@ -13,14 +13,12 @@ namespace endoscale {
 
 namespace fs = std::filesystem;
 
-namespace {
-
 std::string SizeText(int width, int height) {
   return std::to_string(width) + "x" + std::to_string(height);
 }
 
-// A per-frame file: `spec` itself when it is a file, else <spec>/<stem><suffix> for the first
-// suffix that exists.
+namespace {
+
 // Where a frame's mask and relative map are looked for in a folder, in this order.
 const std::vector<std::string> kMaskSuffixes = {".mask.png", ".png"};
 const std::vector<std::string> kRelativeSuffixes = {".tiff", ".tif", ".npy", ".png"};
@@ -49,8 +47,6 @@ std::string FindByStem(const std::string& spec, const std::string& stem,
 
 }  // namespace
 
-// Why a frame of `image_size` cannot be used with `camera` (calibrated in `camera_path`), with
-// the fix; empty when the sizes agree.
 std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& camera,
                                    const std::string& camera_path, const std::string& where) {
   if (image_size.width == camera.width() && image_size.height == camera.height()) return {};
@@ -60,7 +56,6 @@ std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& cam
          SizeText(camera.width(), camera.height());
 }
 
-// The given mask of frame `stem`, checked against the frames' size.
 cv::Mat ReadFrameMask(const RunOptions& o, const std::string& stem, const cv::Size& frame_size) {
   const std::string path = FindByStem(o.mask, stem, kMaskSuffixes, "mask");
   cv::Mat mask = ReadImageFile(path, cv::IMREAD_UNCHANGED);
@@ -72,7 +67,6 @@ cv::Mat ReadFrameMask(const RunOptions& o, const std::string& stem, const cv::Si
   return mask;
 }
 
-// The given relative map of frame `stem`, checked against the frames' size.
 cv::Mat ReadFrameRelative(const RunOptions& o, const std::string& stem,
                           const cv::Size& frame_size) {
   const std::string path = FindByStem(o.relative_depth, stem, kRelativeSuffixes, "relative depth");
@@ -85,9 +79,6 @@ cv::Mat ReadFrameRelative(const RunOptions& o, const std::string& stem,
   return relative;
 }
 
-// Before any work: the first frame against the calibration, and its mask and relative map (when
-// they exist) against the frame. Throws InputError naming the file, what is wrong and the fix.
-// Returns the field stop found on it (every pixel inside when the frame cannot be read).
 FieldStop CheckFirstFrame(FrameSource& source, const RunOptions& o, const Camera& camera) {
   std::string stem, error, where;
   cv::Mat image;

@@ -13,6 +13,9 @@
 
 namespace endoscale {
 
+// "WxH": how messages and the run's settings write a size.
+std::string SizeText(int width, int height);
+
 // Why a frame of `image_size` cannot be used with `camera` (calibrated in `camera_path`), with
 // the fix; empty when the sizes agree. `where` names the frame.
 std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& camera,

@@ -42,9 +42,10 @@ class FrameStep {
   ~FrameStep();
 
   // Computes frame `stem` (`image`, BGR; `where` names it in messages) into `out`, feeding its
-  // scale fit to `tracker`. The stage times go to out.record.timings_ms. Throws InputError for
-  // the frame's own bad input (an unreadable image, a size the calibration does not have, a
-  // missing or misfit mask or map): the caller records the frame as failed and goes on.
+  // scale fit to `tracker`. The stage times go to out.record.timings_ms. `image` must not be
+  // empty (an unreadable frame is the caller's to report). Throws InputError for the frame's own
+  // bad input (a size the calibration does not have, a missing or misfit mask or map): the
+  // caller records the frame as failed and goes on.
   void Compute(const std::string& stem, const cv::Mat& image, const std::string& where,
                ScaleTracker& tracker, ComputedFrame& out) const;
 

@@ -8,17 +8,10 @@
 #include "endoscale/core/models.h"
 #include "endoscale/core/version.h"
 #include "endoscale/io/files.h"
+#include "endoscale/run/frame_inputs.h"
 
 namespace endoscale {
-namespace {
-
 namespace fs = std::filesystem;
-
-std::string SizeText(int width, int height) {
-  return std::to_string(width) + "x" + std::to_string(height);
-}
-
-}  // namespace
 
 nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) {
   const auto digest_or_empty = [](const std::string& path) {
