@@ -14,6 +14,7 @@ packages=(
   libtorch-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch python3-torchvision
+  python3-dev pybind11-dev python3-pytest python3-opencv
   libembree-dev
   chromium libjs-three
   clang-format

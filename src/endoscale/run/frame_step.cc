@@ -45,22 +45,33 @@ FrameRecord ComputedRecord(const std::string& stem, const FrameScale& frame_scal
   return record;
 }
 
+// A given mask or map: of `type` and the frame's size.
+void CheckGivenMap(const cv::Mat& map, int type, const char* name, const cv::Size& frame_size,
+                   const std::string& where) {
+  if (map.type() != type) {
+    throw InputError(where, std::string(name) + ": has OpenCV type " +
+                                cv::typeToString(map.type()) + ", not " + cv::typeToString(type));
+  }
+  if (map.size() != frame_size) {
+    throw InputError(where, std::string(name) + ": is " + SizeText(map.cols, map.rows) +
+                                ", the frame " + SizeText(frame_size.width, frame_size.height));
+  }
+}
+
 }  // namespace
 
 FrameStep::FrameStep(const RunOptions& options, const Camera& camera, const std::string& weights,
                      std::string settings_json)
     : options_(options), camera_(camera), settings_json_(std::move(settings_json)) {
   if (options.mask.empty()) segmenter_ = MakeSegmenter(options.segmenter);
-  // A predicted mask's boundary is biased where the tool's shading meets the tissue (a pixel or
-  // so on the darker side): its edges are then refined on the image.
-  refine_edges_ = options.refine_edges_on_image || segmenter_ != nullptr;
   if (options.relative_depth.empty()) model_ = LoadRelativeDepthModel(weights, options.model);
 }
 
 FrameStep::~FrameStep() = default;
 
 void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std::string& where,
-                        ScaleTracker& tracker, ComputedFrame& out) const {
+                        ScaleTracker& tracker, ComputedFrame& out,
+                        const FrameGivenInputs& given) const {
   const auto frame_start = Clock::now();
   std::map<std::string, double> ms;
   const std::string size_problem =
@@ -68,19 +79,32 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
   if (!size_problem.empty()) throw InputError(size_problem);
   auto t = Clock::now();
   cv::Mat mask;
-  if (segmenter_) {
+  bool segmented = false;
+  if (!given.mask.empty()) {
+    CheckGivenMap(given.mask, CV_8UC1, "mask", image.size(), where);
+    mask = given.mask;
+    ms["read"] = MsSince(t);
+  } else if (segmenter_) {
     ms["read"] = MsSince(t);
     t = Clock::now();
     mask = PoseMask(segmenter_->Segment(image));
     ms["segmentation"] = MsSince(t);
+    segmented = true;
   } else {
     mask = ReadFrameMask(options_, stem, image.size());
     ms["read"] = MsSince(t);
   }
+  // A predicted mask's boundary is biased where the tool's shading meets the tissue (a pixel or
+  // so on the darker side): its edges are then refined on the image.
+  const bool refine_edges = options_.refine_edges_on_image || segmented;
 
   t = Clock::now();
   bool is_disparity = true;
-  if (model_) {
+  if (!given.relative.empty()) {
+    CheckGivenMap(given.relative, CV_32FC1, "relative", image.size(), where);
+    out.relative = given.relative;
+    is_disparity = given.relative_kind == RelativeDepthKind::kDisparity;
+  } else if (model_) {
     DepthEstimatorOptions depth = options_.depth;
     depth.output_kind = RelativeDepthKind::kDisparity;
     const DepthEstimate e = EstimateRelativeDepth(*model_, image, depth);
@@ -94,7 +118,7 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
 
   t = Clock::now();
   FrameScale frame_scale = SolveFrameScale(
-      mask, refine_edges_ ? image : cv::Mat(), out.relative,
+      mask, refine_edges ? image : cv::Mat(), out.relative,
       is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_, options_.frame);
   ms["pose_and_scale"] = MsSince(t);
   const TrackedScale tracked = tracker.Update(frame_scale.fit);

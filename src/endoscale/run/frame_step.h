@@ -32,6 +32,15 @@ struct ComputedFrame {
   FrameRecord record;
 };
 
+// A frame's mask and relative map handed in by the caller (FramePipeline, the Python module)
+// instead of read from RunOptions' files or computed: an empty one is computed (segmented,
+// predicted) or read as usual.
+struct FrameGivenInputs {
+  cv::Mat mask;      // CV_8U, the frame's size: labels or binary (docs/FORMATS.md)
+  cv::Mat relative;  // CV_32F, the frame's size
+  RelativeDepthKind relative_kind = RelativeDepthKind::kDisparity;  // what `relative` holds
+};
+
 class FrameStep {
  public:
   // Loads what the run computes with: the segmenter (when options.mask is empty) and the depth
@@ -45,9 +54,14 @@ class FrameStep {
   // scale fit to `tracker`. The stage times go to out.record.timings_ms. `image` must not be
   // empty (an unreadable frame is the caller's to report). Throws InputError for the frame's own
   // bad input (a size the calibration does not have, a missing or misfit mask or map): the
-  // caller records the frame as failed and goes on.
+  // caller records the frame as failed and goes on. A mask in `given` is used as a --mask
+  // file's would be (its edges refined on the image only with options.refine_edges_on_image).
   void Compute(const std::string& stem, const cv::Mat& image, const std::string& where,
-               ScaleTracker& tracker, ComputedFrame& out) const;
+               ScaleTracker& tracker, ComputedFrame& out, const FrameGivenInputs& given = {}) const;
+
+  // Whether frames without a given mask / map can be computed (a segmenter, a model loaded).
+  bool has_segmenter() const { return segmenter_ != nullptr; }
+  bool has_model() const { return model_ != nullptr; }
 
  private:
   const RunOptions& options_;
@@ -55,7 +69,6 @@ class FrameStep {
   std::string settings_json_;
   std::unique_ptr<Segmenter> segmenter_;
   std::unique_ptr<RelativeDepthModel> model_;
-  bool refine_edges_ = false;
 };
 
 }  // namespace endoscale

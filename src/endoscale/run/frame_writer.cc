@@ -31,6 +31,15 @@ DepthStatsRecord DepthStats(const cv::Mat& depth_mm) {
   return d;
 }
 
+cv::Mat FrameMetricDepth(const ComputedFrame& frame, double max_depth_mm,
+                         const cv::Mat& outside_field_stop) {
+  const ScaleRecord& scale = *frame.record.scale;
+  if (scale.source == ScaleSource::kNone) return {};
+  cv::Mat depth = ApplyScale(frame.relative, scale.applied, max_depth_mm);
+  if (!outside_field_stop.empty()) depth.setTo(0, outside_field_stop);  // nothing is seen there
+  return depth;
+}
+
 FrameWriter::FrameWriter(const RunOptions& options, const Camera& camera,
                          cv::Mat outside_field_stop)
     : options_(options), camera_(camera), outside_field_stop_(std::move(outside_field_stop)) {}
@@ -42,8 +51,7 @@ const FrameRecord& FrameWriter::Write(ComputedFrame& f) {
   const ScaleRecord& scale = *record.scale;
   std::string caption;
   if (scale.source != ScaleSource::kNone) {
-    cv::Mat depth = ApplyScale(f.relative, scale.applied, options_.max_depth_mm);
-    depth.setTo(0, outside_field_stop_);  // nothing is seen there
+    const cv::Mat depth = FrameMetricDepth(f, options_.max_depth_mm, outside_field_stop_);
     record.depth_mm = DepthStats(depth);
     WriteImageAtomic(base + ".depth.tiff", depth);
     const std::vector<uchar> png = DepthPngWithLegend(depth);

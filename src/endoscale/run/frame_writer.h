@@ -17,6 +17,12 @@ namespace endoscale {
 // (is the scene at a plausible distance, does it stay there over a static camera's frames).
 DepthStatsRecord DepthStats(const cv::Mat& depth_mm);
 
+// The frame's metric map, what Write writes as <stem>.depth.tiff: CV_32F mm, 0 where unknown
+// (ApplyScale's) and where `outside_field_stop` (CV_8U of the frame's size, or empty) is
+// non-zero. Empty when the frame has no scale (its record's scale source is none).
+cv::Mat FrameMetricDepth(const ComputedFrame& frame, double max_depth_mm,
+                         const cv::Mat& outside_field_stop);
+
 class FrameWriter {
  public:
   // `outside_field_stop`: CV_8U, non-zero where the lens shows nothing (no depth is written

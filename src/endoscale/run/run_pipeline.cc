@@ -33,6 +33,15 @@ void RunOptions::Check() const {
   if (camera_path.empty())
     throw OptionError("RunOptions.camera_path", "is required (the calibration file)");
   if (output_dir.empty()) throw OptionError("RunOptions.output_dir", "is required");
+  if (start < 0) throw OptionError("RunOptions.start", "must be >= 0");
+  if (end >= 0 && end <= start)
+    throw OptionError("RunOptions.end", "must be greater than the start frame");
+  if (every < 1) throw OptionError("RunOptions.every", "must be >= 1");
+  if (ply_stride < 1) throw OptionError("RunOptions.ply_stride", "must be >= 1");
+  CheckProcessing();
+}
+
+void RunOptions::CheckProcessing() const {
   if (mask.empty()) segmenter.Check();
   field_stop.Check();
   if (relative_depth.empty() && weights.empty() && ShippedDepthWeights().empty()) {
@@ -41,11 +50,6 @@ void RunOptions::Check() const {
                       "set ENDOSCALE_MODELS_DIR, give the network's weights, or relative depth "
                       "maps from another network");
   }
-  if (start < 0) throw OptionError("RunOptions.start", "must be >= 0");
-  if (end >= 0 && end <= start)
-    throw OptionError("RunOptions.end", "must be greater than the start frame");
-  if (every < 1) throw OptionError("RunOptions.every", "must be >= 1");
-  if (ply_stride < 1) throw OptionError("RunOptions.ply_stride", "must be >= 1");
   if (!(max_depth_mm > 0)) throw OptionError("RunOptions.max_depth_mm", "must be > 0");
   if (relative_depth.empty()) depth.Check();  // the network's sizes, before any output
   frame.Check();

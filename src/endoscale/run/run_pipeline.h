@@ -57,6 +57,9 @@ struct RunOptions {
   // Throws InputError naming the option: missing input / calibration / output, no
   // relative-depth source, a bad frame range, bad segmenter options.
   void Check() const;
+  // What Check() checks but the files and the frame selection: the options of the per-frame
+  // work alone (run/frame_pipeline.h's).
+  void CheckProcessing() const;
 };
 
 struct RunFrameRow {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/metrics/depth_metrics.h"
+#include "endoscale/run/frame_pipeline.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {
@@ -147,6 +149,74 @@ TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
   EXPECT_NE(header.find("scale_model,eta,gamma,scale_log_std,samples,scale_instruments"),
             std::string::npos)
       << header;
+}
+
+// The record without what differs between a run over files and frames handed in: the
+// timings, and the settings (which name the run's files).
+nlohmann::json Comparable(nlohmann::json record) {
+  record.erase("timings_ms");
+  record.erase("settings");
+  return record;
+}
+
+// The same frames handed to a FramePipeline one by one give run's maps, bit for bit, and its
+// records; a refused frame leaves the scale filter as it was, and Reset starts afresh.
+TEST(FramePipeline, GivesRunsDepthAndRecordsFrameByFrame) {
+  const Sequence seq = MakeSequence("frame_pipeline", 4);
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(Options(seq, "run"), log);
+  ASSERT_EQ(s.rows.size(), 4u);
+  ASSERT_EQ(s.rows[2].scale_source, ScaleSource::kCarried);
+
+  RunOptions o = Options(seq, "unused");
+  FramePipeline pipeline(o, LoadCamera(o.camera_path));
+  const auto process = [&](int i) {
+    char stem[16];
+    std::snprintf(stem, sizeof(stem), "%04d", i);
+    const std::string frame = (seq.dir / "frames" / (std::string(stem) + ".png")).string();
+    FrameGivenInputs given;
+    given.mask = cv::imread((seq.dir / "masks" / (std::string(stem) + ".png")).string(),
+                            cv::IMREAD_UNCHANGED);
+    given.relative = cv::imread((seq.dir / "relative" / (std::string(stem) + ".tiff")).string(),
+                                cv::IMREAD_UNCHANGED);
+    return pipeline.Process(cv::imread(frame), given, stem);
+  };
+  for (int i = 0; i < 4; ++i) {
+    SCOPED_TRACE(i);
+    const FramePipelineResult r = process(i);
+    const fs::path base = seq.dir / "run" / s.rows[i].frame;
+    const cv::Mat run_depth = cv::imread(base.string() + ".depth.tiff", cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(r.depth_mm.size(), run_depth.size());
+    ASSERT_EQ(r.depth_mm.type(), CV_32F);
+    EXPECT_EQ(std::memcmp(r.depth_mm.data, run_depth.data, run_depth.total() * sizeof(float)), 0);
+    EXPECT_EQ(Comparable(ToJson(r.record)), Comparable(Record(base.string() + ".json")));
+    EXPECT_GT(r.record.timings_ms.at("total"), 0);
+    if (i == 1) {
+      // A frame of another size is refused, before the filter sees it.
+      cv::Mat small(10, 10, CV_8UC3, cv::Scalar(0));
+      EXPECT_THROW(pipeline.Process(small), InputError);
+      FrameGivenInputs bad;
+      bad.mask = cv::Mat(10, 10, CV_8U, cv::Scalar(0));
+      try {
+        pipeline.Process(cv::imread((seq.dir / "frames" / "0001.png").string()), bad, "x");
+        ADD_FAILURE() << "a mask of another size was taken";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("x: mask: is 10x10"), std::string::npos) << e.what();
+      }
+    }
+  }
+  EXPECT_EQ(pipeline.frames_processed(), 4);
+  pipeline.Reset();
+  const FramePipelineResult again = process(0);
+  EXPECT_EQ(Comparable(ToJson(again.record)),
+            Comparable(Record(seq.dir / "run" / (s.rows[0].frame + ".json"))));
+  // Without a mask the segmenter runs (the colour one here), and frames are named as a video's.
+  pipeline.Reset();
+  const FramePipelineResult segmented =
+      pipeline.Process(cv::imread((seq.dir / "frames" / "0000.png").string()),
+                       FrameGivenInputs{cv::Mat(), again.relative});
+  EXPECT_EQ(segmented.record.frame, "frame_000000");
+  EXPECT_EQ(segmented.record.status, FrameStatus::kOk) << segmented.record.reason;
 }
 
 // An affine-invariant map (37 / z + 0.05) bends under the scale model; declared affine, it is

@@ -19,7 +19,7 @@ nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) 
   };
   nlohmann::json j;
   j["version"] = EndoscaleVersion();
-  j["camera"] = {{"path", o.camera_path}, {"digest", FileDigest(o.camera_path)}};
+  j["camera"] = {{"path", o.camera_path}, {"digest", digest_or_empty(o.camera_path)}};
   j["input"] = o.input;
   // --start / --end may change on --resume (a run goes on further); --every changes what the
   // scale filter sees.

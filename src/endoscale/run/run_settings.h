@@ -12,7 +12,8 @@ namespace endoscale {
 
 // The settings of a run with `options` and the depth model `weights` (empty for given maps):
 // the version, the calibration's and models' digests, and every option that shapes a result
-// (docs/DESIGN.md, "Every record's settings").
+// (docs/DESIGN.md, "Every record's settings"). An empty options.camera_path (a camera made in
+// memory) is recorded with an empty digest.
 nlohmann::json RunSettingsJson(const RunOptions& options, const std::string& weights);
 
 // The first setting in which `before` and `now` differ ("scale.model: \"affine\" then,
