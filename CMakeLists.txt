@@ -11,6 +11,7 @@ endif()
 
 option(ENDOSCALE_BUILD_TESTS "Build the unit tests" ON)
 option(ENDOSCALE_BUILD_BENCH "Build the benchmarks in bench/" ON)
+option(ENDOSCALE_BUILD_PYTHON "Build the Python package (pybind11) in python/" ON)
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -25,14 +26,15 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 
+# Debian's python3 (in /usr/bin: a python3 earlier on PATH, e.g. pyenv's, usually lacks its
+# packages): the Python module is built for it, and the tests make reference data with its
+# python3-torch / torchvision.
+find_program(ENDOSCALE_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(ENDOSCALE_PYTHON3 NAMES python3)
 if(ENDOSCALE_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  # Reference data for parity tests comes from python3-torch / torchvision (Debian's, in
-  # /usr/bin: a python3 earlier on PATH, e.g. pyenv's, usually lacks them).
-  find_program(ENDOSCALE_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
-  find_program(ENDOSCALE_PYTHON3 NAMES python3)
   execute_process(COMMAND ${ENDOSCALE_PYTHON3} -c "import torch, torchvision, numpy, PIL"
                   RESULT_VARIABLE torch_missing OUTPUT_QUIET ERROR_QUIET)
   if(torch_missing)
@@ -46,6 +48,9 @@ include(EndoscaleHelpers)
 
 add_subdirectory(src/endoscale)
 add_subdirectory(apps/endoscale)
+if(ENDOSCALE_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 if(ENDOSCALE_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -34,6 +34,8 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"RunOptions.ply_stride", "--ply-stride", {"run"}},
       {"RunOptions.max_depth_mm", "--max-depth-mm", {"run"}},
       {"ply stride", "--ply-stride", {"run"}},
+      {"ScaleTrackerOptions.time_constant_frames", "--scale-time-constant", {"run"}},
+      {"DepthMetricsOptions.max_depth_mm", "--max-depth", {"eval"}},
       {"InstrumentPoseOptions.radius_mm", "--radius-mm", {"pose", "run", "synth"}},
       // segmentation
       {"SegmenterOptions.name", "--segmenter", {"segment", "pose", "run", "eval"}},

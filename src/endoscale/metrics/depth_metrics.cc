@@ -9,7 +9,7 @@
 
 namespace endoscale {
 void DepthMetricsOptions::Check() const {
-  if (!(max_depth_mm > 0)) throw InputError("DepthMetricsOptions", "max_depth_mm must be > 0");
+  if (!(max_depth_mm > 0)) throw OptionError("DepthMetricsOptions.max_depth_mm", "must be > 0");
 }
 
 Expected<DepthMetrics> ComputeDepthMetrics(const std::vector<float>& pred_mm,

@@ -55,8 +55,9 @@ FramePipelineResult FramePipeline::Process(const cv::Mat& image, const FrameGive
   if (image.empty() || image.type() != CV_8UC3) {
     throw InputError(name, "image: must be a BGR image (8-bit, 3 channels)");
   }
-  const std::string size_problem =
-      CalibrationSizeProblem(image.size(), camera_, options_.camera_path, name);
+  const std::string size_problem = CalibrationSizeProblem(
+      image.size(), camera_, options_.camera_path.empty() ? "the camera" : options_.camera_path,
+      name);
   if (!size_problem.empty()) throw InputError(size_problem);
   // The field stop of `run`: found on the sequence's first frame (CheckFirstFrame).
   auto t = std::chrono::steady_clock::now();

@@ -18,7 +18,7 @@ void ShaftSamplingOptions::Check() const {
 
 void ScaleTrackerOptions::Check() const {
   if (!(time_constant_frames >= 0) || !std::isfinite(time_constant_frames)) {
-    throw InputError("ScaleTrackerOptions", "time_constant_frames must be >= 0 frames");
+    throw OptionError("ScaleTrackerOptions.time_constant_frames", "must be >= 0 frames");
   }
   if (!(nominal_log_std > 0)) {
     throw InputError("ScaleTrackerOptions", "nominal_log_std must be > 0");
