@@ -1,10 +1,18 @@
 # The installed package works for a downstream project: install to a scratch prefix, then
 # configure and build tests/consumer against it with find_package(endoscale).
+# With the Python package: Debian's python3 imports the installed copy, and the default install
+# folder under the configured prefix is on its path.
+set(python_install_args)
+if(ENDOSCALE_BUILD_PYTHON)
+  set(python_install_args -DPYTHON3=${ENDOSCALE_PYTHON3} -DPYTHON_DIR=${ENDOSCALE_PYTHON_INSTALL_DIR}
+                          -DINSTALL_PREFIX=${CMAKE_INSTALL_PREFIX})
+endif()
 add_test(NAME install_consumer
   COMMAND ${CMAKE_COMMAND}
     -DBUILD_DIR=${PROJECT_BINARY_DIR}
     -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+    ${python_install_args}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
 

@@ -21,3 +21,29 @@ message(STATUS "consumer: ${out}")
 if(rc)
   message(FATAL_ERROR "the consumer failed: ${rc}")
 endif()
+
+# The Python package, when built: the installed copy imports and works, and its default folder
+# under the configured prefix is where Debian's python3 looks.
+if(PYTHON3)
+  set(check [=[
+import os, sys
+import numpy as np
+import endoscale
+here = os.path.realpath(endoscale.__file__)
+assert here.startswith(os.path.realpath(sys.argv[1])), f"imported {here}, not the installed copy"
+camera = endoscale.Camera(np.array([[300.0, 0, 160], [0, 300.0, 128], [0, 0, 1]]), (320, 256))
+poses = endoscale.estimate_poses(np.zeros((256, 320), np.uint8), camera)
+assert poses.status == "no_tool", poses.status
+default = os.path.join(sys.argv[2], sys.argv[3])
+if sys.argv[2] in ("/usr", "/usr/local"):
+    assert default in sys.path, f"{default} is not on {sys.executable}'s path {sys.path}"
+print("python: installed endoscale", endoscale.__version__, "imports from", os.path.dirname(here))
+]=])
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${prefix}/${PYTHON_DIR}
+                          ${PYTHON3} -c "${check}" ${prefix} ${INSTALL_PREFIX} ${PYTHON_DIR}
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  message(STATUS "${out}")
+  if(rc)
+    message(FATAL_ERROR "the installed Python package failed: ${rc}\n${err}")
+  endif()
+endif()

@@ -91,3 +91,38 @@ def test_outputs_own_their_memory(pipeline):
     result.depth_mm[0, 0] = 1  # writable, and nothing else shares it
     del pipeline
     assert result.relative.sum() >= 0
+
+
+def test_arrays_of_any_dtype_and_shape_raise_and_never_crash(camera, pipeline):
+    """Seeded: every call, fed arrays of random dtypes and shapes, raises TypeError or
+    ValueError or returns; the interpreter survives."""
+    rng = np.random.default_rng(19)
+    dtypes = [np.uint8, np.int8, np.uint16, np.int32, np.float32, np.float64, np.bool_,
+              np.complex64]
+    shapes = [(), (0,), (5,), (256, 320), (256, 320, 1), (256, 320, 3), (256, 320, 4),
+              (3, 256, 320), (1, 1), (256, 0, 3)]
+    segmenter = endoscale.Segmenter("color")
+    calls = [
+        lambda a: pipeline.process(a),
+        lambda a: pipeline.process(image(), mask=a),
+        lambda a: pipeline.process(image(), relative=a),
+        lambda a: endoscale.estimate_poses(a, camera),
+        lambda a: endoscale.estimate_poses(np.zeros((256, 320), np.uint8), camera, image=a),
+        lambda a: segmenter.segment(a),
+        lambda a: endoscale.depth_metrics(a, a),
+    ]
+    outcomes = {"returned": 0, "refused": 0}
+    for _ in range(150):
+        dtype = dtypes[rng.integers(len(dtypes))]
+        shape = shapes[rng.integers(len(shapes))]
+        a = (rng.random(shape) * 255).astype(dtype)
+        if rng.random() < 0.3 and a.ndim >= 2:
+            a = a[::-1]  # a negative-stride view
+        call = calls[rng.integers(len(calls))]
+        try:
+            call(a)
+            outcomes["returned"] += 1
+        except (TypeError, ValueError) as e:
+            assert str(e), "an error without a message"
+            outcomes["refused"] += 1
+    assert outcomes["refused"] > 50 and outcomes["returned"] > 0, outcomes
