@@ -12,6 +12,19 @@ endif()
 option(ENDOSCALE_BUILD_TESTS "Build the unit tests" ON)
 option(ENDOSCALE_BUILD_BENCH "Build the benchmarks in bench/" ON)
 option(ENDOSCALE_BUILD_PYTHON "Build the Python package (pybind11) in python/" ON)
+# ASan + UBSan everywhere (scripts/sanitize.sh's build); with clang also libFuzzer's coverage
+# instrumentation and the fuzz targets of fuzz/.
+option(ENDOSCALE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(ENDOSCALE_SANITIZE)
+  # vptr checks need every polymorphic class instrumented; LibTorch's and OpenCV's are not.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize=vptr -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    add_compile_options(-fsanitize=fuzzer-no-link)
+  endif()
+endif()
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -25,6 +38,7 @@ find_package(tl-expected REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
+find_package(ZLIB REQUIRED)  # the checkpoints' CRC-32
 
 # Debian's python3 (in /usr/bin: a python3 earlier on PATH, e.g. pyenv's, usually lacks its
 # packages): the Python module is built for it, and the tests make reference data with its
@@ -57,6 +71,9 @@ if(ENDOSCALE_BUILD_BENCH)
 endif()
 if(ENDOSCALE_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(ENDOSCALE_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  add_subdirectory(fuzz)
 endif()
 
 # --- Installed CMake package: find_package(endoscale) + endoscale::<target> ---

@@ -36,6 +36,6 @@ function(endoscale_test)
     set(fixture_props FIXTURES_REQUIRED ${ARG_FIXTURE})
   endif()
   gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60
-                       PROPERTIES ENVIRONMENT "ENDOSCALE_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+                       PROPERTIES ENVIRONMENT "ENDOSCALE_SOURCE_DIR=${PROJECT_SOURCE_DIR}" LABELS unit
                                   ${fixture_props})
 endfunction()

@@ -10,14 +10,14 @@ packages=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev
   libopencv-dev libopencv-contrib-dev
-  libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev libexpected-dev
+  libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev libexpected-dev zlib1g-dev
   libtorch-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch python3-torchvision
   python3-dev pybind11-dev python3-pytest python3-opencv
   libembree-dev
   chromium libjs-three
-  clang-format
+  clang-format clang-14 libclang-rt-14-dev
 )
 
 missing=()

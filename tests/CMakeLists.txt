@@ -30,3 +30,14 @@ set_tests_properties(module_graph PROPERTIES PASS_REGULAR_EXPRESSION "module-gra
 add_test(NAME option_flags
          COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/option_flags.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(option_flags PROPERTIES PASS_REGULAR_EXPRESSION "option-flags: [0-9]+ fields")
+
+# `run` under faults (tests/run_faults.py): killed at random moments and resumed (the outputs
+# are an uninterrupted run's), and a disk that fills up (a clear stop, the finished frames kept).
+add_test(NAME run_killed_and_resumed
+         COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/run_faults.py kill
+                 $<TARGET_FILE:endoscale> ${CMAKE_CURRENT_BINARY_DIR}/faults_kill)
+add_test(NAME run_disk_full
+         COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/run_faults.py disk-full
+                 $<TARGET_FILE:endoscale> ${CMAKE_CURRENT_BINARY_DIR}/faults_disk_full)
+set_tests_properties(run_killed_and_resumed run_disk_full PROPERTIES TIMEOUT 600
+                     SKIP_RETURN_CODE 77)

@@ -1,10 +1,14 @@
 #include "endoscale/checkpoint/checkpoint.h"
 
 #include <ATen/ATen.h>
-#include <caffe2/serialize/inline_container.h>
+#include <caffe2/serialize/versions.h>
+#include <zlib.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <unordered_map>
 
 #include "endoscale/core/errors.h"
@@ -39,6 +43,19 @@ StorageId ParseStorageId(const PickleList& pid, const std::string& source) {
   return {StorageScalarType(pid[1].s, source), pid[2].s, pid[4].i};
 }
 
+// A storage of `id` as an empty tensor, once its claimed size is known to fit in the
+// `available` bytes of the file: a header claiming 10^10 elements is refused before any
+// allocation.
+at::Tensor AllocateStorage(const StorageId& id, size_t available, const std::string& source) {
+  const size_t element = c10::elementSize(id.dtype);
+  if (id.numel < 0 || static_cast<uint64_t>(id.numel) > available / element) {
+    throw InputError(source, "storage " + id.key + " claims " + std::to_string(id.numel) +
+                                 " elements, more than the file's " + std::to_string(available) +
+                                 " bytes hold");
+  }
+  return at::empty({id.numel}, at::TensorOptions().dtype(id.dtype));
+}
+
 std::vector<uint8_t> ReadWholeFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw InputError(path, "cannot open the checkpoint file");
@@ -50,43 +67,161 @@ std::vector<uint8_t> ReadWholeFile(const std::string& path) {
   return bytes;
 }
 
-Checkpoint LoadZip(const std::string& path) {
-  std::unique_ptr<caffe2::serialize::PyTorchStreamReader> reader;
-  try {
-    reader = std::make_unique<caffe2::serialize::PyTorchStreamReader>(path);
-  } catch (const c10::Error& e) {
-    throw InputError(
-        path, std::string("not a readable PyTorch zip archive: ") + e.what_without_backtrace());
+uint32_t Le32(const uint8_t* p) { return p[0] | p[1] << 8 | p[2] << 16 | uint32_t{p[3]} << 24; }
+uint16_t Le16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | p[1] << 8); }
+
+// One entry of a torch.save archive: where its bytes lie in the file.
+struct ZipRecord {
+  size_t offset = 0, size = 0;
+  uint32_t crc = 0;
+};
+
+// torch.save's zip archive (PyTorch >= 1.6): every entry stored (uncompressed) in one folder,
+// "<archive>/data.pkl", "<archive>/data/<key>", "<archive>/version". Read here rather than with
+// LibTorch's PyTorchStreamReader, whose constructor leaks its zip state when it throws on a
+// corrupt file (found by fuzz/fuzz_checkpoint). Returns the records by their name inside the
+// folder. Everything is checked before any allocation: the central directory and each local
+// header lie within the file, names are relative with no ".." (nothing is ever extracted, but
+// such a name is no torch.save archive), and entries are stored, not encrypted.
+std::map<std::string, ZipRecord> ReadZipDirectory(const std::vector<uint8_t>& bytes,
+                                                  const std::string& path) {
+  const size_t n = bytes.size();
+  constexpr size_t kEnd = 22;  // the end-of-central-directory record, without its comment
+  size_t end = std::string::npos;
+  if (n >= kEnd) {
+    // The record ends the file, followed by a comment of at most 65535 bytes.
+    const size_t lowest = n - kEnd > 65535 ? n - kEnd - 65535 : 0;
+    for (size_t i = n - kEnd + 1; i-- > lowest;) {
+      if (Le32(&bytes[i]) == 0x06054b50) {
+        end = i;
+        break;
+      }
+    }
   }
-  if (!reader->hasRecord("data.pkl")) {
-    const bool torchscript = reader->hasRecord("constants.pkl") || reader->hasRecord("code/");
+  if (end == std::string::npos) throw InputError(path, "zip archive without its central directory");
+  const uint32_t entries = Le16(&bytes[end + 10]);
+  const uint32_t directory_size = Le32(&bytes[end + 12]), directory = Le32(&bytes[end + 16]);
+  if (directory == 0xFFFFFFFF || directory_size == 0xFFFFFFFF || entries == 0xFFFF) {
+    throw InputError(path, "ZIP64 archives (checkpoints over 4 GB) are not supported");
+  }
+  if (uint64_t{directory} + directory_size > end) {
+    throw InputError(path, "zip central directory lies outside the file");
+  }
+  std::map<std::string, ZipRecord> records;
+  std::string folder;  // "<archive>/", the first entry's
+  size_t pos = directory;
+  for (uint32_t e = 0; e < entries; ++e) {
+    const std::string which = "zip entry " + std::to_string(e);
+    if (pos + 46 > end || Le32(&bytes[pos]) != 0x02014b50)
+      throw InputError(path, which + " is malformed");
+    const uint16_t flags = Le16(&bytes[pos + 8]), method = Le16(&bytes[pos + 10]);
+    const uint32_t crc = Le32(&bytes[pos + 16]);
+    const uint32_t compressed = Le32(&bytes[pos + 20]), uncompressed = Le32(&bytes[pos + 24]);
+    const size_t name_length = Le16(&bytes[pos + 28]);
+    const size_t skip = name_length + Le16(&bytes[pos + 30]) + Le16(&bytes[pos + 32]);
+    const uint32_t local = Le32(&bytes[pos + 42]);
+    if (pos + 46 + skip > end) throw InputError(path, which + " is truncated");
+    const std::string name(reinterpret_cast<const char*>(&bytes[pos + 46]), name_length);
+    pos += 46 + skip;
+    const bool parent = name == ".." || name.rfind("../", 0) == 0 ||
+                        name.find("/../") != std::string::npos ||
+                        (name.size() >= 3 && name.compare(name.size() - 3, 3, "/..") == 0);
+    if (name.empty() || name[0] == '/' || name[0] == '\\' || parent ||
+        name.find(':') != std::string::npos) {
+      throw InputError(path, "zip entry '" + name + "' is not a relative path inside the archive");
+    }
+    if (e == 0) folder = name.substr(0, name.find('/') + 1);
+    if (folder.size() < 2 || name.compare(0, folder.size(), folder) != 0) {
+      throw InputError(path, "zip entry '" + name + "' is outside the archive's folder '" + folder +
+                                 "': not a torch.save file");
+    }
+    if (flags & 1) throw InputError(path, "zip entry '" + name + "' is encrypted");
+    if (method != 0 || compressed != uncompressed) {
+      throw InputError(path, "zip entry '" + name +
+                                 "' is compressed: torch.save stores its "
+                                 "entries (re-save the checkpoint with torch.save)");
+    }
+    // The local header: its signature, the same method and name; the data after it.
+    const bool local_ok = uint64_t{local} + 30 <= n && Le32(&bytes[local]) == 0x04034b50 &&
+                          Le16(&bytes[local + 8]) == method &&
+                          Le16(&bytes[local + 26]) == name_length &&
+                          uint64_t{local} + 30 + name_length <= n &&
+                          std::memcmp(&bytes[local + 30], name.data(), name_length) == 0;
+    if (!local_ok) throw InputError(path, "zip entry '" + name + "' has a corrupt local header");
+    const uint64_t data = uint64_t{local} + 30 + name_length + Le16(&bytes[local + 28]);
+    if (data + compressed > n) {
+      throw InputError(path, "zip entry '" + name + "' claims " + std::to_string(compressed) +
+                                 " bytes, more than the file holds");
+    }
+    records[name.substr(folder.size())] = {static_cast<size_t>(data), compressed, crc};
+  }
+  return records;
+}
+
+// A record's bytes, checked against their CRC-32 (a corrupt or partly overwritten file).
+const uint8_t* RecordBytes(const std::vector<uint8_t>& bytes, const ZipRecord& r,
+                           const std::string& name, const std::string& path) {
+  const uint8_t* p = bytes.data() + r.offset;
+  const auto crc = static_cast<uint32_t>(
+      crc32(0, r.size ? p : Z_NULL, static_cast<uInt>(r.size)));  // sizes < 4 GB (no ZIP64)
+  if (crc != r.crc) throw InputError(path, "zip entry " + name + " is corrupt (its CRC differs)");
+  return p;
+}
+
+Checkpoint LoadZip(const std::string& path, const std::vector<uint8_t>& bytes) {
+  const std::map<std::string, ZipRecord> records = ReadZipDirectory(bytes, path);
+  const auto find = [&](const std::string& name) -> const ZipRecord* {
+    const auto it = records.find(name);
+    return it == records.end() ? nullptr : &it->second;
+  };
+  if (!find("data.pkl")) {
+    const bool torchscript =
+        find("constants.pkl") || std::any_of(records.begin(), records.end(), [](const auto& r) {
+          return r.first.rfind("code/", 0) == 0;
+        });
     throw InputError(path, torchscript ? "is a TorchScript module, not a torch.save checkpoint "
                                          "(load it as a TorchScript model)"
                                        : "zip archive without data.pkl: not a torch.save file");
+  }
+  const ZipRecord* version = find(".data/version") ? find(".data/version") : find("version");
+  if (!version)
+    throw InputError(path, "zip archive without a version record: not a torch.save file");
+  const uint8_t* v = RecordBytes(bytes, *version, "version", path);
+  const std::string text(reinterpret_cast<const char*>(v), std::min<size_t>(version->size, 16));
+  const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
+    return (c >= '0' && c <= '9') || c == '\n';
+  });
+  const uint64_t number = digits ? std::strtoull(text.c_str(), nullptr, 10) : 0;
+  if (number < caffe2::serialize::kMinSupportedFileFormatVersion ||
+      number > caffe2::serialize::kMaxSupportedFileFormatVersion) {
+    throw InputError(
+        path, "torch.save format version '" + text + "' is not one this reader knows (" +
+                  std::to_string(caffe2::serialize::kMinSupportedFileFormatVersion) + " to " +
+                  std::to_string(caffe2::serialize::kMaxSupportedFileFormatVersion) + ")");
   }
   std::unordered_map<std::string, at::Tensor> storages;
   const PersistentLoader loader = [&](const PickleList& pid) {
     const StorageId id = ParseStorageId(pid, path);
     auto it = storages.find(id.key);
     if (it != storages.end()) return it->second;
-    const std::string record = "data/" + id.key;
-    if (!reader->hasRecord(record)) throw InputError(path, "storage record " + record + " missing");
-    auto [data, nbytes] = reader->getRecord(record);
-    at::Tensor flat = at::empty({id.numel}, at::TensorOptions().dtype(id.dtype));
+    const std::string name = "data/" + id.key;
+    const ZipRecord* record = find(name);
+    if (!record) throw InputError(path, "storage record " + name + " missing");
+    at::Tensor flat = AllocateStorage(id, record->size, path);
     const size_t need = static_cast<size_t>(id.numel) * flat.element_size();
-    if (nbytes < need) {
-      throw InputError(path, "storage " + id.key + " holds " + std::to_string(nbytes) +
+    if (record->size < need) {
+      throw InputError(path, "storage " + id.key + " holds " + std::to_string(record->size) +
                                  " bytes, needs " + std::to_string(need));
     }
-    std::memcpy(flat.data_ptr(), data.get(), need);
+    std::memcpy(flat.data_ptr(), RecordBytes(bytes, *record, name, path), need);
     storages.emplace(id.key, flat);
     return flat;
   };
-  auto [pkl, pkl_size] = reader->getRecord("data.pkl");
+  const ZipRecord& pkl = *find("data.pkl");
   Checkpoint c;
   c.path = path;
   c.format = CheckpointFormat::kZip;
-  c.root = Unpickle(static_cast<const uint8_t*>(pkl.get()), pkl_size, loader, path);
+  c.root = Unpickle(RecordBytes(bytes, pkl, "data.pkl", path), pkl.size, loader, path);
   return c;
 }
 
@@ -124,7 +259,7 @@ Checkpoint LoadLegacy(const std::string& path, const std::vector<uint8_t>& bytes
     auto it = storages.find(id.key);
     if (it != storages.end()) return it->second;
     // Filled in place once the raw storages (after the pickles) are read.
-    at::Tensor flat = at::empty({id.numel}, at::TensorOptions().dtype(id.dtype));
+    at::Tensor flat = AllocateStorage(id, bytes.size() - pos, path);
     storages.emplace(id.key, flat);
     return flat;
   };
@@ -144,8 +279,11 @@ Checkpoint LoadLegacy(const std::string& path, const std::vector<uint8_t>& bytes
     if (bytes.size() - pos < 8) throw InputError(path, "truncated before storage " + key.s);
     std::memcpy(&count, bytes.data() + pos, 8);
     pos += 8;
+    if (count != flat.numel()) {
+      throw InputError(path, "storage " + key.s + " is truncated or of the wrong size");
+    }
     const size_t nbytes = static_cast<size_t>(count) * flat.element_size();
-    if (count != flat.numel() || bytes.size() - pos < nbytes) {
+    if (bytes.size() - pos < nbytes) {
       throw InputError(path, "storage " + key.s + " is truncated or of the wrong size");
     }
     std::memcpy(flat.data_ptr(), bytes.data() + pos, nbytes);
@@ -160,7 +298,10 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   {
     std::ifstream in(path, std::ios::binary);
     char magic[4] = {};
-    if (in && in.read(magic, 4) && std::memcmp(magic, "PK\x03\x04", 4) == 0) return LoadZip(path);
+    if (in && in.read(magic, 4) && std::memcmp(magic, "PK\x03\x04", 4) == 0) {
+      in.close();
+      return LoadZip(path, ReadWholeFile(path));
+    }
   }
   const std::vector<uint8_t> bytes = ReadWholeFile(path);
   if (bytes.size() > 262 && std::memcmp(bytes.data() + 257, "ustar", 5) == 0) {

@@ -6,7 +6,11 @@
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
 
+#include "endoscale/checkpoint/pickle.h"
 #include "endoscale/core/errors.h"
 
 namespace endoscale {
@@ -128,6 +132,156 @@ TEST(LoadCheckpoint, RejectsMissingTruncatedAndForeignFiles) {
   EXPECT_THROW(LoadCheckpoint(dir + "/text.pth"), InputError);
   // A state dict that is not a dict.
   EXPECT_THROW(ExtractStateDict(Checkpoint{}), InputError);
+}
+
+// Hostile files, made byte by byte: the pickle opcodes of torch.save's legacy format, and a
+// zip archive of stored entries.
+std::string Le(uint64_t v, int bytes) {
+  std::string s;
+  for (int i = 0; i < bytes; ++i) s.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
+  return s;
+}
+std::string Unicode(const std::string& s) { return "X" + Le(s.size(), 4) + s; }
+
+// A legacy checkpoint {'w': tensor of `numel` floats (storage "0")} whose storage holds
+// `stored` floats.
+std::string LegacyCheckpoint(uint64_t numel, uint64_t stored) {
+  const std::string p2 = "\x80\x02";
+  std::string b;
+  b += p2 + "\x8a\x0a" + std::string("\x6c\xfc\x9c\x46\xf9\x20\x6a\xa8\x50\x19", 10) + ".";
+  b += p2 + "M" + Le(1001, 2) + ".";
+  b += p2 + "}.";
+  b += p2 + "}" + Unicode("w") + "ctorch._utils\n_rebuild_tensor_v2\n(" + "(" + Unicode("storage") +
+       "ctorch\nFloatStorage\n" + Unicode("0") + Unicode("cpu") + "\x8a\x08" + Le(numel, 8) +
+       "tQK" + std::string(1, '\0') + "K\x02\x85K\x01\x85\x89tRs.";
+  b += p2 + "]" + Unicode("0") + "a.";
+  b += Le(stored, 8) + std::string(4 * stored, '\0');
+  return b;
+}
+
+uint32_t Crc32(const std::string& data) {  // zip's CRC-32 (reflected, polynomial 0xEDB88320)
+  uint32_t crc = 0xFFFFFFFF;
+  for (unsigned char c : data) {
+    crc ^= c;
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320 & (0 - (crc & 1)));
+  }
+  return ~crc;
+}
+
+// A zip archive of stored entries (name, content), as torch.save writes them (with its version
+// record); `claim` overrides the first entry's stated size when non-zero.
+std::string StoredZip(std::vector<std::pair<std::string, std::string>> entries,
+                      uint32_t claim = 0) {
+  entries.insert(entries.begin() + 1, {"archive/version", "3\n"});
+  std::string local, central;
+  for (size_t i = 0; i < entries.size(); ++i) {
+    const auto& [name, data] = entries[i];
+    const uint32_t offset = static_cast<uint32_t>(local.size());
+    const uint32_t size = i == 0 && claim ? claim : static_cast<uint32_t>(data.size());
+    const uint32_t uncompressed = size;
+    const uint32_t crc = Crc32(data);
+    local += "PK\x03\x04" + Le(20, 2) + Le(0, 2) + Le(0, 2) + Le(0, 4) + Le(crc, 4) + Le(size, 4) +
+             Le(uncompressed, 4) + Le(name.size(), 2) + Le(0, 2) + name + data;
+    central += "PK\x01\x02" + Le(20, 2) + Le(20, 2) + Le(0, 2) + Le(0, 2) + Le(0, 4) + Le(crc, 4) +
+               Le(size, 4) + Le(uncompressed, 4) + Le(name.size(), 2) + Le(0, 2) + Le(0, 2) +
+               Le(0, 2) + Le(0, 2) + Le(0, 4) + Le(offset, 4) + name;
+  }
+  return local + central + "PK\x05\x06" + Le(0, 2) + Le(0, 2) + Le(entries.size(), 2) +
+         Le(entries.size(), 2) + Le(central.size(), 4) + Le(local.size(), 4) + Le(0, 2);
+}
+
+std::string WriteBytes(const std::string& name, const std::string& bytes) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  std::ofstream(path, std::ios::binary) << bytes;
+  return path;
+}
+
+std::string LoadError(const std::string& path) {
+  try {
+    LoadCheckpoint(path);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(loaded)";
+}
+
+TEST(LoadCheckpoint, HostileSizesAreRefusedBeforeAnyAllocation) {
+  // The hand-made file is a checkpoint: it loads when its sizes are honest...
+  const StateDict honest =
+      ExtractStateDict(LoadCheckpoint(WriteBytes("honest.pth", LegacyCheckpoint(2, 2))));
+  EXPECT_EQ(honest.tensors.at("w").numel(), 2);
+  // ...and a storage claiming 10^10 elements (40 GB) in a file of a few hundred bytes is an
+  // error that says so, not an allocation.
+  EXPECT_NE(LoadError(WriteBytes("huge.pth", LegacyCheckpoint(10'000'000'000ULL, 2)))
+                .find("claims 10000000000 elements"),
+            std::string::npos);
+  EXPECT_NE(LoadError(WriteBytes("negative.pth", LegacyCheckpoint(~0ULL, 2))).find("claims -1"),
+            std::string::npos);
+  // A zip entry claiming more bytes than the file holds.
+  const std::string pkl = "\x80\x02}.";
+  EXPECT_NE(
+      LoadError(WriteBytes("claim.pth", StoredZip({{"archive/data.pkl", pkl}}, 2'000'000'000)))
+          .find("claims 2000000000 bytes, more than the file holds"),
+      std::string::npos);
+}
+
+TEST(LoadCheckpoint, ZipEntriesOutsideTheArchiveAreRefused) {
+  const std::string pkl = "\x80\x02}.";
+  // The same archive with honest names is read (an empty state dict: refused as such later).
+  EXPECT_NO_THROW(LoadCheckpoint(WriteBytes("plain.pth", StoredZip({{"archive/data.pkl", pkl}}))));
+  for (const std::string bad :
+       {"../evil", "archive/../../evil", "/etc/passwd", "archive/..", "C:/evil"}) {
+    SCOPED_TRACE(bad);
+    const std::string error =
+        LoadError(WriteBytes("bad.pth", StoredZip({{"archive/data.pkl", pkl}, {bad, "x"}})));
+    EXPECT_NE(error.find("is not a relative path inside the archive"), std::string::npos) << error;
+  }
+}
+
+std::string UnpickleError(const std::string& program) {
+  const PersistentLoader none = [](const PickleList&) -> at::Tensor {
+    throw InputError("test", "no storage");
+  };
+  try {
+    Unpickle(reinterpret_cast<const uint8_t*>(program.data()), program.size(), none, "test");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(unpickled)";
+}
+
+TEST(Unpickle, CyclesAndDeepNestingAreRefused) {
+  // A list appended to itself (memo 0 recalled): a cycle.
+  EXPECT_NE(UnpickleError(std::string("\x80\x02]q\x00h\x00", 7) + "a.").find("contains itself"),
+            std::string::npos);
+  // A list changed after it was nested in another: the way to a longer cycle.
+  EXPECT_NE(UnpickleError(std::string("\x80\x02]q\x00]q\x01", 8) + "ah\x01"
+                                                                   "K\x05"
+                                                                   "a.")
+                .find("changed after it was nested"),
+            std::string::npos);
+  // 150 lists, each appended to the one below: nested deeper than 100.
+  const std::string deep = "\x80\x02" + std::string(150, ']') + std::string(149, 'a') + ".";
+  EXPECT_NE(UnpickleError(deep).find("nested deeper than 100"), std::string::npos);
+  // 50 levels are fine, and so is one list shared by two others (a DAG, as the memo gives).
+  const std::string ok = "\x80\x02" + std::string(50, ']') + std::string(49, 'a') + ".";
+  EXPECT_EQ(UnpickleError(ok), "(unpickled)");
+  EXPECT_EQ(UnpickleError(std::string("\x80\x02]q\0]h\0a]h\0a\x86.", 15)), "(unpickled)");
+}
+
+// What fuzz/fuzz_checkpoint and fuzz_unpickle found (fuzz/regressions): archives on which
+// LibTorch's zip reader leaked (now read by this reader), and a pickle that built a cycle.
+// Each is an InputError (the sanitizer suite runs these files under LeakSanitizer too).
+TEST(LoadCheckpoint, FilesTheFuzzersFoundAreInputErrors) {
+  const char* root = std::getenv("ENDOSCALE_SOURCE_DIR");
+  const std::string dir = std::string(root ? root : ".") + "/fuzz/regressions/";
+  for (const char* name : {"checkpoint/reader_leak_1.pth", "checkpoint/reader_leak_2.pth"}) {
+    EXPECT_THROW(LoadCheckpoint(dir + name), InputError) << name;
+  }
+  std::ifstream in(dir + "unpickle/cycle_leak.pkl", std::ios::binary);
+  const std::string cycle((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_FALSE(cycle.empty());
+  EXPECT_NE(UnpickleError(cycle), "(unpickled)");
 }
 
 }  // namespace

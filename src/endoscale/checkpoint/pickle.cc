@@ -2,7 +2,10 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
 #include <cstring>
+#include <memory>
+#include <string>
 #include <unordered_map>
 
 #include "endoscale/core/errors.h"
@@ -165,6 +168,45 @@ class Machine {
     if (it == memo_.end()) Fail("memo key " + std::to_string(key) + " was never stored");
     stack_.push_back(it->second);
   }
+  // Each value placed into a container (`parent`'s items or dict). Python's pickler fills a
+  // container before it nests it in another, so a nested container is sealed: no container can
+  // then come to contain itself (a cycle: never a state dict's, and a leak of shared_ptrs), and
+  // the nesting height is exact and bounded (a deep tree would overflow the stack as it is
+  // destroyed).
+  void Nest(const PickleValue& parent, const PickleValue& child) {
+    ContainerInfo& p = Info(parent);
+    if (p.sealed)
+      Fail("a container changed after it was nested in another (a recursive structure)");
+    if (!child.items && !child.dict) return;
+    ContainerInfo& c = Info(child);
+    if (&c == &p) Fail("a container that contains itself");
+    c.sealed = true;
+    p.height = std::max(p.height, c.height + 1);
+    if (p.height > kMaxNesting) {
+      Fail("containers nested deeper than " + std::to_string(kMaxNesting) + " levels");
+    }
+  }
+  void NestAll(const PickleValue& parent) {
+    if (parent.items) {
+      for (const PickleValue& v : *parent.items) Nest(parent, v);
+    }
+    if (parent.dict) {
+      for (const auto& [k, v] : *parent.dict) Nest(parent, k), Nest(parent, v);
+    }
+  }
+  struct ContainerInfo {
+    std::shared_ptr<const void> keep;  // alive while unpickling: its address stays its own
+    int height = 0;
+    bool sealed = false;
+  };
+  ContainerInfo& Info(const PickleValue& v) {
+    const std::shared_ptr<const void> key =
+        v.items ? std::shared_ptr<const void>(v.items) : std::shared_ptr<const void>(v.dict);
+    ContainerInfo& info = containers_[key.get()];  // references survive rehashing
+    if (!info.keep) info.keep = key;
+    return info;
+  }
+  static constexpr int kMaxNesting = 100;
   void PushGlobal(const std::string& module, const std::string& name);
   PickleValue Reduce(const PickleValue& callable, const PickleValue& args);
   PickleValue RebuildTensor(const PickleList& args);
@@ -177,6 +219,7 @@ class Machine {
   std::string source_;
   std::vector<PickleValue> stack_;
   std::unordered_map<uint32_t, PickleValue> memo_;
+  std::unordered_map<const void*, ContainerInfo> containers_;
 };
 
 void Machine::PushGlobal(const std::string& module, const std::string& name) {
@@ -204,22 +247,34 @@ PickleValue Machine::RebuildTensor(const PickleList& args) {
     Fail("malformed _rebuild_tensor_v2 arguments");
   }
   std::vector<int64_t> sizes, strides;
-  for (const auto& v : *args[2].items) sizes.push_back(v.i);
-  for (const auto& v : *args[3].items) strides.push_back(v.i);
+  for (const auto& v : *args[2].items) {
+    if (v.kind != Kind::kInt) Fail("tensor size " + v.Describe() + " is not an integer");
+    sizes.push_back(v.i);
+  }
+  for (const auto& v : *args[3].items) {
+    if (v.kind != Kind::kInt) Fail("tensor stride " + v.Describe() + " is not an integer");
+    strides.push_back(v.i);
+  }
   if (sizes.size() != strides.size()) Fail("tensor size and stride differ in length");
   const int64_t offset = args[1].i;
+  const at::Tensor& flat = args[0].tensor;
+  // The last element's index, offset + sum (size - 1) * stride, must lie in the storage; the
+  // sums are checked for overflow (a header's sizes are any 64-bit numbers).
   int64_t last = offset;
-  bool empty = false;
+  bool empty = false, overflow = false;
   for (size_t d = 0; d < sizes.size(); ++d) {
     if (sizes[d] < 0 || strides[d] < 0) Fail("negative tensor size or stride");
     if (sizes[d] == 0) empty = true;
-    last += (sizes[d] - 1) * strides[d];
+    int64_t step = 0;
+    overflow = overflow || __builtin_mul_overflow(sizes[d] - (sizes[d] > 0), strides[d], &step) ||
+               __builtin_add_overflow(last, step, &last);
   }
-  const at::Tensor& flat = args[0].tensor;
+  if (!empty && overflow) Fail("tensor sizes and strides overflow 64 bits");
   if (!empty && (offset < 0 || last >= flat.numel())) {
-    Fail("tensor reaches past its storage (" + std::to_string(last + 1) + " > " +
-         std::to_string(flat.numel()) + " elements)");
+    Fail("tensor reaches past its storage (element " + std::to_string(last) + " of " +
+         std::to_string(flat.numel()) + ")");
   }
+
   return MakeTensor(flat.as_strided(sizes, strides, offset));
 }
 
@@ -234,6 +289,7 @@ PickleValue Machine::Reduce(const PickleValue& callable, const PickleValue& args
         d.dict->emplace_back((*pair.items)[0], (*pair.items)[1]);
       }
     }
+    NestAll(d);
     return d;
   }
   if (callable.s == "torch._utils._rebuild_tensor_v2") return RebuildTensor(a);
@@ -271,6 +327,8 @@ void Machine::SetItems(PickleValue& target, PickleList& kv) {
   if (target.kind != Kind::kDict) Fail("SETITEMS on a " + target.Describe());
   if (kv.size() % 2) Fail("odd number of SETITEMS values");
   for (size_t k = 0; k < kv.size(); k += 2) {
+    Nest(target, kv[k]);
+    Nest(target, kv[k + 1]);
     target.dict->emplace_back(std::move(kv[k]), std::move(kv[k + 1]));
   }
 }
@@ -365,6 +423,7 @@ PickleValue Machine::Run(size_t* consumed) {
         break;
       case 't':
         stack_.push_back(MakeSequence(Kind::kTuple, PopToMark()));
+        NestAll(stack_.back());
         break;
       case 0x85:
       case 0x86:
@@ -375,6 +434,7 @@ PickleValue Machine::Run(size_t* consumed) {
                          std::make_move_iterator(stack_.end()));
         stack_.resize(stack_.size() - n);
         stack_.push_back(MakeSequence(Kind::kTuple, std::move(items)));
+        NestAll(stack_.back());
         break;
       }
       case ']':
@@ -382,17 +442,22 @@ PickleValue Machine::Run(size_t* consumed) {
         break;
       case 'l':
         stack_.push_back(MakeSequence(Kind::kList, PopToMark()));
+        NestAll(stack_.back());
         break;
       case 'a': {  // APPEND
         PickleValue v = Pop();
         if (Top().kind != Kind::kList) Fail("APPEND to a non-list");
+        Nest(Top(), v);
         Top().items->push_back(std::move(v));
         break;
       }
       case 'e': {  // APPENDS
         PickleList items = PopToMark();
         if (Top().kind != Kind::kList) Fail("APPENDS to a non-list");
-        for (auto& v : items) Top().items->push_back(std::move(v));
+        for (auto& v : items) {
+          Nest(Top(), v);
+          Top().items->push_back(std::move(v));
+        }
         break;
       }
       case '}':

@@ -1,11 +1,15 @@
 #include "endoscale/core/calibration_io.h"
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <sstream>
+#include <thread>
 
 #include "endoscale/core/errors.h"
 
@@ -114,29 +118,55 @@ void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraPar
   p.height = static_cast<int>(off_wh <= off_hw ? b : a);
 }
 
-}  // namespace
+// How long OpenCV's parser may take over a calibration file (it takes milliseconds).
+constexpr auto kParseDeadline = std::chrono::seconds(5);
 
-Camera LoadCamera(const std::string& path, int fallback_width, int fallback_height) {
-  if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
-  cv::FileStorage fs;
-  try {
-    // OpenCV's YAML reader wants a "%YAML" directive, which ROS camera_info files lack: give
-    // it one.
-    const std::string ext = std::filesystem::path(path).extension().string();
-    std::ifstream in(path);
-    std::stringstream text;
-    text << in.rdbuf();
-    const std::string content = text.str();
-    if ((ext == ".yaml" || ext == ".yml") && content.rfind("%YAML", 0) != 0) {
-      fs.open("%YAML:1.0\n---\n" + content,
-              cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-    } else {
-      fs.open(path, cv::FileStorage::READ);
+// The file parsed by cv::FileStorage on a thread of its own, waited for until kParseDeadline:
+// OpenCV 4.6's YAML parser loops forever on some malformed files (fuzz/fuzz_calibration found
+// " ---x\n:r\n -"), and a calibration must fail, not hang the tool. A parser that does not
+// finish cannot be stopped: its thread is left behind (it ends with the process).
+std::shared_ptr<cv::FileStorage> ParseStorage(const std::string& path) {
+  // OpenCV's YAML reader wants a "%YAML" directive, which ROS camera_info files lack: give
+  // it one.
+  const std::string ext = std::filesystem::path(path).extension().string();
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string content = text.str();
+  const bool add_directive = (ext == ".yaml" || ext == ".yml") && content.rfind("%YAML", 0) != 0;
+  auto done = std::make_shared<std::promise<std::shared_ptr<cv::FileStorage>>>();
+  std::future<std::shared_ptr<cv::FileStorage>> result = done->get_future();
+  std::thread([done, add_directive, content, path] {
+    try {
+      auto fs = std::make_shared<cv::FileStorage>();
+      if (add_directive) {
+        fs->open("%YAML:1.0\n---\n" + content,
+                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+      } else {
+        fs->open(path, cv::FileStorage::READ);
+      }
+      done->set_value(fs);
+    } catch (...) {
+      done->set_exception(std::current_exception());
     }
-    if (!fs.isOpened()) throw InputError(path, "cannot open or parse");
+  }).detach();
+  if (result.wait_for(kParseDeadline) != std::future_status::ready) {
+    throw InputError(path, "cannot parse: OpenCV's parser did not finish in " +
+                               std::to_string(kParseDeadline.count()) +
+                               " s (a malformed file: check its YAML / JSON syntax)");
+  }
+  return result.get();  // rethrows the parser's exception
+}
+
+Camera ParseCamera(const std::string& path, int fallback_width, int fallback_height) {
+  std::shared_ptr<cv::FileStorage> storage;
+  try {
+    storage = ParseStorage(path);
   } catch (const cv::Exception& e) {
     throw InputError(path, std::string("cannot parse: ") + e.err);
   }
+  cv::FileStorage& fs = *storage;
+  if (!fs.isOpened()) throw InputError(path, "cannot open or parse");
 
   const auto k_key = FirstKey(fs, {"camera_matrix", "K1", "M1", "K", "cameraMatrix"});
   if (!k_key) throw InputError(path, "camera_matrix: missing (nor K1 / M1 / K)");
@@ -181,6 +211,23 @@ Camera LoadCamera(const std::string& path, int fallback_width, int fallback_heig
 
   ReadImageSize(fs, path, p, fallback_width, fallback_height);
   return Camera(p, path);
+}
+
+}  // namespace
+
+Camera LoadCamera(const std::string& path, int fallback_width, int fallback_height) {
+  if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
+  // OpenCV's parser lets other exceptions through on some malformed files (std::length_error
+  // for an absurd length, found by fuzz/fuzz_calibration): each is this file's error.
+  try {
+    return ParseCamera(path, fallback_width, fallback_height);
+  } catch (const InputError&) {
+    throw;
+  } catch (const cv::Exception& e) {
+    throw InputError(path, std::string("cannot parse: ") + e.err);
+  } catch (const std::exception& e) {
+    throw InputError(path, std::string("cannot parse: ") + e.what());
+  }
 }
 
 void SaveCamera(const Camera& camera, const std::string& path) {

@@ -19,7 +19,9 @@ namespace endoscale {
 // (SCARED's) takes fallback_width x fallback_height when they are positive (the caller reads
 // them from the images).
 // Throws InputError "<path>: <field>: <what>" when the file is missing or does not parse, a
-// field is missing, a matrix has the wrong size, or a value is not finite or out of range.
+// field is missing, a matrix has the wrong size, or a value is not finite or out of range; also
+// when OpenCV's parser does not finish within 5 s (it loops on some malformed YAML: the file is
+// reported, and the parser's thread is left to the process's end).
 Camera LoadCamera(const std::string& path, int fallback_width = 0, int fallback_height = 0);
 
 // Writes `camera` as OpenCV FileStorage (camera_matrix, distortion_coefficients,

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -83,6 +84,32 @@ TEST(LoadCamera, RejectsBadFilesNamingFileAndField) {
   ExpectRejected("bad_missing_size.yaml", "image_width", "missing");
   ExpectRejected("bad_syntax.yaml", "", "");
   ExpectRejected("does_not_exist.yaml", "", "not found");
+}
+
+// What the fuzz targets found in calibration files (fuzz/regressions/calibration and
+// dataset_text): OpenCV's YAML parser looping forever, and letting a std::length_error
+// through. Each is now this file's InputError, within the parser's deadline.
+TEST(LoadCamera, FilesThatBrokeOpenCvsParserAreInputErrors) {
+  const char* root = std::getenv("ENDOSCALE_SOURCE_DIR");
+  int files = 0;
+  for (const char* target : {"calibration", "dataset_text"}) {
+    const std::filesystem::path dir =
+        std::filesystem::path(root ? root : ".") / "fuzz" / "regressions" / target;
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+      SCOPED_TRACE(entry.path().string());
+      ++files;
+      const auto start = std::chrono::steady_clock::now();
+      try {
+        LoadCamera(entry.path().string());
+        ADD_FAILURE() << "loaded";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find(entry.path().filename().string()), std::string::npos)
+            << e.what();
+      }
+      EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(30));
+    }
+  }
+  EXPECT_GE(files, 5);
 }
 
 }  // namespace

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -74,15 +76,28 @@ cv::Mat ReadImageFile(const std::string& path, int flags) {
 
 void WriteFileAtomic(const std::string& path, const std::string& content) {
   const std::string tmp = path + ".tmp";
+  // A failed write leaves nothing behind: neither the partial temporary file nor, since it is
+  // renamed only once complete, anything under the final name.
+  const auto fail = [&](const std::string& what) {
+    const std::string reason = errno ? std::string(" (") + std::strerror(errno) + ")" : "";
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw InputError(path, what + reason);
+  };
+  errno = 0;
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw InputError(path, "cannot open for writing");
+    if (!out) fail("cannot open for writing");
     out.write(content.data(), static_cast<std::streamsize>(content.size()));
-    if (!out.flush()) throw InputError(path, "write failed");
+    out.close();
+    if (out.fail()) fail("write failed");
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) throw InputError(path, "cannot rename the temporary file: " + ec.message());
+  if (ec) {
+    errno = 0;
+    fail("cannot rename the temporary file: " + ec.message());
+  }
 }
 
 bool HasImageExtension(const std::string& path) {

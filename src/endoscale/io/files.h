@@ -10,7 +10,9 @@ namespace endoscale {
 cv::Mat ReadImageFile(const std::string& path, int flags);
 
 // Writes `content` to `path` atomically: to a temporary file beside it, then renamed, so that
-// a crash never leaves a half-written file. Throws InputError when it cannot.
+// a crash never leaves a half-written file under its name. Throws InputError naming the path
+// and the system's reason ("No space left on device") when it cannot, leaving no temporary
+// file behind.
 void WriteFileAtomic(const std::string& path, const std::string& content);
 
 // Whether a file name has an image extension this project reads as a frame (png, jpg, jpeg,

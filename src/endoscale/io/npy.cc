@@ -1,5 +1,7 @@
 #include "endoscale/io/npy.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -89,21 +91,32 @@ NpyArray ReadNpy(const std::string& path) {
   NpyArray a;
   const std::string dims = m[1];
   const std::regex number("\\d+");
-  for (std::sregex_iterator it(dims.begin(), dims.end(), number), end; it != end; ++it) {
-    a.shape.push_back(std::stoll(it->str()));
-  }
-  const int64_t count =
-      std::accumulate(a.shape.begin(), a.shape.end(), int64_t{1}, std::multiplies<int64_t>());
   const size_t item = descr == "<f4" ? 4 : 8;
   const size_t body = offset + header_len;
-  if (bytes.size() - body < static_cast<size_t>(count) * item) {
-    throw InputError(path, ".npy body is truncated");
+  // The element count, bounded by the body's bytes as it is multiplied up: a header claiming
+  // 10^10 elements (or an overflowing product) is refused before any allocation.
+  const uint64_t max_count = (bytes.size() - body) / item;
+  uint64_t count = 1;
+  for (std::sregex_iterator it(dims.begin(), dims.end(), number), end; it != end; ++it) {
+    const std::string digits = it->str();
+    const uint64_t d = digits.size() > 18 ? max_count + 1 : std::stoull(digits);
+    a.shape.push_back(static_cast<int64_t>(std::min<uint64_t>(d, INT64_MAX)));
+    if (d != 0 && count > max_count / d)
+      count = max_count + 1;  // beyond the body: stop here
+    else
+      count *= d;
+  }
+  if (count > max_count) {
+    throw InputError(path,
+                     ".npy body is truncated (the header's shape needs more bytes than the "
+                     "file holds)");
   }
   a.data.resize(count);
+  if (count == 0) return a;  // no body to copy (and memcpy must not get a null vector's data)
   if (item == 4) {
     std::memcpy(a.data.data(), bytes.data() + body, count * 4);
   } else {
-    for (int64_t i = 0; i < count; ++i) {
+    for (uint64_t i = 0; i < count; ++i) {
       double d;
       std::memcpy(&d, bytes.data() + body + 8 * i, 8);
       a.data[i] = static_cast<float>(d);
@@ -116,6 +129,10 @@ cv::Mat NpyToMat(const NpyArray& array, const std::string& source) {
   std::vector<int64_t> s = array.shape;
   if (s.size() == 3 && s[0] == 1) s.erase(s.begin());
   if (s.size() != 2) throw InputError(source, "expected a 2-D array");
+  if (s[0] < 1 || s[1] < 1 || s[0] > INT32_MAX || s[1] > INT32_MAX) {
+    throw InputError(source, "a map of " + std::to_string(s[0]) + " x " + std::to_string(s[1]) +
+                                 " pixels: each side must be at least 1");
+  }
   return cv::Mat(static_cast<int>(s[0]), static_cast<int>(s[1]), CV_32F,
                  const_cast<float*>(array.data.data()))
       .clone();

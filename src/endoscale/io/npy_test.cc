@@ -4,6 +4,7 @@
 
 #include <fstream>
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "endoscale/core/errors.h"
 
@@ -54,6 +55,39 @@ TEST(Npy, RejectsBadFiles) {
   fortran.replace(fortran.find("False"), 5, "True ");
   std::ofstream(path, std::ios::binary) << fortran;
   EXPECT_THROW(ReadNpy(path), InputError);
+}
+
+// Hostile headers: a shape claiming 10^10 elements, or one whose product overflows 64 bits,
+// is refused before any allocation; an empty array (fuzz/regressions/relative_map: memcpy from
+// an empty vector) reads as empty, and a map of no pixels is refused by NpyToMat.
+TEST(Npy, HostileShapesAreRefusedBeforeAllocating) {
+  const auto write = [](const std::string& name, const std::string& shape) {
+    std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + shape + "), }";
+    header.resize(118, ' ');
+    header += '\n';
+    const std::string path = ::testing::TempDir() + "/" + name;
+    std::ofstream(path, std::ios::binary)
+        << std::string("\x93NUMPY\x01\x00", 8) << static_cast<char>(header.size() & 0xFF)
+        << static_cast<char>(header.size() >> 8) << header << std::string(16, '\0');
+    return path;
+  };
+  for (const std::string shape :
+       {"100000, 100000", "4294967296, 4294967296, 16", "99999999999999999999999"}) {
+    SCOPED_TRACE(shape);
+    try {
+      ReadNpy(write("hostile.npy", shape));
+      ADD_FAILURE() << "read";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("needs more bytes than the file holds"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+  const NpyArray empty = ReadNpy(write("empty.npy", "0, 5"));
+  EXPECT_TRUE(empty.data.empty());
+  EXPECT_THROW(NpyToMat(empty, "empty.npy"), InputError);
+  const NpyArray four = ReadNpy(write("four.npy", "2, 2"));
+  EXPECT_EQ(NpyToMat(four, "four.npy").size(), cv::Size(2, 2));
 }
 
 }  // namespace

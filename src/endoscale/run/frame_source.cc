@@ -45,6 +45,7 @@ class FrameSource::Impl {
     } else {
       video_.open(o.input);
       if (!video_.isOpened()) throw InputError(o.input, "neither an image nor a readable video");
+      declared_frames_ = std::max(0, static_cast<int>(video_.get(cv::CAP_PROP_FRAME_COUNT)));
       is_video_ = true;
       ordered_ = true;
     }
@@ -82,6 +83,7 @@ class FrameSource::Impl {
     return peek_ok_;
   }
   int ended_early_at() const { return ended_early_at_; }
+  int declared_frames() const { return declared_frames_; }
   // What a folder held besides frames, counted by reason.
   const std::map<std::string, int>& skipped() const { return skipped_; }
 
@@ -121,9 +123,8 @@ class FrameSource::Impl {
       if (options_.end >= 0 && video_index_ >= options_.end) return false;
       cv::Mat frame;
       if (!video_.read(frame)) {
-        if (options_.end >= 0 && video_index_ < options_.end) {
-          ended_early_at_ = video_index_;
-        }
+        const int expected = options_.end >= 0 ? options_.end : declared_frames_;
+        if (video_index_ < expected) ended_early_at_ = video_index_;
         return false;
       }
       const int index = video_index_++;
@@ -148,7 +149,7 @@ class FrameSource::Impl {
   size_t next_ = 0;
   cv::VideoCapture video_;
   bool is_video_ = false, ordered_ = false;
-  int video_index_ = 0, ended_early_at_ = -1;
+  int video_index_ = 0, ended_early_at_ = -1, declared_frames_ = 0;
   bool peeked_ = false, peek_ok_ = false;
   std::string peek_stem_, peek_error_, peek_where_;
   cv::Mat peek_image_;
@@ -168,6 +169,7 @@ bool FrameSource::PeekFirst(std::string& stem, cv::Mat& image, std::string& erro
   return impl_->PeekFirst(stem, image, error, where);
 }
 int FrameSource::ended_early_at() const { return impl_->ended_early_at(); }
+int FrameSource::declared_frames() const { return impl_->declared_frames(); }
 const std::map<std::string, int>& FrameSource::skipped() const { return impl_->skipped(); }
 
 }  // namespace endoscale

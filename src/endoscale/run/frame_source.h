@@ -38,8 +38,11 @@ class FrameSource {
   // The first selected frame, without consuming it (Next returns it again): false when there is
   // none.
   bool PeekFirst(std::string& stem, cv::Mat& image, std::string& error, std::string& where);
-  // The frame index a video ended at before `end`, or -1.
+  // The frame index a video ended at before `end`, or, without an end, before the frame count
+  // its container declares (a truncated or damaged file); -1 when it did not end early.
   int ended_early_at() const;
+  // The frame count a video's container declares (0 when it declares none, or not a video).
+  int declared_frames() const;
   // What a folder held besides frames, counted by reason.
   const std::map<std::string, int>& skipped() const;
 

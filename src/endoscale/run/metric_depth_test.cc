@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <random>
 
@@ -54,6 +55,46 @@ struct Space {
 
 void PrintTo(const Space& s, std::ostream* os) {
   *os << "D = " << s.a << (s.inverse ? " / z + " : " z + ") << s.b << ", " << ToString(s.model);
+}
+
+// A relative map with NaN and +-Inf pixels (a network's overflow, a map written by another
+// tool with its own "unknown"): those pixels are unknown in the metric map, and the scale fit
+// on the rest is the same as on a clean map, not poisoned by them. Seeded.
+TEST(MetricDepth, NonFiniteRelativeValuesAreUnknownAndDoNotPoisonTheFit) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1000011);
+  const RenderedFrame frame = Render(scene);
+  const cv::Mat clean = MakeRelative(frame.depth_mm, true, 37, 0, 0.03, 0.01, 11);
+  cv::Mat dirty = clean.clone();
+  cv::RNG rng(12);
+  const float bad[] = {std::numeric_limits<float>::quiet_NaN(),
+                       std::numeric_limits<float>::infinity(),
+                       -std::numeric_limits<float>::infinity()};
+  cv::Mat poisoned(clean.size(), CV_8U, cv::Scalar(0));
+  for (int i = 0; i < static_cast<int>(clean.total()); ++i) {
+    if (rng.uniform(0.0, 1.0) < 0.1) {  // a tenth of the pixels, shaft and tissue alike
+      dirty.at<float>(i) = bad[rng.uniform(0, 3)];
+      poisoned.at<uchar>(i) = 1;
+    }
+  }
+  ASSERT_GT(cv::countNonZero(poisoned & (frame.labels == 1)), 50);  // some on the shaft
+  const FrameScale on_clean =
+      SolveFrameScale(frame.labels, cv::Mat(), clean, DepthSpace::kInverseDepth, scene.camera);
+  const FrameScale on_dirty =
+      SolveFrameScale(frame.labels, cv::Mat(), dirty, DepthSpace::kInverseDepth, scene.camera);
+  ASSERT_TRUE(on_clean.fit) << on_clean.failure;
+  ASSERT_TRUE(on_dirty.fit) << on_dirty.failure;
+  EXPECT_TRUE(std::isfinite(on_dirty.fit->eta) && std::isfinite(on_dirty.fit->log_std));
+  EXPECT_LT(on_dirty.samples.size(), on_clean.samples.size());
+  // A tenth fewer samples of the same map: the same scale within its own uncertainty.
+  EXPECT_NEAR(std::log(on_dirty.fit->eta / on_clean.fit->eta), 0, 2 * on_clean.fit->log_std);
+  const cv::Mat metric = ApplyScale(dirty, *on_dirty.fit, 1000);
+  for (int i = 0; i < static_cast<int>(metric.total()); ++i) {
+    const float z = metric.at<float>(i);
+    ASSERT_TRUE(std::isfinite(z)) << "pixel " << i;
+    if (poisoned.at<uchar>(i))
+      ASSERT_EQ(z, 0.0f) << "pixel " << i << " holds " << dirty.at<float>(i);
+  }
+  EXPECT_GT(cv::countNonZero(metric > 0), static_cast<int>(0.85 * metric.total()));
 }
 
 class MetricDepthEndToEnd : public ::testing::TestWithParam<Space> {};

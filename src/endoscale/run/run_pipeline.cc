@@ -8,6 +8,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <ostream>
+#include <vector>
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
@@ -56,6 +57,22 @@ void RunOptions::CheckProcessing() const {
   tracker.Check();
 }
 
+namespace {
+
+// What a killed run leaves: WriteFileAtomic's temporaries (<output>.tmp), never complete files.
+void RemoveTemporaryFiles(const std::string& output_dir) {
+  std::error_code ec;
+  std::vector<fs::path> temporaries;
+  for (auto it = fs::recursive_directory_iterator(output_dir, ec);
+       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    if (it->is_regular_file() && it->path().extension() == ".tmp")
+      temporaries.push_back(it->path());
+  }
+  for (const fs::path& p : temporaries) fs::remove(p, ec);
+}
+
+}  // namespace
+
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   options.Check();
   const Camera camera = LoadCamera(options.camera_path);
@@ -71,6 +88,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   PrepareOutputFolder(options.output_dir, "run",
                       {options.input, options.camera_path, options.mask, options.relative_depth},
                       options.overwrite);
+  if (options.resume) RemoveTemporaryFiles(options.output_dir);
   const FrameStep step(options, camera, weights, settings.dump());
   FrameWriter frame_writer(options, camera, field_stop.inside == 0);
   ScaleTrackerOptions tracker_options = options.tracker;
@@ -85,7 +103,7 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
 
   // Frame N's outputs are encoded and written on the writer's thread while frame N + 1 is
   // computed here; the writer also keeps the summary, the log and the progress, in frame order.
-  // Two frames wait at most (memory stays bounded); a failed write stops the run.
+  // Two frames wait at most (memory stays bounded); a failed write stops the run (InputError).
   const auto write_frame = [&](ComputedFrame& f) {
     RunFrameRow row = f.row;
     if (!f.done) {
@@ -99,8 +117,10 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
               << ", " << std::setprecision(3) << row.total_ms << " ms\n";
         }
       } catch (const InputError& e) {
-        row.status = FrameStatus::kError;
-        row.reason = e.what();
+        // The output cannot be written (a full disk, a folder gone): every later frame would
+        // fail the same way. OrderedWorker hands this to the next Push, which ends the run.
+        throw InputError(std::string(e.what()) + "; the run stopped at frame " + f.stem +
+                         ": the frames before it are complete, and --resume goes on from there");
       }
     }
     if (row.status == FrameStatus::kError) {
@@ -160,9 +180,15 @@ RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   writer.Finish();
   summary.frames_wall_ms = MsSince(loop_start);
   progress.Done();
-  if (source.ended_early_at() >= 0 && options.verbosity != Verbosity::kQuiet) {
-    log << options.input << ": the video ended after " << source.ended_early_at()
-        << " frames, before --end " << options.end << "\n";
+  if (source.ended_early_at() >= 0) {
+    // Even with --quiet: frames the user expects are missing.
+    summary.input_ended_early =
+        options.input + ": the video ended after " + std::to_string(source.ended_early_at()) +
+        " frames, " +
+        (options.end >= 0 ? "before --end " + std::to_string(options.end)
+                          : "of the " + std::to_string(source.declared_frames()) +
+                                " its container declares (a truncated or damaged file?)");
+    log << summary.input_ended_early << "\n";
   }
 
   CountFrames(summary);

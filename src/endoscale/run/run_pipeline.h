@@ -87,13 +87,18 @@ struct RunSummary {
   double frames_wall_ms = 0;  // ...this is: the frame loop's wall-clock time, the load excluded
   std::map<std::string, int> skipped_files;  // an input folder's non-frames, by reason
   std::string field_stop;                    // what DetectFieldStop found on the first frame
+  // Why a video gave fewer frames than --end or its container declares; empty when it did not.
+  std::string input_ended_early;
 };
 
 // Runs the pipeline; progress and per-frame problems go to `log`. A frame that fails (an
 // unreadable image, a missing mask, a map of the wrong size) is reported with its name and
 // reason and the run goes on. Throws InputError only for problems with the run itself (the
 // options, the calibration, an input that does not exist, an output folder that cannot be
-// made, holds an input, or holds files run did not write without options.overwrite).
+// made, holds an input, or holds files run did not write without options.overwrite), and when an
+// output cannot be written (a full disk): the run then stops at that frame, naming the file and
+// the reason; the frames before it are complete. With options.resume, the temporary files a
+// killed run left (*.tmp) are removed first.
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log);
 
 }  // namespace endoscale

@@ -367,6 +367,38 @@ TEST(RunPipeline, VideoFramesAreSelectedAndAnEarlyEndIsReported) {
   EXPECT_NE(log.str().find("ended after 4 frames, before --end 9"), std::string::npos) << log.str();
 }
 
+// A video cut off mid-stream (a recording stopped by a crash, a partial copy): the frames it
+// still has are processed, and the run says, even with --quiet, that it ended before the frame
+// count its container declares; summary.json says so too.
+TEST(RunPipeline, ATruncatedVideoIsReportedAndItsFramesAreKept) {
+  const Sequence seq = MakeSequence("run_truncated", 2);
+  const fs::path video = seq.dir / "cut.avi";
+  const cv::Mat frame = cv::imread((seq.dir / "frames" / "0000.png").string());
+  {
+    cv::VideoWriter writer(video.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10,
+                           frame.size());
+    ASSERT_TRUE(writer.isOpened());
+    for (int i = 0; i < 12; ++i) writer.write(frame);
+  }
+  fs::resize_file(video, fs::file_size(video) * 6 / 10);
+  RunOptions o = Options(seq, "truncated_out");
+  o.input = video.string();
+  o.mask = (seq.dir / "masks" / "0000.png").string();
+  o.relative_depth = (seq.dir / "relative" / "0000.tiff").string();
+  o.verbosity = Verbosity::kQuiet;
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_GT(s.rows.size(), 0u);
+  ASSERT_LT(s.rows.size(), 12u);
+  EXPECT_EQ(s.frames_failed, 0);
+  const std::string expected = "the video ended after " + std::to_string(s.rows.size()) +
+                               " frames, of the 12 its container declares";
+  EXPECT_NE(log.str().find(expected), std::string::npos) << log.str();
+  std::ifstream in(seq.dir / "truncated_out" / "summary.json");
+  const nlohmann::json summary = nlohmann::json::parse(in);
+  EXPECT_NE(summary["input_ended_early"].get<std::string>().find(expected), std::string::npos);
+}
+
 // The settings are recorded, and --resume refuses a folder made with other ones, naming the
 // first difference; --resume --overwrite redoes every frame with the new ones.
 TEST(RunPipeline, ResumeWithChangedSettingsIsRefusedNamingTheDifference) {

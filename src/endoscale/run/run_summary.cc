@@ -78,21 +78,25 @@ void WriteRunSummary(const RunOptions& options, const nlohmann::json& settings,
         << "," << r.scale_instruments << "," << r.instruments_ok << "," << std::setprecision(4)
         << r.median_depth_mm << "," << r.total_ms << ",\"" << reason << "\"\n";
   }
-  const nlohmann::json summary_json = {{"input", options.input},
-                                       {"camera", options.camera_path},
-                                       {"settings", settings},
-                                       {"frames", frames},
-                                       {"frames_with_scale", summary.frames_with_scale},
-                                       {"frames_carried", summary.frames_carried},
-                                       {"frames_without_scale", summary.frames_without_scale},
-                                       {"frames_failed", summary.frames_failed},
-                                       {"skipped_files", summary.skipped_files},
-                                       {"field_stop",
-                                        {{"found", field_stop.found},
-                                         {"outside_fraction", field_stop.outside_fraction},
-                                         {"note", field_stop.note}}},
-                                       {"mean_stage_ms", summary.mean_stage_ms},
-                                       {"frames_wall_ms", summary.frames_wall_ms}};
+  const nlohmann::json summary_json = {
+      {"input", options.input},
+      {"camera", options.camera_path},
+      {"settings", settings},
+      {"frames", frames},
+      {"frames_with_scale", summary.frames_with_scale},
+      {"frames_carried", summary.frames_carried},
+      {"frames_without_scale", summary.frames_without_scale},
+      {"frames_failed", summary.frames_failed},
+      {"skipped_files", summary.skipped_files},
+      {"input_ended_early", summary.input_ended_early.empty()
+                                ? nlohmann::json(nullptr)
+                                : nlohmann::json(summary.input_ended_early)},
+      {"field_stop",
+       {{"found", field_stop.found},
+        {"outside_fraction", field_stop.outside_fraction},
+        {"note", field_stop.note}}},
+      {"mean_stage_ms", summary.mean_stage_ms},
+      {"frames_wall_ms", summary.frames_wall_ms}};
   WriteFileAtomic((fs::path(options.output_dir) / "summary.json").string(),
                   summary_json.dump(2) + "\n");
   WriteFileAtomic((fs::path(options.output_dir) / "summary.csv").string(), csv.str());

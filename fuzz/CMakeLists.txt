@@ -1,0 +1,46 @@
+# libFuzzer targets, one per parser (fuzz/README.md): built in a clang build with
+# -DENDOSCALE_SANITIZE=ON, where the whole library carries ASan, UBSan and libFuzzer's coverage
+# instrumentation. `fuzz_<name>` runs as any libFuzzer binary:
+#   build-asan/fuzz/fuzz_calibration -max_total_time=60 -dict=fuzz/dict/yaml_json.dict \
+#       <new corpus dir> fuzz/corpus/calibration
+# CTest's fuzz_<name>_short runs each for ENDOSCALE_FUZZ_SECONDS on its committed corpus.
+set(ENDOSCALE_FUZZ_SECONDS 20 CACHE STRING "seconds each fuzz target runs in CTest")
+
+function(endoscale_fuzzer name)
+  cmake_parse_arguments(ARG "" "DICT" "DEPS" ${ARGN})
+  add_executable(fuzz_${name} fuzz_${name}.cc)
+  target_link_libraries(fuzz_${name} PRIVATE ${ARG_DEPS})
+  target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  target_include_directories(fuzz_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  set(dict_args)
+  if(ARG_DICT)
+    set(dict_args -dict=${CMAKE_CURRENT_SOURCE_DIR}/dict/${ARG_DICT})
+  endif()
+  # A short run on the committed corpus (copied: libFuzzer adds what it finds to its first
+  # folder); any finding fails the test, its input left in the build folder.
+  set(work ${CMAKE_CURRENT_BINARY_DIR}/short_${name})
+  add_test(NAME fuzz_${name}_short
+           COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
+                   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+                   sh -c "rm -rf '${work}' && mkdir -p '${work}/corpus' && cd '${work}' && \
+exec '$<TARGET_FILE:fuzz_${name}>' -max_total_time=${ENDOSCALE_FUZZ_SECONDS} -rss_limit_mb=2048 \
+-timeout=20 -print_final_stats=1 ${dict_args} corpus '${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}'")
+  set_tests_properties(fuzz_${name}_short PROPERTIES LABELS fuzz
+                       TIMEOUT 300)
+  # The inputs it found that were fixed (fuzz/regressions/<name>), run once each.
+  if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name})
+    add_test(NAME fuzz_${name}_regressions
+             COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
+                     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+                     sh -c "exec '$<TARGET_FILE:fuzz_${name}>' -runs=1 '${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name}'/*")
+    set_tests_properties(fuzz_${name}_regressions PROPERTIES LABELS fuzz TIMEOUT 120)
+  endif()
+endfunction()
+
+endoscale_fuzzer(calibration DEPS endoscale::core DICT yaml_json.dict)
+endoscale_fuzzer(relative_map DEPS endoscale::io)
+endoscale_fuzzer(mask DEPS endoscale::pose endoscale::io opencv_imgcodecs)
+endoscale_fuzzer(checkpoint DEPS endoscale::checkpoint DICT pickle.dict)
+endoscale_fuzzer(unpickle DEPS endoscale::checkpoint DICT pickle.dict)
+endoscale_fuzzer(frame_record DEPS endoscale::record nlohmann_json::nlohmann_json DICT record.dict)
+endoscale_fuzzer(dataset_text DEPS endoscale::datasets opencv_imgcodecs DICT yaml_json.dict)

@@ -1,0 +1,24 @@
+// The calibration loader (core/calibration_io.h LoadCamera) on any bytes: OpenCV YAML / JSON,
+// ROS camera_info, SCARED's stereo JSON and endoscope_calibration.yaml. The suffix follows the
+// content (JSON when it opens with '{'), as a user's file would be named.
+
+#include <cstdint>
+
+#include "endoscale/core/calibration_io.h"
+#include "endoscale/core/errors.h"
+#include "fuzz_input.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  size_t first = 0;
+  while (first < size && (data[first] == ' ' || data[first] == '\n' || data[first] == '\r'))
+    ++first;
+  const bool json = first < size && data[first] == '{';
+  const std::string path =
+      endoscale::fuzz::WriteInput(data, size, json ? "camera.json" : "camera.yaml");
+  try {
+    // A fallback size, as the dataset readers give for SCARED's files (which hold none).
+    endoscale::LoadCamera(path, 320, 256);
+  } catch (const endoscale::InputError&) {
+  }
+  return 0;
+}
