@@ -7,7 +7,7 @@
 set(ENDOSCALE_FUZZ_SECONDS 20 CACHE STRING "seconds each fuzz target runs in CTest")
 
 function(endoscale_fuzzer name)
-  cmake_parse_arguments(ARG "" "DICT" "DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "FORK" "DICT" "DEPS" ${ARGN})
   add_executable(fuzz_${name} fuzz_${name}.cc)
   target_link_libraries(fuzz_${name} PRIVATE ${ARG_DEPS})
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
@@ -15,6 +15,12 @@ function(endoscale_fuzzer name)
   set(dict_args)
   if(ARG_DICT)
     set(dict_args -dict=${CMAKE_CURRENT_SOURCE_DIR}/dict/${ARG_DICT})
+  endif()
+  # FORK: targets whose library parser loops forever on some inputs (OpenCV's YAML: known, not
+  # ours to fix, guarded by LoadCamera's child process) run in libFuzzer's fork mode, which goes
+  # on past timeouts; crashes, leaks and sanitizer reports still fail.
+  if(ARG_FORK)
+    list(APPEND dict_args -fork=1 -ignore_timeouts=1 -ignore_crashes=0 -ignore_ooms=0)
   endif()
   # A short run on the committed corpus (copied: libFuzzer adds what it finds to its first
   # folder); any finding fails the test, its input left in the build folder.
@@ -24,11 +30,13 @@ function(endoscale_fuzzer name)
                    UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
                    sh -c "rm -rf '${work}' && mkdir -p '${work}/corpus' && cd '${work}' && \
 exec '$<TARGET_FILE:fuzz_${name}>' -max_total_time=${ENDOSCALE_FUZZ_SECONDS} -rss_limit_mb=2048 \
--timeout=20 -print_final_stats=1 ${dict_args} corpus '${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}'")
+-timeout=10 -print_final_stats=1 ${dict_args} corpus '${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}'")
   set_tests_properties(fuzz_${name}_short PROPERTIES LABELS fuzz
                        TIMEOUT 300)
-  # The inputs it found that were fixed (fuzz/regressions/<name>), run once each.
-  if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name})
+  # The inputs it found that were fixed (fuzz/regressions/<name>), run once each. (A FORK
+  # target's are OpenCV's loops, which its in-process parse would repeat: the unit test
+  # LoadCamera.FilesThatBrokeOpenCvsParserAreInputErrors runs them through LoadCamera.)
+  if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name} AND NOT ARG_FORK)
     add_test(NAME fuzz_${name}_regressions
              COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
                      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
@@ -37,7 +45,7 @@ exec '$<TARGET_FILE:fuzz_${name}>' -max_total_time=${ENDOSCALE_FUZZ_SECONDS} -rs
   endif()
 endfunction()
 
-endoscale_fuzzer(calibration DEPS endoscale::core DICT yaml_json.dict)
+endoscale_fuzzer(calibration FORK DEPS endoscale::core DICT yaml_json.dict)
 endoscale_fuzzer(relative_map DEPS endoscale::io)
 endoscale_fuzzer(mask DEPS endoscale::pose endoscale::io opencv_imgcodecs)
 endoscale_fuzzer(checkpoint DEPS endoscale::checkpoint DICT pickle.dict)

@@ -1,6 +1,8 @@
 // The calibration loader (core/calibration_io.h LoadCamera) on any bytes: OpenCV YAML / JSON,
 // ROS camera_info, SCARED's stereo JSON and endoscope_calibration.yaml. The suffix follows the
-// content (JSON when it opens with '{'), as a user's file would be named.
+// content (JSON when it opens with '{'), as a user's file would be named. OpenCV 4.6's YAML
+// parser loops forever on some inputs (LoadCamera's child process guards against it): run this
+// target with -fork=N -ignore_timeouts=1 to go on past them.
 
 #include <cstdint>
 
@@ -17,7 +19,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       endoscale::fuzz::WriteInput(data, size, json ? "camera.json" : "camera.yaml");
   try {
     // A fallback size, as the dataset readers give for SCARED's files (which hold none).
-    endoscale::LoadCamera(path, 320, 256);
+    // In this process (LoadCamera parses in a child, out of the fuzzer's sight).
+    const endoscale::Camera camera(endoscale::ParseCameraInProcess(path, 320, 256), path);
   } catch (const endoscale::InputError&) {
   }
   return 0;

@@ -244,6 +244,19 @@ class PyDepthNetwork {
   std::unique_ptr<RelativeDepthModel> model_;
 };
 
+// Keyword argument `key` as a T, or `fallback` when it is absent or None; a value of another
+// type is a TypeError naming the argument.
+template <typename T>
+T KeywordOr(const py::dict& kw, const char* key, T fallback, const char* expected) {
+  if (!kw.contains(key) || kw[key].is_none()) return fallback;
+  try {
+    return kw[key].cast<T>();
+  } catch (const py::cast_error&) {
+    throw py::type_error(std::string(key) + ": expected " + expected + ", got " +
+                         py::str(py::type::of(kw[key]).attr("__name__")).cast<std::string>());
+  }
+}
+
 // The options of `endoscale run` from the pipeline's keyword arguments (the same defaults).
 RunOptions PipelineOptions(const PyCamera& camera, const py::dict& kw) {
   RunOptions o;
@@ -252,10 +265,16 @@ RunOptions PipelineOptions(const PyCamera& camera, const py::dict& kw) {
     return kw.contains(key) ? py::object(kw[key]) : py::object(py::none());
   };
   const auto string_or = [&](const char* key, const std::string& fallback) {
-    const py::object v = get(key);
-    return v.is_none() ? fallback : v.cast<std::string>();
+    return KeywordOr<std::string>(kw, key, fallback, "a str");
   };
-  if (!get("radius_mm").is_none()) o.frame.pose.radius_mm = get("radius_mm").cast<double>();
+  const auto number = [&](const char* key, double fallback) {
+    return KeywordOr<double>(kw, key, fallback, "a number");
+  };
+  const auto size_of = [&](const char* key, cv::Size fallback) {
+    if (get(key).is_none()) return fallback;
+    return SizeArg(KeywordOr<std::pair<int, int>>(kw, key, {0, 0}, "(width, height)"), key);
+  };
+  o.frame.pose.radius_mm = number("radius_mm", o.frame.pose.radius_mm);
   o.weights = string_or("weights", "");
   o.segmenter.name = string_or("segmenter", "color");
   o.segmenter.weights = string_or("seg_weights", "");
@@ -266,23 +285,18 @@ RunOptions PipelineOptions(const PyCamera& camera, const py::dict& kw) {
     throw py::value_error("preset: '" + preset + "' is not fast or paper");
   }
   if (preset == "paper") o.depth.fuse_size = {480, 384};  // `run --preset paper`
-  if (!get("size").is_none())
-    o.depth.size = SizeArg(get("size").cast<std::pair<int, int>>(), "size");
-  if (!get("fuse_size").is_none()) {
-    o.depth.fuse_size = SizeArg(get("fuse_size").cast<std::pair<int, int>>(), "fuse_size");
-  }
+  o.depth.size = size_of("size", o.depth.size);
+  o.depth.fuse_size = size_of("fuse_size", o.depth.fuse_size);
   o.model.normalization =
       ParseInputNormalization(string_or("normalize", "monodepth2"), "normalize");
-  if (!get("threads").is_none()) o.model.threads = get("threads").cast<int>();
+  o.model.threads = KeywordOr<int>(kw, "threads", o.model.threads, "an int");
   o.model.device = string_or("device", "cpu");
   o.model.precision =
       ParseInferencePrecision(string_or("precision", "auto"), "precision", o.model.device);
-  if (!get("scale_time_constant").is_none()) {
-    o.tracker.time_constant_frames = get("scale_time_constant").cast<double>();
-  }
-  if (!get("max_depth_mm").is_none()) o.max_depth_mm = get("max_depth_mm").cast<double>();
-  if (!get("field_stop").is_none()) o.field_stop.enabled = get("field_stop").cast<bool>();
-  if (!get("refine_edges").is_none()) o.refine_edges_on_image = get("refine_edges").cast<bool>();
+  o.tracker.time_constant_frames = number("scale_time_constant", o.tracker.time_constant_frames);
+  o.max_depth_mm = number("max_depth_mm", o.max_depth_mm);
+  o.field_stop.enabled = KeywordOr<bool>(kw, "field_stop", o.field_stop.enabled, "a bool");
+  o.refine_edges_on_image = KeywordOr<bool>(kw, "refine_edges", o.refine_edges_on_image, "a bool");
   return o;
 }
 

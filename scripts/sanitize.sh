@@ -2,9 +2,12 @@
 # The sanitizer suite (run by scripts/test.sh after the normal one): a clang build in
 # build-asan/ with AddressSanitizer, UndefinedBehaviorSanitizer and libFuzzer's coverage
 # (-DENDOSCALE_SANITIZE=ON), of the unit tests of the targets that parse and compute without
-# LibTorch's networks (core, geometry, record, io, metrics, perception, pose, checkpoint,
-# datasets), and of the fuzz targets (fuzz/); then those unit tests and a short run of each
-# fuzz target on its corpus (ENDOSCALE_FUZZ_SECONDS, default 20).
+# LibTorch's networks (core, geometry, record, io, metrics, perception, checkpoint, datasets),
+# and of the fuzz targets (fuzz/); then those unit tests, a short run of each fuzz target on its
+# corpus (--fuzz-seconds, default 20) and the inputs the fuzzers found, fixed, re-run.
+# Left out for CI's time: the pose solver's and the shaft edges' tests, which render scenes
+# pixel by pixel and take 13 minutes under ASan on 2 cores (800 s of 950); the pose path runs
+# under ASan in fuzz_mask instead.
 #   scripts/sanitize.sh [--fuzz-seconds N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,8 +25,8 @@ unit_tests=(
   geometry_line2d_test geometry_cylinder_test geometry_scale_fit_test geometry_axis_uncertainty_test
   record_frame_record_test io_files_test io_npy_test io_ply_test io_output_folder_test
   metrics_depth_metrics_test metrics_pose_errors_test
-  perception_instrument_mask_test perception_binary_morphology_test perception_shaft_edges_test
-  perception_field_stop_test pose_instrument_pose_test checkpoint_test datasets_dataset_readers_test
+  perception_instrument_mask_test perception_binary_morphology_test
+  perception_field_stop_test checkpoint_test datasets_dataset_readers_test
 )
 fuzzers=(fuzz_calibration fuzz_relative_map fuzz_mask fuzz_checkpoint fuzz_unpickle
          fuzz_frame_record fuzz_dataset_text)

@@ -72,6 +72,12 @@ def test_bad_options_name_the_argument(camera):
         endoscale.Pipeline(camera, preset="slow")
     with pytest.raises(TypeError, match="unknown option.*radius"):
         endoscale.Pipeline(camera, radius=4)
+    with pytest.raises(TypeError, match="^radius_mm: expected a number, got str"):
+        endoscale.Pipeline(camera, radius_mm="4.5")
+    with pytest.raises(TypeError, match=r"^fuse_size: expected \(width, height\)"):
+        endoscale.Pipeline(camera, fuse_size=(480,))
+    with pytest.raises(TypeError, match="^field_stop: expected a bool"):
+        endoscale.Pipeline(camera, field_stop="no")
     with pytest.raises(ValueError, match="nowhere"):
         endoscale.Pipeline(camera, weights="/nowhere/model")
     with pytest.raises(ValueError, match="max_depth"):

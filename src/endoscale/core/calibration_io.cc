@@ -1,15 +1,19 @@
 #include "endoscale/core/calibration_io.h"
 
+#include <poll.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
-#include <future>
-#include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <sstream>
-#include <thread>
 
 #include "endoscale/core/errors.h"
 
@@ -46,7 +50,7 @@ MatrixField ReadMatrix(const cv::FileNode& node, const std::string& path, const 
     m.rows = 1;
     m.cols = static_cast<int>(m.data.size());
   }
-  if (m.rows * m.cols != static_cast<int>(m.data.size())) {
+  if (int64_t{m.rows} * m.cols != static_cast<int64_t>(m.data.size())) {  // no int overflow
     throw InputError(path, key + ": declares " + std::to_string(m.rows) + "x" +
                                std::to_string(m.cols) + " but holds " +
                                std::to_string(m.data.size()) + " values");
@@ -69,8 +73,11 @@ std::optional<std::string> FirstKey(const cv::FileStorage& fs,
 int ReadPositiveInt(const cv::FileNode& node, const std::string& path, const std::string& key) {
   if (!node.isInt() && !node.isReal()) throw InputError(path, key + ": must be a number");
   const double v = static_cast<double>(node);
-  if (!(v > 0) || v != std::floor(v)) {
-    throw InputError(path, key + ": must be a positive integer, got " + std::to_string(v));
+  // Checked before the cast: an infinite or huge value does not fit an int (found by
+  // fuzz/fuzz_calibration: "image_width: .inf").
+  if (!(v > 0) || !std::isfinite(v) || v != std::floor(v) || v > 1 << 20) {
+    throw InputError(
+        path, key + ": must be a positive integer of at most 1048576, got " + std::to_string(v));
   }
   return static_cast<int>(v);
 }
@@ -107,8 +114,9 @@ void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraPar
     throw InputError(path, "image_width: missing (nor is there an image_size)");
   }
   const MatrixField size = ReadMatrix(fs["image_size"], path, "image_size");
-  if (size.data.size() != 2 || !(size.data[0] > 0) || !(size.data[1] > 0)) {
-    throw InputError(path, "image_size: expected two positive numbers");
+  const auto side = [](double v) { return v > 0 && v <= 1 << 20 && v == std::floor(v); };
+  if (size.data.size() != 2 || !side(size.data[0]) || !side(size.data[1])) {
+    throw InputError(path, "image_size: expected two positive integers of at most 1048576");
   }
   // Writers disagree on the order (cv::Size is width, height; SCARED writes height, width).
   const double a = size.data[0], b = size.data[1];
@@ -118,54 +126,26 @@ void ReadImageSize(const cv::FileStorage& fs, const std::string& path, CameraPar
   p.height = static_cast<int>(off_wh <= off_hw ? b : a);
 }
 
-// How long OpenCV's parser may take over a calibration file (it takes milliseconds).
-constexpr auto kParseDeadline = std::chrono::seconds(5);
-
-// The file parsed by cv::FileStorage on a thread of its own, waited for until kParseDeadline:
-// OpenCV 4.6's YAML parser loops forever on some malformed files (fuzz/fuzz_calibration found
-// " ---x\n:r\n -"), and a calibration must fail, not hang the tool. A parser that does not
-// finish cannot be stopped: its thread is left behind (it ends with the process).
-std::shared_ptr<cv::FileStorage> ParseStorage(const std::string& path) {
-  // OpenCV's YAML reader wants a "%YAML" directive, which ROS camera_info files lack: give
-  // it one.
+// The file parsed by cv::FileStorage. OpenCV's YAML reader wants a "%YAML" directive, which
+// ROS camera_info files lack: it is given one.
+cv::FileStorage ParseStorage(const std::string& path) {
   const std::string ext = std::filesystem::path(path).extension().string();
   std::ifstream in(path);
   std::stringstream text;
   text << in.rdbuf();
   const std::string content = text.str();
-  const bool add_directive = (ext == ".yaml" || ext == ".yml") && content.rfind("%YAML", 0) != 0;
-  auto done = std::make_shared<std::promise<std::shared_ptr<cv::FileStorage>>>();
-  std::future<std::shared_ptr<cv::FileStorage>> result = done->get_future();
-  std::thread([done, add_directive, content, path] {
-    try {
-      auto fs = std::make_shared<cv::FileStorage>();
-      if (add_directive) {
-        fs->open("%YAML:1.0\n---\n" + content,
-                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-      } else {
-        fs->open(path, cv::FileStorage::READ);
-      }
-      done->set_value(fs);
-    } catch (...) {
-      done->set_exception(std::current_exception());
-    }
-  }).detach();
-  if (result.wait_for(kParseDeadline) != std::future_status::ready) {
-    throw InputError(path, "cannot parse: OpenCV's parser did not finish in " +
-                               std::to_string(kParseDeadline.count()) +
-                               " s (a malformed file: check its YAML / JSON syntax)");
+  cv::FileStorage fs;
+  if ((ext == ".yaml" || ext == ".yml") && content.rfind("%YAML", 0) != 0) {
+    fs.open("%YAML:1.0\n---\n" + content,
+            cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  } else {
+    fs.open(path, cv::FileStorage::READ);
   }
-  return result.get();  // rethrows the parser's exception
+  return fs;
 }
 
 Camera ParseCamera(const std::string& path, int fallback_width, int fallback_height) {
-  std::shared_ptr<cv::FileStorage> storage;
-  try {
-    storage = ParseStorage(path);
-  } catch (const cv::Exception& e) {
-    throw InputError(path, std::string("cannot parse: ") + e.err);
-  }
-  cv::FileStorage& fs = *storage;
+  cv::FileStorage fs = ParseStorage(path);
   if (!fs.isOpened()) throw InputError(path, "cannot open or parse");
 
   const auto k_key = FirstKey(fs, {"camera_matrix", "K1", "M1", "K", "cameraMatrix"});
@@ -213,14 +193,12 @@ Camera ParseCamera(const std::string& path, int fallback_width, int fallback_hei
   return Camera(p, path);
 }
 
-}  // namespace
-
-Camera LoadCamera(const std::string& path, int fallback_width, int fallback_height) {
+// ParseCamera, with OpenCV's other exceptions as this file's InputError (it lets a
+// std::length_error through on some malformed files: fuzz/fuzz_calibration).
+CameraParams ParseParams(const std::string& path, int fallback_width, int fallback_height) {
   if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
-  // OpenCV's parser lets other exceptions through on some malformed files (std::length_error
-  // for an absurd length, found by fuzz/fuzz_calibration): each is this file's error.
   try {
-    return ParseCamera(path, fallback_width, fallback_height);
+    return ParseCamera(path, fallback_width, fallback_height).params();
   } catch (const InputError&) {
     throw;
   } catch (const cv::Exception& e) {
@@ -228,6 +206,115 @@ Camera LoadCamera(const std::string& path, int fallback_width, int fallback_heig
   } catch (const std::exception& e) {
     throw InputError(path, std::string("cannot parse: ") + e.what());
   }
+}
+
+// How long the parser may take over a calibration file (it takes milliseconds).
+constexpr int kParseDeadlineMs = 5000;
+
+// The parameters as the child sends them: "ok" and the numbers, or "error" and the message.
+std::string EncodeParams(const CameraParams& p) {
+  std::ostringstream out;
+  out.precision(17);
+  out << "ok " << p.width << " " << p.height << " " << p.fx << " " << p.fy << " " << p.cx << " "
+      << p.cy << " " << static_cast<int>(p.model) << " " << p.coeffs.size();
+  for (double c : p.coeffs) out << " " << c;
+  return out.str();
+}
+
+CameraParams DecodeParams(const std::string& text, const std::string& path) {
+  std::istringstream in(text);
+  std::string tag;
+  in >> tag;
+  if (tag == "error") {
+    std::string message;
+    std::getline(in >> std::ws, message, '\0');
+    throw InputError(message);
+  }
+  CameraParams p;
+  int model = 0;
+  size_t n = 0;
+  in >> p.width >> p.height >> p.fx >> p.fy >> p.cx >> p.cy >> model >> n;
+  if (tag != "ok" || !in || n > 16)
+    throw InputError(path, "cannot parse: the parser crashed on it");
+  p.model = static_cast<DistortionModel>(model);
+  p.coeffs.resize(n);
+  for (double& c : p.coeffs) in >> c;
+  if (!in) throw InputError(path, "cannot parse: the parser crashed on it");
+  return p;
+}
+
+// The file parsed in a child process, which is killed when it does not answer within
+// kParseDeadlineMs: OpenCV 4.6's YAML parser loops forever on some malformed files (fuzz/
+// fuzz_calibration found " ---x\n:r\n -"), and a calibration must fail, not hang the tool; a
+// process, unlike a thread, can be stopped. Where no process can be made, it is parsed here.
+CameraParams ParseIsolated(const std::string& path, int fallback_width, int fallback_height) {
+  int fds[2];
+  if (pipe(fds) != 0) return ParseParams(path, fallback_width, fallback_height);
+  const pid_t pid = fork();
+  if (pid < 0) {
+    close(fds[0]);
+    close(fds[1]);
+    return ParseParams(path, fallback_width, fallback_height);
+  }
+  if (pid == 0) {  // the child: parse, answer, and leave without running the parent's exit code
+    close(fds[0]);
+    std::string answer;
+    try {
+      answer = EncodeParams(ParseParams(path, fallback_width, fallback_height));
+    } catch (const std::exception& e) {
+      answer = std::string("error ") + e.what();
+    }
+    for (size_t done = 0; done < answer.size();) {
+      const ssize_t w = write(fds[1], answer.data() + done, answer.size() - done);
+      if (w <= 0) break;
+      done += static_cast<size_t>(w);
+    }
+    _exit(0);
+  }
+  close(fds[1]);
+  std::string answer;
+  bool finished = false;
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::milliseconds(kParseDeadlineMs);
+  while (true) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) break;
+    pollfd p{fds[0], POLLIN, 0};
+    const int ready = poll(&p, 1, static_cast<int>(left.count()));
+    if (ready < 0 && errno == EINTR) continue;
+    if (ready <= 0) break;
+    char buffer[4096];
+    const ssize_t r = read(fds[0], buffer, sizeof(buffer));
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) {  // the child closed its end: it answered, or died
+      finished = true;
+      break;
+    }
+    answer.append(buffer, static_cast<size_t>(r));
+  }
+  close(fds[0]);
+  if (!finished) kill(pid, SIGKILL);
+  while (waitpid(pid, nullptr, 0) < 0 && errno == EINTR) {
+  }
+  if (!finished) {
+    throw InputError(path, "cannot parse: the parser did not finish in " +
+                               std::to_string(kParseDeadlineMs / 1000) +
+                               " s (a malformed file: check its YAML / JSON syntax)");
+  }
+  return DecodeParams(answer, path);
+}
+
+}  // namespace
+
+CameraParams ParseCameraInProcess(const std::string& path, int fallback_width,
+                                  int fallback_height) {
+  return ParseParams(path, fallback_width, fallback_height);
+}
+
+Camera LoadCamera(const std::string& path, int fallback_width, int fallback_height) {
+  if (!std::filesystem::exists(path)) throw InputError(path, "file not found");
+  return Camera(ParseIsolated(path, fallback_width, fallback_height), path);
 }
 
 void SaveCamera(const Camera& camera, const std::string& path) {

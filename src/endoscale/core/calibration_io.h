@@ -19,10 +19,16 @@ namespace endoscale {
 // (SCARED's) takes fallback_width x fallback_height when they are positive (the caller reads
 // them from the images).
 // Throws InputError "<path>: <field>: <what>" when the file is missing or does not parse, a
-// field is missing, a matrix has the wrong size, or a value is not finite or out of range; also
-// when OpenCV's parser does not finish within 5 s (it loops on some malformed YAML: the file is
-// reported, and the parser's thread is left to the process's end).
+// field is missing, a matrix has the wrong size, or a value is not finite or out of range. The
+// file is parsed in a child process that is killed after 5 s: OpenCV 4.6's parser loops forever
+// on some malformed YAML, which is then this file's InputError too.
 Camera LoadCamera(const std::string& path, int fallback_width = 0, int fallback_height = 0);
+
+// LoadCamera's parse in this process, with no child and no deadline: for the fuzz target
+// (fuzz/fuzz_calibration: coverage and the sanitizers must see the parser) and for callers that
+// cannot fork. Throws as LoadCamera, but a file on which OpenCV's parser loops makes it loop.
+CameraParams ParseCameraInProcess(const std::string& path, int fallback_width = 0,
+                                  int fallback_height = 0);
 
 // Writes `camera` as OpenCV FileStorage (camera_matrix, distortion_coefficients,
 // distortion_model, image_width, image_height); the format follows the extension (.yaml,
