@@ -349,17 +349,30 @@ auto Parsed(const std::string& where, Parse parse) -> decltype(parse()) {
   }
 }
 
-json ReadJsonFile(const std::string& path) {
+json ReadJsonFile(const std::string& path) { return ReadBoundedJson(path); }
+
+}  // namespace
+
+json ReadBoundedJson(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw InputError(path, "cannot be read");
+  // The parser is iterative, but dumping or comparing what it built recurses: a file nested
+  // 10^5 deep would overflow the stack there. Records nest 5 levels.
+  const json::parser_callback_t bounded = [&path](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxRecordJsonDepth) {
+      throw InputError(path, "not a record: JSON nested deeper than " +
+                                 std::to_string(kMaxRecordJsonDepth) + " levels");
+    }
+    return true;
+  };
   try {
-    return json::parse(in);
+    return json::parse(in, bounded);
+  } catch (const InputError&) {
+    throw;
   } catch (const std::exception& e) {
     throw InputError(path, std::string("not valid JSON: ") + e.what());
   }
 }
-
-}  // namespace
 
 std::string_view ToString(TipSource source) {
   switch (source) {

@@ -189,6 +189,13 @@ std::string RecordText(const FrameTruthRecord& record);
 // `where` (a file) and the key ("instruments[1].tip_mm: ...").
 FrameRecord FrameRecordFromJson(const nlohmann::json& json, const std::string& where);
 FrameTruthRecord FrameTruthRecordFromJson(const nlohmann::json& json, const std::string& where);
+// A JSON file as records are read: parsed with its nesting bounded at kMaxRecordJsonDepth
+// (records nest 5 levels; what is built is dumped and compared recursively, and a file nested
+// 10^5 deep would overflow the stack there). Throws InputError naming the file when it is
+// missing, not JSON, or nested deeper.
+constexpr int kMaxRecordJsonDepth = 32;
+nlohmann::json ReadBoundedJson(const std::string& path);
+
 // Read and parse a record file; throws InputError naming the file (missing, not JSON, or a
 // bad record).
 FrameRecord ReadFrameRecord(const std::string& path);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -201,6 +202,24 @@ TEST(FrameTruthRecord, RoundTripsAndNamesBadKeys) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("world_from_cam is not 16 numbers"), std::string::npos);
   }
+}
+
+// A record nested 10^5 levels deep (what a hostile file can hold in 200 KB) is refused as it
+// is parsed, before anything dumps or compares it recursively; 32 levels are read.
+TEST(FrameRecord, DeeplyNestedJsonIsRefusedAsItIsParsed) {
+  const std::string path = ::testing::TempDir() + "/deep.json";
+  std::ofstream(path) << "{\"settings\": " << std::string(100000, '[') << std::string(100000, ']')
+                      << "}";
+  try {
+    ReadFrameRecord(path);
+    ADD_FAILURE() << "read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("nested deeper than 32 levels"), std::string::npos)
+        << e.what();
+  }
+  const std::string shallow = ::testing::TempDir() + "/shallow.json";
+  std::ofstream(shallow) << std::string(31, '[') << std::string(31, ']');
+  EXPECT_TRUE(ReadBoundedJson(shallow).is_array());
 }
 
 }  // namespace

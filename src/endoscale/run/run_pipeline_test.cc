@@ -367,6 +367,26 @@ TEST(RunPipeline, VideoFramesAreSelectedAndAnEarlyEndIsReported) {
   EXPECT_NE(log.str().find("ended after 4 frames, before --end 9"), std::string::npos) << log.str();
 }
 
+// A frame whose size differs from the others' (and the calibration's) in the middle of a
+// folder: that frame is reported, naming it and both sizes, and the run goes on.
+TEST(RunPipeline, AFrameOfAnotherSizeIsReportedAndTheRunGoesOn) {
+  const Sequence seq = MakeSequence("run_resized_frame", 3);
+  cv::Mat small;
+  cv::resize(cv::imread((seq.dir / "frames" / "0001.png").string()), small, cv::Size(320, 256));
+  cv::imwrite((seq.dir / "frames" / "0001.png").string(), small);
+  RunOptions o = Options(seq, "out");
+  std::ostringstream log;
+  const RunSummary s = RunPipeline(o, log);
+  ASSERT_EQ(s.rows.size(), 3u);
+  EXPECT_EQ(s.frames_failed, 1);
+  EXPECT_EQ(s.rows[1].status, FrameStatus::kError);
+  EXPECT_NE(s.rows[1].reason.find("the frames are 320x256"), std::string::npos) << s.rows[1].reason;
+  EXPECT_NE(s.rows[1].reason.find("0001.png"), std::string::npos) << s.rows[1].reason;
+  // Frame 2 (the tool withdrawn) runs on, with the scale of frame 0 carried over the refused one.
+  EXPECT_NE(s.rows[2].status, FrameStatus::kError) << s.rows[2].reason;
+  EXPECT_EQ(s.rows[2].scale_source, ScaleSource::kCarried);
+}
+
 // A video cut off mid-stream (a recording stopped by a crash, a partial copy): the frames it
 // still has are processed, and the run says, even with --quiet, that it ended before the frame
 // count its container declares; summary.json says so too.

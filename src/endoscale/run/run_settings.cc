@@ -8,6 +8,7 @@
 #include "endoscale/core/models.h"
 #include "endoscale/core/version.h"
 #include "endoscale/io/files.h"
+#include "endoscale/record/frame_record.h"
 #include "endoscale/run/frame_inputs.h"
 
 namespace endoscale {
@@ -80,9 +81,8 @@ void CheckResumable(const RunOptions& o, const nlohmann::json& settings) {
     // schema FrameRecordFromJson may refuse) still tells what it was made with.
     nlohmann::json record;
     try {
-      std::ifstream in(e.path());
-      record = nlohmann::json::parse(in);
-    } catch (const std::exception&) {
+      record = ReadBoundedJson(e.path().string());
+    } catch (const InputError&) {
       continue;  // unreadable: that frame is done again
     }
     const std::string difference = record.is_object() && record.contains("settings")
