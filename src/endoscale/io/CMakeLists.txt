@@ -4,7 +4,7 @@ endoscale_library(NAME io
   DEPS endoscale::core opencv_core
   PRIVATE_DEPS opencv_imgcodecs)
 
-endoscale_test(NAME io_files_test SRCS files_test.cc DEPS endoscale::io)
+endoscale_test(NAME io_files_test SRCS files_test.cc DEPS endoscale::io ZLIB::ZLIB)
 endoscale_test(NAME io_npy_test SRCS npy_test.cc DEPS endoscale::io)
 endoscale_test(NAME io_ply_test SRCS ply_test.cc DEPS endoscale::io)
 endoscale_test(NAME io_output_folder_test SRCS output_folder_test.cc DEPS endoscale::io)

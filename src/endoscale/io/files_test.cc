@@ -1,10 +1,13 @@
 #include "endoscale/io/files.h"
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <utility>
 
 #include "endoscale/core/errors.h"
 
@@ -44,6 +47,51 @@ TEST(Files, DigestsChangeWithContentAndNamesAndAreStable) {
   EXPECT_NE(FileDigest((dir / "model").string()), folder);
   EXPECT_THROW(FileDigest((dir / "missing").string()), InputError);
   std::filesystem::remove_all(dir);
+}
+
+// Image headers claiming 10^10 pixels (100000 x 100000): an InputError naming the file, no
+// crash, no 10 GB image. (The allocation is OpenCV's to refuse: imread checks a header's size
+// against CV_IO_MAX_IMAGE_PIXELS, 2^30, before it decodes; this shows the outcome, not that
+// order.) The files are made byte by byte: a PNG (IHDR with its CRC) and a little-endian TIFF.
+std::string Be32(uint32_t v) {
+  return {static_cast<char>(v >> 24), static_cast<char>(v >> 16), static_cast<char>(v >> 8),
+          static_cast<char>(v)};
+}
+std::string LeBytes(uint32_t v, int n) {
+  std::string s;
+  for (int i = 0; i < n; ++i) s.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
+  return s;
+}
+
+TEST(Files, ImageHeadersClaimingTenBillionPixelsAreRefused) {
+  const uint32_t side = 100000;
+  std::string ihdr = "IHDR" + Be32(side) + Be32(side) + std::string("\x08\x00\x00\x00\x00", 5);
+  const auto crc = static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(ihdr.data()), static_cast<uInt>(ihdr.size())));
+  // An empty IDAT after the header: libpng reads the header up to it, as for any real PNG.
+  const auto idat_crc = static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>("IDAT"), 4));
+  const std::string png = std::string("\x89PNG\r\n\x1a\n", 8) + Be32(13) + ihdr + Be32(crc) +
+                          Be32(0) + "IDAT" + Be32(idat_crc) + Be32(0) + "IEND" + Be32(0xAE426082);
+  // TIFF: width, length, 8 bits, no compression, grey, one strip at offset 8 of 0 bytes.
+  std::string tiff = std::string("II*\0", 4) + LeBytes(8, 4) + LeBytes(9, 2);
+  const auto entry = [](uint16_t tag, uint16_t type, uint32_t value) {
+    return LeBytes(tag, 2) + LeBytes(type, 2) + LeBytes(1, 4) + LeBytes(value, 4);
+  };
+  tiff += entry(256, 4, side) + entry(257, 4, side) + entry(258, 3, 8) + entry(259, 3, 1) +
+          entry(262, 3, 1) + entry(273, 4, 8) + entry(277, 3, 1) + entry(278, 4, side) +
+          entry(279, 4, 0) + LeBytes(0, 4);
+  for (const auto& [name, bytes] : {std::pair<std::string, std::string>{"huge.png", png},
+                                    std::pair<std::string, std::string>{"huge.tiff", tiff}}) {
+    SCOPED_TRACE(name);
+    const std::string path = ::testing::TempDir() + "/" + name;
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+      ReadImageFile(path, cv::IMREAD_UNCHANGED);
+      ADD_FAILURE() << "decoded";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace
