@@ -5,4 +5,4 @@ endoscale_library(NAME checkpoint
   PRIVATE_DEPS ZLIB::ZLIB)
 
 endoscale_test(NAME checkpoint_test SRCS checkpoint_test.cc
-               DEPS endoscale::checkpoint nlohmann_json::nlohmann_json)
+               DEPS endoscale::checkpoint nlohmann_json::nlohmann_json ZLIB::ZLIB)

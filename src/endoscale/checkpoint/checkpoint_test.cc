@@ -2,6 +2,7 @@
 
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <cstdlib>
 #include <fstream>
@@ -159,13 +160,9 @@ std::string LegacyCheckpoint(uint64_t numel, uint64_t stored) {
   return b;
 }
 
-uint32_t Crc32(const std::string& data) {  // zip's CRC-32 (reflected, polynomial 0xEDB88320)
-  uint32_t crc = 0xFFFFFFFF;
-  for (unsigned char c : data) {
-    crc ^= c;
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320 & (0 - (crc & 1)));
-  }
-  return ~crc;
+uint32_t Crc32(const std::string& data) {  // zip's CRC-32, as the reader checks it
+  return static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(data.data()), static_cast<uInt>(data.size())));
 }
 
 // A zip archive of stored entries (name, content), as torch.save writes them (with its version

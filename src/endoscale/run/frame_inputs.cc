@@ -50,8 +50,10 @@ std::string FindByStem(const std::string& spec, const std::string& stem,
 std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& camera,
                                    const std::string& camera_path, const std::string& where) {
   if (image_size.width == camera.width() && image_size.height == camera.height()) return {};
-  return camera_path + " is calibrated for " + SizeText(camera.width(), camera.height()) +
-         ", the frames are " + SizeText(image_size.width, image_size.height) + " (" + where +
+  // A camera made in memory (FramePipeline's, the Python module's) has no file to name.
+  return (camera_path.empty() ? std::string("the camera") : camera_path) + " is calibrated for " +
+         SizeText(camera.width(), camera.height()) + ", the frames are " +
+         SizeText(image_size.width, image_size.height) + " (" + where +
          "): give a calibration for this size, or resize the frames to " +
          SizeText(camera.width(), camera.height());
 }

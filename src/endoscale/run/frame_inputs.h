@@ -17,7 +17,8 @@ namespace endoscale {
 std::string SizeText(int width, int height);
 
 // Why a frame of `image_size` cannot be used with `camera` (calibrated in `camera_path`), with
-// the fix; empty when the sizes agree. `where` names the frame.
+// the fix; empty when the sizes agree. `where` names the frame; an empty `camera_path` reads
+// "the camera".
 std::string CalibrationSizeProblem(const cv::Size& image_size, const Camera& camera,
                                    const std::string& camera_path, const std::string& where);
 

@@ -7,7 +7,6 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/timing.h"
-#include "endoscale/run/frame_inputs.h"
 #include "endoscale/run/frame_writer.h"
 #include "endoscale/run/run_settings.h"
 
@@ -55,25 +54,21 @@ FramePipelineResult FramePipeline::Process(const cv::Mat& image, const FrameGive
   if (image.empty() || image.type() != CV_8UC3) {
     throw InputError(name, "image: must be a BGR image (8-bit, 3 channels)");
   }
-  const std::string size_problem = CalibrationSizeProblem(
-      image.size(), camera_, options_.camera_path.empty() ? "the camera" : options_.camera_path,
-      name);
-  if (!size_problem.empty()) throw InputError(size_problem);
-  // The field stop of `run`: found on the sequence's first frame (CheckFirstFrame).
-  auto t = std::chrono::steady_clock::now();
-  std::optional<FieldStop> field_stop;
-  if (!outside_field_stop_) field_stop = DetectFieldStop(image, options_.field_stop);
-  const double field_stop_ms = MsSince(t);
-
-  // A failed frame must leave the filter as it was: compute with a copy.
+  // A failed frame (a size the calibration does not have, a misfit mask or map: Compute's
+  // InputError) must leave the filter as it was: compute with a copy.
   ScaleTracker tracker = tracker_;
   ComputedFrame frame;
   frame.stem = name;
   step_->Compute(name, image, name, tracker, frame, given);
-  if (field_stop) {
-    outside_field_stop_ = field_stop->inside == 0;
-    field_stop_note_ = field_stop->note;
+  // The field stop of `run`: found on the sequence's first frame (CheckFirstFrame).
+  const bool first = !outside_field_stop_;
+  auto t = std::chrono::steady_clock::now();
+  if (first) {
+    const FieldStop field_stop = DetectFieldStop(image, options_.field_stop);
+    outside_field_stop_ = field_stop.inside == 0;
+    field_stop_note_ = field_stop.note;
   }
+  const double field_stop_ms = MsSince(t);
   tracker_ = tracker;
   ++frames_;
 
@@ -91,9 +86,8 @@ FramePipelineResult FramePipeline::Process(const cv::Mat& image, const FrameGive
   }
   // What FrameWriter's "write" is to run: the map's own time, added to the frame's total.
   record.timings_ms["metric_depth"] = MsSince(t);
-  if (field_stop) record.timings_ms["field_stop"] = field_stop_ms;
-  record.timings_ms["total"] +=
-      record.timings_ms["metric_depth"] + (field_stop ? field_stop_ms : 0);
+  if (first) record.timings_ms["field_stop"] = field_stop_ms;
+  record.timings_ms["total"] += record.timings_ms["metric_depth"] + (first ? field_stop_ms : 0);
   result.poses = std::move(frame.poses);
   result.record = std::move(record);
   return result;
