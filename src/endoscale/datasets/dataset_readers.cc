@@ -11,6 +11,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/datasets/layout_files.h"
 #include "endoscale/datasets/synth_layout.h"
 #include "endoscale/io/files.h"
 
@@ -18,50 +19,9 @@ namespace endoscale {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::vector<fs::path> SubfoldersStartingWith(const fs::path& dir, const std::string& prefix) {
-  std::vector<fs::path> out;
-  if (!fs::is_directory(dir)) return out;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    if (entry.is_directory() && name.rfind(prefix, 0) == 0) out.push_back(entry.path());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-// The z channel of a (H, W, 3) float point map: the one positive wherever a point is known
-// (OpenCV may hand the channels over as x y z or z y x). 0 where no point is known or it is
-// not finite.
-cv::Mat DepthFromPoints(const cv::Mat& points, const std::string& source) {
-  if (points.type() != CV_32FC3) {
-    throw InputError(source, "expected a 3-channel float32 point map, got type " +
-                                 std::to_string(points.type()));
-  }
-  std::vector<cv::Mat> channels;
-  cv::split(points, channels);
-  int best = 2;
-  long long best_positive = -1;
-  for (int c = 0; c < 3; ++c) {
-    long long positive = 0;
-    for (int v = 0; v < points.rows; ++v) {
-      const float* p = channels[c].ptr<float>(v);
-      for (int u = 0; u < points.cols; ++u) positive += std::isfinite(p[u]) && p[u] > 0;
-    }
-    if (positive > best_positive || (positive == best_positive && c == 2)) {
-      best = c;
-      best_positive = positive;
-    }
-  }
-  cv::Mat depth = channels[best].clone();
-  for (int v = 0; v < depth.rows; ++v) {
-    float* d = depth.ptr<float>(v);
-    for (int u = 0; u < depth.cols; ++u) {
-      if (!std::isfinite(d[u]) || d[u] < 0) d[u] = 0;
-    }
-  }
-  return depth;
-}
+using datasets_internal::DepthFromPointMap;
+using datasets_internal::FirstFolder;
+using datasets_internal::SubfoldersStartingWith;
 
 cv::Mat ReadPoints(const fs::path& path) {
   cv::Mat points = ReadImageFile(path.string(), cv::IMREAD_UNCHANGED);
@@ -112,34 +72,11 @@ int ConvertScaredVideo(const fs::path& keyframe, const fs::path& out, const Came
                                                  std::to_string(2 * camera.height()) + ")");
     }
     const cv::Rect left(0, 0, camera.width(), camera.height());
-    WriteFrame(out, i, frame(left).clone(), DepthFromPoints(points(left), points_path.string()),
+    WriteFrame(out, i, frame(left).clone(), DepthFromPointMap(points(left), points_path.string()),
                points_path.string());
     ++written;
   }
   return written;
-}
-
-// Numbers of a whitespace- or comma-separated text file.
-std::vector<double> ReadNumbers(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path.string(), "file not found");
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string s = text.str();
-  std::replace(s.begin(), s.end(), ',', ' ');
-  std::istringstream numbers(s);
-  std::vector<double> values;
-  double v;
-  while (numbers >> v) values.push_back(v);
-  if (!numbers.eof()) throw InputError(path.string(), "expected only numbers");
-  return values;
-}
-
-fs::path FirstExisting(const fs::path& dir, const std::vector<std::string>& names) {
-  for (const auto& n : names) {
-    if (fs::is_directory(dir / n)) return dir / n;
-  }
-  return {};
 }
 
 }  // namespace
@@ -209,7 +146,7 @@ ConvertedDataset ConvertScared(const std::string& dir, const std::string& out_di
       if (fs::exists(depth_path)) {
         fs::create_directories(out);
         SaveCamera(camera, (out / "camera.yaml").string());
-        WriteFrame(out, 0, image, DepthFromPoints(ReadPoints(depth_path), depth_path.string()),
+        WriteFrame(out, 0, image, DepthFromPointMap(ReadPoints(depth_path), depth_path.string()),
                    depth_path.string());
         result.sequences.push_back(name);
         ++result.frames;
@@ -234,14 +171,8 @@ ConvertedDataset ConvertHamlyn(const std::string& dir, const std::string& out_di
   for (const fs::path& r : SubfoldersStartingWith(dir, "rectified")) {
     const fs::path intrinsics = r / "intrinsics.txt";
     if (!fs::exists(intrinsics)) continue;
-    const std::vector<double> k = ReadNumbers(intrinsics);
-    if (k.size() != 9 && k.size() != 12) {
-      throw InputError(intrinsics.string(), "expected a 3x3 or 3x4 matrix, got " +
-                                                std::to_string(k.size()) + " numbers");
-    }
-    const int cols = k.size() == 9 ? 3 : 4;
-    const fs::path images = FirstExisting(r, {"image01", "color"});
-    const fs::path depths = FirstExisting(r, {"depth01", "depth"});
+    const fs::path images = FirstFolder(r, {"image01", "color"});
+    const fs::path depths = FirstFolder(r, {"depth01", "depth"});
     if (images.empty()) throw InputError(r.string(), "no image01/ or color/ folder");
     if (depths.empty()) throw InputError(r.string(), "no depth01/ or depth/ folder");
     std::vector<fs::path> frames;
@@ -260,13 +191,8 @@ ConvertedDataset ConvertHamlyn(const std::string& dir, const std::string& out_di
       if (raw.type() != CV_16U)
         throw InputError(depth_path.string(), "expected a 16-bit depth PNG (mm)");
       if (written == 0) {
-        CameraParams p;
-        p.width = image.cols;
-        p.height = image.rows;
-        p.fx = k[0];
-        p.cx = k[2];
-        p.fy = k[cols + 1];
-        p.cy = k[cols + 2];
+        const CameraParams p =
+            datasets_internal::ReadHamlynIntrinsics(intrinsics.string(), image.cols, image.rows);
         fs::create_directories(out);
         SaveCamera(Camera(p, intrinsics.string()), (out / "camera.yaml").string());
       }
