@@ -5,7 +5,7 @@ add_library(endoscale_commands STATIC
             synth_command.cc eval_command.cc train_command.cc demo_command.cc)
 target_link_libraries(endoscale_commands PUBLIC endoscale::train endoscale::pose endoscale::run
                       endoscale::segmentation endoscale::depth endoscale::eval endoscale::synth
-                      endoscale::record endoscale::io endoscale::core CLI11::CLI11
+                      endoscale::record endoscale::datasets endoscale::io endoscale::core CLI11::CLI11
                       nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
 target_compile_options(endoscale_commands PRIVATE -Wall -Wextra)
 add_executable(endoscale main.cc)

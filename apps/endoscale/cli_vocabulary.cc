@@ -80,6 +80,11 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.max_gt_mm", "--max-gt", {"train"}},
       {"DepthTrainingOptions.threads", "--threads", {"train"}},
       {"DepthTrainingOptions.max_samples", "--max-samples", {"train"}},
+      {"DepthTrainingOptions.min_flow_percent", "--min-flow", {"train"}},
+      {"DepthTrainingOptions.freeze_depth", "--freeze-depth", {"train"}},
+      {"TrainingSplitOptions.val_fraction", "--val-fraction", {"train"}},
+      {"TrainingSplitOptions.val_file", "--val-split-file", {"train"}},
+      {"TrainingSequences.calibration", "--calibration", {"train"}},
       // train segmenter
       {"SegTrainingOptions.data_dir", "--data", {"train"}},
       {"SegTrainingOptions.out_dir", "--out", {"train"}},

@@ -117,6 +117,14 @@ TEST(CliVocabulary, TrainingRefusalsNameTheirFlags) {
       [](auto& o) { o.min_depth = 0; },
       [](auto& o) { o.max_gt_mm = 0; },
       [](auto& o) { o.max_samples = -1; },
+      [](auto& o) { o.min_flow_percent = -1; },
+      [](auto& o) { o.freeze_depth = true; },
+      [](auto& o) { o.split.val_fraction = 1; },
+      [](auto& o) { o.split.val_file = "val_files.txt"; },
+      [](auto& o) {
+        o.layout = TrainingLayout::kVideo;
+        o.supervised_weight = 1;
+      },
   });
   ExpectEveryRefusalNamesAFlag<SegTrainingOptions>({
       [](auto& o) { o.data_dir.clear(); },

@@ -6,6 +6,8 @@
 #include "cli_vocabulary.h"
 #include "commands.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/datasets/dataset_readers.h"
+#include "endoscale/datasets/training_sequences.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/output_folder.h"
 #include "endoscale/train/depth_training.h"
@@ -42,16 +44,35 @@ int RunTrainSeg(TrainSegArgs& a) {
 struct TrainDepthArgs {
   train::DepthTrainingOptions options;
   std::string size = "320x256";
+  std::string layout = "auto";
   bool no_augment = false;
   bool quiet = false, overwrite = false;
   int bench_steps = 0;
 };
 
+// "auto": the layout DetectDatasetLayout finds (synth, SCARED, Hamlyn), else the video layout
+// when a calibration is given.
+TrainingLayout ResolveLayout(const std::string& layout, const train::DepthTrainingOptions& o) {
+  if (layout != "auto") return ParseTrainingLayout(layout, "--layout");
+  if (!o.calibration.empty()) return TrainingLayout::kVideo;
+  switch (DetectDatasetLayout(o.data_dir)) {
+    case DatasetLayout::kSynth:
+      return TrainingLayout::kSynth;
+    case DatasetLayout::kScared:
+      return TrainingLayout::kScared;
+    case DatasetLayout::kHamlyn:
+      return TrainingLayout::kHamlyn;
+  }
+  return TrainingLayout::kSynth;
+}
+
 int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
+  a.options.layout = ResolveLayout(a.layout, a.options);
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
-  PrepareOutputFolder(a.options.out_dir, "train depth", {a.options.data_dir}, a.overwrite);
   a.options.augment = !a.no_augment;
+  a.options.Check();  // before the output folder is made
+  PrepareOutputFolder(a.options.out_dir, "train depth", {a.options.data_dir}, a.overwrite);
   const train::DepthTrainingResult r =
       train::TrainDepth(a.options, std::cerr, !a.quiet && isatty(STDERR_FILENO));
   if (r.epochs.empty()) {
@@ -59,11 +80,19 @@ int RunTrainDepth(TrainDepthArgs& a) {
     return 0;
   }
   const train::DepthEpochLog& last = r.epochs.back();
-  std::cout << "train depth: " << r.train_samples << " training samples, " << r.val_frames
-            << " validation frames; last epoch " << last.epoch << ": loss " << last.train_loss
-            << ", val Abs Rel " << last.val_abs_rel << " (median-scaled), "
-            << last.samples_per_second << " samples/s; best weights " << r.best_weights << ", log "
-            << a.options.out_dir << "/log.csv\n";
+  std::cout << "train depth: " << r.train_samples << " training samples (" << r.static_train_samples
+            << " static skipped), " << r.val_frames << " validation frames with depth, "
+            << r.val_targets << " validation targets; last epoch " << last.epoch << ": loss "
+            << last.train_loss;
+  if (r.val_frames > 0) std::cout << ", val Abs Rel " << last.val_abs_rel << " (median-scaled)";
+  if (r.val_targets > 0) {
+    std::cout << ", held-out photometric " << last.val_photometric << " (";
+    if (r.epochs.front().epoch == 0)
+      std::cout << r.epochs.front().val_photometric << " at the start, ";
+    std::cout << r.val_photometric_unwarped << " with the neighbours not warped)";
+  }
+  std::cout << ", " << last.samples_per_second << " samples/s; best weights " << r.best_weights
+            << ", log " << a.options.out_dir << "/log.csv\n";
   return 0;
 }
 
@@ -73,7 +102,41 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
       "depth", "Monodepth2 self-supervised training (ResNet18 depth and pose networks)");
   auto a = std::make_shared<TrainDepthArgs>();
   train::DepthTrainingOptions& o = a->options;
-  depth->add_option("--data", o.data_dir, "dataset in endoscale synth's layout")->required();
+  depth
+      ->add_option("--data", o.data_dir,
+                   "dataset folder: endoscale synth's layout, SCARED, Hamlyn, or videos and frame "
+                   "folders (--layout video --calibration FILE)")
+      ->required();
+  depth
+      ->add_option("--layout", a->layout,
+                   "synth, scared, hamlyn, video, or auto (found from the folder; video when "
+                   "--calibration is given)")
+      ->capture_default_str();
+  depth->add_option("--calibration", o.calibration,
+                    "camera file of the video layout (OpenCV YAML as run reads; the frames' size)");
+  depth->add_option("--split-file", o.split.train_file,
+                    "training targets, one '<sequence> <frame> [l]' a line (AF-SfMLearner's "
+                    "splits/endovis/train_files.txt format; SCARED frames 1-based); default: "
+                    "splits.json (synth) or all but each sequence's held-out tail");
+  depth->add_option("--val-split-file", o.split.val_file,
+                    "validation frames in the same format (with --split-file)");
+  depth
+      ->add_option("--val-fraction", o.split.val_fraction,
+                   "without split files (not synth): the last share of each sequence held out "
+                   "for validation, in [0, 1) (at least 3 frames from 6 on)")
+      ->capture_default_str();
+  depth->add_option(
+      "--init", o.init_dir,
+      "start from Monodepth2-format weights (encoder.pth, depth.pth; pose_encoder.pth "
+      "and pose.pth when there, else a random pose network), e.g. "
+      "models/monodepth2_synth");
+  depth->add_flag("--freeze-depth", o.freeze_depth,
+                  "train the pose network only (needs --init): a control for fine-tuning");
+  depth
+      ->add_option("--min-flow", o.min_flow_percent,
+                   "skip samples whose median optical flow to both neighbours is below this % of "
+                   "the training width (a still camera; 0: keep all)")
+      ->capture_default_str();
   depth->add_flag("--overwrite", a->overwrite,
                   "write into a non-empty folder that train depth did not write");
   depth->add_option("--out", o.out_dir, "output directory (checkpoint, log.csv, best/)")
@@ -81,7 +144,7 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   depth->add_option("--epochs", o.epochs, "passes over the training split, >= 1")
       ->capture_default_str();
   depth->add_option("--batch", o.batch, "samples per step, >= 1")->capture_default_str();
-  depth->add_option("--size", a->size, "training size WxH (multiples of 32)")
+  depth->add_option("--size", a->size, "training size WxH (multiples of 32, at least 64x64)")
       ->capture_default_str();
   depth->add_option("--lr", o.learning_rate, "Adam's learning rate, > 0")->capture_default_str();
   depth
@@ -120,8 +183,8 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
 Command TrainCommand() {
   return {
       "train",
-      "train the project's models on a synthetic dataset (train seg: the lite U-Net segmenter; "
-      "train depth: Monodepth2)",
+      "train the project's models (train seg: the lite U-Net segmenter, on a synthetic dataset; "
+      "train depth: Monodepth2, on synthetic or real data, from scratch or fine-tuned)",
       [](CLI::App& sub) -> std::function<int()> {
         sub.require_subcommand(1);
         CLI::App* seg = sub.add_subcommand("seg", "train the lite U-Net for the parts labels");

@@ -303,6 +303,7 @@ void SplitByFraction(const std::vector<TrainingSequence>& sequences, double val_
     const int train_end = n - held_out;  // frames [0, train_end) train, the rest validation
     for (int f = 1; f + 1 < train_end; ++f) split.train.push_back({s, f});
     for (int f = train_end; f < n; ++f) split.val.push_back({s, f});
+    for (int f = train_end + 1; f + 1 < n; ++f) split.val_targets.push_back({s, f});
   }
 }
 
@@ -414,6 +415,10 @@ TrainingSplit SplitTrainingFrames(const std::string& dir, TrainingLayout layout,
     split.train = TargetsOfSplitFile(options.train_file, layout, sequences, true);
     if (!options.val_file.empty())
       split.val = TargetsOfSplitFile(options.val_file, layout, sequences, false);
+    for (const FrameRef& v : split.val) {
+      if (v.frame >= 1 && v.frame + 1 < sequences[v.sequence].frames)
+        split.val_targets.push_back(v);
+    }
     return split;
   }
   if (layout != TrainingLayout::kSynth) {
@@ -429,6 +434,7 @@ TrainingSplit SplitTrainingFrames(const std::string& dir, TrainingLayout layout,
   for (const std::string& name : ReadSplit(dir, "val")) {
     const int s = index.at(name);
     for (int f = 0; f < sequences[s].frames; ++f) split.val.push_back({s, f});
+    for (int f = 1; f + 1 < sequences[s].frames; ++f) split.val_targets.push_back({s, f});
   }
   return split;
 }

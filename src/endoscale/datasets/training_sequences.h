@@ -71,11 +71,12 @@ struct FrameRef {
   bool operator==(const FrameRef& o) const { return sequence == o.sequence && frame == o.frame; }
 };
 
-// Training targets (each with frames t - 1 and t + 1 of its sequence, which must exist) and
-// validation frames (depth metrics where they have ground truth; the photometric error where
-// they have both neighbours).
+// Training targets (each with frames t - 1 and t + 1 of its sequence, which must exist),
+// validation frames (depth metrics where they have ground truth), and the validation targets of
+// the held-out photometric error (validation frames whose neighbours t - 1 and t + 1 are held
+// out too; with split files, whose neighbours exist).
 struct TrainingSplit {
-  std::vector<FrameRef> train, val;
+  std::vector<FrameRef> train, val, val_targets;
 };
 
 struct TrainingSplitOptions {

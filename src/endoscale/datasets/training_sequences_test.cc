@@ -75,6 +75,8 @@ TEST(TrainingSequences, SynthListsItsSplitsSequencesAndTheirDepth) {
   const std::vector<FrameRef> train = {{0, 1}, {0, 2}, {0, 3}};
   EXPECT_EQ(split.train, train);    // every frame with both neighbours
   EXPECT_EQ(split.val.size(), 4u);  // every validation frame, for the depth metrics
+  const std::vector<FrameRef> val_targets = {{1, 1}, {1, 2}};
+  EXPECT_EQ(split.val_targets, val_targets);
 }
 
 TEST(TrainingSequences, ScaredVideoIsTheLeftHalfWithItsCalibrationAndPoints) {
@@ -177,6 +179,8 @@ TEST(TrainingSequences, WithoutSplitFilesTheLastFramesOfEachSequenceAreHeldOut) 
   const TrainingSplit split = SplitTrainingFrames("", TrainingLayout::kVideo, {s}, o);
   ASSERT_EQ(split.val.size(), 3u);
   EXPECT_EQ(split.val.front().frame, 17);
+  ASSERT_EQ(split.val_targets.size(), 1u);  // 18: its neighbours are held out too
+  EXPECT_EQ(split.val_targets[0].frame, 18);
   ASSERT_EQ(split.train.size(), 15u);  // targets 1..15: frame 16 is the last training frame
   EXPECT_EQ(split.train.back().frame, 15);
   o.val_fraction = 0;

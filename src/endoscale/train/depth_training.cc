@@ -12,17 +12,21 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <opencv2/videoio.hpp>
 #include <random>
+#include <set>
+#include <tuple>
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
-#include "endoscale/datasets/synth_layout.h"
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/train/epoch_data.h"
 #include "endoscale/train/losses.h"
@@ -34,16 +38,15 @@ namespace {
 namespace fs = std::filesystem;
 constexpr int kScales = 4;
 
-// One sequence at the training size, undistorted: images (CV_8UC3 BGR), depths (CV_32F mm,
-// empty when not loaded) and the pinhole K of the training size.
+// The frames a training needs of one sequence, at the training size, undistorted: images
+// (CV_8UC3 BGR) and ground-truth depths (CV_32F mm) by frame index, and the pinhole K of the
+// training size.
 struct SequenceData {
-  std::vector<cv::Mat> images, depths;
+  std::map<int, cv::Mat> images, depths;
   Eigen::Matrix3d K;
 };
 
-struct Sample {
-  int sequence = 0, frame = 0;  // the target frame; frame - 1 and frame + 1 are its sources
-};
+using Sample = FrameRef;  // the target frame; frame - 1 and frame + 1 are its sources
 
 // Maps that undistort an image of `camera` to its own K (identity maps when it has none).
 std::pair<cv::Mat, cv::Mat> UndistortMaps(const Camera& camera) {
@@ -59,53 +62,145 @@ std::pair<cv::Mat, cv::Mat> UndistortMaps(const Camera& camera) {
   return {map1, map2};
 }
 
-SequenceData LoadSequence(const fs::path& dir, cv::Size size, bool with_depth) {
-  const Camera camera = LoadCamera((dir / "camera.yaml").string());
-  const auto [map1, map2] = UndistortMaps(camera);
-  SequenceData data;
-  data.K = camera.Resized(size.width, size.height).K();
-  for (const std::string& stem : SequenceFrameStems(dir.string())) {
-    const std::string image_path = (dir / (stem + ".png")).string();
-    cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR);
-    if (image.empty()) throw InputError(image_path, "cannot read the image");
-    if (image.cols != camera.width() || image.rows != camera.height()) {
-      throw InputError(image_path, "is " + std::to_string(image.cols) + "x" +
-                                       std::to_string(image.rows) + ", its camera.yaml says " +
-                                       std::to_string(camera.width()) + "x" +
-                                       std::to_string(camera.height()));
-    }
-    if (!map1.empty()) cv::remap(image, image, map1, map2, cv::INTER_LINEAR, cv::BORDER_REFLECT);
-    cv::resize(image, image, size, 0, 0, cv::INTER_AREA);
-    data.images.push_back(image);
-    if (!with_depth) continue;
-    const std::string depth_path = (dir / (stem + ".depth.tiff")).string();
-    cv::Mat depth = cv::imread(depth_path, cv::IMREAD_UNCHANGED);
-    if (depth.empty() || depth.type() != CV_32F)
-      throw InputError(depth_path, "cannot read the float32 ground-truth depth");
-    if (!map1.empty()) cv::remap(depth, depth, map1, map2, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-    cv::resize(depth, depth, size, 0, 0, cv::INTER_NEAREST);
-    data.depths.push_back(depth);
+// Which frames of each sequence are read: images, and depths for validation (and for the
+// supervised term).
+struct FramesNeeded {
+  std::set<int> images, depths;
+};
+
+class SequenceLoader {
+ public:
+  SequenceLoader(const TrainingSequence& sequence, cv::Size size)
+      : sequence_(sequence), camera_(sequence.camera, sequence.camera_source), size_(size) {
+    std::tie(map1_, map2_) = UndistortMaps(camera_);
   }
-  return data;
+
+  SequenceData Load(const FramesNeeded& needed) const {
+    SequenceData data;
+    data.K = camera_.Resized(size_.width, size_.height).K();
+    if (sequence_.video.empty()) {
+      for (int f : needed.images) data.images[f] = Prepared(ReadImage(f), cv::INTER_LINEAR);
+    } else {
+      ReadVideo(needed.images, data);
+    }
+    for (int f : needed.depths) {
+      const cv::Mat depth = ReadTrainingDepth(sequence_, f);
+      if (!depth.empty()) data.depths[f] = Prepared(depth, cv::INTER_NEAREST);
+    }
+    return data;
+  }
+
+ private:
+  cv::Mat ReadImage(int f) const {
+    const std::string& path = sequence_.images.at(f);
+    cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+    if (image.empty()) throw InputError(path, "cannot read the image");
+    CheckSize(image, path);
+    return image;
+  }
+
+  // Decodes the video in order up to the last needed frame, keeping the needed ones.
+  void ReadVideo(const std::set<int>& needed, SequenceData& data) const {
+    if (needed.empty()) return;
+    cv::VideoCapture video(sequence_.video);
+    if (!video.isOpened()) throw InputError(sequence_.video, "cannot open the video");
+    cv::Mat frame;
+    for (int f = 0; f <= *needed.rbegin(); ++f) {
+      if (!video.read(frame) || frame.empty()) {
+        throw InputError(sequence_.video, "ends at frame " + std::to_string(f) +
+                                              ", the split needs frame " +
+                                              std::to_string(*needed.rbegin()));
+      }
+      if (!needed.count(f)) continue;
+      cv::Mat left = sequence_.stacked_stereo
+                         ? frame(cv::Rect(0, 0, frame.cols, frame.rows / 2)).clone()
+                         : frame;
+      CheckSize(left, sequence_.video + " frame " + std::to_string(f));
+      data.images[f] = Prepared(left, cv::INTER_LINEAR);
+    }
+  }
+
+  void CheckSize(const cv::Mat& image, const std::string& where) const {
+    if (image.cols == camera_.width() && image.rows == camera_.height()) return;
+    throw InputError(where, "is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                                ", its calibration (" + sequence_.camera_source + ") says " +
+                                std::to_string(camera_.width()) + "x" +
+                                std::to_string(camera_.height()));
+  }
+
+  // Undistorted, then resized to the training size (area for images, nearest for depth).
+  cv::Mat Prepared(cv::Mat m, int remap_interpolation) const {
+    const bool is_depth = remap_interpolation == cv::INTER_NEAREST;
+    if (!map1_.empty()) {
+      cv::remap(m, m, map1_, map2_, remap_interpolation,
+                is_depth ? cv::BORDER_CONSTANT : cv::BORDER_REFLECT);
+    }
+    cv::resize(m, m, size_, 0, 0, is_depth ? cv::INTER_NEAREST : cv::INTER_AREA);
+    return m;
+  }
+
+  const TrainingSequence& sequence_;
+  Camera camera_;
+  cv::Size size_;
+  cv::Mat map1_, map2_;
+};
+
+std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences, bool supervised) {
+  std::vector<FramesNeeded> needed(sequences);
+  auto with_neighbours = [&](const FrameRef& t) {
+    for (int k = -1; k <= 1; ++k) needed[t.sequence].images.insert(t.frame + k);
+  };
+  for (const FrameRef& t : split.train) {
+    with_neighbours(t);
+    if (supervised) needed[t.sequence].depths.insert(t.frame);
+  }
+  for (const FrameRef& v : split.val) {
+    needed[v.sequence].images.insert(v.frame);
+    needed[v.sequence].depths.insert(v.frame);
+  }
+  for (const FrameRef& v : split.val_targets) with_neighbours(v);
+  return needed;
 }
 
-std::vector<SequenceData> LoadSplit(const std::string& data_dir, const std::string& split,
-                                    cv::Size size, bool with_depth) {
-  std::vector<SequenceData> sequences;
-  for (const std::string& name : ReadSplit(data_dir, split))
-    sequences.push_back(LoadSequence(fs::path(data_dir) / name, size, with_depth));
-  return sequences;
+// The median of the DIS optical flow's magnitude from `from` to `to` (grey, training size), px.
+double MedianFlow(const cv::Mat& from, const cv::Mat& to) {
+  cv::Mat a, b, flow;
+  cv::cvtColor(from, a, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(to, b, cv::COLOR_BGR2GRAY);
+  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  dis->calc(a, b, flow);
+  std::vector<cv::Mat> uv;
+  cv::split(flow, uv);
+  cv::Mat magnitude;
+  cv::magnitude(uv[0], uv[1], magnitude);
+  std::vector<float> values(magnitude.begin<float>(), magnitude.end<float>());
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
 }
 
-std::vector<Sample> MakeSamples(const std::vector<SequenceData>& sequences, int max_samples) {
-  std::vector<Sample> samples;
-  for (int s = 0; s < static_cast<int>(sequences.size()); ++s) {
-    for (int f = 1; f + 1 < static_cast<int>(sequences[s].images.size()); ++f) {
-      if (max_samples > 0 && static_cast<int>(samples.size()) >= max_samples) return samples;
-      samples.push_back({s, f});
+// The targets whose camera moves (the motion test of the header), with a row of motion.csv
+// per target. Returns the kept ones; `skipped` counts the others.
+std::vector<Sample> MovingTargets(const std::vector<Sample>& targets,
+                                  const std::vector<SequenceData>& sequences,
+                                  const std::vector<TrainingSequence>& listed, double min_flow_px,
+                                  const char* split, std::ostream& csv, int& skipped) {
+  std::vector<Sample> kept;
+  skipped = 0;
+  for (const Sample& t : targets) {
+    const auto& images = sequences[t.sequence].images;
+    const cv::Mat& target = images.at(t.frame);
+    const double before = MedianFlow(target, images.at(t.frame - 1));
+    const double after = MedianFlow(target, images.at(t.frame + 1));
+    const bool moving = min_flow_px <= 0 || std::max(before, after) >= min_flow_px;
+    csv << split << "," << listed[t.sequence].name << "," << t.frame << "," << before << ","
+        << after << "," << (moving ? 1 : 0) << "\n";
+    if (moving) {
+      kept.push_back(t);
+    } else {
+      ++skipped;
     }
   }
-  return samples;
+  return kept;
 }
 
 // torchvision's ColorJitter(0.2, 0.2, 0.2, 0.1) factors, applied in that order; the hue is
@@ -160,19 +255,24 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
     const bool jitter = rng && unit(*rng) < 0.5;
     const ColorJitter color = jitter ? ColorJitter::Draw(*rng) : ColorJitter{};
     for (int k = 0; k < 3; ++k) {
-      at::Tensor x = RgbTensorFromBgr(seq.images[sample.frame - 1 + k]);
+      at::Tensor x = RgbTensorFromBgr(seq.images.at(sample.frame - 1 + k));
       if (flip) x = x.flip({2}).contiguous();
       frames[k].push_back(x);
       augmented[k].push_back(jitter ? color.Apply(x) : x);
     }
     Eigen::Matrix4f K = Eigen::Matrix4f::Identity();
     K.topLeftCorner<3, 3>() = seq.K.cast<float>();
-    if (flip) K(0, 2) = seq.images[0].cols - 1 - K(0, 2);
+    if (flip) K(0, 2) = seq.images.at(sample.frame).cols - 1 - K(0, 2);
     const Eigen::Matrix<float, 4, 4, Eigen::RowMajor> K_row = K;
     Ks.push_back(at::from_blob(const_cast<float*>(K_row.data()), {4, 4}, at::kFloat).clone());
     if (with_depth) {
-      const cv::Mat& d = seq.depths[sample.frame];
-      at::Tensor gt = at::from_blob(d.data, {1, d.rows, d.cols}, at::kFloat).clone();
+      // A frame without ground truth gets zeros: the SILog term leaves such images out.
+      const cv::Mat& image = seq.images.at(sample.frame);
+      const auto it = seq.depths.find(sample.frame);
+      at::Tensor gt =
+          it == seq.depths.end()
+              ? at::zeros({1, image.rows, image.cols}, at::kFloat)
+              : at::from_blob(it->second.data, {1, image.rows, image.cols}, at::kFloat).clone();
       gts.push_back(flip ? gt.flip({2}).contiguous() : gt);
     }
   }
@@ -257,33 +357,72 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
   return result;
 }
 
+at::Tensor BatchOfOne(const cv::Mat& bgr) { return RgbTensorFromBgr(bgr).unsqueeze(0); }
+
+// The smaller pe, per pixel, of the target's two neighbours, warped with `depth` and `poses` or
+// (undefined depth) not warped; averaged over the pixels.
+double TwoNeighbourError(const std::array<at::Tensor, 3>& frames, const at::Tensor& depth,
+                         const std::array<at::Tensor, 2>& poses, const at::Tensor& K) {
+  std::array<at::Tensor, 2> errors;
+  for (int k = 0; k < 2; ++k) {
+    const at::Tensor& source = frames[k == 0 ? 0 : 2];
+    const at::Tensor seen = depth.defined() ? WarpToTarget(source, depth, K, poses[k]) : source;
+    errors[k] = PhotometricError(seen, frames[1]);
+  }
+  return at::minimum(errors[0], errors[1]).mean().item<double>();
+}
+
+at::Tensor KOf(const SequenceData& seq) {
+  Eigen::Matrix4f K = Eigen::Matrix4f::Identity();
+  K.topLeftCorner<3, 3>() = seq.K.cast<float>();
+  const Eigen::Matrix<float, 4, 4, Eigen::RowMajor> K_row = K;
+  return at::from_blob(const_cast<float*>(K_row.data()), {1, 4, 4}, at::kFloat).clone();
+}
+
+std::array<at::Tensor, 3> FramesOfTarget(const SequenceData& seq, int frame) {
+  return {BatchOfOne(seq.images.at(frame - 1)), BatchOfOne(seq.images.at(frame)),
+          BatchOfOne(seq.images.at(frame + 1))};
+}
+
+// The validation targets' photometric error with unwarped neighbours (DepthTrainingResult).
+double UnwarpedError(const std::vector<SequenceData>& sequences,
+                     const std::vector<Sample>& targets) {
+  if (targets.empty()) return 0;
+  double sum = 0;
+  for (const Sample& t : targets) {
+    sum += TwoNeighbourError(FramesOfTarget(sequences[t.sequence], t.frame), {}, {}, {});
+  }
+  return sum / targets.size();
+}
+
 void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences,
+              const std::vector<FrameRef>& val_frames, const std::vector<Sample>& val_targets,
               const DepthTrainingOptions& o, DepthEpochLog& log) {
   model.Train(false);
   torch::NoGradGuard no_grad;
+  auto depth_of = [&](const at::Tensor& x) {
+    return DepthFromDisparity(model.depth->forward(model.encoder->forward(x))[0], o);
+  };
   DepthMetricsOptions metric_options;
   metric_options.max_depth_mm = o.max_gt_mm;
   metric_options.median_scaling = true;
   double abs_rel = 0, sq_rel = 0, rmse = 0, a1 = 0;
   int frames = 0;
-  for (const SequenceData& seq : sequences) {
-    for (size_t f = 0; f < seq.images.size(); ++f) {
-      if (o.max_val_frames > 0 && frames >= o.max_val_frames) break;
-      const at::Tensor x = RgbTensorFromBgr(seq.images[f]).unsqueeze(0);
-      const at::Tensor depth =
-          DepthFromDisparity(model.depth->forward(model.encoder->forward(x))[0], o)
-              .squeeze()
-              .contiguous();
-      const cv::Mat pred(static_cast<int>(depth.size(0)), static_cast<int>(depth.size(1)), CV_32F,
-                         depth.data_ptr<float>());
-      const Expected<DepthMetrics> m = ComputeDepthMetrics(pred, seq.depths[f], metric_options);
-      if (!m) continue;  // a frame without valid ground truth
-      abs_rel += m->abs_rel;
-      sq_rel += m->sq_rel;
-      rmse += m->rmse;
-      a1 += m->a1;
-      ++frames;
-    }
+  for (const FrameRef& v : val_frames) {
+    if (o.max_val_frames > 0 && frames >= o.max_val_frames) break;
+    const SequenceData& seq = sequences[v.sequence];
+    const auto gt = seq.depths.find(v.frame);
+    if (gt == seq.depths.end()) continue;
+    const at::Tensor depth = depth_of(BatchOfOne(seq.images.at(v.frame))).squeeze().contiguous();
+    const cv::Mat pred(static_cast<int>(depth.size(0)), static_cast<int>(depth.size(1)), CV_32F,
+                       depth.data_ptr<float>());
+    const Expected<DepthMetrics> m = ComputeDepthMetrics(pred, gt->second, metric_options);
+    if (!m) continue;  // a frame without valid ground truth
+    abs_rel += m->abs_rel;
+    sq_rel += m->sq_rel;
+    rmse += m->rmse;
+    a1 += m->a1;
+    ++frames;
   }
   log.val_frames = frames;
   if (frames > 0) {
@@ -292,6 +431,22 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
     log.val_rmse = rmse / frames;
     log.val_a1 = a1 / frames;
   }
+  double photometric = 0;
+  int targets = 0;
+  for (const Sample& t : val_targets) {
+    if (o.max_val_frames > 0 && targets >= o.max_val_frames) break;
+    const SequenceData& seq = sequences[t.sequence];
+    const std::array<at::Tensor, 3> f = FramesOfTarget(seq, t.frame);
+    const auto pose = [&](const at::Tensor& a, const at::Tensor& b, bool invert) {
+      const PoseOutput p = model.pose->forward(model.pose_encoder->forward(at::cat({a, b}, 1)));
+      return TransformFromParameters(p.axis_angle.select(1, 0), p.translation.select(1, 0), invert);
+    };
+    photometric += TwoNeighbourError(f, depth_of(f[1]),
+                                     {pose(f[0], f[1], true), pose(f[1], f[2], false)}, KOf(seq));
+    ++targets;
+  }
+  log.val_targets = targets;
+  if (targets > 0) log.val_photometric = photometric / targets;
   model.Train(true);
 }
 
@@ -301,11 +456,12 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
   if (!out) throw InputError(path.string(), "cannot write the training log");
   if (fresh) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
-           "learning_rate,seconds,samples_per_second\n";
+           "val_photometric,val_targets,learning_rate,seconds,samples_per_second\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
-      << e.learning_rate << "," << e.seconds << "," << e.samples_per_second << "\n";
+      << e.val_photometric << "," << e.val_targets << "," << e.learning_rate << "," << e.seconds
+      << "," << e.samples_per_second << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -354,11 +510,61 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
   return {static_cast<int>(epoch.item<int64_t>()), best.item<double>()};
 }
 
+// The networks in training mode, the depth networks' batch norm kept fixed when frozen.
+void SetTraining(Monodepth2Model& model, const DepthTrainingOptions& o) {
+  model.Train(true);
+  if (o.freeze_depth) {
+    model.encoder->train(false);
+    model.depth->train(false);
+  }
+}
+
+std::vector<at::Tensor> TrainedParameters(Monodepth2Model& model, const DepthTrainingOptions& o) {
+  if (!o.freeze_depth) return model.Parameters();
+  for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(model.encoder.get()),
+                               static_cast<torch::nn::Module*>(model.depth.get())}) {
+    for (at::Tensor& p : m->parameters()) p.set_requires_grad(false);
+  }
+  std::vector<at::Tensor> pose = model.pose_encoder->parameters();
+  for (const at::Tensor& p : model.pose->parameters()) pose.push_back(p);
+  return pose;
+}
+
+// The score "best" is kept by (lower is better): see TrainDepth's contract.
+double Score(const DepthEpochLog& e) {
+  if (e.val_frames > 0) return e.val_abs_rel;
+  if (e.val_targets > 0) return e.val_photometric;
+  return e.epoch == 0 ? std::numeric_limits<double>::infinity() : e.train_loss;
+}
+
+void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
+  log << "train depth: epoch " << e.epoch << "/" << epochs;
+  if (e.epoch > 0) {
+    log << " loss " << e.train_loss << " (photometric " << e.train_photometric << "),";
+  } else {
+    log << " (the starting weights):";
+  }
+  if (e.val_frames > 0)
+    log << " val Abs Rel " << e.val_abs_rel << ", a1 " << e.val_a1 << " over " << e.val_frames
+        << " frames,";
+  if (e.val_targets > 0)
+    log << " held-out photometric " << e.val_photometric << " over " << e.val_targets
+        << " targets,";
+  if (e.epoch > 0) log << " " << e.samples_per_second << " samples/s";
+  log << "\n";
+}
+
 }  // namespace
 
 void DepthTrainingOptions::Check() const {
   CheckTrainingBasics("DepthTrainingOptions", {data_dir, out_dir, epochs, batch, size, 32,
                                                learning_rate, lr_step_epochs, threads});
+  if (size.width < 64 || size.height < 64) {
+    // At 1/32 the decoder's reflection padding needs 2 pixels a side.
+    throw OptionError("DepthTrainingOptions.size", "must be at least 64x64, got " +
+                                                       std::to_string(size.width) + "x" +
+                                                       std::to_string(size.height));
+  }
   if (!(smoothness_weight >= 0))
     throw OptionError("DepthTrainingOptions.smoothness_weight", "must be >= 0");
   if (!(supervised_weight >= 0))
@@ -369,6 +575,19 @@ void DepthTrainingOptions::Check() const {
   if (!(max_gt_mm > 0)) throw OptionError("DepthTrainingOptions.max_gt_mm", "must be positive");
   if (max_samples < 0 || max_val_frames < 0)
     throw OptionError("DepthTrainingOptions.max_samples", "and max_val_frames: must be >= 0");
+  if (!(min_flow_percent >= 0 && min_flow_percent < 100))
+    throw OptionError("DepthTrainingOptions.min_flow_percent", "must be in [0, 100)");
+  if (supervised_weight > 0 && layout != TrainingLayout::kSynth) {
+    throw OptionError("DepthTrainingOptions.supervised_weight",
+                      "must be 0 for the " + ToString(layout) +
+                          " layout: its ground truth is for validation only (self-supervised "
+                          "training, as the paper's)");
+  }
+  if (freeze_depth && init_dir.empty() && !resume) {
+    throw OptionError("DepthTrainingOptions.freeze_depth",
+                      "needs init_dir: a depth network from random weights would stay random");
+  }
+  split.Check();
 }
 
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
@@ -376,34 +595,85 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   o.Check();
   at::set_num_threads(ResolveThreadCount(o.threads));
   const bool supervised = o.supervised_weight > 0;
-  const std::vector<SequenceData> train = LoadSplit(o.data_dir, "train", o.size, supervised);
-  const std::vector<Sample> samples = MakeSamples(train, o.max_samples);
-  if (samples.empty()) {
-    throw InputError(o.data_dir,
-                     "no training samples (splits.json 'train' sequences of at least 3 frames)");
+  const std::vector<TrainingSequence> listed =
+      ListTrainingSequences(o.data_dir, o.layout, o.calibration);
+  const TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
+  const std::vector<FramesNeeded> needed = FramesOf(split, listed.size(), supervised);
+  std::vector<SequenceData> sequences;
+  for (size_t i = 0; i < listed.size(); ++i) {
+    sequences.push_back(SequenceLoader(listed[i], o.size).Load(needed[i]));
   }
-  std::vector<SequenceData> val = LoadSplit(o.data_dir, "val", o.size, /*with_depth=*/true);
-  DepthTrainingResult result;
-  result.train_samples = static_cast<int>(samples.size());
   fs::create_directories(o.out_dir);
+  DepthTrainingResult result;
+  const double min_flow_px = o.min_flow_percent / 100 * o.size.width;
+  std::vector<Sample> samples, val_targets;
+  {
+    std::ofstream motion(fs::path(o.out_dir) / "motion.csv");
+    motion << "split,sequence,frame,median_flow_before_px,median_flow_after_px,kept\n";
+    samples = MovingTargets(split.train, sequences, listed, min_flow_px, "train", motion,
+                            result.static_train_samples);
+    val_targets = MovingTargets(split.val_targets, sequences, listed, min_flow_px, "val", motion,
+                                result.static_val_targets);
+  }
+  if (o.max_samples > 0 && static_cast<int>(samples.size()) > o.max_samples)
+    samples.resize(o.max_samples);
+  log << "train depth: " << listed.size() << " sequences (" << ToString(o.layout) << " layout), "
+      << samples.size() << " training samples (" << result.static_train_samples
+      << " static skipped: median flow below " << min_flow_px << " px), " << split.val.size()
+      << " validation frames, " << val_targets.size() << " validation targets ("
+      << result.static_val_targets << " static skipped)\n";
+  if (samples.empty()) {
+    throw InputError(o.data_dir, "no training samples: " + std::to_string(split.train.size()) +
+                                     " targets with both neighbours, " +
+                                     std::to_string(result.static_train_samples) +
+                                     " of them static (median flow to both neighbours below " +
+                                     std::to_string(min_flow_px) + " px; see motion.csv)");
+  }
+  result.train_samples = static_cast<int>(samples.size());
+  result.val_photometric_unwarped = UnwarpedError(sequences, val_targets);
   const fs::path checkpoint = fs::path(o.out_dir) / "checkpoint.pt";
   const fs::path csv = fs::path(o.out_dir) / "log.csv";
   result.best_weights = (fs::path(o.out_dir) / "best").string();
 
   torch::manual_seed(o.seed);
   Monodepth2Model model;
-  torch::optim::Adam optimizer(model.Parameters(), torch::optim::AdamOptions(o.learning_rate));
+  if (!o.init_dir.empty() && !o.resume) {
+    result.pose_initialised = LoadMonodepth2(model, o.init_dir, PoseFiles::kIfPresent);
+    log << "train depth: starting from " << o.init_dir
+        << (result.pose_initialised ? " (depth and pose networks)"
+                                    : " (depth networks; the pose network from random weights)")
+        << "\n";
+  }
+  torch::optim::Adam optimizer(TrainedParameters(model, o),
+                               torch::optim::AdamOptions(o.learning_rate));
   int first_epoch = 1;
-  double best_abs_rel = std::numeric_limits<double>::infinity();
+  double best_score = std::numeric_limits<double>::infinity();
+  auto keep_if_best = [&](const DepthEpochLog& e) {
+    if (Score(e) >= best_score) return;
+    best_score = Score(e);
+    SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
+  };
   if (o.resume) {
     const auto [epoch, best] = LoadTrainingCheckpoint(model, optimizer, checkpoint);
     first_epoch = epoch + 1;
-    best_abs_rel = best;
+    best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
-  } else if (fs::exists(csv)) {
-    fs::remove(csv);
+  } else {
+    if (fs::exists(csv)) fs::remove(csv);
+    DepthEpochLog start;  // epoch 0: the starting weights, the "before" of a fine-tuning
+    Validate(model, sequences, split.val, val_targets, o, start);
+    result.val_frames = start.val_frames;
+    result.val_targets = start.val_targets;
+    keep_if_best(start);
+    AppendCsv(csv, start);
+    LogEpoch(log, start, o.epochs);
+    if (val_targets.size() > 0) {
+      log << "train depth: held-out photometric error with the neighbours not warped: "
+          << result.val_photometric_unwarped << "\n";
+    }
+    result.epochs.push_back(start);
   }
-  model.Train(true);
+  SetTraining(model, o);
   const int steps_per_epoch = static_cast<int>((samples.size() + o.batch - 1) / o.batch);
   for (int epoch = first_epoch; epoch <= o.epochs; ++epoch) {
     DepthEpochLog e;
@@ -420,7 +690,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       const size_t begin = static_cast<size_t>(step) * o.batch;
       const std::vector<int> idx(order.begin() + begin,
                                  order.begin() + std::min(order.size(), begin + o.batch));
-      const Batch batch = MakeBatch(train, samples, idx, supervised, o.augment ? &rng : nullptr);
+      const Batch batch =
+          MakeBatch(sequences, samples, idx, supervised, o.augment ? &rng : nullptr);
       // The auto-masking noise is drawn from the global generator: seeded per step.
       torch::manual_seed(o.seed * 7919 + static_cast<uint64_t>(epoch) * 100003 + step);
       const StepLoss loss = ComputeLoss(model, batch, o);
@@ -441,21 +712,16 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.train_photometric = photometric_sum / steps_per_epoch;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
-    Validate(model, val, o, e);
+    Validate(model, sequences, split.val, val_targets, o, e);
+    SetTraining(model, o);
     result.val_frames = e.val_frames;
-    const double score = e.val_frames > 0 ? e.val_abs_rel : e.train_loss;
-    if (score < best_abs_rel) {
-      best_abs_rel = score;
-      SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
-    }
+    result.val_targets = e.val_targets;
+    keep_if_best(e);
     SaveMonodepth2(model, (fs::path(o.out_dir) / "last").string(), o.size.width, o.size.height,
                    /*half=*/false);
-    SaveCheckpoint(model, optimizer, epoch, best_abs_rel, checkpoint);
+    SaveCheckpoint(model, optimizer, epoch, best_score, checkpoint);
     AppendCsv(csv, e);
-    log << "train depth: epoch " << epoch << "/" << o.epochs << " loss " << e.train_loss
-        << " (photometric " << e.train_photometric << "), val Abs Rel " << e.val_abs_rel << ", a1 "
-        << e.val_a1 << " over " << e.val_frames << " frames, " << e.samples_per_second
-        << " samples/s\n";
+    LogEpoch(log, e, o.epochs);
     result.epochs.push_back(e);
   }
   return result;

@@ -6,11 +6,14 @@
 #include <string>
 #include <vector>
 
+#include "endoscale/datasets/training_sequences.h"
+
 namespace endoscale::train {
 
-// Monodepth2's self-supervised monocular training (Godard et al., ICCV 2019) on a dataset in
-// `endoscale synth`'s layout (splits.json, <sequence>/camera.yaml, NNNNNN.png, and for the
-// validation metrics and the optional supervised term NNNNNN.depth.tiff).
+// Monodepth2's self-supervised monocular training (Godard et al., ICCV 2019) on the sequences
+// of a dataset in any training layout (datasets/training_sequences.h: endoscale synth's, SCARED,
+// Hamlyn, or videos and frame folders with one calibration), from random weights or from
+// Monodepth2-format weights (`init_dir`: fine-tuning).
 //
 // A sample is a frame t with its neighbours t - 1 and t + 1 of the same sequence. The depth
 // network sees frame t, the pose network the pairs (t - 1, t) and (t, t + 1) in time order
@@ -20,14 +23,37 @@ namespace endoscale::train {
 //   L_s = mean_pixels min(pe(warped_-1), pe(warped_+1), pe(I_-1), pe(I_+1))   (auto-masking)
 //       + smoothness_weight / 2^s * EdgeAwareSmoothness(disp_s / mean(disp_s), I_t at s)
 // with pe = 0.85 (1 - SSIM) / 2 + 0.15 L1 (train/losses.h); L = mean_s L_s, plus, when
-// supervised_weight > 0, supervised_weight * SILog(depth_0, gt) with, per image,
+// supervised_weight > 0 (synth layout only), supervised_weight * SILog(depth_0, gt) with, per
+// image,
 //   SILog = sqrt(mean d^2 - (mean d)^2), d = ln depth - ln gt over 0 < gt <= max_gt_mm
 // (Eigen et al.'s loss with lambda = 1, fully scale-invariant: the output stays relative). Networks
 // see colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
 // probability 1/2), the losses the originals; both are flipped horizontally with probability 1/2
 // (cx mirrored). Calibrations with distortion are undistorted to their pinhole K first.
+//
+// Static samples are skipped: a camera that does not move gives the photometric loss nothing
+// to learn depth from (auto-masking then masks the whole image). The test: the median, over
+// the pixels, of the optical flow's magnitude (OpenCV's DIS flow on the grey images at the
+// training size) from t to t - 1 and from t to t + 1; a sample whose two medians are both
+// below min_flow_percent of the training width is skipped (0.2 %: 0.64 px at 320x256; chosen
+// on rendered sequences, whose samples all move by 0.98 px or more at 320x256, and on the real
+// EndoNeRF video of a still camera, 90 % of whose samples move by less than 0.55 px; checked on
+// the moving EndoVis 2017 clip, all kept). A fraction of the width, not pixels, so that the
+// test does not depend on the training size. The median, not the mean, so that a tool moving
+// in front of a still camera does not count as camera motion. Each sample's two medians (px)
+// and whether it was
+// kept go to out_dir/motion.csv.
 struct DepthTrainingOptions {
   std::string data_dir, out_dir;
+  TrainingLayout layout = TrainingLayout::kSynth;
+  std::string calibration;     // the video layout's camera file (ignored by the others)
+  TrainingSplitOptions split;  // split files, or the held-out tail of each sequence
+  // Monodepth2-format weights to start from: encoder.pth and depth.pth, with pose_encoder.pth and
+  // pose.pth when there (else the pose network starts from random weights, as from the shipped
+  // depth-only model). Empty: random weights. Ignored on resume (the checkpoint has them).
+  std::string init_dir;
+  bool freeze_depth = false;      // train the pose network only (depth encoder and decoder fixed)
+  double min_flow_percent = 0.2;  // the motion test's threshold, % of the training width (0: off)
   int epochs = 20;
   int batch = 8;
   cv::Size size{320, 256};  // training size, sides multiples of 32
@@ -50,17 +76,29 @@ struct DepthEpochLog {
   int epoch = 0;
   double train_loss = 0;         // mean total loss over the epoch's steps
   double train_photometric = 0;  // mean of the reprojection part alone (scale 0)
-  // Validation on the "val" split at the training size, median-scaled per frame.
+  // Validation at the training size: depth metrics, median-scaled per frame, over the
+  // validation frames with ground truth (val_frames of them); and the held-out photometric
+  // error over the validation targets (val_targets of them): per pixel the smaller pe of the two
+  // warped neighbours (no auto-masking: the error of the depth and pose), averaged.
   double val_abs_rel = 0, val_sq_rel = 0, val_rmse = 0, val_a1 = 0;
   int val_frames = 0;
+  double val_photometric = 0;
+  int val_targets = 0;
   double learning_rate = 0, seconds = 0, samples_per_second = 0;
 };
 
 struct DepthTrainingResult {
-  std::vector<DepthEpochLog> epochs;  // this run's (after a resume: the new ones)
-  std::vector<double> step_losses;    // every step's loss, in order (this run's)
-  std::string best_weights;           // out_dir/best: the best validation epoch, float16
-  int train_samples = 0, val_frames = 0;
+  // This run's epochs (after a resume: the new ones); a fresh run's first row is epoch 0, the
+  // starting weights' validation (the "before" of a fine-tuning).
+  std::vector<DepthEpochLog> epochs;
+  std::vector<double> step_losses;  // every step's loss, in order (this run's)
+  std::string best_weights;         // out_dir/best: the best validation epoch, float16
+  int train_samples = 0, val_frames = 0, val_targets = 0;
+  int static_train_samples = 0, static_val_targets = 0;  // skipped by the motion test
+  // The validation targets' photometric error with the neighbours not warped at all (per pixel
+  // the smaller pe of the two): what a depth and pose must beat.
+  double val_photometric_unwarped = 0;
+  bool pose_initialised = false;  // init_dir held the pose network too
 };
 
 // Adam on the loss above, with the order of samples and the augmentation drawn from
@@ -70,8 +108,10 @@ struct DepthTrainingResult {
 // --resume reads, a LibTorch archive), the four networks in Monodepth2's files under
 // out_dir/last (encoder.pth, depth.pth, pose_encoder.pth, pose.pth; float32, loadable by
 // Monodepth2's PyTorch code) and, when validation improved, the same under out_dir/best in
-// float16. Progress to `log`. Throws
-// InputError for bad options, a dataset without samples or unreadable files.
+// float16. Validation decides "best": the depth metrics where validation frames have ground
+// truth, else the held-out photometric error, else the training loss. Progress to `log`.
+// Throws InputError for bad options, a dataset without (moving) samples, unreadable files or
+// init weights that are not Monodepth2's networks.
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,
                                bool progress_bar);
 

@@ -6,10 +6,15 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/datasets/dataset_test_fixtures.h"
+#include "endoscale/datasets/synth_layout.h"
 #include "endoscale/depth/monodepth2_network.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/synth/synth_dataset.h"
@@ -186,9 +191,10 @@ TEST(TrainDepth, AFewStepsReduceThePhotometricLoss) {
   o.augment = false;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
-  EXPECT_EQ(r.train_samples, 9);  // 3 sequences x frames 1..3
-  ASSERT_EQ(r.epochs.size(), 4u);
-  EXPECT_LT(r.epochs.back().train_loss, r.epochs.front().train_loss) << log.str();
+  EXPECT_EQ(r.train_samples, 9);   // 3 sequences x frames 1..3
+  ASSERT_EQ(r.epochs.size(), 5u);  // epoch 0: the starting weights' validation
+  EXPECT_EQ(r.epochs.front().epoch, 0);
+  EXPECT_LT(r.epochs.back().train_loss, r.epochs[1].train_loss) << log.str();
   EXPECT_GT(r.epochs.back().val_frames, 0);
   for (const char* file : {"encoder.pth", "depth.pth", "pose_encoder.pth", "pose.pth"}) {
     EXPECT_TRUE(fs::exists(fs::path(r.best_weights) / file)) << file;
@@ -205,8 +211,8 @@ TEST(TrainDepth, TheSupervisedTermIsLearnt) {
   o.learning_rate = 3e-4;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
-  ASSERT_EQ(r.epochs.size(), 4u);
-  EXPECT_LT(r.epochs.back().train_loss, 0.8 * r.epochs.front().train_loss) << log.str();
+  ASSERT_EQ(r.epochs.size(), 5u);
+  EXPECT_LT(r.epochs.back().train_loss, 0.8 * r.epochs[1].train_loss) << log.str();
 }
 
 TEST(TrainDepth, ResumeContinuesExactly) {
@@ -229,11 +235,144 @@ TEST(TrainDepth, ResumeContinuesExactly) {
     EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
 }
 
+// The parameters and buffers of two modules, compared exactly.
+void ExpectSameWeights(const torch::nn::Module& a, const torch::nn::Module& b,
+                       const std::string& what) {
+  const auto pa = a.named_parameters(), pb = b.named_parameters();
+  for (const auto& p : pa) EXPECT_TRUE(at::equal(p.value(), pb[p.key()])) << what << " " << p.key();
+  const auto ba = a.named_buffers(), bb = b.named_buffers();
+  for (const auto& p : ba) EXPECT_TRUE(at::equal(p.value(), bb[p.key()])) << what << " " << p.key();
+}
+
+// Fine-tuning starts from the given Monodepth2 files: with the depth networks frozen, the
+// weights written after an epoch are the init's, bit for bit, while the pose network moved.
+TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
+  torch::manual_seed(11);
+  Monodepth2Model init;
+  const fs::path init_dir = TempDir("init_weights");
+  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
+  DepthTrainingOptions o = TinyOptions("init");
+  o.init_dir = init_dir.string();
+  o.freeze_depth = true;
+  o.epochs = 1;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  EXPECT_TRUE(r.pose_initialised);
+  Monodepth2Model last;
+  LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
+  ExpectSameWeights(*init.encoder, *last.encoder, "encoder");
+  ExpectSameWeights(*init.depth, *last.depth, "depth");
+  EXPECT_FALSE(at::equal(init.pose->named_parameters()["net.3.weight"],
+                         last.pose->named_parameters()["net.3.weight"]));
+  // Epoch 0 is the init's validation: the same as a run that starts from it unfrozen.
+  DepthTrainingOptions unfrozen = TinyOptions("init_unfrozen");
+  unfrozen.init_dir = init_dir.string();
+  unfrozen.epochs = 1;
+  const DepthTrainingResult u = TrainDepth(unfrozen, log, false);
+  EXPECT_DOUBLE_EQ(u.epochs[0].val_abs_rel, r.epochs[0].val_abs_rel);
+  EXPECT_DOUBLE_EQ(u.epochs[0].val_photometric, r.epochs[0].val_photometric);
+  EXPECT_GT(r.epochs[0].val_targets, 0);
+}
+
+// A depth-only model (as models/monodepth2_synth) starts the pose network from random weights;
+// half a pose network is refused, naming the missing file.
+TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
+  Monodepth2Model init;
+  const fs::path init_dir = TempDir("depth_only");
+  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/true);
+  fs::remove(init_dir / "pose.pth");
+  Monodepth2Model m;
+  try {
+    LoadMonodepth2(m, init_dir.string(), PoseFiles::kIfPresent);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pose.pth: is missing"), std::string::npos) << e.what();
+  }
+  fs::remove(init_dir / "pose_encoder.pth");
+  EXPECT_FALSE(LoadMonodepth2(m, init_dir.string(), PoseFiles::kIfPresent));
+  DepthTrainingOptions o = TinyOptions("depth_only_run");
+  o.init_dir = init_dir.string();
+  o.epochs = 1;
+  std::ostringstream log;
+  EXPECT_FALSE(TrainDepth(o, log, false).pose_initialised);
+  EXPECT_NE(log.str().find("the pose network from random weights"), std::string::npos);
+}
+
+// A folder of frames (the video layout) in which the camera stops: the samples whose two
+// neighbours are the same image are skipped, and a sequence that never moves is refused.
+TEST(TrainDepth, StaticSamplesAreSkippedByTheirOpticalFlow) {
+  const fs::path seq = fs::path(TinyDataset()) / "seq_002";
+  const fs::path data = TempDir("static_data");
+  fs::create_directories(data / "clip");
+  // Frames A A A B C D: targets 1 (A | A A) static; 2 (A | A B), 3, 4 moving.
+  const std::vector<int> source = {0, 0, 0, 1, 2, 3};
+  for (size_t i = 0; i < source.size(); ++i) {
+    fs::copy_file(seq / (FrameStem(source[i]) + ".png"), data / "clip" / (FrameStem(i) + ".png"));
+  }
+  DepthTrainingOptions o = TinyOptions("static_run");
+  o.data_dir = data.string();
+  o.layout = TrainingLayout::kVideo;
+  o.calibration = (seq / "camera.yaml").string();
+  o.split.val_fraction = 0;
+  o.epochs = 1;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  EXPECT_EQ(r.static_train_samples, 1);
+  EXPECT_EQ(r.train_samples, 3);
+  std::ifstream csv(fs::path(o.out_dir) / "motion.csv");
+  std::string header, first;
+  std::getline(csv, header);
+  std::getline(csv, first);
+  EXPECT_EQ(first.substr(0, 13), "train,clip,1,") << first;
+  EXPECT_EQ(first.back(), '0') << first;
+
+  for (size_t i = 0; i < source.size(); ++i) {
+    fs::copy_file(seq / "000000.png", data / "clip" / (FrameStem(i) + ".png"),
+                  fs::copy_options::overwrite_existing);
+  }
+  o.out_dir = TempDir("static_refused").string();
+  try {
+    TrainDepth(o, log, false);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("4 of them static"), std::string::npos) << e.what();
+  }
+}
+
+// Each real layout's frames reach the training: SCARED's video (left halves), Hamlyn's
+// rectified folder. Self-supervised only: their ground truth is refused for supervision.
+TEST(TrainDepth, TrainsOnEachRealLayout) {
+  namespace fx = dataset_fixtures;
+  const fs::path scared = fx::MakeScared(/*with_video=*/true);
+  if (scared.empty()) GTEST_SKIP() << "this OpenCV cannot write mp4v";
+  const fs::path hamlyn = fx::MakeHamlyn("image01", "depth01", false);
+  for (const auto& [dir, layout] :
+       {std::pair<fs::path, TrainingLayout>{scared, TrainingLayout::kScared},
+        {hamlyn, TrainingLayout::kHamlyn}}) {
+    DepthTrainingOptions o = TinyOptions("layout_" + ToString(layout));
+    o.data_dir = dir.string();
+    o.layout = layout;
+    o.size = cv::Size(64, 64);
+    o.split.val_fraction = 0;
+    o.min_flow_percent = 0;  // random fixture images: their flow means nothing
+    o.epochs = 1;
+    std::ostringstream log;
+    const DepthTrainingResult r = TrainDepth(o, log, false);
+    EXPECT_EQ(r.train_samples, 1) << ToString(layout);  // 3 frames: target 1
+    ASSERT_EQ(r.epochs.size(), 2u);
+    EXPECT_TRUE(std::isfinite(r.epochs[1].train_loss));
+    o.supervised_weight = 1;
+    EXPECT_THROW(o.Check(), InputError) << ToString(layout);
+  }
+}
+
 TEST(TrainDepth, BadOptionsNameTheOption) {
   DepthTrainingOptions o;
   o.data_dir = "x";
   o.out_dir = "y";
   o.size = cv::Size(100, 64);
+  EXPECT_THROW(o.Check(), InputError);
+  o.size = cv::Size(96, 32);  // too small for the decoder at 1/32
   EXPECT_THROW(o.Check(), InputError);
   o.size = cv::Size(96, 64);
   o.min_depth = 0;

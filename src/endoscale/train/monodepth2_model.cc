@@ -227,11 +227,21 @@ void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, 
   WriteDict(StateDictOf(*model.pose, half), fs::path(directory) / "pose.pth");
 }
 
-void LoadMonodepth2(Monodepth2Model& model, const std::string& directory) {
-  LoadInto(*model.encoder, fs::path(directory) / "encoder.pth");
-  LoadInto(*model.depth, fs::path(directory) / "depth.pth");
-  LoadInto(*model.pose_encoder, fs::path(directory) / "pose_encoder.pth");
-  LoadInto(*model.pose, fs::path(directory) / "pose.pth");
+bool LoadMonodepth2(Monodepth2Model& model, const std::string& directory, PoseFiles pose) {
+  const fs::path dir(directory);
+  if (!fs::is_directory(dir)) throw InputError(directory, "weights folder not found");
+  LoadInto(*model.encoder, dir / "encoder.pth");
+  LoadInto(*model.depth, dir / "depth.pth");
+  const bool has_encoder = fs::exists(dir / "pose_encoder.pth"),
+             has_decoder = fs::exists(dir / "pose.pth");
+  if (pose == PoseFiles::kIfPresent && !has_encoder && !has_decoder) return false;
+  if (has_encoder != has_decoder) {
+    throw InputError((dir / (has_encoder ? "pose.pth" : "pose_encoder.pth")).string(),
+                     "is missing: the pose network needs both pose_encoder.pth and pose.pth");
+  }
+  LoadInto(*model.pose_encoder, dir / "pose_encoder.pth");
+  LoadInto(*model.pose, dir / "pose.pth");
+  return true;
 }
 
 }  // namespace endoscale::train

@@ -110,8 +110,15 @@ struct Monodepth2Model {
 void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, int width,
                     int height, bool half);
 
+// Whether the pose network's files must be there (a training's own output) or may be missing
+// (a depth-only model such as models/monodepth2_synth: the pose network keeps its weights).
+enum class PoseFiles { kRequired, kIfPresent };
+
 // Loads parameters and buffers from files written by SaveMonodepth2 (or by Monodepth2),
-// strictly: a missing, unexpected or misshapen entry is an InputError naming the file and key.
-void LoadMonodepth2(Monodepth2Model& model, const std::string& directory);
+// strictly: a missing, unexpected or misshapen entry is an InputError naming the file and key;
+// so is one of the two pose files without the other. Returns whether the pose network was
+// loaded.
+bool LoadMonodepth2(Monodepth2Model& model, const std::string& directory,
+                    PoseFiles pose = PoseFiles::kRequired);
 
 }  // namespace endoscale::train
