@@ -32,6 +32,18 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND endoscale run --input x --camera c.yaml --output o --radius 4)
   set_tests_properties(cli_unknown_option_suggests PROPERTIES
                        PASS_REGULAR_EXPRESSION "--radius: unknown option; did you mean --radius-mm\\?")
+  # train depth: a folder of no known layout is told how to train on videos; the video layout
+  # without its calibration is refused before the output folder is made.
+  add_test(NAME cli_train_depth_unknown_layout
+           COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_unknown)
+  set_tests_properties(cli_train_depth_unknown_layout PROPERTIES
+                       PASS_REGULAR_EXPRESSION "give --layout video --calibration FILE")
+  add_test(NAME cli_train_depth_video_needs_calibration
+           COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --layout video --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_video)
+  set_tests_properties(cli_train_depth_video_needs_calibration PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--calibration: the video layout needs the camera's calibration file")
   add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
   set_tests_properties(cli_help_gives_exit_codes PROPERTIES
                        PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")

@@ -85,6 +85,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"TrainingSplitOptions.val_fraction", "--val-fraction", {"train"}},
       {"TrainingSplitOptions.val_file", "--val-split-file", {"train"}},
       {"TrainingSequences.calibration", "--calibration", {"train"}},
+      {"DepthTrainingOptions.calibration", "--calibration", {"train"}},
       // train segmenter
       {"SegTrainingOptions.data_dir", "--data", {"train"}},
       {"SegTrainingOptions.out_dir", "--out", {"train"}},

@@ -123,8 +123,10 @@ TEST(CliVocabulary, TrainingRefusalsNameTheirFlags) {
       [](auto& o) { o.split.val_file = "val_files.txt"; },
       [](auto& o) {
         o.layout = TrainingLayout::kVideo;
+        o.calibration = "camera.yaml";
         o.supervised_weight = 1;
       },
+      [](auto& o) { o.layout = TrainingLayout::kVideo; },
   });
   ExpectEveryRefusalNamesAFlag<SegTrainingOptions>({
       [](auto& o) { o.data_dir.clear(); },

@@ -55,7 +55,15 @@ struct TrainDepthArgs {
 TrainingLayout ResolveLayout(const std::string& layout, const train::DepthTrainingOptions& o) {
   if (layout != "auto") return ParseTrainingLayout(layout, "--layout");
   if (!o.calibration.empty()) return TrainingLayout::kVideo;
-  switch (DetectDatasetLayout(o.data_dir)) {
+  DatasetLayout found;
+  try {
+    found = DetectDatasetLayout(o.data_dir);
+  } catch (const InputError& e) {
+    throw InputError("--data", std::string(e.what()) +
+                                   "; for videos or folders of frames give --layout video "
+                                   "--calibration FILE");
+  }
+  switch (found) {
     case DatasetLayout::kSynth:
       return TrainingLayout::kSynth;
     case DatasetLayout::kScared:

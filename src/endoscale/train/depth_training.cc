@@ -585,7 +585,12 @@ void DepthTrainingOptions::Check() const {
   }
   if (freeze_depth && init_dir.empty() && !resume) {
     throw OptionError("DepthTrainingOptions.freeze_depth",
-                      "needs init_dir: a depth network from random weights would stay random");
+                      "needs weights to start from: a depth network from random weights would "
+                      "stay random");
+  }
+  if (layout == TrainingLayout::kVideo && calibration.empty()) {
+    throw OptionError("DepthTrainingOptions.calibration",
+                      "the video layout needs the camera's calibration file");
   }
   split.Check();
 }
@@ -639,10 +644,21 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   Monodepth2Model model;
   if (!o.init_dir.empty() && !o.resume) {
     result.pose_initialised = LoadMonodepth2(model, o.init_dir, PoseFiles::kIfPresent);
+    if (!result.pose_initialised) InitialisePoseEncoderFromDepthEncoder(model);
     log << "train depth: starting from " << o.init_dir
         << (result.pose_initialised ? " (depth and pose networks)"
-                                    : " (depth networks; the pose network from random weights)")
+                                    : " (depth networks; the pose encoder from the depth encoder, "
+                                      "as Monodepth2 does from a pretrained ResNet; the pose "
+                                      "decoder from random weights)")
         << "\n";
+    if (!result.pose_initialised && !o.freeze_depth) {
+      // While the pose decoder predicts no motion, the warps do not depend on the depth and
+      // only the smoothness term shapes it (docs/results.md: a rendered validation's Abs Rel
+      // went from 0.047 to 0.145 in one epoch).
+      log << "train depth: warning: the pose network is untrained, so the depth network will "
+             "adapt to wrong motion; train the pose network first with the depth frozen "
+             "(--freeze-depth), then both from that run's weights (--init OUT/last)\n";
+    }
   }
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));

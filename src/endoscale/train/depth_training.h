@@ -49,8 +49,9 @@ struct DepthTrainingOptions {
   std::string calibration;     // the video layout's camera file (ignored by the others)
   TrainingSplitOptions split;  // split files, or the held-out tail of each sequence
   // Monodepth2-format weights to start from: encoder.pth and depth.pth, with pose_encoder.pth and
-  // pose.pth when there (else the pose network starts from random weights, as from the shipped
-  // depth-only model). Empty: random weights. Ignored on resume (the checkpoint has them).
+  // pose.pth when there (else, as from the shipped depth-only model, the pose encoder starts
+  // from the depth encoder: InitialisePoseEncoderFromDepthEncoder; the pose decoder from random
+  // weights). Empty: random weights. Ignored on resume (the checkpoint has them).
   std::string init_dir;
   bool freeze_depth = false;      // train the pose network only (depth encoder and decoder fixed)
   double min_flow_percent = 0.2;  // the motion test's threshold, % of the training width (0: off)

@@ -274,7 +274,24 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
   EXPECT_GT(r.epochs[0].val_targets, 0);
 }
 
-// A depth-only model (as models/monodepth2_synth) starts the pose network from random weights;
+// Monodepth2's multi-image initialisation: the pose encoder sees the pair (x, x) as the depth
+// encoder sees x.
+TEST(Monodepth2Model, ThePoseEncoderFromTheDepthEncoderSeesAPairOfOneImageAsIt) {
+  torch::manual_seed(12);
+  Monodepth2Model m;
+  m.Train(false);
+  InitialisePoseEncoderFromDepthEncoder(m);
+  const at::Tensor x = at::rand({1, 3, 64, 96});
+  torch::NoGradGuard no_grad;
+  const std::vector<at::Tensor> single = m.encoder->forward(x);
+  const std::vector<at::Tensor> pair = m.pose_encoder->forward(at::cat({x, x}, 1));
+  for (int i = 0; i < 5; ++i)
+    EXPECT_LT((single[i] - pair[i]).abs().max().item<double>(), 1e-4) << "feature " << i;
+  EXPECT_TRUE(at::equal(m.encoder->named_parameters()["encoder.layer3.1.conv2.weight"],
+                        m.pose_encoder->named_parameters()["encoder.layer3.1.conv2.weight"]));
+}
+
+// A depth-only model (as models/monodepth2_synth) starts the pose encoder from its depth encoder;
 // half a pose network is refused, naming the missing file.
 TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
   Monodepth2Model init;
@@ -295,7 +312,7 @@ TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
   o.epochs = 1;
   std::ostringstream log;
   EXPECT_FALSE(TrainDepth(o, log, false).pose_initialised);
-  EXPECT_NE(log.str().find("the pose network from random weights"), std::string::npos);
+  EXPECT_NE(log.str().find("the pose encoder from the depth encoder"), std::string::npos);
 }
 
 // A folder of frames (the video layout) in which the camera stops: the samples whose two

@@ -227,6 +227,22 @@ void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, 
   WriteDict(StateDictOf(*model.pose, half), fs::path(directory) / "pose.pth");
 }
 
+void InitialisePoseEncoderFromDepthEncoder(Monodepth2Model& model) {
+  torch::NoGradGuard no_grad;
+  auto depth_params = model.encoder->named_parameters();
+  auto depth_buffers = model.encoder->named_buffers();
+  for (auto& p : model.pose_encoder->named_parameters()) {
+    const at::Tensor& from = depth_params[p.key()];
+    if (p.key() == "encoder.conv1.weight") {
+      const int64_t images = p.value().size(1) / from.size(1);
+      p.value().copy_(at::cat(std::vector<at::Tensor>(images, from), 1) / images);
+    } else {
+      p.value().copy_(from);
+    }
+  }
+  for (auto& b : model.pose_encoder->named_buffers()) b.value().copy_(depth_buffers[b.key()]);
+}
+
 bool LoadMonodepth2(Monodepth2Model& model, const std::string& directory, PoseFiles pose) {
   const fs::path dir(directory);
   if (!fs::is_directory(dir)) throw InputError(directory, "weights folder not found");

@@ -110,6 +110,14 @@ struct Monodepth2Model {
 void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, int width,
                     int height, bool half);
 
+// Initialises the pose encoder from the depth encoder as Monodepth2 initialises its pose
+// encoder from a pretrained single-image ResNet (resnet_multiimage_input): every parameter and
+// buffer copied, but conv1.weight, which is the depth encoder's repeated for each of the two
+// stacked images and divided by two. So the pose encoder sees the pair (x, x) as the depth
+// encoder sees x. Used when fine-tuning from a depth-only model: a pose encoder with features
+// of endoscopic images learns the motion in far fewer steps than one from random weights.
+void InitialisePoseEncoderFromDepthEncoder(Monodepth2Model& model);
+
 // Whether the pose network's files must be there (a training's own output) or may be missing
 // (a depth-only model such as models/monodepth2_synth: the pose network keeps its weights).
 enum class PoseFiles { kRequired, kIfPresent };
