@@ -136,6 +136,42 @@ TEST(Monodepth2Model, SavedWeightsLoadInPyTorch) {
   EXPECT_EQ(std::system(command.c_str()), 0) << command;
 }
 
+at::Tensor LoadNpy(const fs::path& path) {
+  NpyArray a = ReadNpy(path.string());
+  return at::from_blob(a.data.data(), a.shape, at::kFloat).clone();
+}
+
+// The other way round: the four files as Monodepth2's own trainer saves them (torch.save of each
+// state_dict, the encoder's with height, width and use_stereo; written by PyTorch from the
+// reference script's modules) load, strictly, into the training model (what --init reads),
+// which then computes PyTorch's disparities and poses.
+TEST(Monodepth2Model, WeightsSavedByMonodepth2sTrainerLoad) {
+  const fs::path dir = TempDir("from_pytorch");
+  const std::string command =
+      std::string(ENDOSCALE_PYTHON3) + " " + ENDOSCALE_REFERENCE_SCRIPT + " write " + dir.string();
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+  Monodepth2Model m;
+  ASSERT_TRUE(LoadMonodepth2(m, dir.string(), PoseFiles::kIfPresent));
+  m.Train(false);
+  std::array<at::Tensor, 3> frames;
+  for (int k = 0; k < 3; ++k) frames[k] = LoadNpy(dir / ("input_" + std::to_string(k) + ".npy"));
+  torch::NoGradGuard no_grad;
+  const std::vector<at::Tensor> disp = m.depth->forward(m.encoder->forward(frames[1]));
+  const PoseOutput pose =
+      m.pose->forward(m.pose_encoder->forward(at::cat({frames[1], frames[2]}, 1)));
+  auto relative_error = [](const at::Tensor& got, const at::Tensor& ref) {
+    return ((got.reshape(ref.sizes()) - ref).abs().max() / (ref.abs().max() + 1e-12))
+        .item<double>();
+  };
+  for (int s = 0; s < 4; ++s) {
+    EXPECT_LT(relative_error(disp[s], LoadNpy(dir / ("ref_disp" + std::to_string(s) + ".npy"))),
+              1e-4)
+        << "scale " << s;
+  }
+  EXPECT_LT(relative_error(pose.axis_angle, LoadNpy(dir / "ref_axis_angle.npy")), 1e-4);
+  EXPECT_LT(relative_error(pose.translation, LoadNpy(dir / "ref_translation.npy")), 1e-4);
+}
+
 TEST(Monodepth2Model, HalfWeightsRoundTrip) {
   torch::manual_seed(5);
   Monodepth2Model a, b;

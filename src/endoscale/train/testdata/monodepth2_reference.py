@@ -5,6 +5,11 @@
                 strictly into Monodepth2's module structure (torchvision resnet18 under
                 "encoder.", DepthDecoder, PoseDecoder), runs them on DIR/input_*.npy and
                 compares with the C++ outputs DIR/cpp_*.npy; exits 1 on a mismatch.
+  write DIR     writes the four networks, seeded, with random batch-norm statistics, as
+                Monodepth2's trainer saves them (save_model: each state_dict with torch.save,
+                encoder.pth with "height", "width", "use_stereo"), the inputs DIR/input_*.npy
+                and PyTorch's outputs DIR/ref_*.npy: what `train depth --init` must load and
+                reproduce.
   bench         times the training step (depth + pose networks, the losses of train/losses.h at
                 4 scales) at --size with --batch and prints "samples_per_second <x>".
 """
@@ -83,6 +88,37 @@ def check(directory):
     return 0 if worst < 1e-4 else 1
 
 
+def write(directory, height=64, width=96, seed=7):
+    torch.manual_seed(seed)
+    os.makedirs(directory, exist_ok=True)
+    models = {"encoder": ResnetEncoder(1), "depth": DepthDecoder(),
+              "pose_encoder": ResnetEncoder(2), "pose": PoseDecoder()}
+    for model in models.values():
+        for m in model.modules():  # statistics other than the defaults, so that loading shows
+            if isinstance(m, nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.1, 0.1)
+                m.running_var.uniform_(0.5, 1.5)
+                m.num_batches_tracked.fill_(17)
+        model.eval()
+    for name, model in models.items():  # Monodepth2's Trainer.save_model
+        to_save = model.state_dict()
+        if name == "encoder":
+            to_save["height"] = height
+            to_save["width"] = width
+            to_save["use_stereo"] = False
+        torch.save(to_save, os.path.join(directory, name + ".pth"))
+    frames = [torch.rand(1, 3, height, width) for _ in range(3)]
+    for k, f in enumerate(frames):
+        np.save(os.path.join(directory, f"input_{k}.npy"), f.numpy())
+    with torch.no_grad():
+        disp = models["depth"](models["encoder"](frames[1]))
+        axis_angle, translation = models["pose"](models["pose_encoder"](torch.cat(frames[1:], 1)))
+    for s in range(4):
+        np.save(os.path.join(directory, f"ref_disp{s}.npy"), disp[("disp", s)].numpy())
+    np.save(os.path.join(directory, "ref_axis_angle.npy"), axis_angle.numpy())
+    np.save(os.path.join(directory, "ref_translation.npy"), translation.numpy())
+
+
 def bench(size, batch, steps, threads):
     torch.set_num_threads(threads)
     torch.manual_seed(1)
@@ -131,6 +167,8 @@ def main():
     sub = ap.add_subparsers(dest="command", required=True)
     c = sub.add_parser("check")
     c.add_argument("directory")
+    w = sub.add_parser("write")
+    w.add_argument("directory")
     b = sub.add_parser("bench")
     b.add_argument("--size", default="320x256")
     b.add_argument("--batch", type=int, default=4)
@@ -139,6 +177,9 @@ def main():
     args = ap.parse_args()
     if args.command == "check":
         sys.exit(check(args.directory))
+    if args.command == "write":
+        write(args.directory)
+        return
     bench(args.size, args.batch, args.steps, args.threads)
 
 
