@@ -118,8 +118,25 @@ std::vector<TrainingSequence> ListScared(const fs::path& dir) {
   for (const fs::path& d : SubfoldersStartingWith(dir, "dataset")) {
     for (const fs::path& k : SubfoldersStartingWith(d, "keyframe")) {
       const fs::path calibration = k / "endoscope_calibration.yaml";
+      if (!fs::exists(calibration)) continue;
+      const std::string name = d.filename().string() + "/" + k.filename().string();
+      const fs::path keyframe = k / "Left_Image.png", keyframe_depth = k / "left_depth_map.tiff";
+      if (fs::exists(keyframe) && fs::exists(keyframe_depth)) {
+        // The keyframe and its full ground truth: one frame, so validation only.
+        TrainingSequence s;
+        s.name = name + "/keyframe";
+        s.images = {keyframe.string()};
+        const cv::Mat image = ReadImageFile(keyframe.string(), cv::IMREAD_COLOR);
+        s.camera_source = calibration.string();
+        s.camera = LoadCamera(s.camera_source, image.cols, image.rows).params();
+        CheckCalibrationSize(s.camera, image.size(), keyframe.string(), s.camera_source);
+        s.frames = 1;
+        s.depth_format = DepthFileFormat::kScaredPoints;
+        s.depths = {keyframe_depth.string()};
+        out.push_back(std::move(s));
+      }
       const fs::path video = k / "data" / "rgb.mp4";
-      if (!fs::exists(calibration) || !fs::exists(video)) continue;
+      if (!fs::exists(video)) continue;
       const VideoInfo info = ReadVideoInfo(video);
       if (info.size.height % 2 != 0) {
         throw InputError(video.string(), "frames are " + std::to_string(info.size.width) + "x" +
@@ -127,7 +144,7 @@ std::vector<TrainingSequence> ListScared(const fs::path& dir) {
                                              ": expected the left image on top of the right");
       }
       TrainingSequence s;
-      s.name = d.filename().string() + "/" + k.filename().string();
+      s.name = name;
       s.camera_source = calibration.string();
       s.camera = LoadCamera(s.camera_source, info.size.width, info.size.height / 2).params();
       CheckCalibrationSize(s.camera, {info.size.width, info.size.height / 2}, video.string(),
@@ -378,6 +395,9 @@ cv::Mat ReadTrainingDepth(const TrainingSequence& s, int frame) {
     case DepthFileFormat::kUint16PngMm:
       if (raw.type() != CV_16U) throw InputError(path, "expected a 16-bit depth PNG (mm)");
       raw.convertTo(depth, CV_32F);
+      break;
+    case DepthFileFormat::kScaredPoints:
+      depth = datasets_internal::DepthFromPointMap(raw, path);
       break;
     case DepthFileFormat::kScaredPointsTop:
       if (raw.rows != 2 * s.camera.height) {

@@ -30,7 +30,8 @@ enum class DepthFileFormat {
   kNone,            // no ground truth
   kFloatTiffMm,     // synth: float32 z in mm, 0 unknown
   kUint16PngMm,     // Hamlyn: 16-bit z in mm, 0 unknown
-  kScaredPointsTop  // SCARED scene_points: (x, y, z) in mm per pixel, left camera on top
+  kScaredPoints,    // SCARED keyframe left_depth_map.tiff: (x, y, z) in mm per pixel
+  kScaredPointsTop  // SCARED scene_points: the same, the left camera's on top of the right's
 };
 
 // One sequence of frames in time order, with the camera that took them.
@@ -51,6 +52,9 @@ struct TrainingSequence {
 //   synth:  every sequence that splits.json names, frames NNNNNN.png, depth NNNNNN.depth.tiff;
 //   scared: each keyframe folder with endoscope_calibration.yaml (M1 / D1) and data/rgb.mp4; its
 //           per-frame data/scene_points/scene_points<NNNNNN>.tiff are the ground truth when there;
+//           and, where the folder has Left_Image.png with left_depth_map.tiff, the keyframe as a
+//           sequence of one frame ("dataset_1/keyframe_1/keyframe"): validation only, since it
+//           has no neighbours;
 //   hamlyn: each rectified<NN>/ with intrinsics.txt (3x3 or 3x4 K), frames image01/ or color/,
 //           depth depth01/ or depth/ of the same stem (16-bit mm);
 //   video:  each video file (mp4, avi, mkv, mov, m4v, webm) in `dir` and each subfolder holding

@@ -83,9 +83,20 @@ TEST(TrainingSequences, ScaredVideoIsTheLeftHalfWithItsCalibrationAndPoints) {
   const fs::path root = MakeScared(/*with_video=*/true);
   if (root.empty()) GTEST_SKIP() << "this OpenCV cannot write mp4v";
   const auto sequences = ListTrainingSequences(root.string(), TrainingLayout::kScared);
-  ASSERT_EQ(sequences.size(), 1u);
+  ASSERT_EQ(sequences.size(), 2u);
   const TrainingSequence& s = sequences[0];
   EXPECT_EQ(s.name, "dataset_1/keyframe_1");
+  // The keyframe with its full ground truth: a sequence of one frame, held out.
+  const TrainingSequence& keyframe = sequences[1];
+  EXPECT_EQ(keyframe.name, "dataset_1/keyframe_1/keyframe");
+  EXPECT_EQ(keyframe.frames, 1);
+  const cv::Mat keyframe_depth = ReadTrainingDepth(keyframe, 0);
+  ASSERT_EQ(keyframe_depth.size(), cv::Size(kW, kH));
+  EXPECT_FLOAT_EQ(keyframe_depth.at<float>(10, 20), TrueDepth(20, 10, 0));
+  const TrainingSplit by_fraction =
+      SplitTrainingFrames(root.string(), TrainingLayout::kScared, sequences, {});
+  ASSERT_EQ(by_fraction.val.size(), 2u);  // the video's last frame and the keyframe
+  EXPECT_EQ(by_fraction.val[1].sequence, 1);
   EXPECT_EQ(s.frames, 3);
   EXPECT_TRUE(s.stacked_stereo);
   EXPECT_EQ(s.camera.width, kW);
