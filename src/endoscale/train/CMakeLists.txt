@@ -20,6 +20,6 @@ endoscale_test(NAME train_losses_test SRCS losses_test.cc
 endoscale_test(NAME train_seg_training_test SRCS seg_training_test.cc
                DEPS endoscale::train endoscale::segmentation endoscale::synth opencv_imgcodecs)
 endoscale_test(NAME train_depth_training_test SRCS depth_training_test.cc
-               DEPS endoscale::train endoscale::depth endoscale::io endoscale::synth
+               DEPS endoscale::train endoscale::depth endoscale::io endoscale::synth opencv_videoio
                DEFINITIONS ENDOSCALE_PYTHON3="${ENDOSCALE_PYTHON3}"
                            ENDOSCALE_REFERENCE_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/testdata/monodepth2_reference.py")

@@ -44,6 +44,7 @@ constexpr int kScales = 4;
 struct SequenceData {
   std::map<int, cv::Mat> images, depths;
   Eigen::Matrix3d K;
+  int video_ended_at = -1;  // the frame a video ended at before the last needed one, else -1
 };
 
 using Sample = FrameRef;  // the target frame; frame - 1 and frame + 1 are its sources
@@ -107,9 +108,10 @@ class SequenceLoader {
     cv::Mat frame;
     for (int f = 0; f <= *needed.rbegin(); ++f) {
       if (!video.read(frame) || frame.empty()) {
-        throw InputError(sequence_.video, "ends at frame " + std::to_string(f) +
-                                              ", the split needs frame " +
-                                              std::to_string(*needed.rbegin()));
+        // Containers may declare more frames than they hold: the frames after this are
+        // missing, and TrainDepth leaves out what needs them.
+        data.video_ended_at = f;
+        return;
       }
       if (!needed.count(f)) continue;
       cv::Mat left = sequence_.stacked_stereo
@@ -160,6 +162,20 @@ std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences,
   }
   for (const FrameRef& v : split.val_targets) with_neighbours(v);
   return needed;
+}
+
+// The frames that are there: targets whose frames (with their neighbours when
+// `with_neighbours`) a video ended before are left out.
+std::vector<FrameRef> Present(const std::vector<FrameRef>& refs,
+                              const std::vector<SequenceData>& sequences, bool with_neighbours) {
+  std::vector<FrameRef> present;
+  for (const FrameRef& r : refs) {
+    const auto& images = sequences[r.sequence].images;
+    bool all = images.count(r.frame) > 0;
+    if (with_neighbours) all = all && images.count(r.frame - 1) && images.count(r.frame + 1);
+    if (all) present.push_back(r);
+  }
+  return present;
 }
 
 // The median of the DIS optical flow's magnitude from `from` to `to` (grey, training size), px.
@@ -602,12 +618,20 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   const bool supervised = o.supervised_weight > 0;
   const std::vector<TrainingSequence> listed =
       ListTrainingSequences(o.data_dir, o.layout, o.calibration);
-  const TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
+  TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
   const std::vector<FramesNeeded> needed = FramesOf(split, listed.size(), supervised);
   std::vector<SequenceData> sequences;
   for (size_t i = 0; i < listed.size(); ++i) {
     sequences.push_back(SequenceLoader(listed[i], o.size).Load(needed[i]));
+    if (sequences.back().video_ended_at >= 0) {
+      log << "train depth: warning: " << listed[i].video << " ends at frame "
+          << sequences.back().video_ended_at << ", its container declares " << listed[i].frames
+          << "; what needs the missing frames is left out\n";
+    }
   }
+  split.train = Present(split.train, sequences, true);
+  split.val = Present(split.val, sequences, false);
+  split.val_targets = Present(split.val_targets, sequences, true);
   fs::create_directories(o.out_dir);
   DepthTrainingResult result;
   const double min_flow_px = o.min_flow_percent / 100 * o.size.width;

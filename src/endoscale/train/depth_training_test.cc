@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <sstream>
 
 #include "endoscale/core/calibration_io.h"
@@ -390,6 +391,34 @@ TEST(TrainDepth, StaticSamplesAreSkippedByTheirOpticalFlow) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("4 of them static"), std::string::npos) << e.what();
   }
+}
+
+// A video whose container declares more frames than it holds (cut short): what needs the missing
+// frames is left out, with a warning, instead of the run failing.
+TEST(TrainDepth, AVideoCutShortLeavesOutWhatNeedsItsMissingFrames) {
+  const fs::path seq = fs::path(TinyDataset()) / "seq_002";
+  const fs::path data = TempDir("cut_video");
+  const fs::path video = data / "clip.avi";
+  {
+    cv::VideoWriter writer(video.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 25,
+                           cv::Size(96, 64));
+    if (!writer.isOpened()) GTEST_SKIP() << "this OpenCV cannot write MJPG";
+    for (int f : {0, 1, 2, 3, 4, 3, 2, 1, 0, 1})
+      writer.write(cv::imread((seq / (FrameStem(f) + ".png")).string()));
+  }
+  fs::resize_file(video, fs::file_size(video) * 6 / 10);  // the index is lost; 10 are declared
+  DepthTrainingOptions o = TinyOptions("cut_video_run");
+  o.data_dir = data.string();
+  o.layout = TrainingLayout::kVideo;
+  o.calibration = (seq / "camera.yaml").string();
+  o.split.val_fraction = 0;
+  o.min_flow_percent = 0;
+  o.epochs = 1;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  EXPECT_NE(log.str().find("ends at frame"), std::string::npos) << log.str();
+  EXPECT_GT(r.train_samples, 0);
+  EXPECT_LT(r.train_samples, 8);  // targets 1..8 declared
 }
 
 // Each real layout's frames reach the training: SCARED's video (left halves), Hamlyn's
