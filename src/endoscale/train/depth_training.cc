@@ -490,7 +490,7 @@ ModuleList Modules(Monodepth2Model& m) {
 }
 
 void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int epoch,
-                    double best_abs_rel, const fs::path& path) {
+                    double best_abs_rel, bool freeze_depth, const fs::path& path) {
   torch::serialize::OutputArchive archive;
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::OutputArchive sub;
@@ -502,16 +502,26 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
   archive.write("optimizer", optimizer_archive);
   archive.write("epoch", torch::tensor({static_cast<int64_t>(epoch)}));
   archive.write("best_abs_rel", torch::tensor({best_abs_rel}, torch::kFloat64));
+  // What the optimiser's parameter groups depend on: a resume must train the same networks.
+  archive.write("freeze_depth", torch::tensor({static_cast<int64_t>(freeze_depth)}));
   archive.save_to(path.string() + ".tmp");
   fs::rename(path.string() + ".tmp", path);
 }
 
 // Returns the epoch the checkpoint ends and its best validation Abs Rel.
 std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer,
-                                              const fs::path& path) {
+                                              bool freeze_depth, const fs::path& path) {
   if (!fs::exists(path)) throw InputError(path.string(), "nothing to resume from");
   torch::serialize::InputArchive archive;
   archive.load_from(path.string());
+  at::Tensor frozen;
+  const bool was_frozen = archive.try_read("freeze_depth", frozen) && frozen.item<int64_t>() != 0;
+  if (was_frozen != freeze_depth) {
+    throw InputError(path.string(), std::string("was trained with the depth networks ") +
+                                        (was_frozen ? "frozen" : "trained") +
+                                        ": resume it the same way (freeze_depth " +
+                                        (was_frozen ? "on" : "off") + ")");
+  }
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::InputArchive sub;
     archive.read(name, sub);
@@ -694,7 +704,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
   };
   if (o.resume) {
-    const auto [epoch, best] = LoadTrainingCheckpoint(model, optimizer, checkpoint);
+    const auto [epoch, best] = LoadTrainingCheckpoint(model, optimizer, o.freeze_depth, checkpoint);
     first_epoch = epoch + 1;
     best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
@@ -759,7 +769,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     keep_if_best(e);
     SaveMonodepth2(model, (fs::path(o.out_dir) / "last").string(), o.size.width, o.size.height,
                    /*half=*/false);
-    SaveCheckpoint(model, optimizer, epoch, best_score, checkpoint);
+    SaveCheckpoint(model, optimizer, epoch, best_score, o.freeze_depth, checkpoint);
     AppendCsv(csv, e);
     LogEpoch(log, e, o.epochs);
     result.epochs.push_back(e);

@@ -301,6 +301,19 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
   ExpectSameWeights(*init.depth, *last.depth, "depth");
   EXPECT_FALSE(at::equal(init.pose->named_parameters()["net.3.weight"],
                          last.pose->named_parameters()["net.3.weight"]));
+  // Its checkpoint resumes only as it was trained: the optimiser holds the pose network alone.
+  DepthTrainingOptions resumed = o;
+  resumed.epochs = 2;
+  resumed.resume = true;
+  resumed.freeze_depth = false;
+  try {
+    TrainDepth(resumed, log, false);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("was trained with the depth networks frozen"),
+              std::string::npos)
+        << e.what();
+  }
   // Epoch 0 is the init's validation: the same as a run that starts from it unfrozen.
   DepthTrainingOptions unfrozen = TinyOptions("init_unfrozen");
   unfrozen.init_dir = init_dir.string();
