@@ -37,12 +37,11 @@ namespace endoscale::train {
 // training size) from t to t - 1 and from t to t + 1; a sample whose two medians are both
 // below min_flow_percent of the training width is skipped (0.2 %: 0.64 px at 320x256; chosen
 // on rendered sequences, whose samples all move by 0.98 px or more at 320x256, and on the real
-// EndoNeRF video of a still camera, 90 % of whose samples move by less than 0.55 px; checked on
-// the moving EndoVis 2017 clip, all kept). A fraction of the width, not pixels, so that the
-// test does not depend on the training size. The median, not the mean, so that a tool moving
-// in front of a still camera does not count as camera motion. Each sample's two medians (px)
-// and whether it was
-// kept go to out_dir/motion.csv.
+// EndoNeRF video of a still camera, whose samples move by 0.29 px in the median (p10 0.14, max
+// 2.58); checked on the moving EndoVis 2017 clip, all kept). A fraction of the width, not
+// pixels, so that the test does not depend on the training size. The median, not the mean, so
+// that a tool moving in front of a still camera does not count as camera motion. Each sample's
+// two medians (px) and whether it was kept go to out_dir/motion.csv.
 struct DepthTrainingOptions {
   std::string data_dir, out_dir;
   TrainingLayout layout = TrainingLayout::kSynth;
