@@ -27,6 +27,7 @@
 #include "endoscale/pose/pose_record.h"
 #include "endoscale/record/frame_record.h"
 #include "endoscale/run/frame_pipeline.h"
+#include "endoscale/run/option_names.h"
 #include "endoscale/segmentation/segmenter.h"
 
 namespace endoscale::python {
@@ -42,27 +43,11 @@ struct PyCamera {
 };
 
 // The Python argument an options field is set by, for OptionError messages ("radius_mm: must be
-// > 0" rather than "InstrumentPoseOptions.radius_mm: ...").
+// > 0" rather than "InstrumentPoseOptions.radius_mm: ..."): run's option names, and the
+// evaluation's own.
 std::string ArgumentOfField(const std::string& field) {
-  static const std::pair<const char*, const char*> table[] = {
-      {"InstrumentPoseOptions.radius_mm", "radius_mm"},
-      {"ScaleTrackerOptions.time_constant_frames", "scale_time_constant"},
-      {"RunOptions.max_depth_mm", "max_depth_mm"},
-      {"RunOptions.weights", "weights"},
-      {"DepthEstimatorOptions.size", "size"},
-      {"DepthEstimatorOptions.fuse_size", "fuse_size"},
-      {"RelativeDepthOptions.threads", "threads"},
-      {"RelativeDepthOptions.device", "device"},
-      {"SegmenterOptions.name", "segmenter"},
-      {"SegmenterOptions.head", "head"},
-      {"SegmenterOptions.threads", "threads"},
-      {"SegmenterOptions.device", "device"},
-      {"DepthMetricsOptions.max_depth_mm", "max_depth"},
-  };
-  for (const auto& [f, arg] : table) {
-    if (field == f) return arg;
-  }
-  return field;
+  if (field == "DepthMetricsOptions.max_depth_mm") return "max_depth";
+  return RunOptionName(field);
 }
 
 // Python (width, height) -> cv::Size, checked positive.

@@ -10,6 +10,7 @@
 #include "endoscale/core/nearest_name.h"
 #include "endoscale/depth/relative_depth.h"
 #include "endoscale/geometry/scale_fit.h"
+#include "endoscale/run/option_names.h"
 #include "endoscale/segmentation/segmenter.h"
 
 namespace endoscale::ros_bridge {
@@ -26,27 +27,11 @@ const std::vector<std::string>& KnownParameters() {
   return names;
 }
 
-// The parameter that sets an options field, for the library's OptionErrors.
+// The parameter that sets an options field, for the library's OptionErrors: run's option names,
+// and the node's own name for the cloud's stride.
 std::string ParameterOfField(const std::string& field) {
-  static const std::pair<const char*, const char*> table[] = {
-      {"InstrumentPoseOptions.radius_mm", "radius_mm"},
-      {"ScaleTrackerOptions.time_constant_frames", "scale_time_constant"},
-      {"RunOptions.max_depth_mm", "max_depth_mm"},
-      {"RunOptions.ply_stride", "points_stride"},
-      {"RunOptions.weights", "weights"},
-      {"DepthEstimatorOptions.size", "size"},
-      {"DepthEstimatorOptions.fuse_size", "fuse_size"},
-      {"RelativeDepthOptions.threads", "threads"},
-      {"RelativeDepthOptions.device", "device"},
-      {"SegmenterOptions.name", "segmenter"},
-      {"SegmenterOptions.head", "head"},
-      {"SegmenterOptions.threads", "threads"},
-      {"SegmenterOptions.device", "device"},
-  };
-  for (const auto& [f, parameter] : table) {
-    if (field == f) return parameter;
-  }
-  return field;
+  if (field == "RunOptions.ply_stride") return "points_stride";
+  return RunOptionName(field);
 }
 
 class ParameterReader {
