@@ -43,14 +43,12 @@ std::vector<fs::path> SortedEntries(const fs::path& dir) {
   return out;
 }
 
-// The frame images of a folder, sorted (run's outputs and synth's ground truth beside them are
-// not frames: x.mask.png, x.depth.png, x.overlay.png, x.depth.tiff ...).
+// The frame images of a folder, sorted, by run's rule (io/files.h FrameFileSkipReason: masks,
+// run's outputs and synth's ground truth beside them are not frames).
 std::vector<std::string> FrameImages(const fs::path& dir) {
   std::vector<std::string> images;
   for (const fs::path& p : SortedEntries(dir)) {
-    const std::string name = p.filename().string();
-    if (!fs::is_regular_file(p) || !HasImageExtension(name)) continue;
-    if (p.stem().has_extension()) continue;  // a second extension: a derived file
+    if (!fs::is_regular_file(p) || !FrameFileSkipReason(p.filename().string()).empty()) continue;
     images.push_back(p.string());
   }
   return images;

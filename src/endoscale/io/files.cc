@@ -127,4 +127,13 @@ bool EndsWith(const std::string& s, const std::string& suffix) {
          s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+std::string FrameFileSkipReason(const std::string& name) {
+  if (EndsWith(name, ".mask.png")) return "masks (.mask.png)";
+  if (EndsWith(name, ".instances.png")) return "instance maps (.instances.png)";
+  if (EndsWith(name, ".depth.tiff") || EndsWith(name, ".relative.tiff")) return "depth maps";
+  if (EndsWith(name, ".depth.png") || EndsWith(name, ".overlay.png")) return "run's images";
+  if (!HasImageExtension(name)) return "not images";
+  return {};
+}
+
 }  // namespace endoscale

@@ -19,6 +19,12 @@ void WriteFileAtomic(const std::string& path, const std::string& content);
 // bmp, tif, tiff; any case).
 bool HasImageExtension(const std::string& path);
 
+// Why a file of a frame folder is not a frame, judged by its name: "masks (.mask.png)",
+// "instance maps (.instances.png)", "depth maps", "run's images" (what run and synth write
+// beside frames) or "not images"; an empty string when it is a frame. The one rule of what in a
+// folder is a frame, for run's folders and training's frame folders alike.
+std::string FrameFileSkipReason(const std::string& name);
+
 // Whether `s` ends with `suffix` ("x.mask.png", ".mask.png").
 bool EndsWith(const std::string& s, const std::string& suffix);
 

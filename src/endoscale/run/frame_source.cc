@@ -94,12 +94,7 @@ class FrameSource::Impl {
     const std::string name = e.path().filename().string();
     if (e.is_directory()) return "folders (not searched)";
     if (!e.is_regular_file()) return "not regular files";
-    if (EndsWith(name, ".mask.png")) return "masks (.mask.png)";
-    if (EndsWith(name, ".instances.png")) return "instance maps (.instances.png)";
-    if (EndsWith(name, ".depth.tiff") || EndsWith(name, ".relative.tiff")) return "depth maps";
-    if (EndsWith(name, ".depth.png") || EndsWith(name, ".overlay.png")) return "run's images";
-    if (!HasImageExtension(name)) return "not images";
-    return {};
+    return FrameFileSkipReason(name);
   }
 
   bool Read(std::string& stem, cv::Mat& image, std::string& error, std::string& where) {
