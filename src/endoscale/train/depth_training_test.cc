@@ -365,6 +365,17 @@ TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
   EXPECT_NE(log.str().find("the pose encoder from the depth encoder"), std::string::npos);
 }
 
+// TinyOptions on `data` in the video layout, with `sequence`'s calibration and no held-out tail.
+DepthTrainingOptions VideoLayoutOptions(const std::string& out, const fs::path& data,
+                                        const fs::path& sequence) {
+  DepthTrainingOptions o = TinyOptions(out);
+  o.data_dir = data.string();
+  o.layout = TrainingLayout::kVideo;
+  o.calibration = (sequence / "camera.yaml").string();
+  o.split.val_fraction = 0;
+  return o;
+}
+
 // A folder of frames (the video layout) in which the camera stops: the samples whose two
 // neighbours are the same image are skipped, and a sequence that never moves is refused.
 TEST(TrainDepth, StaticSamplesAreSkippedByTheirOpticalFlow) {
@@ -376,11 +387,7 @@ TEST(TrainDepth, StaticSamplesAreSkippedByTheirOpticalFlow) {
   for (size_t i = 0; i < source.size(); ++i) {
     fs::copy_file(seq / (FrameStem(source[i]) + ".png"), data / "clip" / (FrameStem(i) + ".png"));
   }
-  DepthTrainingOptions o = TinyOptions("static_run");
-  o.data_dir = data.string();
-  o.layout = TrainingLayout::kVideo;
-  o.calibration = (seq / "camera.yaml").string();
-  o.split.val_fraction = 0;
+  DepthTrainingOptions o = VideoLayoutOptions("static_run", data, seq);
   o.epochs = 1;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
@@ -420,11 +427,7 @@ TEST(TrainDepth, AVideoCutShortLeavesOutWhatNeedsItsMissingFrames) {
       writer.write(cv::imread((seq / (FrameStem(f) + ".png")).string()));
   }
   fs::resize_file(video, fs::file_size(video) * 6 / 10);  // the index is lost; 10 are declared
-  DepthTrainingOptions o = TinyOptions("cut_video_run");
-  o.data_dir = data.string();
-  o.layout = TrainingLayout::kVideo;
-  o.calibration = (seq / "camera.yaml").string();
-  o.split.val_fraction = 0;
+  DepthTrainingOptions o = VideoLayoutOptions("cut_video_run", data, seq);
   o.min_flow_percent = 0;
   o.epochs = 1;
   std::ostringstream log;
