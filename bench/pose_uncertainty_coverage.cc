@@ -12,11 +12,16 @@
 //                                         [--edge-correlation=PX]
 //                                         [--tip-rim=PX] [--tip-finish=PX] [--tip-edge-end=PX]
 //                                         [--min-edge-sigma=PX] [--features=CSV]
-//                                         [--size=WxH]
+//                                         [--size=WxH] [--depth-model=WEIGHTS]
+//                                         [--max-shaft-disagreement=LOG]
 // --features writes one row per solved instrument (masks, codec, its errors and uncertainty, and
 // the evidence the solver had: silhouette fill, edge residuals and inliers, the image's contrast
 // along each edge and its disagreement with the mask, the tip's source), to study which
-// evidence tells a gross error.
+// evidence tells a gross error. With --depth-model, each frame's relative depth is predicted,
+// the poses it contradicts are refused as `run` refuses them (--max-shaft-disagreement, `run`'s
+// default; 0: measured, not refused), and the CSV gets each shaft's change of log depth from its
+// near to its far half, as the pose and as the network see it (CompareShaftDepthProfile; empty
+// when too few samples).
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -49,6 +54,9 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--color") == 0) color = true;
     if (std::strcmp(argv[i], "--color-only") == 0) color = color_only = true;
     if (std::strncmp(argv[i], "--features=", 11) == 0) features_path = argv[i] + 11;
+    if (std::strncmp(argv[i], "--depth-model=", 14) == 0) base.depth_model = argv[i] + 14;
+    if (std::strncmp(argv[i], "--max-shaft-disagreement=", 25) == 0)
+      base.shaft_check.max_log_disagreement = std::atof(argv[i] + 25);
     if (std::strncmp(argv[i], "--size=", 7) == 0) {
       std::sscanf(argv[i] + 7, "%dx%d", &base.sequence.width, &base.sequence.height);
     }
@@ -81,10 +89,12 @@ int main(int argc, char** argv) {
                           {"H.264", FrameCodec::kH264, 0}};
   FILE* features = features_path.empty() ? nullptr : std::fopen(features_path.c_str(), "w");
   if (features) {
-    std::fprintf(features,
-                 "masks,codec,angle_deg,tip_err_mm,direction_std_deg,tip_std_max_mm,tip_z_mm,"
-                 "fill,rms0,rms1,inliers0,inliers1,coverage0,coverage1,disagree0,disagree1,"
-                 "image_edges,tip_source,angular_width_deg\n");
+    std::fprintf(
+        features,
+        "masks,codec,angle_deg,tip_err_mm,direction_std_deg,tip_std_max_mm,tip_z_mm,"
+        "fill,rms0,rms1,inliers0,inliers1,coverage0,coverage1,disagree0,disagree1,"
+        "image_edges,tip_source,angular_width_deg,tip_dx,tip_dy,tip_dz,tip_std_x,tip_std_y,"
+        "tip_std_z,pose_log_change,network_log_change\n");
   }
   std::vector<std::pair<const char*, RenderedMaskSource>> sources = {
       {"lite U-Net", RenderedMaskSource::kSegmenter}};
@@ -108,13 +118,22 @@ int main(int argc, char** argv) {
         std::fprintf(
             features,
             "%s,%s,%.4f,%.4f,%.4f,%.4f,%.2f,%.4f,%.4f,%.4f,%d,%d,%.4f,%.4f,%.4f,%.4f,%d,"
-            "%s,%.4f\n",
+            "%s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,",
             source_name, c.name, e.angle_deg, e.tip_abs_mm.norm(), p.uncertainty.direction_std_deg,
             p.uncertainty.point_std_mm.maxCoeff(), p.tip_cam->z(), p.silhouette_fill.value_or(-1),
             p.edge_rms_px[0], p.edge_rms_px[1], p.edge_inliers[0], p.edge_inliers[1],
             p.edge_evidence[0].image_coverage, p.edge_evidence[1].image_coverage,
             p.edge_evidence[0].disagreement_px, p.edge_evidence[1].disagreement_px, image_edges,
-            std::string(ToString(p.tip_source)).c_str(), p.uncertainty.angular_width_deg);
+            std::string(ToString(p.tip_source)).c_str(), p.uncertainty.angular_width_deg,
+            e.tip_abs_mm.x(), e.tip_abs_mm.y(), e.tip_abs_mm.z(), p.uncertainty.point_std_mm.x(),
+            p.uncertainty.point_std_mm.y(), p.uncertainty.point_std_mm.z());
+        const bool profiled = k < r.shaft_profiles.size() && r.shaft_profiles[k].has_value();
+        if (profiled) {
+          std::fprintf(features, "%.4f,%.4f\n", r.shaft_profiles[k]->pose_log_change,
+                       r.shaft_profiles[k]->network_log_change);
+        } else {
+          std::fprintf(features, ",\n");
+        }
       }
       std::printf("| %s | %s | %d/%d | %.0f %% | %.0f %% | %.2f | %.2f / %.2f / %.2f | %d |\n",
                   source_name, c.name, r.solved, r.scenes, 100 * r.AxisCoverage(2),

@@ -35,6 +35,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"RunOptions.max_depth_mm", "--max-depth-mm", {"run"}},
       {"ply stride", "--ply-stride", {"run"}},
       {"ScaleTrackerOptions.time_constant_frames", "--scale-time-constant", {"run"}},
+      {"ShaftDepthCheckOptions.max_log_disagreement", "--max-shaft-disagreement", {"run"}},
       {"DepthMetricsOptions.max_depth_mm", "--max-depth", {"eval"}},
       {"InstrumentPoseOptions.radius_mm", "--radius-mm", {"pose", "run", "synth"}},
       // segmentation

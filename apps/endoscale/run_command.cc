@@ -121,6 +121,12 @@ Command RunCommand() {
                        "networks whose scale is not consistent over frames)")
             ->check(CLI::NonNegativeNumber)
             ->capture_default_str();
+        sub.add_option("--max-shaft-disagreement", o.frame.shaft_check.max_log_disagreement,
+                       "refuse a pose (status inconsistent) when the depth network's change of "
+                       "log depth along its shaft differs from the pose's by more than this; 0: "
+                       "no check (docs/results.md)")
+            ->check(CLI::NonNegativeNumber)
+            ->capture_default_str();
         sub.add_flag("--no-field-stop", a->no_field_stop,
                      "do not look for the lens's field stop (else pixels outside it, found on "
                      "the first frame, get no depth)");

@@ -12,6 +12,8 @@ std::string_view ToString(Status status) {
       return "degenerate";
     case Status::kInsufficientData:
       return "insufficient_data";
+    case Status::kInconsistent:
+      return "inconsistent";
   }
   return "unknown";
 }

@@ -14,9 +14,13 @@ enum class Status {
   kNoTool,            // no instrument (or no usable shaft) in the frame
   kDegenerate,        // an instrument is there but its geometry cannot be solved reliably
   kInsufficientData,  // too few or too concentrated samples (e.g. for the scale fit)
+  // Solved, but evidence independent of the mask contradicts it (the depth network sees the
+  // shaft tilted otherwise): a mask that is wrong yet self-consistent.
+  kInconsistent,
 };
 
-// "ok", "no_tool", "degenerate", "insufficient_data": the strings of the JSON records.
+// "ok", "no_tool", "degenerate", "insufficient_data", "inconsistent": the strings of the JSON
+// records.
 std::string_view ToString(Status status);
 
 struct Failure {

@@ -31,8 +31,10 @@ struct TrueInstrument {
 // tips, and the means and medians at the end.
 class ProtocolAccumulator {
  public:
+  // `profiles`: empty, or one per estimated instrument (its shaft against the network's depth).
   void AddFrame(const std::vector<TrueInstrument>& truths, const PoseEstimate& estimate,
-                double solve_ms) {
+                double solve_ms,
+                const std::vector<std::optional<ShaftDepthProfile>>& profiles = {}) {
     total_ms_ += solve_ms;
     ++frames_;
     // Globally nearest pairs first (truth tip, estimated tip), each used once: an instrument
@@ -61,6 +63,7 @@ class ProtocolAccumulator {
       result_.direction_std_deg.push_back(p.uncertainty.direction_std_deg);
       result_.tip_std_mm.push_back(p.uncertainty.point_std_mm);
       result_.poses.push_back(p);
+      if (!profiles.empty()) result_.shaft_profiles.push_back(profiles[k]);
       angles_.push_back(e.angle_deg);
       tip_x_.push_back(e.tip_abs_mm.x());
       tip_y_.push_back(e.tip_abs_mm.y());
@@ -181,6 +184,9 @@ void RenderedPoseProtocolOptions::Check() const {
   sequence.Check();
   pose.Check();
   color.Check();
+  depth.Check();
+  sampling.Check();
+  shaft_check.Check();
 }
 
 PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& options) {
@@ -188,6 +194,10 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
   ProtocolAccumulator accumulator;
   std::unique_ptr<Segmenter> segmenter;
   if (options.masks == RenderedMaskSource::kSegmenter) segmenter = MakeSegmenter(options.segmenter);
+  std::unique_ptr<RelativeDepthModel> depth_model;
+  if (!options.depth_model.empty()) {
+    depth_model = LoadRelativeDepthModel(options.depth_model, RelativeDepthOptions{});
+  }
   for (int s = 0; s < options.num_sequences; ++s) {
     const SynthSequence sequence(options.sequence, options.seed * 1000003 + s);
     const EndoscopeRenderer renderer(sequence);
@@ -213,13 +223,29 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
           mask = SegmentInstrumentsByColor(frame.image, options.color) / 255;
           break;
       }
-      const PoseEstimate estimate = EstimateInstrumentPoses(
+      PoseEstimate estimate = EstimateInstrumentPoses(
           mask, sequence.camera(), options.use_image ? frame.image : cv::Mat(), options.pose);
       std::vector<TrueInstrument> truths;
       for (const SynthInstrument& i : sequence.State(frame_index).instruments) {
         truths.push_back({i.axis_direction_cam, i.tip_cam});
       }
-      accumulator.AddFrame(truths, estimate, MsSince(start));
+      const double solve_ms = MsSince(start);  // the depth network is not the solver's time
+      std::vector<std::optional<ShaftDepthProfile>> profiles;
+      if (depth_model) {
+        const DepthEstimate depth = EstimateRelativeDepth(*depth_model, frame.image, options.depth);
+        const DepthSpace space = depth.kind == RelativeDepthKind::kDisparity
+                                     ? DepthSpace::kInverseDepth
+                                     : DepthSpace::kDepth;
+        std::vector<ScaleSample> samples =
+            SampleShaftDepths(estimate, sequence.camera(), depth.values, options.sampling);
+        for (size_t k = 0; k < estimate.instruments.size(); ++k) {
+          auto profile = CompareShaftDepthProfile(samples, static_cast<int>(k), space,
+                                                  options.shaft_check.profile);
+          profiles.push_back(profile ? std::optional<ShaftDepthProfile>(*profile) : std::nullopt);
+        }
+        RefuseInconsistentShafts(estimate, samples, space, options.shaft_check);
+      }
+      accumulator.AddFrame(truths, estimate, solve_ms, profiles);
     }
   }
   return accumulator.Result();

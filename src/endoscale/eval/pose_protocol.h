@@ -2,11 +2,15 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "endoscale/depth/depth_estimator.h"
+#include "endoscale/geometry/shaft_depth_profile.h"
 #include "endoscale/metrics/pose_errors.h"
 #include "endoscale/pose/instrument_pose.h"
+#include "endoscale/run/metric_depth.h"
 #include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/analytic_scene.h"
@@ -38,6 +42,9 @@ struct PoseProtocolResult {
   std::vector<double> direction_std_deg;
   std::vector<Eigen::Vector3d> tip_std_mm;
   std::vector<InstrumentPose> poses;  // the solved estimates themselves (same order as errors)
+  // With a depth model: each solved instrument's shaft compared with the network's depth
+  // (CompareShaftDepthProfile; empty where it had too few samples). Same order as errors.
+  std::vector<std::optional<ShaftDepthProfile>> shaft_profiles;
   double median_angle_deg = 0, mean_angle_deg = 0;
   double mean_ori_x_deg = 0, mean_ori_y_deg = 0;
   Eigen::Vector3d mean_tip_abs_mm = Eigen::Vector3d::Zero();
@@ -76,6 +83,14 @@ struct RenderedPoseProtocolOptions {
   bool use_image = false;
   FrameCodec codec = FrameCodec::kNone;
   int jpeg_quality = 75;  // 1-100, for kJpeg
+  // A relative-depth model (LoadRelativeDepthModel's path; empty: none). With one, each frame's
+  // relative depth (after the codec) is predicted, every solved shaft's profile compared with it
+  // (PoseProtocolResult::shaft_profiles), and the poses it contradicts refused as `run` refuses
+  // them (RefuseInconsistentShafts with shaft_check: they are not counted as solved).
+  std::string depth_model;
+  DepthEstimatorOptions depth;
+  ShaftSamplingOptions sampling;
+  ShaftDepthCheckOptions shaft_check;
   void Check() const;
 };
 PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& options);

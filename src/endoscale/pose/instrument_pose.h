@@ -122,6 +122,10 @@ struct InstrumentPose {
   std::array<EdgeEvidence, 2> edge_evidence{};  // set when an image was given
   AxisUncertainty uncertainty;
   std::optional<double> silhouette_fill;  // SilhouetteFill, for solved axes
+  // Set by the scale stage, not by the solver (run/metric_depth.h RefuseInconsistentShafts):
+  // the depth network's change of log depth along the shaft minus the pose's
+  // (ShaftDepthProfile::disagreement). Unset where it was not compared.
+  std::optional<double> shaft_depth_disagreement;
 };
 
 struct PoseEstimate {

@@ -87,12 +87,13 @@ Enum FromName(const json& j, const std::string& key, const std::array<Enum, N>& 
   Bad(key, "is \"" + text + "\", none of " + names);
 }
 
-constexpr std::array<Status, 4> kStatuses = {Status::kOk, Status::kNoTool, Status::kDegenerate,
-                                             Status::kInsufficientData};
-constexpr std::array<FrameStatus, 6> kFrameStatuses = {
-    FrameStatus::kOk,         FrameStatus::kNoTool,
-    FrameStatus::kDegenerate, FrameStatus::kInsufficientData,
-    FrameStatus::kNoScale,    FrameStatus::kError};
+constexpr std::array<Status, 5> kStatuses = {Status::kOk, Status::kNoTool, Status::kDegenerate,
+                                             Status::kInsufficientData, Status::kInconsistent};
+constexpr std::array<FrameStatus, 7> kFrameStatuses = {
+    FrameStatus::kOk,           FrameStatus::kNoTool,
+    FrameStatus::kDegenerate,   FrameStatus::kInsufficientData,
+    FrameStatus::kInconsistent, FrameStatus::kNoScale,
+    FrameStatus::kError};
 constexpr std::array<TipSource, 4> kTipSources = {TipSource::kRim, TipSource::kEdgeEnd,
                                                   TipSource::kFinishChange, TipSource::kNone};
 constexpr std::array<EdgeSource, 2> kEdgeSources = {EdgeSource::kMask, EdgeSource::kImage};
@@ -122,6 +123,8 @@ json QualityJson(const InstrumentQualityRecord& q) {
       {"refined_on_image", q.refined_on_image},
       {"edges_from", {ToString(q.edges_from[0]), ToString(q.edges_from[1])}},
       {"silhouette_fill", q.silhouette_fill ? json(*q.silhouette_fill) : json(nullptr)},
+      {"shaft_depth_disagreement",
+       q.shaft_depth_disagreement ? json(*q.shaft_depth_disagreement) : json(nullptr)},
   };
   if (q.image_edges) {
     json edges = json::array();
@@ -152,6 +155,7 @@ InstrumentQualityRecord QualityFromJson(const json& j, const std::string& key) {
   for (int i = 0; i < 2; ++i)
     q.edges_from[i] = FromName(from[i], Child(key, "edges_from"), kEdgeSources);
   q.silhouette_fill = Optional(j, key, "silhouette_fill", Number);
+  q.shaft_depth_disagreement = Optional(j, key, "shaft_depth_disagreement", Number);
   q.image_edges = Optional(j, key, "image_edges", [](const json& e, const std::string& k) {
     if (!e.is_array() || e.size() != 2) Bad(k, "is not a pair");
     std::array<std::optional<ImageEdgeRecord>, 2> out;
@@ -412,6 +416,8 @@ std::string_view ToString(FrameStatus status) {
       return "degenerate";
     case FrameStatus::kInsufficientData:
       return "insufficient_data";
+    case FrameStatus::kInconsistent:
+      return "inconsistent";
     case FrameStatus::kNoScale:
       return "no_scale";
     case FrameStatus::kError:
@@ -430,6 +436,8 @@ FrameStatus ToFrameStatus(Status status) {
       return FrameStatus::kDegenerate;
     case Status::kInsufficientData:
       return FrameStatus::kInsufficientData;
+    case Status::kInconsistent:
+      return FrameStatus::kInconsistent;
   }
   return FrameStatus::kError;
 }

@@ -51,10 +51,11 @@ enum class FrameStatus {
   kNoTool,
   kDegenerate,
   kInsufficientData,
+  kInconsistent,
   kNoScale,  // `run`: an instrument was solved, but the frame gave no scale and none was carried
   kError,    // `run`: the frame could not be processed (never written as a record, only a row)
 };
-// "ok", "no_tool", "degenerate", "insufficient_data", "no_scale", "error"
+// "ok", "no_tool", "degenerate", "insufficient_data", "inconsistent", "no_scale", "error"
 std::string_view ToString(FrameStatus status);
 FrameStatus ToFrameStatus(Status status);
 
@@ -75,6 +76,10 @@ struct InstrumentQualityRecord {
   bool refined_on_image = false;
   std::array<EdgeSource, 2> edges_from{EdgeSource::kMask, EdgeSource::kMask};
   std::optional<double> silhouette_fill;  // null: not measured
+  // The depth network's change of log depth from the shaft's near half to its far half minus
+  // the pose's (geometry/shaft_depth_profile.h); null: not compared (no map, too few samples,
+  // an affine map).
+  std::optional<double> shaft_depth_disagreement;
   // "image_edges": present when the image refined either edge; null for an edge it did not.
   std::optional<std::array<std::optional<ImageEdgeRecord>, 2>> image_edges;
 };

@@ -1,5 +1,6 @@
 #include "endoscale/run/metric_depth.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
@@ -48,10 +49,63 @@ void CheckRelativeMap(const cv::Mat& relative, const Camera& camera) {
 
 }  // namespace
 
+void ShaftDepthCheckOptions::Check() const {
+  if (!(max_log_disagreement >= 0) || !std::isfinite(max_log_disagreement)) {
+    throw OptionError("ShaftDepthCheckOptions.max_log_disagreement", "must be >= 0 (0: no check)");
+  }
+  profile.Check();
+}
+
+void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& samples,
+                              DepthSpace space, const ShaftDepthCheckOptions& options) {
+  options.Check();
+  std::vector<bool> refused(poses.instruments.size(), false);
+  std::string first_reason;
+  for (size_t i = 0; i < poses.instruments.size(); ++i) {
+    InstrumentPose& pose = poses.instruments[i];
+    if (pose.status != Status::kOk) continue;
+    const auto profile =
+        CompareShaftDepthProfile(samples, static_cast<int>(i), space, options.profile);
+    if (!profile) continue;
+    pose.shaft_depth_disagreement = profile->disagreement();
+    if (options.max_log_disagreement == 0 ||
+        profile->disagreement() >= -options.max_log_disagreement) {
+      continue;
+    }
+    char reason[260];
+    std::snprintf(reason, sizeof(reason),
+                  "the depth network contradicts the pose: from the shaft's near half to its far "
+                  "half the pose has it recede by %+.0f %%, the network by %+.0f %% (their logs "
+                  "differ by %.3f, limit %.3f): a wrong mask, e.g. a shadow taken for the shaft",
+                  100 * std::expm1(profile->pose_log_change),
+                  100 * std::expm1(profile->network_log_change), -profile->disagreement(),
+                  options.max_log_disagreement);
+    pose.status = Status::kInconsistent;
+    pose.reason = reason;
+    if (first_reason.empty()) first_reason = reason;
+    refused[i] = true;
+  }
+  if (first_reason.empty()) return;
+  samples.erase(std::remove_if(samples.begin(), samples.end(),
+                               [&](const ScaleSample& s) {
+                                 return s.instrument >= 0 &&
+                                        s.instrument < static_cast<int>(refused.size()) &&
+                                        refused[s.instrument];
+                               }),
+                samples.end());
+  const bool any_ok = std::any_of(poses.instruments.begin(), poses.instruments.end(),
+                                  [](const InstrumentPose& p) { return p.status == Status::kOk; });
+  if (!any_ok) {
+    poses.status = Status::kInconsistent;
+    poses.reason = first_reason;
+  }
+}
+
 void FrameScaleOptions::Check() const {
   pose.Check();
   sampling.Check();
   fit.Check();
+  shaft_check.Check();
   if (!(min_plausible_depth_mm > 0 && max_plausible_depth_mm > min_plausible_depth_mm)) {
     throw InputError("FrameScaleOptions",
                      "need 0 < min_plausible_depth_mm < max_plausible_depth_mm");
@@ -91,6 +145,13 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
     return out;
   }
   out.samples = SampleShaftDepths(out.poses, camera, relative, options.sampling);
+  if (options.fit.model == ScaleModel::kScale) {
+    RefuseInconsistentShafts(out.poses, out.samples, relative_space, options.shaft_check);
+    if (out.poses.status != Status::kOk) {
+      out.failure = out.poses.reason;
+      return out;
+    }
+  }
   ScaleFitOptions fit_options = options.fit;
   fit_options.space = relative_space;
   auto fit = FitScale(out.samples, fit_options);

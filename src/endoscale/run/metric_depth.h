@@ -11,6 +11,7 @@
 
 #include "endoscale/core/camera.h"
 #include "endoscale/geometry/scale_fit.h"
+#include "endoscale/geometry/shaft_depth_profile.h"
 #include "endoscale/pose/instrument_pose.h"
 #include "endoscale/record/frame_record.h"  // ScaleSource, ScaleTrackerState
 
@@ -40,6 +41,34 @@ std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Came
                                            const cv::Mat& relative,
                                            const ShaftSamplingOptions& options = {});
 
+struct ShaftDepthCheckOptions {
+  // An instrument whose pose has its shaft recede from the near half to the far half by more
+  // than this (in log depth) beyond what the network sees (ShaftDepthProfile::disagreement below
+  // -max_log_disagreement) is refused; 0: no check. One-sided, as the errors are
+  // (bench/pose_uncertainty_coverage, seeds 1-3, the shipped depth model; docs/results.md): the
+  // poses off by over 10 deg or 20 mm are tilted away from the camera by a shadow or highlight
+  // in the mask (-0.1 to -0.9), while the network sees good poses' shafts recede more than they
+  // do as often as less (-0.13 to +0.21). 0.15: 1.5 times seed 1's largest value on a good pose
+  // (0.103); the plausible poses of the real EndoNeRF video reach -0.11, its shadow-tilted ones
+  // -0.13 to -0.21.
+  double max_log_disagreement = 0.15;
+  ShaftDepthProfileOptions profile;
+  void Check() const;  // throws InputError naming the field
+};
+
+// Refuses the solved instruments (status ok) of `poses` that the relative map contradicts:
+// those whose CompareShaftDepthProfile over `samples` (SampleShaftDepths of these poses, in
+// `space`) has disagreement() < -options.max_log_disagreement (unless 0: the pose recedes more
+// than the map sees) get
+// Status::kInconsistent, with the two changes in the reason, and their samples are removed from
+// `samples`. Each compared instrument gets its InstrumentPose::shaft_depth_disagreement; one with
+// too few samples is kept (no evidence either way). When no instrument is left ok, poses.status
+// becomes kInconsistent with the first refusal's reason. Meant for maps proportional in their space
+// (ScaleModel::kScale): an affine map's shift bends the profile. Throws InputError for bad
+// options.
+void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& samples,
+                              DepthSpace space, const ShaftDepthCheckOptions& options = {});
+
 // The metric depth map: z = fit.MetricDepth(D) per pixel (CV_32F, mm), 0 where unknown (D not
 // finite, or z outside (0, max_depth_mm]).
 cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_depth_mm);
@@ -49,6 +78,9 @@ struct FrameScaleOptions {
   InstrumentPoseOptions pose;
   ShaftSamplingOptions sampling;
   ScaleFitOptions fit;  // fit.space is set by SolveFrameScale from its relative_space
+  // Poses the relative map contradicts are refused before the fit (RefuseInconsistentShafts;
+  // not for fit.model kAffine).
+  ShaftDepthCheckOptions shaft_check;
   // A fit is refused when it puts the relative map's median pixel outside this depth range
   // (mm): a near-zero eta or a gamma beyond the map's values fits the shaft and sends the
   // rest of the scene to millimetres or metres.
@@ -73,10 +105,11 @@ struct FrameScale {
 };
 
 // Solves the instruments' poses on `mask` (and `image` for edge refinement when not empty),
-// samples their shafts in `relative` and fits the scale (options.fit.model) in
-// `relative_space`: kInverseDepth for a disparity-like map, kDepth for a depth-like one.
-// Expected failures (no tool, degenerate poses, too few samples, a non-positive eta, an
-// uncertain or implausible scale) leave `fit` empty with a reason. Throws InputError for sizes that
+// samples their shafts in `relative`, refuses the poses it contradicts (options.shaft_check)
+// and fits the scale (options.fit.model) in `relative_space`: kInverseDepth for a
+// disparity-like map, kDepth for a depth-like one. Expected failures (no tool, degenerate or
+// inconsistent poses, too few samples, a non-positive eta, an uncertain or implausible scale)
+// leave `fit` empty with a reason. Throws InputError for sizes that
 // differ from the calibration's.
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
                            DepthSpace relative_space, const Camera& camera,

@@ -2,11 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <opencv2/core.hpp>
 #include <random>
+#include <tuple>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
@@ -390,6 +392,123 @@ TEST(MetricDepth, ImplausibleScalesAreRefused) {
   EXPECT_NE(ImplausibleScaleReason(fit, relative, 2, 1000), "");
   EXPECT_EQ(ImplausibleScaleReason(fit, cv::Mat::zeros(4, 4, CV_32F), 2, 1000),
             "the relative map has no positive value");
+}
+
+// The pose of `pose` tilted by `deg` about its tip, in the plane of the axis and the tip's ray
+// (the tilt a wrong mask gives: the far end of the shaft too near or too far).
+void TiltAboutTip(InstrumentPose& pose, double deg) {
+  const Eigen::Vector3d tip = *pose.tip_cam;
+  const Eigen::Vector3d old_dir = pose.axis.direction;
+  const double end_offset = *pose.cylinder_end_axial_mm - pose.axis.AxialCoordinate(tip);
+  const Eigen::Vector3d n = old_dir.cross(tip.normalized()).normalized();
+  const Eigen::Vector3d dir = Eigen::AngleAxisd(deg * M_PI / 180, n) * old_dir;
+  pose.axis = CylinderAxis::Through(tip, dir, pose.axis.radius_mm);
+  pose.cylinder_end_axial_mm = pose.axis.AxialCoordinate(tip) + end_offset;
+}
+
+// The network's relative map (true inverse depth with smooth errors and noise) agrees with a
+// right pose along its shaft, and contradicts the same pose tilted by 40 deg about its tip: that
+// instrument is refused (inconsistent) and its samples leave the fit. Seeded scenes. (A tilt of
+// 15 deg changes the comparison by only 0.04-0.13 on these shafts, within what the network's
+// error gives a good pose: the check is for gross errors.)
+TEST(MetricDepth, PosesTheDepthNetworkContradictsAreRefused) {
+  int tested = 0, refused = 0;
+  for (uint64_t seed = 1000020; seed < 1000040 && tested < 4; ++seed) {
+    const AnalyticScene scene = RandomAnalyticScene({}, seed);
+    const RenderedFrame frame = Render(scene);
+    const cv::Mat relative = MakeRelative(frame.depth_mm, true, 37, 0, 0.03, 0.02, seed);
+    PoseEstimate poses = EstimateInstrumentPoses(frame.labels, scene.camera);
+    if (poses.status != Status::kOk || !poses.instruments[0].tip_cam) continue;
+    std::vector<ScaleSample> samples = SampleShaftDepths(poses, scene.camera, relative);
+    if (samples.size() < 100) continue;  // a shaft too short to compare
+    ++tested;
+    PoseEstimate right = poses;
+    std::vector<ScaleSample> right_samples = samples;
+    RefuseInconsistentShafts(right, right_samples, DepthSpace::kInverseDepth);
+    ASSERT_EQ(right.instruments[0].status, Status::kOk) << right.instruments[0].reason;
+    ASSERT_TRUE(right.instruments[0].shaft_depth_disagreement);
+    EXPECT_LT(std::abs(*right.instruments[0].shaft_depth_disagreement), 0.05) << "seed " << seed;
+    EXPECT_EQ(right_samples.size(), samples.size());
+
+    for (double deg : {-40.0, 40.0}) {
+      PoseEstimate tilted = poses;
+      TiltAboutTip(tilted.instruments[0], deg);
+      std::vector<ScaleSample> tilted_samples = SampleShaftDepths(tilted, scene.camera, relative);
+      ShaftDepthCheckOptions off;
+      off.max_log_disagreement = 0;  // measured, not refused
+      PoseEstimate kept = tilted;
+      std::vector<ScaleSample> kept_samples = tilted_samples;
+      RefuseInconsistentShafts(kept, kept_samples, DepthSpace::kInverseDepth, off);
+      EXPECT_EQ(kept.instruments[0].status, Status::kOk);
+      ASSERT_TRUE(kept.instruments[0].shaft_depth_disagreement);
+      const double disagreement = *kept.instruments[0].shaft_depth_disagreement;
+
+      RefuseInconsistentShafts(tilted, tilted_samples, DepthSpace::kInverseDepth);
+      if (disagreement >= -ShaftDepthCheckOptions{}.max_log_disagreement) {
+        // Tilted towards the camera the far half comes nearer than the map sees; not refused.
+        EXPECT_EQ(tilted.instruments[0].status, Status::kOk);
+        continue;
+      }
+      EXPECT_EQ(tilted.instruments[0].status, Status::kInconsistent) << "seed " << seed;
+      EXPECT_NE(tilted.instruments[0].reason.find("depth network contradicts"), std::string::npos);
+      EXPECT_EQ(tilted.status, Status::kInconsistent);  // the only instrument
+      for (const ScaleSample& s : tilted_samples) EXPECT_NE(s.instrument, 0);
+      ++refused;
+    }
+  }
+  EXPECT_EQ(tested, 4);
+  EXPECT_GE(refused, 6) << "of 8 tilted poses";
+}
+
+// Samples along one solved shaft whose pose recedes by `pose_change` and whose map by
+// `network_change` (log depth, tip to far end), D proportional to 1 / z.
+std::vector<ScaleSample> ShaftSamples(double pose_change, double network_change) {
+  std::vector<ScaleSample> samples;
+  for (int k = 0; k < 100; ++k) {
+    const double t = k / 99.0;
+    const double z_pose = 50 * std::exp(pose_change * t);
+    samples.push_back({7.0 / (50 * std::exp(network_change * t)), z_pose, 1, 0, 0});
+  }
+  return samples;
+}
+
+// The check is one-sided: a pose whose shaft recedes much more than the map sees is refused; one
+// that recedes less is kept (the network sees good shafts recede more than they do as often as
+// less: the errors' sign is docs/results.md's). 0 measures without refusing.
+TEST(MetricDepth, ShaftCheckRefusesOnlyPosesThatRecedeMoreThanTheMapSees) {
+  PoseEstimate poses;
+  poses.status = Status::kOk;
+  poses.instruments.resize(1);
+  for (const auto& [pose_change, network_change, refused] :
+       {std::tuple{0.6, 0.1, true}, {0.1, 0.6, false}, {0.3, 0.25, false}}) {
+    PoseEstimate p = poses;
+    std::vector<ScaleSample> samples = ShaftSamples(pose_change, network_change);
+    RefuseInconsistentShafts(p, samples, DepthSpace::kInverseDepth);
+    ASSERT_TRUE(p.instruments[0].shaft_depth_disagreement);
+    // Halves' medians at a quarter and three quarters of the shaft: half the change.
+    EXPECT_NEAR(*p.instruments[0].shaft_depth_disagreement, (network_change - pose_change) / 2,
+                0.01);
+    EXPECT_EQ(p.instruments[0].status, refused ? Status::kInconsistent : Status::kOk);
+    EXPECT_EQ(p.status, refused ? Status::kInconsistent : Status::kOk);
+    EXPECT_EQ(samples.empty(), refused);
+    ShaftDepthCheckOptions off;
+    off.max_log_disagreement = 0;
+    PoseEstimate measured = poses;
+    samples = ShaftSamples(pose_change, network_change);
+    RefuseInconsistentShafts(measured, samples, DepthSpace::kInverseDepth, off);
+    EXPECT_EQ(measured.instruments[0].status, Status::kOk);
+    EXPECT_EQ(samples.size(), 100u);
+  }
+}
+
+TEST(MetricDepth, ShaftCheckOptionsValidateThemselves) {
+  ShaftDepthCheckOptions o;
+  o.max_log_disagreement = -0.1;
+  EXPECT_THROW(o.Check(), OptionError);
+  o.max_log_disagreement = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(o.Check(), OptionError);
+  o.max_log_disagreement = 0;
+  EXPECT_NO_THROW(o.Check());
 }
 
 }  // namespace

@@ -8,6 +8,7 @@ std::string RunOptionName(const std::string& field) {
   static const std::pair<const char*, const char*> table[] = {
       {"InstrumentPoseOptions.radius_mm", "radius_mm"},
       {"ScaleTrackerOptions.time_constant_frames", "scale_time_constant"},
+      {"ShaftDepthCheckOptions.max_log_disagreement", "max_shaft_disagreement"},
       {"RunOptions.max_depth_mm", "max_depth_mm"},
       {"RunOptions.weights", "weights"},
       {"DepthEstimatorOptions.size", "size"},

@@ -8,7 +8,7 @@
 set -eu
 endoscale=$1 python=$2 chromium=$3 work=$4
 rm -rf "$work" && mkdir -p "$work"
-"$endoscale" synth --out "$work/data" --sequences 1 --frames 3 --size 320x256 --seed 4 --quiet \
+"$endoscale" synth --out "$work/data" --sequences 1 --frames 3 --size 320x256 --seed 1 --quiet \
   --min-instruments 1 --max-instruments 1 --smoke-probability 0
 "$python" "$(dirname "$0")/true_inverse_depth.py" "$work/data/seq_000" "$work/relative"
 "$endoscale" run --input "$work/data/seq_000" --camera "$work/data/seq_000/camera.yaml" \
