@@ -27,11 +27,12 @@ namespace endoscale {
 // - the tip's position along the axis: tip_sigma_px of the tip source, in pixels along the
 //   projected axis, converted to mm there and added to the tip's covariance along the axis.
 // Defaults chosen on bench/pose_uncertainty_coverage --seed=1 (rendered scenes, lite U-Net;
-// docs/results.md), checked on --seed=2.
+// docs/results.md), checked on --seed=2; tip_sigma_rim_px raised from 4 to 8 on seeds 2 and 3
+// (their good poses' tips were 87-90 % covered at 4), checked on seed 4.
 struct PoseUncertaintyOptions {
   double edge_correlation_px = 60;
   double min_edge_sigma_px = 0.5;
-  double tip_sigma_rim_px = 4;            // label masks: the shaft / wrist boundary
+  double tip_sigma_rim_px = 8;            // label masks: the shaft / wrist boundary
   double tip_sigma_finish_change_px = 4;  // binary mask and image
   double tip_sigma_edge_end_px = 10;      // binary mask alone: the clevis keeps the radius
   void Check() const;                     // throws InputError naming the field
