@@ -44,8 +44,9 @@ def _vector(value: Optional[list]) -> Optional[np.ndarray]:
 class Instrument:
     """One instrument of a frame, as its record holds it (camera frame, mm).
 
-    status / reason: "ok", or why not ("degenerate": ...). The pose fields are None when the
-    axis was not solved; `tip_mm` and `tip_px` are None when the tip is out of view.
+    status / reason: "ok", or why not ("degenerate": not solvable reliably; "inconsistent":
+    solved, but the depth network contradicts it; use "ok" poses only). The pose fields are None
+    when the axis was not solved; `tip_mm` and `tip_px` are None when the tip is out of view.
     axis_direction: unit, from the tip back along the shaft. axis_point_mm: the axis point
     closest to the camera centre. edges_px: (2, 3), the silhouette edges as ideal-pixel lines
     a u + b v + c = 0 (a^2 + b^2 = 1). quality: the record's "quality" dict (the axis
@@ -81,7 +82,8 @@ class Instrument:
 
 class Poses(list):
     """The instruments of one frame (a list of Instrument), with the frame's status and reason:
-    "ok" when any instrument is solved, "no_tool", or "degenerate"."""
+    "ok" when any instrument is solved, "no_tool", "degenerate", or "inconsistent" (every solved
+    instrument refused because the depth network contradicts it)."""
 
     def __init__(self, record: Dict[str, Any]):
         super().__init__(Instrument(e) for e in record["instruments"])

@@ -47,10 +47,10 @@ struct ShaftDepthCheckOptions {
   // -max_log_disagreement) is refused; 0: no check. One-sided, as the errors are
   // (bench/pose_uncertainty_coverage, seeds 1-3, the shipped depth model; docs/results.md): the
   // poses off by over 10 deg or 20 mm are tilted away from the camera by a shadow or highlight
-  // in the mask (-0.1 to -0.9), while the network sees good poses' shafts recede more than they
-  // do as often as less (-0.13 to +0.21). 0.15: 1.5 times seed 1's largest value on a good pose
-  // (0.103); the plausible poses of the real EndoNeRF video reach -0.11, its shadow-tilted ones
-  // -0.13 to -0.21.
+  // in the mask (-0.1 to -0.9), while good poses lie at -0.13 to +0.21 (the network sees many
+  // shafts recede more than they do, few less). 0.15: 1.5 times seed 1's largest value on a
+  // good pose (0.103); the plausible poses of the real EndoNeRF video reach -0.11, its
+  // shadow-tilted ones -0.13 to -0.21.
   double max_log_disagreement = 0.15;
   ShaftDepthProfileOptions profile;
   void Check() const;  // throws InputError naming the field
@@ -58,14 +58,13 @@ struct ShaftDepthCheckOptions {
 
 // Refuses the solved instruments (status ok) of `poses` that the relative map contradicts:
 // those whose CompareShaftDepthProfile over `samples` (SampleShaftDepths of these poses, in
-// `space`) has disagreement() < -options.max_log_disagreement (unless 0: the pose recedes more
-// than the map sees) get
-// Status::kInconsistent, with the two changes in the reason, and their samples are removed from
-// `samples`. Each compared instrument gets its InstrumentPose::shaft_depth_disagreement; one with
-// too few samples is kept (no evidence either way). When no instrument is left ok, poses.status
-// becomes kInconsistent with the first refusal's reason. Meant for maps proportional in their space
-// (ScaleModel::kScale): an affine map's shift bends the profile. Throws InputError for bad
-// options.
+// `space`) has disagreement() < -options.max_log_disagreement (the pose recedes more than the
+// map sees; never when the limit is 0) get Status::kInconsistent, with the two changes in the
+// reason, and their samples are removed from `samples`. Each compared instrument gets its
+// InstrumentPose::shaft_depth_disagreement; one with too few samples is kept (no evidence
+// either way). When no instrument is left ok, poses.status becomes kInconsistent with the first
+// refusal's reason. Meant for maps proportional in their space (ScaleModel::kScale): an affine
+// map's shift bends the profile. Throws InputError for bad options.
 void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& samples,
                               DepthSpace space, const ShaftDepthCheckOptions& options = {});
 
