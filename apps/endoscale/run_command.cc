@@ -122,9 +122,9 @@ Command RunCommand() {
             ->check(CLI::NonNegativeNumber)
             ->capture_default_str();
         sub.add_option("--max-shaft-disagreement", o.frame.shaft_check.max_log_disagreement,
-                       "refuse a pose (status inconsistent) when the depth network's change of "
-                       "log depth along its shaft differs from the pose's by more than this; 0: "
-                       "no check (docs/results.md)")
+                       "refuse a pose (status inconsistent) whose shaft recedes from its near "
+                       "half to its far half by more than this (log depth) beyond what the depth "
+                       "network sees; 0: no check (docs/results.md)")
             ->check(CLI::NonNegativeNumber)
             ->capture_default_str();
         sub.add_flag("--no-field-stop", a->no_field_stop,
