@@ -238,12 +238,7 @@ PoseProtocolResult RunRenderedPoseProtocol(const RenderedPoseProtocolOptions& op
                                      : DepthSpace::kDepth;
         std::vector<ScaleSample> samples =
             SampleShaftDepths(estimate, sequence.camera(), depth.values, options.sampling);
-        for (size_t k = 0; k < estimate.instruments.size(); ++k) {
-          auto profile = CompareShaftDepthProfile(samples, static_cast<int>(k), space,
-                                                  options.shaft_check.profile);
-          profiles.push_back(profile ? std::optional<ShaftDepthProfile>(*profile) : std::nullopt);
-        }
-        RefuseInconsistentShafts(estimate, samples, space, options.shaft_check);
+        profiles = RefuseInconsistentShafts(estimate, samples, space, options.shaft_check);
       }
       accumulator.AddFrame(truths, estimate, solve_ms, profiles);
     }

@@ -56,9 +56,11 @@ void ShaftDepthCheckOptions::Check() const {
   profile.Check();
 }
 
-void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& samples,
-                              DepthSpace space, const ShaftDepthCheckOptions& options) {
+std::vector<std::optional<ShaftDepthProfile>> RefuseInconsistentShafts(
+    PoseEstimate& poses, std::vector<ScaleSample>& samples, DepthSpace space,
+    const ShaftDepthCheckOptions& options) {
   options.Check();
+  std::vector<std::optional<ShaftDepthProfile>> profiles(poses.instruments.size());
   std::vector<bool> refused(poses.instruments.size(), false);
   std::string first_reason;
   for (size_t i = 0; i < poses.instruments.size(); ++i) {
@@ -67,6 +69,7 @@ void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& sam
     const auto profile =
         CompareShaftDepthProfile(samples, static_cast<int>(i), space, options.profile);
     if (!profile) continue;
+    profiles[i] = *profile;
     pose.shaft_depth_disagreement = profile->disagreement();
     if (options.max_log_disagreement == 0 ||
         profile->disagreement() >= -options.max_log_disagreement) {
@@ -85,7 +88,7 @@ void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& sam
     if (first_reason.empty()) first_reason = reason;
     refused[i] = true;
   }
-  if (first_reason.empty()) return;
+  if (first_reason.empty()) return profiles;
   samples.erase(std::remove_if(samples.begin(), samples.end(),
                                [&](const ScaleSample& s) {
                                  return s.instrument >= 0 &&
@@ -99,6 +102,7 @@ void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& sam
     poses.status = Status::kInconsistent;
     poses.reason = first_reason;
   }
+  return profiles;
 }
 
 void FrameScaleOptions::Check() const {

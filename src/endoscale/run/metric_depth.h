@@ -64,9 +64,11 @@ struct ShaftDepthCheckOptions {
 // InstrumentPose::shaft_depth_disagreement; one with too few samples is kept (no evidence
 // either way). When no instrument is left ok, poses.status becomes kInconsistent with the first
 // refusal's reason. Meant for maps proportional in their space (ScaleModel::kScale): an affine
-// map's shift bends the profile. Throws InputError for bad options.
-void RefuseInconsistentShafts(PoseEstimate& poses, std::vector<ScaleSample>& samples,
-                              DepthSpace space, const ShaftDepthCheckOptions& options = {});
+// map's shift bends the profile. Returns each instrument's profile (nullopt where it was not
+// compared: not ok, or too few samples). Throws InputError for bad options.
+std::vector<std::optional<ShaftDepthProfile>> RefuseInconsistentShafts(
+    PoseEstimate& poses, std::vector<ScaleSample>& samples, DepthSpace space,
+    const ShaftDepthCheckOptions& options = {});
 
 // The metric depth map: z = fit.MetricDepth(D) per pixel (CV_32F, mm), 0 where unknown (D not
 // finite, or z outside (0, max_depth_mm]).
