@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
         "masks,codec,angle_deg,tip_err_mm,direction_std_deg,tip_std_max_mm,tip_z_mm,"
         "fill,rms0,rms1,inliers0,inliers1,coverage0,coverage1,disagree0,disagree1,"
         "image_edges,tip_source,angular_width_deg,tip_dx,tip_dy,tip_dz,tip_std_x,tip_std_y,"
-        "tip_std_z,pose_log_change,network_log_change\n");
+        "tip_std_z,tip_alternative_distal_mm,pose_log_change,network_log_change\n");
   }
   std::vector<std::pair<const char*, RenderedMaskSource>> sources = {
       {"lite U-Net", RenderedMaskSource::kSegmenter}};
@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
         std::fprintf(
             features,
             "%s,%s,%.4f,%.4f,%.4f,%.4f,%.2f,%.4f,%.4f,%.4f,%d,%d,%.4f,%.4f,%.4f,%.4f,%d,"
-            "%s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,",
+            "%s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%s,",
             source_name, c.name, e.angle_deg, e.tip_abs_mm.norm(), p.uncertainty.direction_std_deg,
             p.uncertainty.point_std_mm.maxCoeff(), p.tip_cam->z(), p.silhouette_fill.value_or(-1),
             p.edge_rms_px[0], p.edge_rms_px[1], p.edge_inliers[0], p.edge_inliers[1],
@@ -126,7 +126,9 @@ int main(int argc, char** argv) {
             p.edge_evidence[0].disagreement_px, p.edge_evidence[1].disagreement_px, image_edges,
             std::string(ToString(p.tip_source)).c_str(), p.uncertainty.angular_width_deg,
             e.tip_abs_mm.x(), e.tip_abs_mm.y(), e.tip_abs_mm.z(), p.uncertainty.point_std_mm.x(),
-            p.uncertainty.point_std_mm.y(), p.uncertainty.point_std_mm.z());
+            p.uncertainty.point_std_mm.y(), p.uncertainty.point_std_mm.z(),
+            p.tip_alternative_distal_mm ? std::to_string(*p.tip_alternative_distal_mm).c_str()
+                                        : "");
         const bool profiled = k < r.shaft_profiles.size() && r.shaft_profiles[k].has_value();
         if (profiled) {
           std::fprintf(features, "%.4f,%.4f\n", r.shaft_profiles[k]->pose_log_change,

@@ -80,9 +80,13 @@ void AddAxialPositionUncertainty(AxisUncertainty& u, const CylinderAxis& axis, c
   const Eigen::Vector3d p1 = axis.point + (s_mm + 0.5) * axis.direction;
   if (p0.z() <= 0 || p1.z() <= 0) return;
   const double px_per_mm = (camera.ProjectToPixel(p1) - camera.ProjectToPixel(p0)).norm();
-  const double sigma_s = sigma_px / std::max(px_per_mm, 1e-3);
+  AddAxialPositionUncertaintyMm(u, axis, sigma_px / std::max(px_per_mm, 1e-3));
+}
+
+void AddAxialPositionUncertaintyMm(AxisUncertainty& u, const CylinderAxis& axis, double sigma_mm) {
+  if (!(sigma_mm > 0)) return;
   u.covariance.bottomRightCorner<3, 3>() +=
-      sigma_s * sigma_s * axis.direction * axis.direction.transpose();
+      sigma_mm * sigma_mm * axis.direction * axis.direction.transpose();
   u.point_std_mm = u.covariance.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
 }
 

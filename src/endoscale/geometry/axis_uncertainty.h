@@ -40,6 +40,8 @@ Expected<AxisUncertainty> PropagateEdgeUncertainty(const LineFit& edge1_ideal,
 // added for sigma_px <= 0 or when the axis at s is not in front of the camera.
 void AddAxialPositionUncertainty(AxisUncertainty& u, const CylinderAxis& axis, const Camera& camera,
                                  double s_mm, double sigma_px);
+// The same with the along-axis sigma in mm: sigma_mm^2 a a^T added (nothing for sigma_mm <= 0).
+void AddAxialPositionUncertaintyMm(AxisUncertainty& u, const CylinderAxis& axis, double sigma_mm);
 
 // Tangent-plane normal (normalised coordinates) of a line in ideal pixels: n = K^T l.
 Eigen::Vector3d IdealLineToNormal(const Line2& line_ideal, const Eigen::Matrix3d& K);

@@ -37,4 +37,27 @@ std::optional<double> FinishChange(const CylinderAxis& axis, const Camera& camer
                                    const cv::Mat& gray, double s_edge,
                                    const FinishChangeOptions& options);
 
+// A part-label mask's rim (TipSource::kRim) checked on the image. The segmenter puts the shaft /
+// wrist boundary where it sees it; where tools cross, or the wrist's label runs onto the shaft,
+// that can lie well short of the shaft's end while the image shows the shaft's finish running
+// on. Across a true rim the finish changes (coating to steel), unless shaft and wrist share one.
+// So the step across the rim is measured as FinishChange measures one (window_mm on either side,
+// min_step_grey, min_step_ratio times the profile's noise); when it is no change of finish, the
+// first change within search_mm distal of the rim (past min_collar_mm) is where the shaft may end
+// instead.
+struct RimFinishCheck {
+  double step_grey = 0;    // the distal side's median grey minus the shaft side's, at the rim
+  bool confirmed = false;  // that step is a change of finish
+  // Unconfirmed: the axial coordinate (mm, along axis from axis.point) of the change of finish
+  // the image shows distal of the rim; unset when it shows none.
+  std::optional<double> distal_change_axial_mm;
+};
+
+// RimFinishCheck at the rim's axial coordinate `s_rim` on `gray` (CV_32F, the distorted image);
+// nullopt when the image does not show a window of shaft and of wrist around the rim, or the
+// axis points at the camera.
+std::optional<RimFinishCheck> CheckRimFinish(const CylinderAxis& axis, const Camera& camera,
+                                             const cv::Mat& gray, double s_rim,
+                                             const FinishChangeOptions& options);
+
 }  // namespace endoscale

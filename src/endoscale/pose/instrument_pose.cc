@@ -20,6 +20,9 @@ void PoseUncertaintyOptions::Check() const {
     throw InputError("PoseUncertaintyOptions",
                      "edge_correlation_px must be > 0, the sigmas >= 0 (pixels)");
   }
+  if (!(edge_end_run_on_mm >= 0)) {
+    throw InputError("PoseUncertaintyOptions", "edge_end_run_on_mm must be >= 0 (mm)");
+  }
 }
 
 namespace {
@@ -217,6 +220,12 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
     if (s.size() >= 3) {
       s_tip = Median(s);
       pose.tip_source = TipSource::kRim;
+      if (!gray.empty() && options.finish.enabled) {
+        const auto check = CheckRimFinish(pose.axis, camera, gray, *s_tip, options.finish);
+        if (check && check->distal_change_axial_mm) {
+          pose.tip_alternative_distal_mm = *s_tip - *check->distal_change_axial_mm;
+        }
+      }
     }
   }
   if (!s_tip && !edges->distal_end_at_border) {
@@ -258,6 +267,16 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
   if (s_tip) {
     AddAxialPositionUncertainty(pose.uncertainty, pose.axis, camera, s_ref,
                                 TipSigmaPx(pose.tip_source, options.uncertainty));
+    if (pose.tip_source == TipSource::kEdgeEnd) {
+      AddAxialPositionUncertaintyMm(pose.uncertainty, pose.axis,
+                                    options.uncertainty.edge_end_run_on_mm / std::sqrt(3.0));
+    }
+    // Two places the tip may be, at the rim or d along at the image's change, equally likely:
+    // their second moment about the rim is d^2 / 2.
+    if (pose.tip_alternative_distal_mm) {
+      AddAxialPositionUncertaintyMm(pose.uncertainty, pose.axis,
+                                    *pose.tip_alternative_distal_mm / std::sqrt(2.0));
+    }
   }
   pose.axis_solved = true;
   if (scatter->direction_std_deg > options.max_direction_std_deg) {

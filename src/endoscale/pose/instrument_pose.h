@@ -35,7 +35,13 @@ struct PoseUncertaintyOptions {
   double tip_sigma_rim_px = 8;            // label masks: the shaft / wrist boundary
   double tip_sigma_finish_change_px = 4;  // binary mask and image
   double tip_sigma_edge_end_px = 10;      // binary mask alone: the clevis keeps the radius
-  void Check() const;                     // throws InputError naming the field
+  // A binary mask's straight edges run on past the shaft's end over a clevis of about the
+  // shaft's radius, up to this far (mm): the da Vinci PSM's clevis is 9.1 mm long (SurRoL's
+  // tool_roll_link mesh, synth/psm_meshes.h). Without a change of finish to place it, the tip
+  // lies anywhere over it: uniform on [0, L] behind the edges' end, whose second moment about
+  // that end is L^2 / 3, added along the axis. 0: not added.
+  double edge_end_run_on_mm = 9.1;
+  void Check() const;  // throws InputError naming the field
 };
 
 // When an edge refined on the image replaces the mask's (ChooseEdgeSource). The image's edge is
@@ -116,6 +122,10 @@ struct InstrumentPose {
   // the change of finish placed, where it is the straight edges' end (the da Vinci clevis' collar
   // has the shaft's radius, and its pixels are good scale samples). Unset without a tip.
   std::optional<double> cylinder_end_axial_mm;
+  // A label rim that the image does not confirm (CheckRimFinish): the distance (mm, along the
+  // axis towards the tip) to the change of finish the image shows distal of it, where the shaft
+  // may end instead. The tip stays at the rim; its uncertainty along the axis covers both.
+  std::optional<double> tip_alternative_distal_mm;
   std::array<Eigen::Vector3d, 2> edges_ideal_px{};  // undistorted pixel lines, unit (a, b)
   std::array<double, 2> edge_rms_px{};
   std::array<int, 2> edge_inliers{};

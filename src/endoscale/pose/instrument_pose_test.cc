@@ -240,6 +240,14 @@ TEST(InstrumentPose, BinaryMaskFindsTheShaftEndFromTheChangeOfFinish) {
     EXPECT_EQ(from_mask.instruments.front().tip_source, TipSource::kEdgeEnd);
     const double mask_error = (*from_mask.instruments.front().tip_cam - tool.tip_cam).norm();
     EXPECT_GT(mask_error, 0.6 * tool.wrist_length_mm) << seed;
+    // The mask cannot tell the clevis from the shaft: its reported uncertainty says so
+    // (PoseUncertaintyOptions::edge_end_run_on_mm), 2 sigma reaching the true tip.
+    const InstrumentPose& at_edges_end = from_mask.instruments.front();
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LT(std::abs(at_edges_end.tip_cam->coeff(k) - tool.tip_cam[k]),
+                2 * at_edges_end.uncertainty.point_std_mm[k])
+          << seed << " axis " << k;
+    }
 
     const PoseEstimate with_image = EstimateInstrumentPoses(binary, scene.camera, frame.image);
     ASSERT_EQ(with_image.status, Status::kOk) << seed;
@@ -271,6 +279,63 @@ TEST(InstrumentPose, UniformShaftFinishKeepsTheEdgesEnd) {
   ASSERT_TRUE(p.tip_cam);
   EXPECT_EQ(p.tip_source, TipSource::kEdgeEnd);
   EXPECT_LT((*p.tip_cam - tool.tip_cam).norm(), 2.0);
+}
+
+// Where the wrist's label runs onto the shaft (tools crossing, a segmenter's error), the rim lies
+// short of the shaft's end. The image shows the shaft's finish running on to where it changes:
+// the tip stays at the rim, and its uncertainty along the axis reaches the true tip. A true rim,
+// where the finish changes, is left as it is.
+TEST(InstrumentPose, RimShortOfTheChangeOfFinishWidensTheTipAlongTheAxis) {
+  RenderOptions render;
+  render.supersampling = 2;
+  constexpr double kMislabelledMm = 8;
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    const AnalyticScene scene = RandomAnalyticScene({}, seed);
+    const InstrumentModel& tool = scene.instruments.front();
+    const RenderedFrame frame = RenderAnalyticScene(scene, render);
+
+    const PoseEstimate exact = EstimateInstrumentPoses(frame.labels, scene.camera, frame.image);
+    ASSERT_EQ(exact.status, Status::kOk) << seed;
+    const InstrumentPose& at_rim = exact.instruments.front();
+    ASSERT_EQ(at_rim.tip_source, TipSource::kRim) << seed;
+    EXPECT_FALSE(at_rim.tip_alternative_distal_mm)
+        << seed << ": " << *at_rim.tip_alternative_distal_mm;
+
+    // The shaft's last 8 mm labelled wrist.
+    const CylinderAxis truth =
+        CylinderAxis::Through(tool.tip_cam, tool.axis_direction_cam, tool.shaft_radius_mm);
+    const double s_tip = truth.AxialCoordinate(tool.tip_cam);
+    cv::Mat labels = frame.labels.clone();
+    int relabelled = 0;
+    for (int v = 0; v < labels.rows; ++v) {
+      for (int u = 0; u < labels.cols; ++u) {
+        if (labels.at<uint8_t>(v, u) != 1) continue;
+        const auto s =
+            AxialCoordinateSeen(truth, scene.camera.PixelToNormalized(Eigen::Vector2d(u, v)));
+        if (s && *s - s_tip < kMislabelledMm) {
+          labels.at<uint8_t>(v, u) = 2;
+          ++relabelled;
+        }
+      }
+    }
+    ASSERT_GT(relabelled, 100) << seed;
+    const PoseEstimate short_rim = EstimateInstrumentPoses(labels, scene.camera, frame.image);
+    ASSERT_EQ(short_rim.status, Status::kOk) << seed;
+    const InstrumentPose& p = short_rim.instruments.front();
+    ASSERT_EQ(p.tip_source, TipSource::kRim) << seed;
+    ASSERT_TRUE(p.tip_cam) << seed;
+    const Eigen::Vector3d error = *p.tip_cam - tool.tip_cam;
+    // The rim is the boundary's median as the near side shows it: short by about 8 mm.
+    const double short_by_mm = error.dot(p.axis.direction);
+    EXPECT_GT(short_by_mm, 0.6 * kMislabelledMm) << seed;
+    ASSERT_TRUE(p.tip_alternative_distal_mm) << seed;
+    // To within the change's window (1.5 mm) and a pixel or two.
+    EXPECT_NEAR(*p.tip_alternative_distal_mm, short_by_mm, 2.5) << seed;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LT(std::abs(error[k]), 2 * p.uncertainty.point_std_mm[k]) << seed << " axis " << k;
+      EXPECT_LT(at_rim.uncertainty.point_std_mm[k], p.uncertainty.point_std_mm[k]) << seed;
+    }
+  }
 }
 
 TEST(InstrumentPose, FinishChangeOptionsAreChecked) {

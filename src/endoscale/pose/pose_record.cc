@@ -26,6 +26,7 @@ InstrumentRecord ToInstrumentRecord(const InstrumentPose& p) {
   q.edges_from = {p.edge_evidence[0].source, p.edge_evidence[1].source};
   q.silhouette_fill = p.silhouette_fill;
   q.shaft_depth_disagreement = p.shaft_depth_disagreement;
+  q.tip_alternative_distal_mm = p.tip_alternative_distal_mm;
   if (p.edge_evidence[0].image_refined || p.edge_evidence[1].image_refined) {
     // What the choice of each edge's source was made on (ChooseEdgeSource).
     std::array<std::optional<ImageEdgeRecord>, 2> evidence;

@@ -125,6 +125,8 @@ json QualityJson(const InstrumentQualityRecord& q) {
       {"silhouette_fill", q.silhouette_fill ? json(*q.silhouette_fill) : json(nullptr)},
       {"shaft_depth_disagreement",
        q.shaft_depth_disagreement ? json(*q.shaft_depth_disagreement) : json(nullptr)},
+      {"tip_alternative_distal_mm",
+       q.tip_alternative_distal_mm ? json(*q.tip_alternative_distal_mm) : json(nullptr)},
   };
   if (q.image_edges) {
     json edges = json::array();
@@ -156,6 +158,7 @@ InstrumentQualityRecord QualityFromJson(const json& j, const std::string& key) {
     q.edges_from[i] = FromName(from[i], Child(key, "edges_from"), kEdgeSources);
   q.silhouette_fill = Optional(j, key, "silhouette_fill", Number);
   q.shaft_depth_disagreement = Optional(j, key, "shaft_depth_disagreement", Number);
+  q.tip_alternative_distal_mm = Optional(j, key, "tip_alternative_distal_mm", Number);
   q.image_edges = Optional(j, key, "image_edges", [](const json& e, const std::string& k) {
     if (!e.is_array() || e.size() != 2) Bad(k, "is not a pair");
     std::array<std::optional<ImageEdgeRecord>, 2> out;

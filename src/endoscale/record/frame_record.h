@@ -80,6 +80,10 @@ struct InstrumentQualityRecord {
   // the pose's (geometry/shaft_depth_profile.h); null: not compared (no map, too few samples,
   // an affine map).
   std::optional<double> shaft_depth_disagreement;
+  // A label rim the image does not confirm: the distance (mm, along the axis towards the tip) to
+  // the change of finish the image shows distal of it (pose/finish_change_tip.h CheckRimFinish),
+  // where the shaft may end instead; tip_std_mm covers both places. Null otherwise.
+  std::optional<double> tip_alternative_distal_mm;
   // "image_edges": present when the image refined either edge; null for an edge it did not.
   std::optional<std::array<std::optional<ImageEdgeRecord>, 2>> image_edges;
 };

@@ -49,6 +49,8 @@ FrameRecord FullRecord(unsigned seed) {
       s.quality.edges_from = {EdgeSource::kImage, EdgeSource::kMask};
       if (id == 0) {
         s.quality.silhouette_fill = u(rng);
+        s.quality.shaft_depth_disagreement = -u(rng);
+        s.quality.tip_alternative_distal_mm = 10 * u(rng);
         s.quality.image_edges = std::array<std::optional<ImageEdgeRecord>, 2>{
             ImageEdgeRecord{u(rng), u(rng), u(rng)}, std::nullopt};
       }
