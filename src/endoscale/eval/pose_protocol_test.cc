@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "endoscale/segmentation/segmenter.h"
+
 namespace endoscale {
 namespace {
 
@@ -48,6 +50,33 @@ TEST(PoseProtocol, ImageRefinementStaysWithinTheMaskTargets) {
   o.use_image = true;
   o.supersampling = 3;
   ExpectWithin(RunPoseProtocol(o), 1.5, 1.0, 1.0, 2.5);
+}
+
+// The reported uncertainty covers the errors on video as endoscopes record it (the
+// user-experience issue's target: 2 sigma covers at least 90 %): the renderer's sequences of
+// bench/pose_uncertainty_coverage --seed=2 (random distortion, blur, noise, smoke) through
+// JPEG 75, segmented by the shipped lite U-Net, edges refined on the image. On this seed the
+// segmenter puts some rims well short of the shaft's end (a wrist's label running onto a shaft
+// it crosses), which the image's finish shows (CheckRimFinish): measured 100 % of the axes and
+// 99 % of the tip coordinates, 88 % of the tips before that check.
+TEST(RenderedPoseProtocol, LiteUNetUncertaintyCoversItsErrorsThroughJpeg) {
+  RenderedPoseProtocolOptions o;
+  o.num_sequences = 8;
+  o.frames_per_sequence = 4;
+  o.seed = 2;
+  o.sequence.distortion = SynthDistortion::kRandom;
+  o.masks = RenderedMaskSource::kSegmenter;
+  o.segmenter.name = "lite";
+  o.segmenter.weights = ShippedSegmenterWeights();
+  o.segmenter.threads = 2;
+  ASSERT_FALSE(o.segmenter.weights.empty()) << "the shipped lite U-Net (models/) is missing";
+  o.use_image = true;
+  o.codec = FrameCodec::kJpeg;
+  o.jpeg_quality = 75;
+  const PoseProtocolResult r = RunRenderedPoseProtocol(o);
+  EXPECT_GE(r.solved, 50);  // of 56 instruments
+  EXPECT_GE(r.AxisCoverage(2), 0.9);
+  EXPECT_GE(r.TipCoverage(2), 0.9);
 }
 
 }  // namespace

@@ -19,6 +19,7 @@ void FinishChangeOptions::Check() const {
   positive(min_step_grey, "min_step_grey");
   positive(min_step_ratio, "min_step_ratio");
   positive(window_mm, "window_mm");
+  positive(rim_search_mm, "rim_search_mm");
   if (!(min_collar_mm >= 0 && min_collar_mm < search_mm)) {
     throw InputError("FinishChangeOptions", "min_collar_mm must be in [0, search_mm)");
   }
@@ -164,7 +165,7 @@ std::optional<RimFinishCheck> CheckRimFinish(const CylinderAxis& axis, const Cam
   const int rim = std::max(3, static_cast<int>(std::ceil(options.window_mm / *step_mm)));
   const double shaft_mm = rim * *step_mm;
   const auto profile = SampleFinishProfile(axis, camera, gray, s_rim + shaft_mm, -1, *step_mm,
-                                           shaft_mm + options.search_mm, options);
+                                           shaft_mm + options.rim_search_mm, options);
   if (rim + profile.window > profile.Size()) return std::nullopt;
   RimFinishCheck check;
   check.step_grey = profile.StepAt(rim);

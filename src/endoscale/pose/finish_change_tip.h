@@ -1,7 +1,7 @@
 #pragma once
 
 // Tip strategy for binary masks with an image: where the shaft's finish gives way to the
-// clevis' (TipSource::kFinishChange).
+// clevis' (TipSource::kFinishChange); and the same profile checking a part-label rim.
 
 #include <opencv2/core/mat.hpp>
 #include <optional>
@@ -26,7 +26,11 @@ struct FinishChangeOptions {
   double min_step_grey = 12;  // grey levels (0-255)
   double min_step_ratio = 6;
   double min_collar_mm = 1;  // a split closer to the edges' end is no change of finish
-  void Check() const;        // throws InputError naming the field
+  // CheckRimFinish: how far distal of a label rim the image is searched for the shaft's end.
+  // 20 mm missed rims put 22 mm short on rendered seed 6 (a highlight taken for the wrist);
+  // 40 mm chosen there, checked on seed 7 (docs/results.md).
+  double rim_search_mm = 40;
+  void Check() const;  // throws InputError naming the field
 };
 
 // FinishChangeOptions: the axial coordinate (mm, camera frame, along `axis` from axis.point) of
@@ -43,8 +47,8 @@ std::optional<double> FinishChange(const CylinderAxis& axis, const Camera& camer
 // on. Across a true rim the finish changes (coating to steel), unless shaft and wrist share one.
 // So the step across the rim is measured as FinishChange measures one (window_mm on either side,
 // min_step_grey, min_step_ratio times the profile's noise); when it is no change of finish, the
-// first change within search_mm distal of the rim (past min_collar_mm) is where the shaft may end
-// instead.
+// first change within rim_search_mm distal of the rim (past min_collar_mm) is where the shaft may
+// end instead.
 struct RimFinishCheck {
   double step_grey = 0;    // the distal side's median grey minus the shaft side's, at the rim
   bool confirmed = false;  // that step is a change of finish

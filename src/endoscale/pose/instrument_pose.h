@@ -35,11 +35,12 @@ struct PoseUncertaintyOptions {
   double tip_sigma_rim_px = 8;            // label masks: the shaft / wrist boundary
   double tip_sigma_finish_change_px = 4;  // binary mask and image
   double tip_sigma_edge_end_px = 10;      // binary mask alone: the clevis keeps the radius
-  // A binary mask's straight edges run on past the shaft's end over a clevis of about the
-  // shaft's radius, up to this far (mm): the da Vinci PSM's clevis is 9.1 mm long (SurRoL's
-  // tool_roll_link mesh, synth/psm_meshes.h). Without a change of finish to place it, the tip
-  // lies anywhere over it: uniform on [0, L] behind the edges' end, whose second moment about
-  // that end is L^2 / 3, added along the axis. 0: not added.
+  // A binary mask's straight edges run on past the shaft's end over the clevis, up to its
+  // length L (mm): 9.1 mm on the da Vinci PSM from the shaft's end to the pitch joint (SurRoL's
+  // tool_roll_link mesh, synth/psm_meshes.h), whose first 5 mm keep the shaft's radius. Without
+  // a change of finish to place it, the tip lies anywhere over it: uniform on [0, L] behind the
+  // edges' end, whose second moment about that end is L^2 / 3, added along the axis (measured
+  // on the renderer's colour masks: edge-end tips 6-12 mm distal). 0: not added.
   double edge_end_run_on_mm = 9.1;
   void Check() const;  // throws InputError naming the field
 };

@@ -346,6 +346,12 @@ TEST(InstrumentPose, FinishChangeOptionsAreChecked) {
   options.finish.min_collar_mm = 20;
   EXPECT_THROW(options.Check(), InputError);
   options = {};
+  options.finish.rim_search_mm = 0;
+  EXPECT_THROW(options.Check(), InputError);
+  options = {};
+  options.uncertainty.edge_end_run_on_mm = -1;
+  EXPECT_THROW(options.Check(), InputError);
+  options = {};
   options.max_edge_gap_px = 0;
   EXPECT_THROW(options.Check(), InputError);
 }
