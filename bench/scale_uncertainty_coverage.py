@@ -80,15 +80,23 @@ for seq in sorted((args.work / "data").glob("seq_*")):
             if known.sum() < 100:
                 continue
             error = abs(np.log(np.median(truth[known]) / np.median(z[known])))
-            rows.setdefault((codec, scale["source"]), []).append((error, scale["log_std"]))
+            # The record's log_std holds --map-log-std; the fit's (or the filter's) own part is
+            # what the last column adds to.
+            map_log_std = record["settings"]["scale"].get("map_log_std", 0)
+            own = np.sqrt(max(0.0, scale["log_std"] ** 2 - map_log_std ** 2))
+            rows.setdefault((codec, scale["source"]), []).append((error, scale["log_std"], own))
 
 print(f"segmenter {args.segmenter}, seed {args.seed}, {args.sequences} sequences of "
       f"{args.frames} frames at {args.size}")
 print("| frames through | scale source | frames | within 2 log_std | median abs log error | "
-      "median log_std |")
-print("|---|---|---:|---:|---:|---:|")
+      "90 % abs log error | median log_std | map_log_std for 90 % |")
+print("|---|---|---:|---:|---:|---:|---:|---:|")
 for (codec, source), values in sorted(rows.items()):
     e = np.array([v[0] for v in values])
     s = np.array([v[1] for v in values])
+    own = np.array([v[2] for v in values])
+    # What map_log_std would put 90 % within 2 sigma: sqrt(own^2 + m^2) >= e / 2, for 90 %.
+    needed = np.sqrt(np.maximum(0, (e / 2) ** 2 - own ** 2))
     print(f"| {codec} | {source} | {len(values)} | {100 * np.mean(e <= 2 * s):.0f} % | "
-          f"{np.median(e):.3f} | {np.median(s):.3f} |")
+          f"{np.median(e):.3f} | {np.percentile(e, 90):.3f} | {np.median(s):.3f} | "
+          f"{np.percentile(needed, 90):.3f} |")

@@ -281,6 +281,7 @@ RunOptions PipelineOptions(const PyCamera& camera, const py::dict& kw) {
   o.tracker.time_constant_frames = number("scale_time_constant", o.tracker.time_constant_frames);
   o.frame.shaft_check.max_log_disagreement =
       number("max_shaft_disagreement", o.frame.shaft_check.max_log_disagreement);
+  o.tracker.map_log_std = number("map_log_std", o.tracker.map_log_std);
   o.max_depth_mm = number("max_depth_mm", o.max_depth_mm);
   o.field_stop.enabled = KeywordOr<bool>(kw, "field_stop", o.field_stop.enabled, "a bool");
   o.refine_edges_on_image = KeywordOr<bool>(kw, "refine_edges", o.refine_edges_on_image, "a bool");

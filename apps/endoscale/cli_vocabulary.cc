@@ -36,6 +36,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"ply stride", "--ply-stride", {"run"}},
       {"ScaleTrackerOptions.time_constant_frames", "--scale-time-constant", {"run"}},
       {"ShaftDepthCheckOptions.max_log_disagreement", "--max-shaft-disagreement", {"run"}},
+      {"ScaleTrackerOptions.map_log_std", "--map-log-std", {"run"}},
       {"DepthMetricsOptions.max_depth_mm", "--max-depth", {"eval"}},
       {"InstrumentPoseOptions.radius_mm", "--radius-mm", {"pose", "run", "synth"}},
       // segmentation

@@ -121,6 +121,13 @@ Command RunCommand() {
                        "networks whose scale is not consistent over frames)")
             ->check(CLI::NonNegativeNumber)
             ->capture_default_str();
+        sub.add_option("--map-log-std", o.tracker.map_log_std,
+                       "the depth network's own scale error between the tools and the scene "
+                       "beside them, log, 1 sigma: added to the scale's reported log_std (the "
+                       "default is the shipped model's on rendered video; give your network's; "
+                       "0: none)")
+            ->check(CLI::NonNegativeNumber)
+            ->capture_default_str();
         sub.add_option("--max-shaft-disagreement", o.frame.shaft_check.max_log_disagreement,
                        "refuse a pose (status inconsistent) whose shaft recedes from its near "
                        "half to its far half by more than this (log depth) beyond what the depth "

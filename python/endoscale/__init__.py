@@ -180,6 +180,7 @@ class Pipeline:
     "affine"; preset "fast" | "paper" (the paper's two passes, 320x256 fused with 480x384);
     size and fuse_size (width, height), multiples of 32; scale_time_constant 5 (frames);
     max_shaft_disagreement 0.15 (log; 0: poses are not checked against the depth network);
+    map_log_std 0.1 (log: the depth network's own scale error, added to the scale's log_std);
     precision "auto" | "fp32" | "bf16"; threads (None: all cores); device "cpu" | "cuda";
     max_depth_mm 300; field_stop True; refine_edges False (given masks' edges on the image).
 
@@ -189,8 +190,8 @@ class Pipeline:
     def __init__(self, camera: Camera, **options: Any):
         known = {"radius_mm", "weights", "segmenter", "seg_weights", "head", "scale_model",
                  "preset", "size", "fuse_size", "normalize", "threads", "device", "precision",
-                 "scale_time_constant", "max_shaft_disagreement", "max_depth_mm", "field_stop",
-                 "refine_edges"}
+                 "scale_time_constant", "max_shaft_disagreement", "map_log_std", "max_depth_mm",
+                 "field_stop", "refine_edges"}
         unknown = sorted(set(options) - known)
         if unknown:
             raise TypeError(f"Pipeline: unknown option(s) {', '.join(unknown)}; "

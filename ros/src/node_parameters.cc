@@ -20,8 +20,9 @@ const std::vector<std::string>& KnownParameters() {
   static const std::vector<std::string> names = {
       "radius_mm", "weights", "segmenter", "seg_weights", "head", "preset", "size", "fuse_size",
       "normalize", "precision", "threads", "device", "scale_model", "scale_time_constant",
-      "max_shaft_disagreement", "max_depth_mm", "field_stop", "refine_edges", "relative_kind",
-      "points_stride", "use_mask", "use_relative_depth", "publish_points", "publish_overlay",
+      "max_shaft_disagreement", "map_log_std", "max_depth_mm", "field_stop", "refine_edges",
+      "relative_kind", "points_stride", "use_mask", "use_relative_depth", "publish_points",
+      "publish_overlay",
       // image_transport reads this one of every node (the transport of the subscribed images)
       "image_transport"};
   return names;
@@ -134,6 +135,7 @@ NodeParameters ReadNodeParameters(const ros::NodeHandle& private_node) {
   o.tracker.time_constant_frames = p.Number("scale_time_constant", o.tracker.time_constant_frames);
   o.frame.shaft_check.max_log_disagreement =
       p.Number("max_shaft_disagreement", o.frame.shaft_check.max_log_disagreement);
+  o.tracker.map_log_std = p.Number("map_log_std", o.tracker.map_log_std);
   o.max_depth_mm = p.Number("max_depth_mm", o.max_depth_mm);
   o.field_stop.enabled = p.Flag("field_stop", o.field_stop.enabled);
   o.refine_edges_on_image = p.Flag("refine_edges", o.refine_edges_on_image);

@@ -28,6 +28,9 @@ void ScaleTrackerOptions::Check() const {
   if (restart_after_outliers < 1) {
     throw InputError("ScaleTrackerOptions", "restart_after_outliers must be >= 1");
   }
+  if (!(map_log_std >= 0) || !std::isfinite(map_log_std)) {
+    throw OptionError("ScaleTrackerOptions.map_log_std", "must be >= 0 (log, 1 sigma)");
+  }
 }
 
 namespace {
@@ -254,6 +257,14 @@ ScaleTracker::ScaleTracker(const ScaleTrackerOptions& options, const ScaleTracke
 }
 
 TrackedScale ScaleTracker::Update(const std::optional<ScaleFit>& frame_fit) {
+  TrackedScale out = Filter(frame_fit);
+  if (out.source != ScaleSource::kNone) {
+    out.fit.log_std = std::hypot(out.fit.log_std, options_.map_log_std);
+  }
+  return out;
+}
+
+TrackedScale ScaleTracker::Filter(const std::optional<ScaleFit>& frame_fit) {
   TrackedScale out;
   const bool independent = options_.time_constant_frames == 0;
   // Predict: the scale may have drifted since the last frame.

@@ -133,6 +133,18 @@ struct ScaleTrackerOptions {
   // ...unless this many outliers come in a row: then the scene has changed and the tracker
   // restarts from the new fit.
   int restart_after_outliers = 3;
+  // The relative map's own error of scale between the shaft's pixels and the rest of the scene
+  // (a network sees the tool a little nearer or farther than the tissue beside it): no shaft
+  // sample shows it, and filtering does not average it out, as it persists over a scene's
+  // frames. Added in quadrature to the applied scale's log_std (TrackedScale::fit: the
+  // record's scale.log_std), not to the filter's state, its weights or its outlier test.
+  // The scale's errors also hold a pose's error of distance, common to its shaft's samples.
+  // Measured end to end on rendered video (bench/scale_uncertainty_coverage.py, the shipped
+  // depth model, docs/results.md): 90 % of the errors within 2 sigma needed 0.065-0.072 with
+  // the lite U-Net's poses and 0.084-0.105 with the colour segmenter's (seed 2); 0.1 chosen
+  // there for the colour segmenter, `run`'s default. Give your network's on your data.
+  // 0: not added.
+  double map_log_std = 0.1;
   void Check() const;  // throws InputError naming the field
   // q above (0 for independent frames).
   double ProcessVariance() const;
@@ -144,7 +156,7 @@ struct ScaleTrackerOptions {
 struct TrackedScale {
   ScaleSource source = ScaleSource::kNone;
   ScaleFit fit;          // the scale to apply (filtered), when source != kNone; its log_std is
-                         // the filter's (growing with every carried frame)
+                         // the filter's (growing with every carried frame) with map_log_std
   bool outlier = false;  // this frame's own fit was rejected as an outlier
   double innovation_sigmas = 0;  // |y - x| / sqrt(P- + R) of this frame's fit (0 without one)
 };
@@ -154,10 +166,12 @@ class ScaleTracker {
   explicit ScaleTracker(const ScaleTrackerOptions& options = {},
                         const ScaleTrackerState& state = {});
   // Feeds one frame: its own fit (if any), whose log_std is the measurement's uncertainty.
+  // The applied scale's log_std is the filter's (or the frame's) with options.map_log_std.
   TrackedScale Update(const std::optional<ScaleFit>& frame_fit);
   const ScaleTrackerState& state() const { return state_; }
 
  private:
+  TrackedScale Filter(const std::optional<ScaleFit>& frame_fit);
   ScaleTrackerOptions options_;
   ScaleTrackerState state_;
 };

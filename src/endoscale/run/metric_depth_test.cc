@@ -196,10 +196,32 @@ ScaleFit Fit(double eta, double log_std) {
   return f;
 }
 
+// The filter alone: without the map's own error, which only the reported log_std adds.
 ScaleTrackerOptions Filtering(double time_constant) {
   ScaleTrackerOptions options;
   options.time_constant_frames = time_constant;
+  options.map_log_std = 0;
   return options;
+}
+
+// The map's own error is added to what is reported, this frame's and carried, and to nothing
+// the filter uses: the same scales, state and outlier decisions with it as without.
+TEST(ScaleTracker, MapErrorWidensTheReportedScaleOnly) {
+  ScaleTrackerOptions with_map = Filtering(5);
+  with_map.map_log_std = 0.1;
+  ScaleTracker plain(Filtering(5)), widened(with_map);
+  const std::vector<std::optional<ScaleFit>> frames = {Fit(2.0, 0.02), Fit(2.1, 0.03), std::nullopt,
+                                                       Fit(3.0, 0.02), Fit(2.05, 0.01)};
+  for (const auto& frame : frames) {
+    const TrackedScale a = plain.Update(frame), b = widened.Update(frame);
+    ASSERT_EQ(a.source, b.source);
+    EXPECT_EQ(a.outlier, b.outlier);
+    EXPECT_DOUBLE_EQ(a.fit.eta, b.fit.eta);
+    EXPECT_DOUBLE_EQ(b.fit.log_std, std::hypot(a.fit.log_std, 0.1));
+    EXPECT_DOUBLE_EQ(plain.state().variance, widened.state().variance);
+  }
+  with_map.map_log_std = -0.1;
+  EXPECT_THROW(with_map.Check(), InputError);
 }
 
 TEST(ScaleTracker, FirstFitStartsTheFilterAndNoFitBeforeItGivesNoScale) {

@@ -9,6 +9,7 @@ std::string RunOptionName(const std::string& field) {
       {"InstrumentPoseOptions.radius_mm", "radius_mm"},
       {"ScaleTrackerOptions.time_constant_frames", "scale_time_constant"},
       {"ShaftDepthCheckOptions.max_log_disagreement", "max_shaft_disagreement"},
+      {"ScaleTrackerOptions.map_log_std", "map_log_std"},
       {"RunOptions.max_depth_mm", "max_depth_mm"},
       {"RunOptions.weights", "weights"},
       {"DepthEstimatorOptions.size", "size"},

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/run/frame_pipeline.h"
+#include "endoscale/run/metric_depth.h"
 #include "endoscale/synth/analytic_scene.h"
 
 namespace endoscale {
@@ -135,8 +137,12 @@ TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
   const nlohmann::json scale = Record(seq.dir / "out" / "0000.json")["scale"];
   EXPECT_EQ(scale["model"], "scale");
   EXPECT_EQ(scale["gamma"], 0.0);
-  EXPECT_GT(scale["log_std"].get<double>(), 0);
-  EXPECT_LT(scale["log_std"].get<double>(), 0.05);
+  // The fit's own spread is small; the reported one adds the map's error (map_log_std).
+  const double map_log_std = ScaleTrackerOptions{}.map_log_std;
+  EXPECT_GT(scale["frame_fit"]["log_std"].get<double>(), 0);
+  EXPECT_LT(scale["frame_fit"]["log_std"].get<double>(), 0.05);
+  EXPECT_GT(scale["log_std"].get<double>(), map_log_std);
+  EXPECT_LT(scale["log_std"].get<double>(), std::hypot(0.05, map_log_std));
   EXPECT_EQ(scale["instruments"], 1);
   EXPECT_GT(scale["frame_fit"]["groups"].get<int>(), 1);
   // The carried frame's uncertainty has grown.

@@ -52,7 +52,8 @@ nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) 
                 {"estimator", std::string(ToString(o.frame.fit.estimator))},
                 {"time_constant_frames", o.tracker.time_constant_frames},
                 {"max_log_std", o.frame.max_log_std},
-                {"max_shaft_disagreement", o.frame.shaft_check.max_log_disagreement}};
+                {"max_shaft_disagreement", o.frame.shaft_check.max_log_disagreement},
+                {"map_log_std", o.tracker.map_log_std}};
   j["max_depth_mm"] = o.max_depth_mm;
   j["ply"] = o.ply ? nlohmann::json(o.ply_stride) : nlohmann::json(false);
   return j;
