@@ -4,6 +4,7 @@
 #include <cmath>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/perception/binary_morphology.h"
@@ -20,6 +21,9 @@ void ColorSegmenterOptions::Check() const {
   unit(border_value, "border_value");
   unit(highlight_value, "highlight_value");
   unit(highlight_saturation, "highlight_saturation");
+  if (!(highlight_min_tool_fraction > 0 && highlight_min_tool_fraction <= 1)) {
+    throw InputError("ColorSegmenterOptions", "highlight_min_tool_fraction must be in (0, 1]");
+  }
   if (!(dark_min_red_ratio > 1 && dark_min_red_ratio <= 4))
     throw InputError("ColorSegmenterOptions", "dark_min_red_ratio must be in (1, 4]");
   if (open_radius_px < 0 || close_radius_px < 0) {
@@ -56,7 +60,7 @@ PixelThresholds ToPixelThresholds(const ColorSegmenterOptions& options) {
 // anything) make the compiler reload the thresholds at every pixel instead of vectorising.
 void ClassifyRow(const uint8_t* __restrict pb, const uint8_t* __restrict pg,
                  const uint8_t* __restrict pr, uint8_t* __restrict tool, uint8_t* __restrict dark,
-                 int n, const PixelThresholds th) {
+                 uint8_t* __restrict highlight, int n, const PixelThresholds th) {
   for (int u = 0; u < n; ++u) {
     const uint16_t b = pb[u], g = pg[u], r = pr[u];
     const uint16_t gb = std::max(g, b);
@@ -70,6 +74,7 @@ void ClassifyRow(const uint8_t* __restrict pb, const uint8_t* __restrict pg,
     const bool grey = chroma256 <= grey_limit;
     const bool dark_not_red = (mx <= th.dark) & !red;
     dark[u] = mx <= th.border ? 255 : 0;
+    highlight[u] = is_highlight ? 255 : 0;
     tool[u] = ((!is_highlight) & (grey | dark_not_red)) ? 255 : 0;
   }
 }
@@ -94,6 +99,51 @@ cv::Mat DarkBorder(cv::Mat& dark) {
     fill_from(dark.cols - 1, v);
   }
   return dark == kReached;
+}
+
+// The highlights the clean-up left undecided (`highlight` and not `tool`) whose surrounding
+// pixels (their 8-neighbours outside them, within the image) are at least `min_tool_fraction`
+// tool become tool. The closing fills highlights narrower than its disc, and hole filling those
+// the tool encloses; neither reaches a highlight running along a shaft to the image border,
+// which then splits the shaft's mask lengthwise into two thin shafts, each solved at about
+// twice its distance (docs/results.md, "Does the scale's uncertainty cover its error?").
+// A highlight on tissue has tissue around most of it and stays background.
+void FillHighlightsAmongTool(cv::Mat& tool, const cv::Mat& highlight, double min_tool_fraction) {
+  const cv::Mat undecided = highlight & ~tool;
+  if (cv::countNonZero(undecided) == 0) return;
+  cv::Mat labels;
+  const int count = cv::connectedComponents(undecided, labels, 8, CV_32S);
+  // The pixels around them, found by a 3x3 dilation (vectorised) so that the loop below visits
+  // those alone.
+  cv::Mat around_mask;
+  cv::dilate(undecided, around_mask, cv::Mat());
+  around_mask &= ~undecided;
+  std::vector<cv::Point> around_pixels;
+  cv::findNonZero(around_mask, around_pixels);
+  std::vector<int> around(count, 0), tool_around(count, 0);
+  for (const cv::Point& p : around_pixels) {
+    // A pixel next to two highlights counts for the first found: they are a pixel apart.
+    int label = 0;
+    for (int dv = -1; dv <= 1 && label == 0; ++dv) {
+      for (int du = -1; du <= 1 && label == 0; ++du) {
+        const int y = p.y + dv, x = p.x + du;
+        if (y >= 0 && y < labels.rows && x >= 0 && x < labels.cols) label = labels.at<int>(y, x);
+      }
+    }
+    if (label == 0) continue;
+    ++around[label];
+    if (tool.at<uint8_t>(p) != 0) ++tool_around[label];
+  }
+  std::vector<uint8_t> fill(count, 0);
+  for (int k = 1; k < count; ++k) {
+    fill[k] = around[k] > 0 && tool_around[k] >= min_tool_fraction * around[k] ? 255 : 0;
+  }
+  for (int v = 0; v < labels.rows; ++v) {
+    for (int u = 0; u < labels.cols; ++u) {
+      const int label = labels.at<int>(v, u);
+      if (label != 0 && fill[label] != 0) tool.at<uint8_t>(v, u) = 255;
+    }
+  }
 }
 
 // The pixels inside or on a closed contour whose consecutive points are 8-neighbours, by Pick's
@@ -128,14 +178,14 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
   const PixelThresholds thresholds = ToPixelThresholds(options);
   cv::Mat planes[3];  // planar channels: a loop the compiler vectorises
   cv::split(bgr, planes);
-  cv::Mat tool(bgr.size(), CV_8U), dark_mask(bgr.size(), CV_8U);
+  cv::Mat tool(bgr.size(), CV_8U), dark_mask(bgr.size(), CV_8U), highlight(bgr.size(), CV_8U);
   cv::parallel_for_(  // OpenCV's threads (cv::setNumThreads)
       cv::Range(0, bgr.rows),
       [&](const cv::Range& range) {
         for (int v = range.start; v < range.end; ++v) {
           ClassifyRow(planes[0].ptr<uint8_t>(v), planes[1].ptr<uint8_t>(v),
                       planes[2].ptr<uint8_t>(v), tool.ptr<uint8_t>(v), dark_mask.ptr<uint8_t>(v),
-                      bgr.cols, thresholds);
+                      highlight.ptr<uint8_t>(v), bgr.cols, thresholds);
         }
       },
       4);
@@ -150,6 +200,7 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
   // Highlights next to instrument pixels are filled by the closing; isolated ones (on tissue)
   // stay background.
   OpenThenCloseDisk(tool, open_r, close_r);
+  FillHighlightsAmongTool(tool, highlight, options.highlight_min_tool_fraction);
   FillHolesAndDropSmall(tool, static_cast<int>(options.min_area_fraction * bgr.total()));
   if (field_stop.found) tool.setTo(0, field_stop.inside == 0);  // the closing reached past it
   return tool;

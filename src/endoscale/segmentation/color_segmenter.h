@@ -3,7 +3,8 @@
 // The segmenter that needs no weights: instruments are grey, metallic or black, tissue is red
 // and pink. Per pixel, in HSV: an instrument pixel has a low saturation, or is dark without
 // being red (a black shaft in shadow); specular highlights (bright and white, on tissue as on
-// metal) are left undecided and filled from their surroundings. Where the image has a lens's
+// metal) are left undecided and filled from their surroundings (by the closing, and where it
+// cannot reach, by what lies around the highlight). Where the image has a lens's
 // field stop (field_stop.h: an unlit border reaching all four corners around a convex lit
 // region), what lies outside it is background, and so are unlit pixels reaching it from the
 // border (vignetting). A full-frame view has no field stop, and there nothing dark at the
@@ -25,7 +26,10 @@ struct ColorSegmenterOptions {
   double border_value = 0.06;
   double highlight_value = 0.85;       // brighter and...
   double highlight_saturation = 0.25;  // ...less saturated: a specular highlight
-  int open_radius_px = 2;              // at 640x512; scaled with the image's width
+  // A highlight the clean-up leaves (one along a shaft to the image border) becomes tool when
+  // at least this fraction of the pixels around it is tool; on tissue it stays background.
+  double highlight_min_tool_fraction = 0.75;
+  int open_radius_px = 2;  // at 640x512; scaled with the image's width
   int close_radius_px = 6;
   // Components whose outline encloses less (holes included), as a fraction of the image's
   // area, are dropped.

@@ -130,12 +130,41 @@ TEST(ColorSegmenter, AFieldStopAndItsVignettingAreBackground) {
   EXPECT_LT(Iou(SegmentInstrumentsByColor(image, full_frame), truth), 0.5);
 }
 
+TEST(ColorSegmenter, AHighlightAlongAShaftToTheBorderIsToolAndOneOnTissueIsNot) {
+  // The light beside the camera makes a white stripe along a metal shaft's middle; here it
+  // runs to the image border, 16 px wide (wider than the closing's disc), so that neither the
+  // closing nor hole filling reaches it. Left out, it splits the mask lengthwise into two thin
+  // shafts. A highlight on the tissue beside it stays background.
+  cv::Mat image = Tissue(cv::Scalar(80, 110, 205), 6);
+  cv::Mat truth = cv::Mat::zeros(image.size(), CV_8U);
+  const cv::Point2d from(-20, 300), to(420, 250);
+  DrawShaft(image, truth, from, to, 76, cv::Scalar(60, 60, 64), cv::Scalar(165, 165, 170));
+  cv::Mat stripe = cv::Mat::zeros(image.size(), CV_8U);
+  cv::line(stripe, from, from + 0.75 * (to - from), cv::Scalar(255), 16);
+  stripe &= truth;
+  image.setTo(cv::Scalar(248, 249, 250), stripe);
+  cv::Mat tissue_highlight = cv::Mat::zeros(image.size(), CV_8U);
+  cv::ellipse(tissue_highlight, cv::Point(520, 110), cv::Size(40, 12), 30, 0, 360, cv::Scalar(255),
+              cv::FILLED);
+  image.setTo(cv::Scalar(245, 247, 250), tissue_highlight);
+
+  const cv::Mat mask = SegmentInstrumentsByColor(image);
+  EXPECT_GT(Iou(mask, truth), 0.95);
+  EXPECT_GT(cv::countNonZero(mask & stripe), 0.99 * cv::countNonZero(stripe));
+  EXPECT_EQ(cv::countNonZero(mask & tissue_highlight), 0);
+  cv::Mat labels;
+  EXPECT_EQ(cv::connectedComponents(mask, labels, 8), 2);  // background and one shaft
+}
+
 TEST(ColorSegmenter, BadOptionsAndImagesAreInputErrors) {
   ColorSegmenterOptions options;
   options.dark_min_red_ratio = 1;
   EXPECT_THROW(SegmentInstrumentsByColor(Tissue(cv::Scalar(70, 110, 200), 5), options), InputError);
   options = {};
   options.field_stop.min_convexity = 0;
+  EXPECT_THROW(options.Check(), InputError);
+  options = {};
+  options.highlight_min_tool_fraction = 0;
   EXPECT_THROW(options.Check(), InputError);
   EXPECT_THROW(SegmentInstrumentsByColor(cv::Mat(4, 4, CV_8U)), InputError);
 }
