@@ -258,9 +258,16 @@ ScaleTracker::ScaleTracker(const ScaleTrackerOptions& options, const ScaleTracke
 
 TrackedScale ScaleTracker::Update(const std::optional<ScaleFit>& frame_fit) {
   TrackedScale out = Filter(frame_fit);
-  if (out.source != ScaleSource::kNone) {
-    out.fit.log_std = std::hypot(out.fit.log_std, options_.map_log_std);
+  if (out.source == ScaleSource::kNone) return out;
+  double variance = out.fit.log_std * out.fit.log_std + options_.map_log_std * options_.map_log_std;
+  if (out.outlier) {
+    // The frame's own fit, rejected, is a second place the scale may be: which of the two is
+    // wrong (the filter's first fits, or this frame's pose) the scales alone cannot tell. The
+    // two, equally likely, have a second moment of d^2 / 2 about the filter's scale.
+    const double d = std::log(frame_fit->eta / out.fit.eta);
+    variance += 0.5 * d * d;
   }
+  out.fit.log_std = std::sqrt(variance);
   return out;
 }
 

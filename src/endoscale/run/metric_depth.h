@@ -157,6 +157,7 @@ struct TrackedScale {
   ScaleSource source = ScaleSource::kNone;
   ScaleFit fit;          // the scale to apply (filtered), when source != kNone; its log_std is
                          // the filter's (growing with every carried frame) with map_log_std
+                         // and, for an outlier, the rejected fit's distance (Update)
   bool outlier = false;  // this frame's own fit was rejected as an outlier
   double innovation_sigmas = 0;  // |y - x| / sqrt(P- + R) of this frame's fit (0 without one)
 };
@@ -166,7 +167,9 @@ class ScaleTracker {
   explicit ScaleTracker(const ScaleTrackerOptions& options = {},
                         const ScaleTrackerState& state = {});
   // Feeds one frame: its own fit (if any), whose log_std is the measurement's uncertainty.
-  // The applied scale's log_std is the filter's (or the frame's) with options.map_log_std.
+  // The applied scale's log_std is the filter's (or the frame's) with options.map_log_std,
+  // and for an outlier (its fit rejected, the filter's scale carried) also d^2 / 2, d the log
+  // of the rejected fit's eta over the carried one: either may be the wrong one.
   TrackedScale Update(const std::optional<ScaleFit>& frame_fit);
   const ScaleTrackerState& state() const { return state_; }
 

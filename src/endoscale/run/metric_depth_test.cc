@@ -224,6 +224,27 @@ TEST(ScaleTracker, MapErrorWidensTheReportedScaleOnly) {
   EXPECT_THROW(with_map.Check(), InputError);
 }
 
+// Seed 3's sequence 2 (docs/results.md): a wrong first fit held the filter, and the right fits
+// that followed were rejected as outliers while the record said 10 %. An outlier's frame now
+// reports the rejected fit as a second place the scale may be; the filter and the next frames
+// are as before.
+TEST(ScaleTracker, AnOutliersFrameReportsTheScaleInDoubt) {
+  ScaleTracker tracker(Filtering(5)), reference(Filtering(5));
+  for (ScaleTracker* t : {&tracker, &reference}) t->Update(Fit(70.0, 0.02));
+  const TrackedScale rejected = tracker.Update(Fit(26.0, 0.02));
+  ASSERT_TRUE(rejected.outlier);
+  EXPECT_EQ(rejected.source, ScaleSource::kCarried);
+  EXPECT_DOUBLE_EQ(rejected.fit.eta, 70.0);
+  const double d = std::log(70.0 / 26.0);
+  EXPECT_GE(rejected.fit.log_std, d / std::sqrt(2.0));
+  EXPECT_LE(rejected.fit.log_std, d / std::sqrt(2.0) + 0.05);  // and no more than the two places
+  // The filter is as if the frame had no fit: the next frame reports what it would have.
+  reference.Update(std::nullopt);
+  const TrackedScale next = tracker.Update(std::nullopt);
+  EXPECT_DOUBLE_EQ(next.fit.log_std, reference.Update(std::nullopt).fit.log_std);
+  EXPECT_DOUBLE_EQ(tracker.state().variance, reference.state().variance);
+}
+
 TEST(ScaleTracker, FirstFitStartsTheFilterAndNoFitBeforeItGivesNoScale) {
   ScaleTracker tracker(Filtering(5));
   EXPECT_EQ(tracker.Update(std::nullopt).source, ScaleSource::kNone);
