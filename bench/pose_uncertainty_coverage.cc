@@ -11,7 +11,8 @@
 //                                         [--lite=WEIGHTS] [--color | --color-only]
 //                                         [--edge-correlation=PX]
 //                                         [--tip-rim=PX] [--tip-finish=PX] [--tip-edge-end=PX]
-//                                         [--min-edge-sigma=PX] [--features=CSV]
+//                                         [--min-edge-sigma=PX] [--edge-end-run-on=MM]
+//                                         [--features=CSV]
 //                                         [--size=WxH] [--depth-model=WEIGHTS]
 //                                         [--max-shaft-disagreement=LOG]
 // --features writes one row per solved instrument (masks, codec, its errors and uncertainty, and
@@ -61,7 +62,7 @@ int main(int argc, char** argv) {
       std::sscanf(argv[i] + 7, "%dx%d", &base.sequence.width, &base.sequence.height);
     }
     // PoseUncertaintyOptions, to calibrate them: --edge-correlation=PX --tip-rim=PX
-    // --tip-finish=PX --tip-edge-end=PX --min-edge-sigma=PX
+    // --tip-finish=PX --tip-edge-end=PX --min-edge-sigma=PX --edge-end-run-on=MM
     PoseUncertaintyOptions& u = base.pose.uncertainty;
     if (std::strncmp(argv[i], "--edge-correlation=", 19) == 0)
       u.edge_correlation_px = std::atof(argv[i] + 19);
@@ -72,6 +73,8 @@ int main(int argc, char** argv) {
       u.tip_sigma_edge_end_px = std::atof(argv[i] + 15);
     if (std::strncmp(argv[i], "--min-edge-sigma=", 17) == 0)
       u.min_edge_sigma_px = std::atof(argv[i] + 17);
+    if (std::strncmp(argv[i], "--edge-end-run-on=", 18) == 0)
+      u.edge_end_run_on_mm = std::atof(argv[i] + 18);
   }
   std::printf(
       "| masks | frames through | solved | axis within 2 sigma | tip within 2 sigma | "

@@ -35,13 +35,17 @@ struct PoseUncertaintyOptions {
   double tip_sigma_rim_px = 8;            // label masks: the shaft / wrist boundary
   double tip_sigma_finish_change_px = 4;  // binary mask and image
   double tip_sigma_edge_end_px = 10;      // binary mask alone: the clevis keeps the radius
-  // A binary mask's straight edges run on past the shaft's end over the clevis, up to its
-  // length L (mm): 9.1 mm on the da Vinci PSM from the shaft's end to the pitch joint (SurRoL's
-  // tool_roll_link mesh, synth/psm_meshes.h), whose first 5 mm keep the shaft's radius. Without
+  // A binary mask's straight edges run on past the shaft's end over the wrist, up to a length
+  // L (mm): on the da Vinci PSM 9.1 mm from the shaft's end to the pitch joint (SurRoL's
+  // tool_roll_link mesh, synth/psm_meshes.h), whose first 5 mm keep the shaft's radius, and a
+  // further 9.1 mm to the yaw joint (psm.urdf), where the jaws start to splay: 18.2 mm. Without
   // a change of finish to place it, the tip lies anywhere over it: uniform on [0, L] behind the
-  // edges' end, whose second moment about that end is L^2 / 3, added along the axis (measured
-  // on the renderer's colour masks: edge-end tips 6-12 mm distal). 0: not added.
-  double edge_end_run_on_mm = 9.1;
+  // edges' end, whose second moment about that end is L^2 / 3, added along the axis. Measured
+  // on the renderer's colour masks (bench/pose_uncertainty_coverage --color-only): edge-end
+  // tips 6-12 mm distal of the truth; at 9.1 mm (to the pitch joint) seeds 1 and 4 still had
+  // edge-end tips 11-12 mm off, so the length runs to the yaw joint (seeds 2, 3, 5-7 check it,
+  // docs/results.md). 0: not added.
+  double edge_end_run_on_mm = 18.2;
   void Check() const;  // throws InputError naming the field
 };
 
