@@ -12,12 +12,14 @@
 //                                         [--edge-correlation=PX]
 //                                         [--tip-rim=PX] [--tip-finish=PX] [--tip-edge-end=PX]
 //                                         [--min-edge-sigma=PX] [--edge-end-run-on=MM]
+//                                         [--finish-collar=MM] [--edge-end-refit=MM]
 //                                         [--features=CSV]
 //                                         [--size=WxH] [--depth-model=WEIGHTS]
 //                                         [--max-shaft-disagreement=LOG]
 // --features writes one row per solved instrument (masks, codec, its errors and uncertainty, and
 // the evidence the solver had: silhouette fill, edge residuals and inliers, the image's contrast
-// along each edge and its disagreement with the mask, the tip's source), to study which
+// along each edge and its disagreement with the mask, the tip's source; tip_axial_err_mm is the
+// tip's error along the estimated axis, positive towards the shaft's entry), to study which
 // evidence tells a gross error. With --depth-model, each frame's relative depth is predicted,
 // the poses it contradicts are refused as `run` refuses them (--max-shaft-disagreement, `run`'s
 // default; 0: measured, not refused), and the CSV gets each shaft's change of log depth from its
@@ -75,6 +77,10 @@ int main(int argc, char** argv) {
       u.min_edge_sigma_px = std::atof(argv[i] + 17);
     if (std::strncmp(argv[i], "--edge-end-run-on=", 18) == 0)
       u.edge_end_run_on_mm = std::atof(argv[i] + 18);
+    if (std::strncmp(argv[i], "--finish-collar=", 16) == 0)
+      u.finish_change_collar_mm = std::atof(argv[i] + 16);
+    if (std::strncmp(argv[i], "--edge-end-refit=", 17) == 0)
+      base.pose.edge_end_refit_margin_mm = std::atof(argv[i] + 17);
   }
   std::printf(
       "| masks | frames through | solved | axis within 2 sigma | tip within 2 sigma | "
@@ -97,7 +103,8 @@ int main(int argc, char** argv) {
         "masks,codec,angle_deg,tip_err_mm,direction_std_deg,tip_std_max_mm,tip_z_mm,"
         "fill,rms0,rms1,inliers0,inliers1,coverage0,coverage1,disagree0,disagree1,"
         "image_edges,tip_source,angular_width_deg,tip_dx,tip_dy,tip_dz,tip_std_x,tip_std_y,"
-        "tip_std_z,tip_alternative_distal_mm,pose_log_change,network_log_change\n");
+        "tip_std_z,tip_alternative_distal_mm,tip_axial_err_mm,tip_behind_edge_end_mm,"
+        "pose_log_change,network_log_change\n");
   }
   std::vector<std::pair<const char*, RenderedMaskSource>> sources = {
       {"lite U-Net", RenderedMaskSource::kSegmenter}};
@@ -121,7 +128,7 @@ int main(int argc, char** argv) {
         std::fprintf(
             features,
             "%s,%s,%.4f,%.4f,%.4f,%.4f,%.2f,%.4f,%.4f,%.4f,%d,%d,%.4f,%.4f,%.4f,%.4f,%d,"
-            "%s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%s,",
+            "%s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%s,%.4f,%.4f,",
             source_name, c.name, e.angle_deg, e.tip_abs_mm.norm(), p.uncertainty.direction_std_deg,
             p.uncertainty.point_std_mm.maxCoeff(), p.tip_cam->z(), p.silhouette_fill.value_or(-1),
             p.edge_rms_px[0], p.edge_rms_px[1], p.edge_inliers[0], p.edge_inliers[1],
@@ -130,8 +137,10 @@ int main(int argc, char** argv) {
             std::string(ToString(p.tip_source)).c_str(), p.uncertainty.angular_width_deg,
             e.tip_abs_mm.x(), e.tip_abs_mm.y(), e.tip_abs_mm.z(), p.uncertainty.point_std_mm.x(),
             p.uncertainty.point_std_mm.y(), p.uncertainty.point_std_mm.z(),
-            p.tip_alternative_distal_mm ? std::to_string(*p.tip_alternative_distal_mm).c_str()
-                                        : "");
+            p.tip_alternative_distal_mm ? std::to_string(*p.tip_alternative_distal_mm).c_str() : "",
+            (*p.tip_cam - r.true_tips_mm[k]).dot(p.axis.direction),
+            (*p.tip_cam - p.axis.point).dot(p.axis.direction) -
+                p.cylinder_end_axial_mm.value_or(std::nan("")));
         const bool profiled = k < r.shaft_profiles.size() && r.shaft_profiles[k].has_value();
         if (profiled) {
           std::fprintf(features, "%.4f,%.4f\n", r.shaft_profiles[k]->pose_log_change,

@@ -6,6 +6,7 @@
 //   build/bench/rendered_pose_table [--sequences=N] [--frames=N] [--lite=WEIGHTS]
 //                                   [--binary-only] [--max-edge-gap=PX] [--no-finish]
 //                                   [--no-binary-split] [--min-silhouette-fill=F]
+//                                   [--binary-refit=MM] [--edge-end-refit=MM]
 // With --lite, also from the lite U-Net's part labels (edges refined on the image).
 // --binary-only: only the rows with tool / not-tool masks (true binary, with and without the
 // image, and the colour segmenter's). --max-edge-gap: InstrumentPoseOptions::max_edge_gap_px,
@@ -13,7 +14,8 @@
 // --no-finish: binary masks' tips from the edges alone, not from the image's change of finish.
 // --no-binary-split: touching tools in binary masks left as one region.
 // --min-disagreement=PX, --min-coverage=F: EdgeChoiceOptions (when the image's edge replaces
-// the mask's). --binary-refit=MM: InstrumentPoseOptions::binary_refit_margin_mm (0: no refit).
+// the mask's). --binary-refit=MM: InstrumentPoseOptions::binary_refit_margin_mm (0: no refit);
+// --edge-end-refit=MM: its edge_end_refit_margin_mm (behind a tip at the straight edges' end).
 // --lite-only: only the lite U-Net's rows (with --lite), mask alone and with the image.
 // --min-silhouette-fill: InstrumentPoseOptions::min_silhouette_fill (0: no such check).
 #include <cstdio>
@@ -44,6 +46,8 @@ int main(int argc, char** argv) {
       base.pose.edge_choice.min_image_coverage = std::atof(argv[i] + 15);
     if (std::strncmp(argv[i], "--binary-refit=", 15) == 0)
       base.pose.binary_refit_margin_mm = std::atof(argv[i] + 15);
+    if (std::strncmp(argv[i], "--edge-end-refit=", 17) == 0)
+      base.pose.edge_end_refit_margin_mm = std::atof(argv[i] + 17);
     if (std::strcmp(argv[i], "--lite-only") == 0) lite_only = true;
     if (std::strncmp(argv[i], "--max-edge-gap=", 15) == 0)
       base.pose.max_edge_gap_px = std::atof(argv[i] + 15);

@@ -166,12 +166,12 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND sh ${PROJECT_SOURCE_DIR}/src/endoscale/eval/testdata/synth_run_eval.sh
                    $<TARGET_FILE:endoscale> ${ENDOSCALE_PYTHON3} ${PROJECT_BINARY_DIR}/apps/endoscale/synth_run_eval)
   set_tests_properties(cli_synth_run_eval PROPERTIES PASS_REGULAR_EXPRESSION "synth-run-eval metric abs_rel")
-  # The user-experience issue's MJPG case: a gross pose the colour mask gives on an MJPG video
-  # is reported "inconsistent" (the depth network contradicts it), not "ok".
+  # The user-experience issue's MJPG case: the gross pose the colour mask gave on an MJPG video
+  # (axis 14 deg off, status ok) is now solved with the right axis and scale.
   add_test(NAME cli_mjpg_weak_pose
            COMMAND ${ENDOSCALE_PYTHON3} ${PROJECT_SOURCE_DIR}/src/endoscale/run/testdata/mjpg_weak_pose.py
                    $<TARGET_FILE:endoscale> ${PROJECT_BINARY_DIR}/apps/endoscale/mjpg_weak_pose)
-  set_tests_properties(cli_mjpg_weak_pose PROPERTIES PASS_REGULAR_EXPRESSION "mjpg-weak-pose: flagged")
+  set_tests_properties(cli_mjpg_weak_pose PROPERTIES PASS_REGULAR_EXPRESSION "mjpg-weak-pose: fixed")
   # The scale link alone: true labels and network-like relative maps (proportional with smooth
   # errors, or affine) on clean and distorted rendered scenes, against the issue's bounds.
   add_test(NAME cli_scale_link

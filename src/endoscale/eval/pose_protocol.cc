@@ -63,6 +63,7 @@ class ProtocolAccumulator {
       result_.direction_std_deg.push_back(p.uncertainty.direction_std_deg);
       result_.tip_std_mm.push_back(p.uncertainty.point_std_mm);
       result_.poses.push_back(p);
+      result_.true_tips_mm.push_back(truth.tip_cam);
       if (!profiles.empty()) result_.shaft_profiles.push_back(profiles[k]);
       angles_.push_back(e.angle_deg);
       tip_x_.push_back(e.tip_abs_mm.x());

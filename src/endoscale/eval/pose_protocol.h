@@ -42,6 +42,7 @@ struct PoseProtocolResult {
   std::vector<double> direction_std_deg;
   std::vector<Eigen::Vector3d> tip_std_mm;
   std::vector<InstrumentPose> poses;  // the solved estimates themselves (same order as errors)
+  std::vector<Eigen::Vector3d> true_tips_mm;  // the matched truths' tips (camera frame, mm)
   // With a depth model: each solved instrument's shaft compared with the network's depth
   // (CompareShaftDepthProfile; empty where it had too few samples). Same order as errors.
   std::vector<std::optional<ShaftDepthProfile>> shaft_profiles;

@@ -43,6 +43,9 @@ struct ScaleSample {
   // where the network's error is smooth): the uncertainty counts groups, not pixels.
   int instrument = 0;  // index of the instrument that gave the sample
   int group = 0;       // the group (unique over instruments)
+  // Where on its instrument's axis the sample lies (mm, CylinderAxis::AxialCoordinate): for the
+  // pose's share of the scale's uncertainty (run/metric_depth.h PoseLogScaleStd).
+  double axial_mm = 0;
 };
 
 struct ScaleFitOptions {
@@ -78,6 +81,9 @@ struct ScaleFit {
   int groups = 0;              // distinct groups among the samples
   double residual = 0;         // RMS of the inliers' residuals, in units of D
   double relative_spread = 0;  // the 10-90 % range of f over its median
+  // The poses' share of log_std (run/metric_depth.h PoseLogScaleStd), added in quadrature by
+  // SolveFrameScale; 0 where not computed (FitScale alone, records written before it).
+  double pose_log_std = 0;
 
   // Metric depth (mm) of a relative value: z = (D - gamma) / eta in depth space,
   // z = eta / (D - gamma) in inverse-depth space. Returns 0 ("unknown") where that is not a

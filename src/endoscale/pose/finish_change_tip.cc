@@ -104,6 +104,14 @@ struct FinishProfile {
     }
     return -1;
   }
+  // The last change of finish before `to` (exclusive of splits past it), coming from the end of
+  // the profile: the largest step within a window of the last split that is one; -1 when none.
+  int LastChange(int from, int to, const FinishChangeOptions& o) const {
+    for (int c = std::min(to, Size() - window); c >= std::max(from, window); --c) {
+      if (IsChange(StepAt(c), o)) return LargestStep(std::max(from, c - window), c);
+    }
+    return -1;
+  }
 };
 
 // Steps of about one pixel along the axis, from the image scale at s (mm); nullopt behind the
@@ -151,8 +159,10 @@ std::optional<double> FinishChange(const CylinderAxis& axis, const Camera& camer
   const int min_collar = std::max(
       profile.window, static_cast<int>(std::ceil(options.min_collar_mm / profile.step_mm)));
   if (profile.Size() < min_collar + profile.window) return std::nullopt;
-  const int best = profile.LargestStep(min_collar, profile.Size());
-  if (best < 0 || !profile.IsChange(profile.StepAt(best), options)) return std::nullopt;
+  // A split LastChange returns is a change: its step is the largest within a window that holds
+  // one.
+  const int best = profile.LastChange(min_collar, profile.Size(), options);
+  if (best < 0) return std::nullopt;
   return s_edge + best * profile.step_mm;
 }
 

@@ -16,9 +16,12 @@ namespace endoscale {
 // and the clevis differ in finish (a black coating, bare steel). From the straight edges' end
 // back over `search_mm` along the axis, each step of about a pixel is given the median grey of
 // 7 points across the visible half of the cylinder. At each split of that profile the step is
-// the difference of the medians over `window_mm` on either side; the largest step is the
-// shaft's end when it is at least `min_step_grey` and `min_step_ratio` times the profile's
-// noise from one sample to the next (a ramp of light along the metal is not a step).
+// the difference of the medians over `window_mm` on either side; a split is a change of finish
+// when its step is at least `min_step_grey` and `min_step_ratio` times the profile's noise from
+// one sample to the next (a ramp of light along the metal is not a step). The shaft's end is
+// the change nearest the shaft (the largest step within a window of it), not the largest
+// change: the clevis may change its own finish by more (docs/results.md, "A change of finish
+// may be the collar's").
 struct FinishChangeOptions {
   bool enabled = true;
   double search_mm = 20;      // past the clevis, with shaft to compare it with

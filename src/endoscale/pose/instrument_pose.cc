@@ -20,8 +20,9 @@ void PoseUncertaintyOptions::Check() const {
     throw InputError("PoseUncertaintyOptions",
                      "edge_correlation_px must be > 0, the sigmas >= 0 (pixels)");
   }
-  if (!(edge_end_run_on_mm >= 0)) {
-    throw InputError("PoseUncertaintyOptions", "edge_end_run_on_mm must be >= 0 (mm)");
+  if (!(edge_end_run_on_mm >= 0) || !(finish_change_collar_mm >= 0)) {
+    throw InputError("PoseUncertaintyOptions",
+                     "edge_end_run_on_mm and finish_change_collar_mm must be >= 0 (mm)");
   }
 }
 
@@ -75,8 +76,9 @@ void InstrumentPoseOptions::Check() const {
   finish.Check();
   uncertainty.Check();
   edges.Check();
-  if (!(binary_refit_margin_mm >= 0)) {
-    throw InputError("InstrumentPoseOptions", "binary_refit_margin_mm must be >= 0");
+  if (!(binary_refit_margin_mm >= 0) || !(edge_end_refit_margin_mm >= 0)) {
+    throw InputError("InstrumentPoseOptions",
+                     "binary_refit_margin_mm and edge_end_refit_margin_mm must be >= 0 (mm)");
   }
   refine.Check();
   edge_choice.Check();
@@ -92,14 +94,14 @@ namespace {
 // axis solved again; `s_tip` is carried over to the new axis through its pixel. Nothing changes
 // when a side has too few points left or the new axis cannot be solved.
 void RefitBehindTip(const Camera& camera, const cv::Mat& gray, const InstrumentPoseOptions& options,
-                    ShaftEdges& edges, const std::array<LineFit, 2>& mask_fits,
+                    double margin_mm, ShaftEdges& edges, const std::array<LineFit, 2>& mask_fits,
                     InstrumentPose& pose, double& s_tip) {
   std::array<LineFit, 2> fits;
   for (int side = 0; side < 2; ++side) {
     std::vector<Eigen::Vector2d> behind;
     for (const Eigen::Vector2d& p : edges.points_ideal[side]) {
       const auto closest = ClosestAxisPointToRay(pose.axis, camera.IdealToNormalized(p));
-      if (closest && pose.axis.AxialCoordinate(*closest) > s_tip + options.binary_refit_margin_mm) {
+      if (closest && pose.axis.AxialCoordinate(*closest) > s_tip + margin_mm) {
         behind.push_back(p);
       }
     }
@@ -242,7 +244,10 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
     }
   }
   if (s_tip && instrument.kind == MaskKind::kBinary && options.binary_refit_margin_mm > 0) {
-    RefitBehindTip(camera, gray, options, *edges, mask_fits, pose, *s_tip);
+    const double margin_mm = pose.tip_source == TipSource::kEdgeEnd
+                                 ? options.edge_end_refit_margin_mm
+                                 : options.binary_refit_margin_mm;
+    RefitBehindTip(camera, gray, options, margin_mm, *edges, mask_fits, pose, *s_tip);
   }
   if (s_tip) {
     const Eigen::Vector3d tip = pose.axis.point + *s_tip * pose.axis.direction;
@@ -264,12 +269,17 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
       WithCorrelatedResiduals(edges->fits[0], options.uncertainty),
       WithCorrelatedResiduals(edges->fits[1], options.uncertainty), K, pose.axis, s_ref);
   pose.uncertainty = reported ? *reported : *scatter;
+  pose.uncertainty_axial_mm = s_ref;
   if (s_tip) {
     AddAxialPositionUncertainty(pose.uncertainty, pose.axis, camera, s_ref,
                                 TipSigmaPx(pose.tip_source, options.uncertainty));
     if (pose.tip_source == TipSource::kEdgeEnd) {
       AddAxialPositionUncertaintyMm(pose.uncertainty, pose.axis,
                                     options.uncertainty.edge_end_run_on_mm / std::sqrt(3.0));
+    }
+    if (pose.tip_source == TipSource::kFinishChange) {
+      AddAxialPositionUncertaintyMm(pose.uncertainty, pose.axis,
+                                    options.uncertainty.finish_change_collar_mm / std::sqrt(3.0));
     }
     // Two places the tip may be, at the rim or d along at the image's change, equally likely:
     // their second moment about the rim is d^2 / 2.

@@ -46,6 +46,13 @@ struct PoseUncertaintyOptions {
   // edge-end tips 11-12 mm off, so the length runs to the yaw joint (seeds 2, 3, 5-7 check it,
   // docs/results.md). 0: not added.
   double edge_end_run_on_mm = 18.2;
+  // A change of finish the image shows may be the shaft's end or, where shaft and collar share
+  // one finish, the collar's distal end: the first 5 mm of the clevis keep the shaft's radius
+  // (the same mesh). The shaft's end then lies anywhere over [0, L] proximal of the change, whose
+  // second moment about it is L^2 / 3, added along the axis. Measured on the renderer's colour
+  // masks: finish-change tips either within 1 mm or 3-6 mm distal of the truth (docs/results.md,
+  // "A change of finish may be the collar's"). 0: not added.
+  double finish_change_collar_mm = 5;
   void Check() const;  // throws InputError naming the field
 };
 
@@ -89,6 +96,12 @@ struct InstrumentPoseOptions {
   // Binary masks: once the tip is placed, the edges are fitted again on the points this far
   // (mm, along the axis) or more behind it, off the clevis and wrist (0: not).
   double binary_refit_margin_mm = 2;
+  // ...and behind a tip at the straight edges' end (TipSource::kEdgeEnd), this far: there the
+  // edges may have run on over the clevis, whose silhouette is not the shaft's (9.1 mm from the
+  // shaft's end to the pitch joint on the PSM, SurRoL's tool_roll_link mesh). Chosen against 2
+  // and 18.2 mm on seeds 1 and 6 of bench/pose_uncertainty_coverage, checked on 2-5 and 7
+  // (docs/results.md, "Edges that end on the clevis"). binary_refit_margin_mm 0 turns both off.
+  double edge_end_refit_margin_mm = 9.1;
   FinishChangeOptions finish;
   BinarySplit binary_split = BinarySplit::kByThickParts;  // touching tools in binary masks
   // A solved instrument is refused (degenerate) when less than this fraction of its cylinder's
@@ -137,6 +150,9 @@ struct InstrumentPose {
   bool refined_on_image = false;                // at least one edge is the image's
   std::array<EdgeEvidence, 2> edge_evidence{};  // set when an image was given
   AxisUncertainty uncertainty;
+  // The axial coordinate (mm, along axis.direction from axis.point) of the point whose
+  // covariance uncertainty.covariance holds: the tip's, or 0 without one.
+  double uncertainty_axial_mm = 0;
   std::optional<double> silhouette_fill;  // SilhouetteFill, for solved axes
   // Set by the scale stage, not by the solver (run/metric_depth.h RefuseInconsistentShafts):
   // the depth network's change of log depth along the shaft minus the pose's

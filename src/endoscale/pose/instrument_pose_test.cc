@@ -222,18 +222,44 @@ TEST(InstrumentPose, BinaryMaskWithImageRefinementKeepsTheTip) {
 namespace endoscale {
 namespace {
 
+// An analytic scene whose first tool's wrist is a clevis `extra_radius_mm` wider than its shaft
+// (0: the shaft's radius, as on the da Vinci PSM; 0.15: its bosses) and `clevis_mm` long (< 0:
+// the model's), rendered with supersampling, with its tool / not-tool mask.
+struct ClevisFrame {
+  AnalyticScene scene;
+  RenderedFrame frame;
+  cv::Mat binary;
+  const InstrumentModel& tool() const { return scene.instruments.front(); }
+  double AngleDeg(const PoseEstimate& e) const {  // of the first solved axis to the truth
+    const Eigen::Vector3d truth = tool().axis_direction_cam.normalized();
+    return std::acos(std::min(1.0, std::abs(e.instruments.front().axis.direction.dot(truth)))) *
+           180 / kPiForTests;
+  }
+};
+
+ClevisFrame RenderClevis(uint64_t seed, double extra_radius_mm, double clevis_mm = -1) {
+  ClevisFrame out;
+  out.scene = RandomAnalyticScene({}, seed);
+  InstrumentModel& tool = out.scene.instruments.front();
+  tool.wrist_radius_mm = tool.shaft_radius_mm + extra_radius_mm;
+  if (clevis_mm >= 0) tool.wrist_length_mm = clevis_mm;
+  RenderOptions render;
+  render.supersampling = 2;
+  out.frame = RenderAnalyticScene(out.scene, render);
+  out.binary = (out.frame.labels > 0) / 255;
+  return out;
+}
+
 // A clevis with the shaft's radius (as on the da Vinci PSM) continues the silhouette past the
 // shaft's end: from the mask alone the tip lands at the clevis' end, one wrist length too far;
 // with the image, the change from the shaft's finish to the clevis' places it.
 TEST(InstrumentPose, BinaryMaskFindsTheShaftEndFromTheChangeOfFinish) {
-  RenderOptions render;
-  render.supersampling = 2;
   for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
-    AnalyticScene scene = RandomAnalyticScene({}, seed);
-    InstrumentModel& tool = scene.instruments.front();
-    tool.wrist_radius_mm = tool.shaft_radius_mm;
-    const RenderedFrame frame = RenderAnalyticScene(scene, render);
-    const cv::Mat binary = (frame.labels > 0) / 255;
+    const ClevisFrame f = RenderClevis(seed, 0);
+    const AnalyticScene& scene = f.scene;
+    const InstrumentModel& tool = f.tool();
+    const RenderedFrame& frame = f.frame;
+    const cv::Mat& binary = f.binary;
     const PoseEstimate from_mask = EstimateInstrumentPoses(binary, scene.camera);
     ASSERT_EQ(from_mask.status, Status::kOk) << seed;
     ASSERT_TRUE(from_mask.instruments.front().tip_cam) << seed;
@@ -259,6 +285,57 @@ TEST(InstrumentPose, BinaryMaskFindsTheShaftEndFromTheChangeOfFinish) {
     // cylinder ends where the straight edges do, distal of the tip.
     ASSERT_TRUE(p.cylinder_end_axial_mm) << seed;
     EXPECT_LT(*p.cylinder_end_axial_mm, p.axis.AxialCoordinate(*p.tip_cam) - 3) << seed;
+  }
+}
+
+// The clevis may change its own finish (bare steel past a painted collar) by more than the
+// shaft's end does: the shaft's end is the change nearest the shaft, not the largest one. Here
+// the distal half of each wrist, which keeps the shaft's radius, is painted white.
+TEST(InstrumentPose, TheShaftsEndIsTheChangeOfFinishNearestTheShaft) {
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    ClevisFrame f = RenderClevis(seed, 0);
+    const AnalyticScene& scene = f.scene;
+    const InstrumentModel& tool = f.tool();
+    RenderedFrame& frame = f.frame;
+    const Eigen::Vector2d shaft_end_px = scene.camera.ProjectToPixel(tool.tip_cam);
+    const Eigen::Vector2d wrist_end_px = scene.camera.ProjectToPixel(
+        tool.tip_cam - tool.wrist_length_mm * tool.axis_direction_cam.normalized());
+    const Eigen::Vector2d along = wrist_end_px - shaft_end_px;
+    int painted = 0;
+    for (int v = 0; v < frame.labels.rows; ++v) {
+      for (int u = 0; u < frame.labels.cols; ++u) {
+        if (frame.labels.at<uint8_t>(v, u) != static_cast<uint8_t>(PartLabel::kWrist)) continue;
+        const double t = (Eigen::Vector2d(u, v) - shaft_end_px).dot(along) / along.squaredNorm();
+        if (t < 0.5) continue;
+        frame.image.at<cv::Vec3b>(v, u) = cv::Vec3b(250, 250, 250);
+        ++painted;
+      }
+    }
+    ASSERT_GT(painted, 50) << seed;
+    const PoseEstimate e =
+        EstimateInstrumentPoses((frame.labels > 0) / 255, scene.camera, frame.image);
+    ASSERT_EQ(e.status, Status::kOk) << seed;
+    const InstrumentPose& p = e.instruments.front();
+    ASSERT_TRUE(p.tip_cam) << seed;
+    EXPECT_EQ(p.tip_source, TipSource::kFinishChange) << seed;
+    EXPECT_LT((*p.tip_cam - tool.tip_cam).norm(), 2.0) << seed;
+
+    // Where shaft and collar share a finish, the change found is the collar's end: the tip's
+    // variance along the axis holds the collar's L^2 / 3, and the tip itself does not move.
+    InstrumentPoseOptions no_collar;
+    no_collar.uncertainty.finish_change_collar_mm = 0;
+    const PoseEstimate without =
+        EstimateInstrumentPoses((frame.labels > 0) / 255, scene.camera, frame.image, no_collar);
+    ASSERT_EQ(without.status, Status::kOk) << seed;
+    const InstrumentPose& q = without.instruments.front();
+    ASSERT_TRUE(q.tip_cam) << seed;
+    EXPECT_LT((*p.tip_cam - *q.tip_cam).norm(), 1e-9) << seed;
+    const Eigen::Vector3d dir = p.axis.direction;
+    const auto variance_along = [&dir](const InstrumentPose& x) {
+      return dir.dot(x.uncertainty.covariance.bottomRightCorner<3, 3>() * dir);
+    };
+    const double collar = InstrumentPoseOptions().uncertainty.finish_change_collar_mm;
+    EXPECT_NEAR(variance_along(p) - variance_along(q), collar * collar / 3, 1e-6) << seed;
   }
 }
 
@@ -578,20 +655,15 @@ TEST(InstrumentPose, OffsetMaskTakesTheImagesEdges) {
   }
 }
 
-// A binary mask's clevis a little wider than its shaft (the da Vinci's bosses): fitted over
-// both, the edges bend towards the clevis. Fitted again behind the tip the image placed, they
-// are the shaft's.
+// A binary mask's clevis a little wider than its shaft: fitted over both, the edges bend
+// towards the clevis. Fitted again behind the tip the image placed, they are the shaft's.
 TEST(InstrumentPose, BinaryMaskEdgesAreFittedAgainBehindTheTip) {
-  RenderOptions render;
-  render.supersampling = 2;
   double sum_with = 0, sum_without = 0;
   for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
-    AnalyticScene scene = RandomAnalyticScene({}, seed);
-    InstrumentModel& tool = scene.instruments.front();
-    tool.wrist_radius_mm = tool.shaft_radius_mm + 0.15;
-    tool.wrist_length_mm = 14;
-    const RenderedFrame frame = RenderAnalyticScene(scene, render);
-    const cv::Mat binary = (frame.labels > 0) / 255;
+    const ClevisFrame f = RenderClevis(seed, 0.15, 14);
+    const AnalyticScene& scene = f.scene;
+    const RenderedFrame& frame = f.frame;
+    const cv::Mat& binary = f.binary;
     InstrumentPoseOptions no_refit;
     no_refit.binary_refit_margin_mm = 0;
     const PoseEstimate with = EstimateInstrumentPoses(binary, scene.camera, frame.image);
@@ -599,15 +671,33 @@ TEST(InstrumentPose, BinaryMaskEdgesAreFittedAgainBehindTheTip) {
         EstimateInstrumentPoses(binary, scene.camera, frame.image, no_refit);
     ASSERT_EQ(with.status, Status::kOk) << seed;
     ASSERT_EQ(without.status, Status::kOk) << seed;
-    const Eigen::Vector3d truth = tool.axis_direction_cam.normalized();
-    const auto angle = [&](const PoseEstimate& e) {
-      return std::acos(std::min(1.0, std::abs(e.instruments.front().axis.direction.dot(truth)))) *
-             180 / kPiForTests;
-    };
-    sum_with += angle(with);
-    sum_without += angle(without);
+    sum_with += f.AngleDeg(with);
+    sum_without += f.AngleDeg(without);
   }
   EXPECT_LT(sum_with, sum_without);
+}
+
+// Where the image shows no change of finish, the tip is the straight edges' end, which may lie
+// at the end of a clevis that lines up with the shaft. The edges are then fitted again behind
+// the clevis' length, not just behind the tip: here an 8 mm clevis a little wider than the
+// shaft, no image.
+TEST(InstrumentPose, BinaryMaskEdgesEndingOnTheClevisAreFittedBehindIt) {
+  double sum_default = 0, sum_at_tip = 0;
+  for (uint64_t seed : {1000003ULL, 1000005ULL, 1000008ULL}) {
+    const ClevisFrame f = RenderClevis(seed, 0.15, 8);
+    InstrumentPoseOptions at_tip;
+    at_tip.edge_end_refit_margin_mm = at_tip.binary_refit_margin_mm;
+    const PoseEstimate with = EstimateInstrumentPoses(f.binary, f.scene.camera);
+    const PoseEstimate without = EstimateInstrumentPoses(f.binary, f.scene.camera, {}, at_tip);
+    ASSERT_EQ(with.status, Status::kOk) << seed;
+    ASSERT_EQ(without.status, Status::kOk) << seed;
+    EXPECT_EQ(with.instruments.front().tip_source, TipSource::kEdgeEnd) << seed;
+    // Measured: 0.004-0.065 deg behind the clevis, 0.32-4.4 deg behind the tip.
+    EXPECT_LT(f.AngleDeg(with), 0.25) << seed << ": behind the tip " << f.AngleDeg(without);
+    sum_default += f.AngleDeg(with);
+    sum_at_tip += f.AngleDeg(without);
+  }
+  EXPECT_LT(sum_default, 0.3 * sum_at_tip);
 }
 
 }  // namespace

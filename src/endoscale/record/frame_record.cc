@@ -251,6 +251,7 @@ json ScaleJson(const ScaleRecord& s) {
                       {"gamma", f.gamma},
                       {"model", ToString(f.model)},
                       {"log_std", f.log_std},
+                      {"pose_log_std", f.pose_log_std},
                       {"samples", f.samples},
                       {"instruments", f.instruments},
                       {"groups", f.groups},
@@ -287,6 +288,10 @@ ScaleRecord ScaleFromJson(const json& j, const std::string& key) {
     fit.space = s.applied.space;  // not written: the applied scale's
     fit.model = FromName(At(f, k, "model"), Child(k, "model"), kModels);
     fit.log_std = Number(At(f, k, "log_std"), Child(k, "log_std"));
+    // Records written before the poses' share was reported have none.
+    if (f.contains("pose_log_std")) {
+      fit.pose_log_std = Number(At(f, k, "pose_log_std"), Child(k, "pose_log_std"));
+    }
     fit.samples = Integer(At(f, k, "samples"), Child(k, "samples"));
     fit.instruments = Integer(At(f, k, "instruments"), Child(k, "instruments"));
     fit.groups = Integer(At(f, k, "groups"), Child(k, "groups"));

@@ -175,6 +175,10 @@ FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::
     out.failure = reason;
     return out;
   }
+  // The samples' scatter does not show an axis that is off as a whole: the poses' own
+  // uncertainty is added (after the refusal above, which is about the samples' disagreement).
+  fit->pose_log_std = PoseLogScaleStd(out.poses, out.samples);
+  fit->log_std = std::hypot(fit->log_std, fit->pose_log_std);
   out.failure = ImplausibleScaleReason(*fit, relative, options.min_plausible_depth_mm,
                                        options.max_plausible_depth_mm);
   if (out.failure.empty()) out.fit = *fit;
@@ -217,16 +221,46 @@ std::vector<ScaleSample> SampleShaftDepths(const PoseEstimate& poses, const Came
       if (!z || !(*z > 0)) continue;
       // The axis direction points from the tip back along the shaft.
       const Eigen::Vector3d p_cam = *z * Eigen::Vector3d(rays[k].x(), rays[k].y(), 1);
-      const double s_from_tip = pose.axis.AxialCoordinate(p_cam) - s_tip;
+      const double axial_mm = pose.axis.AxialCoordinate(p_cam);
+      const double s_from_tip = axial_mm - s_tip;
       if (has_tip && s_from_tip < options.behind_tip_mm) continue;
       const float d = relative.at<float>(static_cast<int>(px[k].y()), static_cast<int>(px[k].x()));
       if (!std::isfinite(d) || !(d > 0)) continue;
       const int segment = static_cast<int>(std::floor(s_from_tip / options.segment_mm));
       samples.push_back({d, *z, weight, static_cast<int>(i),
-                         static_cast<int>(i) * kGroupsPerInstrument + segment});
+                         static_cast<int>(i) * kGroupsPerInstrument + segment, axial_mm});
     }
   }
   return samples;
+}
+
+double PoseLogScaleStd(const PoseEstimate& poses, const std::vector<ScaleSample>& samples) {
+  const int n = static_cast<int>(poses.instruments.size());
+  std::vector<double> weight(n, 0), weighted_axial(n, 0);
+  for (const ScaleSample& s : samples) {
+    ENDOSCALE_CHECK(s.instrument >= 0 && s.instrument < n, "a sample names one of the poses");
+    weight[s.instrument] += s.weight;
+    weighted_axial[s.instrument] += s.weight * s.axial_mm;
+  }
+  double total = 0, variance = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!(weight[i] > 0)) continue;
+    const InstrumentPose& pose = poses.instruments[i];
+    const Eigen::Vector3d& a = pose.axis.direction;
+    const double s = weighted_axial[i] / weight[i];
+    const Eigen::Vector3d p = pose.axis.point + s * a;
+    const double ds = s - pose.uncertainty_axial_mm;
+    const Eigen::Matrix<double, 6, 6>& c = pose.uncertainty.covariance;  // (a, p(s_ref))
+    const Eigen::Matrix3d cross = c.block<3, 3>(3, 0);                   // Cov(p, a)
+    const Eigen::Matrix3d cov_p =
+        c.block<3, 3>(3, 3) + ds * (cross + cross.transpose()) + ds * ds * c.block<3, 3>(0, 0);
+    const Eigen::Vector3d r = p.normalized();
+    const Eigen::Vector3d across = r - r.dot(a) * a;  // P r
+    const double sigma = std::sqrt(std::max(0.0, across.dot(cov_p * across))) / p.norm();
+    total += weight[i];
+    variance += weight[i] * weight[i] * sigma * sigma;
+  }
+  return total > 0 ? std::sqrt(variance) / total : 0.0;
 }
 
 cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_depth_mm) {

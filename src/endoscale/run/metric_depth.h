@@ -74,6 +74,21 @@ std::vector<std::optional<ShaftDepthProfile>> RefuseInconsistentShafts(
 // finite, or z outside (0, max_depth_mm]).
 cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_depth_mm);
 
+// The uncertainty of log(eta) that the poses' own uncertainty gives a proportional fit over
+// `samples` (SampleShaftDepths of `poses`). A sample's depth z comes from its instrument's
+// axis, so an axis displaced by delta across itself moves the shaft's surface along the line of
+// sight, and every depth of that shaft, by about delta . r (r the unit ray). Per instrument i,
+// at its samples' weighted mean axial coordinate s_i (camera frame, mm):
+//   Sigma_p(s_i) = Sigma_pp + ds (Sigma_pa + Sigma_ap) + ds^2 Sigma_aa,  ds = s_i - s_ref,
+//   from InstrumentPose::uncertainty.covariance over (a, p(s_ref)), s_ref its
+//   uncertainty_axial_mm;
+//   sigma_i = sqrt(r^T P Sigma_p(s_i) P r) / |p(s_i)|,  P = I - a a^T (a shift along the axis
+//   moves no depth), r = p(s_i) / |p(s_i)|;
+// combined as for a weighted mean of independent instruments, W_i the sum of i's sample
+// weights: sigma^2 = sum W_i^2 sigma_i^2 / (sum W_i)^2. A 1 deg axis error about the tip, 20 mm
+// from the samples at 60 mm, is about 0.006. Returns 0 when no sample has weight.
+double PoseLogScaleStd(const PoseEstimate& poses, const std::vector<ScaleSample>& samples);
+
 // One frame's own scale: poses from the mask, shaft samples, the fit.
 struct FrameScaleOptions {
   InstrumentPoseOptions pose;

@@ -415,6 +415,74 @@ TEST(MetricDepth, EveryInstrumentContributesWeightedByItsQuality) {
   FAIL() << "no seed gave two solved instruments";
 }
 
+// The poses' share of the scale's uncertainty, on hand-built poses whose answer is known: an
+// axis across the view at 60 mm, uncertain across itself by 0.6 mm, gives 0.6 / 60 in log
+// depth; a shift along the axis moves no depth; a direction error pivots about the covariance's
+// point, so it counts by how far the samples lie from it; two such instruments halve the variance.
+TEST(MetricDepth, PoseUncertaintyGivesTheScalesShareAlongTheLineOfSight) {
+  InstrumentPose across;
+  across.status = Status::kOk;
+  across.axis.point = Eigen::Vector3d(0, 0, 60);
+  across.axis.direction = Eigen::Vector3d(1, 0, 0);
+  PoseEstimate poses;
+  poses.instruments = {across};
+  poses.instruments[0].uncertainty.covariance.block<3, 3>(3, 3) =
+      0.36 * Eigen::Matrix3d::Identity();
+  std::vector<ScaleSample> at_point(10, ScaleSample{1.0, 60.0, 1.0, 0, 0, 0.0});
+  EXPECT_NEAR(PoseLogScaleStd(poses, at_point), 0.6 / 60, 1e-12);
+
+  poses.instruments[0].uncertainty.covariance.setZero();
+  poses.instruments[0].uncertainty.covariance.block<3, 3>(3, 3) =
+      100 * across.axis.direction * across.axis.direction.transpose();
+  EXPECT_NEAR(PoseLogScaleStd(poses, at_point), 0, 1e-12) << "a shift along the axis";
+
+  // 0.01 rad of direction error towards the camera, samples 20 mm from the point: the axis
+  // there moves 0.2 mm along z; seen along the ray to (20, 0, 60) that is 0.2 * 60 / |p|.
+  poses.instruments[0].uncertainty.covariance.setZero();
+  poses.instruments[0].uncertainty.covariance(2, 2) = 1e-4;
+  std::vector<ScaleSample> along(10, ScaleSample{1.0, 60.0, 1.0, 0, 0, 20.0});
+  const double distance = std::hypot(20.0, 60.0);
+  EXPECT_NEAR(PoseLogScaleStd(poses, along), 0.2 * 60 / (distance * distance), 1e-9);
+  EXPECT_NEAR(PoseLogScaleStd(poses, at_point), 0, 1e-12) << "samples at the pivot";
+  poses.instruments[0].uncertainty_axial_mm = 20;  // the covariance given at the samples' place
+  EXPECT_NEAR(PoseLogScaleStd(poses, along), 0, 1e-12);
+
+  // Two independent instruments with equal weight: sigma / sqrt(2).
+  poses.instruments = {across, across};
+  for (InstrumentPose& p : poses.instruments) {
+    p.uncertainty.covariance.block<3, 3>(3, 3) = 0.36 * Eigen::Matrix3d::Identity();
+  }
+  std::vector<ScaleSample> both = at_point;
+  for (ScaleSample s : at_point) {
+    s.instrument = 1;
+    s.group = 1;
+    both.push_back(s);
+  }
+  EXPECT_NEAR(PoseLogScaleStd(poses, both), 0.01 / std::sqrt(2.0), 1e-12);
+  EXPECT_EQ(PoseLogScaleStd(poses, {}), 0);
+}
+
+// A frame's scale carries its poses' share: log_std^2 is the samples' share^2 plus
+// pose_log_std^2, the latter positive for a solved pose.
+TEST(MetricDepth, AFramesScaleIncludesItsPosesUncertainty) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1000003);
+  const RenderedFrame frame = Render(scene);
+  const cv::Mat relative = MakeRelative(frame.depth_mm, true, 50, 0, 0.03, 0.01, 7);
+  const FrameScale with = SolveFrameScale(frame.labels, cv::Mat(), relative,
+                                          DepthSpace::kInverseDepth, scene.camera, {});
+  ASSERT_TRUE(with.fit) << with.failure;
+  EXPECT_GT(with.fit->pose_log_std, 0);
+  EXPECT_NEAR(with.fit->pose_log_std, PoseLogScaleStd(with.poses, with.samples), 1e-15);
+  ScaleFitOptions fit_options;
+  fit_options.space = DepthSpace::kInverseDepth;
+  const auto samples_only = FitScale(with.samples, fit_options);
+  ASSERT_TRUE(samples_only);
+  EXPECT_NEAR(with.fit->log_std * with.fit->log_std,
+              samples_only->log_std * samples_only->log_std +
+                  with.fit->pose_log_std * with.fit->pose_log_std,
+              1e-12);
+}
+
 // A fit that matches the shaft but sends the scene's median pixel to micrometres (a near-zero
 // eta) or kilometres is refused with a reason; a sane one passes.
 TEST(MetricDepth, ImplausibleScalesAreRefused) {

@@ -102,15 +102,24 @@ cv::Mat DarkBorder(cv::Mat& dark) {
 }
 
 // The highlights the clean-up left undecided (`highlight` and not `tool`) whose surrounding
-// pixels (their 8-neighbours outside them, within the image) are at least `min_tool_fraction`
-// tool become tool. The closing fills highlights narrower than its disc, and hole filling those
-// the tool encloses; neither reaches a highlight running along a shaft to the image border,
-// which then splits the shaft's mask lengthwise into two thin shafts, each solved at about
-// twice its distance (docs/results.md, "Does the scale's uncertainty cover its error?").
-// A highlight on tissue has tissue around most of it and stays background.
-void FillHighlightsAmongTool(cv::Mat& tool, const cv::Mat& highlight, double min_tool_fraction) {
-  const cv::Mat undecided = highlight & ~tool;
+// pixels (their 8-neighbours outside them, within the image and inside the lens's view) are at
+// least `min_tool_fraction` tool become tool. The closing fills highlights narrower than its
+// disc, and hole filling those the tool encloses; neither reaches a highlight running along a
+// shaft to the image border, which then splits the shaft's mask lengthwise into two thin
+// shafts, each solved at about twice its distance (docs/results.md, "Does the scale's
+// uncertainty cover its error?"). A highlight on tissue has tissue around most of it and stays
+// background. Two things a real metal shaft adds (docs/results.md, "A shaft's highlight at
+// the field stop"):
+// - its highlight is speckled with grey pixels the opening removed; a highlight is therefore
+//   taken with the non-tool pixels within `merge_radius` of it, so that the speckles do not
+//   count as tissue around it nor split it into fragments;
+// - it may run to the field stop; pixels outside the view (`in_view` 0) are neither tool nor
+//   tissue, and are not counted.
+void FillHighlightsAmongTool(cv::Mat& tool, const cv::Mat& highlight, const cv::Mat& in_view,
+                             int merge_radius, double min_tool_fraction) {
+  cv::Mat undecided = highlight & ~tool & in_view;
   if (cv::countNonZero(undecided) == 0) return;
+  if (merge_radius > 0) undecided = DilateDisk(undecided, merge_radius) & ~tool & in_view;
   cv::Mat labels;
   const int count = cv::connectedComponents(undecided, labels, 8, CV_32S);
   // The pixels around them, found by a 3x3 dilation (vectorised) so that the loop below visits
@@ -130,7 +139,7 @@ void FillHighlightsAmongTool(cv::Mat& tool, const cv::Mat& highlight, double min
         if (y >= 0 && y < labels.rows && x >= 0 && x < labels.cols) label = labels.at<int>(y, x);
       }
     }
-    if (label == 0) continue;
+    if (label == 0 || in_view.at<uint8_t>(p) == 0) continue;
     ++around[label];
     if (tool.at<uint8_t>(p) != 0) ++tool_around[label];
   }
@@ -200,7 +209,9 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
   // Highlights next to instrument pixels are filled by the closing; isolated ones (on tissue)
   // stay background.
   OpenThenCloseDisk(tool, open_r, close_r);
-  FillHighlightsAmongTool(tool, highlight, options.highlight_min_tool_fraction);
+  // Merged over the opening's radius: the grey speckles of a highlight are what it removed.
+  FillHighlightsAmongTool(tool, highlight, field_stop.inside, open_r,
+                          options.highlight_min_tool_fraction);
   FillHolesAndDropSmall(tool, static_cast<int>(options.min_area_fraction * bgr.total()));
   if (field_stop.found) tool.setTo(0, field_stop.inside == 0);  // the closing reached past it
   return tool;

@@ -156,6 +156,41 @@ TEST(ColorSegmenter, AHighlightAlongAShaftToTheBorderIsToolAndOneOnTissueIsNot) 
   EXPECT_EQ(cv::connectedComponents(mask, labels, 8), 2);  // background and one shaft
 }
 
+TEST(ColorSegmenter, ASpeckledHighlightRunningToTheFieldStopIsTool) {
+  // A letterboxed view (black bars at the sides, as EndoVis 2017's frames) and a metal shaft
+  // entering through the left bar. Its highlight is a band 40 px wide, wider than the closing's
+  // disc, speckled with grey pixels (textured metal: a fifth of the band, in clusters smaller
+  // than the opening's disc), and it runs to the field stop. The speckles, removed by the
+  // opening, and the bar, outside the view, are neither tissue around the highlight: it is tool.
+  cv::Mat image = Tissue(cv::Scalar(80, 110, 205), 7);
+  cv::Mat truth = cv::Mat::zeros(image.size(), CV_8U);
+  const cv::Point2d from(-20, 330), to(430, 240);
+  DrawShaft(image, truth, from, to, 110, cv::Scalar(60, 60, 64), cv::Scalar(160, 160, 166));
+  cv::Mat band = cv::Mat::zeros(image.size(), CV_8U);
+  cv::line(band, from, from + 0.6 * (to - from), cv::Scalar(255), 40);
+  band &= truth;
+  image.setTo(cv::Scalar(246, 248, 250), band);
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> u_of(0, kWidth - 1), v_of(0, kHeight - 1);
+  for (int placed = 0; placed < 250;) {
+    const cv::Point p(u_of(rng), v_of(rng));
+    if (band.at<uint8_t>(p) == 0) continue;
+    cv::circle(image, p, 1, cv::Scalar(150, 150, 155),
+               cv::FILLED);  // 3x3: the opening's disc is 5x5
+    ++placed;
+  }
+  cv::Mat view = cv::Mat::zeros(image.size(), CV_8U);
+  view(cv::Rect(80, 0, kWidth - 160, kHeight)).setTo(255);
+  image.setTo(cv::Scalar(0, 0, 0), view == 0);
+  truth &= view;
+  band &= view;
+
+  const cv::Mat mask = SegmentInstrumentsByColor(image);
+  EXPECT_GT(cv::countNonZero(mask & band), 0.97 * cv::countNonZero(band));
+  EXPECT_GT(Iou(mask, truth), 0.95);
+  EXPECT_EQ(cv::countNonZero(mask & (view == 0)), 0);
+}
+
 TEST(ColorSegmenter, BadOptionsAndImagesAreInputErrors) {
   ColorSegmenterOptions options;
   options.dark_min_red_ratio = 1;
