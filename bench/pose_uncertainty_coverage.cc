@@ -13,6 +13,7 @@
 //                                         [--tip-rim=PX] [--tip-finish=PX] [--tip-edge-end=PX]
 //                                         [--min-edge-sigma=PX] [--edge-end-run-on=MM]
 //                                         [--finish-collar=MM] [--edge-end-refit=MM]
+//                                         [--finish-search=MM]
 //                                         [--features=CSV]
 //                                         [--size=WxH] [--depth-model=WEIGHTS]
 //                                         [--max-shaft-disagreement=LOG]
@@ -81,6 +82,8 @@ int main(int argc, char** argv) {
       u.finish_change_collar_mm = std::atof(argv[i] + 16);
     if (std::strncmp(argv[i], "--edge-end-refit=", 17) == 0)
       base.pose.edge_end_refit_margin_mm = std::atof(argv[i] + 17);
+    if (std::strncmp(argv[i], "--finish-search=", 16) == 0)
+      base.pose.finish.search_mm = std::atof(argv[i] + 16);
   }
   std::printf(
       "| masks | frames through | solved | axis within 2 sigma | tip within 2 sigma | "

@@ -49,6 +49,11 @@ DepthEstimate EstimateRelativeDepth(const RelativeDepthModel& model, const cv::M
   out.values = options.output_kind == RelativeDepthKind::kDisparity
                    ? fused.values
                    : ToDepth(fused, options.min_depth, options.max_depth);
+  const RelativeDepth low_at_image{ResizedBilinear(low_disp, bgr.size()),
+                                   RelativeDepthKind::kDisparity};
+  out.scale_reference = options.output_kind == RelativeDepthKind::kDisparity
+                            ? low_at_image.values
+                            : ToDepth(low_at_image, options.min_depth, options.max_depth);
   return out;
 }
 

@@ -25,6 +25,11 @@ struct DepthEstimatorOptions {
 
 struct DepthEstimate {
   cv::Mat values;  // CV_32F at the image's size
+  // With fusion: the low-resolution pass alone, at the image's size and in `kind`; empty
+  // without. The map to fit the scale on (run/metric_depth.h TransferScaleToMap): the fused
+  // map's tool pixels are biased against its scene by the pass at a size the network was not
+  // trained at (docs/results.md, "Where the network is right on the shaft").
+  cv::Mat scale_reference;
   RelativeDepthKind kind = RelativeDepthKind::kDisparity;
   double network_ms = 0, fusion_ms = 0;
 };

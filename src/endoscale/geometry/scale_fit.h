@@ -84,6 +84,10 @@ struct ScaleFit {
   // The poses' share of log_std (run/metric_depth.h PoseLogScaleStd), added in quadrature by
   // SolveFrameScale; 0 where not computed (FitScale alone, records written before it).
   double pose_log_std = 0;
+  // A fit made on another map of the frame and carried to the applied one
+  // (run/metric_depth.h TransferScaleToMap): the scene's median of that map over the applied
+  // one, which eta and gamma were divided by; 1 for a fit made on the applied map itself.
+  double reference_ratio = 1;
 
   // Metric depth (mm) of a relative value: z = (D - gamma) / eta in depth space,
   // z = eta / (D - gamma) in inverse-depth space. Returns 0 ("unknown") where that is not a

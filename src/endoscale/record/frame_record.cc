@@ -252,6 +252,7 @@ json ScaleJson(const ScaleRecord& s) {
                       {"model", ToString(f.model)},
                       {"log_std", f.log_std},
                       {"pose_log_std", f.pose_log_std},
+                      {"reference_ratio", f.reference_ratio},
                       {"samples", f.samples},
                       {"instruments", f.instruments},
                       {"groups", f.groups},
@@ -291,6 +292,10 @@ ScaleRecord ScaleFromJson(const json& j, const std::string& key) {
     // Records written before the poses' share was reported have none.
     if (f.contains("pose_log_std")) {
       fit.pose_log_std = Number(At(f, k, "pose_log_std"), Child(k, "pose_log_std"));
+    }
+    // ...nor, before the fused map's scale was carried from the low-resolution pass, a ratio.
+    if (f.contains("reference_ratio")) {
+      fit.reference_ratio = Number(At(f, k, "reference_ratio"), Child(k, "reference_ratio"));
     }
     fit.samples = Integer(At(f, k, "samples"), Child(k, "samples"));
     fit.instruments = Integer(At(f, k, "instruments"), Child(k, "instruments"));

@@ -100,6 +100,7 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
 
   t = Clock::now();
   bool is_disparity = true;
+  cv::Mat scale_reference;  // the map the scale is fitted on, when not out.relative
   if (!given.relative.empty()) {
     CheckGivenMap(given.relative, CV_32FC1, "relative", image.size(), where);
     out.relative = given.relative;
@@ -109,6 +110,7 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
     depth.output_kind = RelativeDepthKind::kDisparity;
     const DepthEstimate e = EstimateRelativeDepth(*model_, image, depth);
     out.relative = e.values;
+    scale_reference = e.scale_reference;
     ms["fusion"] = e.fusion_ms;
   } else {
     out.relative = ReadFrameRelative(options_, stem, image.size());
@@ -117,9 +119,23 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
   ms["relative_depth"] = MsSince(t);
 
   t = Clock::now();
+  // With fusion the scale is fitted on the low-resolution pass, whose tool pixels agree with
+  // its scene, and carried to the fused map through the scene (TransferScaleToMap). Not under
+  // the affine model: an affine-invariant network's two passes may differ by a shift too,
+  // which a ratio does not carry (results/: metric Abs Rel 0.130 -> 0.154 when it was).
+  if (options_.frame.fit.model != ScaleModel::kScale) scale_reference = cv::Mat();
   FrameScale frame_scale = SolveFrameScale(
-      mask, refine_edges ? image : cv::Mat(), out.relative,
+      mask, refine_edges ? image : cv::Mat(),
+      scale_reference.empty() ? out.relative : scale_reference,
       is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_, options_.frame);
+  if (frame_scale.fit && !scale_reference.empty()) {
+    frame_scale.fit = TransferScaleToMap(*frame_scale.fit, scale_reference, out.relative, mask);
+    if (!frame_scale.fit) {
+      frame_scale.failure =
+          "no scene pixels to carry the low-resolution pass's scale to the "
+          "fused map (the mask covers the frame)";
+    }
+  }
   ms["pose_and_scale"] = MsSince(t);
   const TrackedScale tracked = tracker.Update(frame_scale.fit);
   out.image = image.clone();           // the source reuses its buffer for the next frame

@@ -263,6 +263,37 @@ double PoseLogScaleStd(const PoseEstimate& poses, const std::vector<ScaleSample>
   return total > 0 ? std::sqrt(variance) / total : 0.0;
 }
 
+std::optional<ScaleFit> TransferScaleToMap(const ScaleFit& fit, const cv::Mat& reference,
+                                           const cv::Mat& target, const cv::Mat& mask,
+                                           int min_pixels) {
+  if (reference.type() != CV_32F || target.type() != CV_32F || mask.type() != CV_8U ||
+      reference.size() != target.size() || mask.size() != target.size()) {
+    throw InputError("TransferScaleToMap",
+                     "needs two CV_32F maps and a CV_8U mask of one size, got " +
+                         std::to_string(reference.cols) + "x" + std::to_string(reference.rows) +
+                         ", " + std::to_string(target.cols) + "x" + std::to_string(target.rows) +
+                         " and " + std::to_string(mask.cols) + "x" + std::to_string(mask.rows));
+  }
+  std::vector<double> ratios;
+  ratios.reserve(target.total());
+  for (int y = 0; y < target.rows; ++y) {
+    const float* r = reference.ptr<float>(y);
+    const float* t = target.ptr<float>(y);
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < target.cols; ++x) {
+      if (m[x] != 0 || !std::isfinite(r[x]) || !std::isfinite(t[x])) continue;
+      if (r[x] > 0 && t[x] > 0) ratios.push_back(static_cast<double>(r[x]) / t[x]);
+    }
+  }
+  if (static_cast<int>(ratios.size()) < std::max(1, min_pixels)) return std::nullopt;
+  const double k = Quantile(ratios, 0.5);
+  ScaleFit carried = fit;
+  carried.eta = fit.eta / k;
+  carried.gamma = fit.gamma / k;
+  carried.reference_ratio = fit.reference_ratio * k;
+  return carried;
+}
+
 cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_depth_mm) {
   ENDOSCALE_CHECK(relative.type() == CV_32F, "relative depth must be CV_32F");
   cv::Mat depth(relative.size(), CV_32F);

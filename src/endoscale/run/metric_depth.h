@@ -89,6 +89,18 @@ cv::Mat ApplyScale(const cv::Mat& relative, const ScaleFit& fit, double max_dept
 // from the samples at 60 mm, is about 0.006. Returns 0 when no sample has weight.
 double PoseLogScaleStd(const PoseEstimate& poses, const std::vector<ScaleSample>& samples);
 
+// A fit made on `reference` carried to `target`, another relative map of the same frame, of the
+// same kind and size (with fusion: the low-resolution pass and the fused map). Through the
+// scene, the pixels where `mask` is 0 and both maps are finite and positive:
+//   k = median(reference / target),  eta_target = eta / k,  gamma_target = gamma / k,
+// which holds in either space where the maps are proportional over the scene (D_ref = k D).
+// The scale is for the scene; the tool's pixels are where the two maps differ. Sets
+// reference_ratio to k. Returns nullopt when fewer than `min_pixels` scene pixels are usable.
+// Throws InputError for maps or a mask of different sizes or types other than CV_32F / CV_8U.
+std::optional<ScaleFit> TransferScaleToMap(const ScaleFit& fit, const cv::Mat& reference,
+                                           const cv::Mat& target, const cv::Mat& mask,
+                                           int min_pixels = 100);
+
 // One frame's own scale: poses from the mask, shaft samples, the fit.
 struct FrameScaleOptions {
   InstrumentPoseOptions pose;

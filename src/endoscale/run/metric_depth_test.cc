@@ -93,8 +93,9 @@ TEST(MetricDepth, NonFiniteRelativeValuesAreUnknownAndDoNotPoisonTheFit) {
   for (int i = 0; i < static_cast<int>(metric.total()); ++i) {
     const float z = metric.at<float>(i);
     ASSERT_TRUE(std::isfinite(z)) << "pixel " << i;
-    if (poisoned.at<uchar>(i))
+    if (poisoned.at<uchar>(i)) {
       ASSERT_EQ(z, 0.0f) << "pixel " << i << " holds " << dirty.at<float>(i);
+    }
   }
   EXPECT_GT(cv::countNonZero(metric > 0), static_cast<int>(0.85 * metric.total()));
 }
@@ -152,6 +153,69 @@ INSTANTIATE_TEST_SUITE_P(ModelsAndSpaces, MetricDepthEndToEnd,
                            return std::string(info.param.inverse ? "inverse_" : "depth_") +
                                   std::string(ToString(info.param.model));
                          });
+
+// What fusion does to a frame (docs/results.md, "Where the network is right on the shaft"): the
+// fused map has its own units over the scene (here 0.8 x the low pass's, with its own smooth
+// error) and sees the tool's pixels 15 % nearer than its scene. Fitted on the fused map, the
+// scene's depth is off by the tool's bias; fitted on the low pass and carried through the
+// scene, it is right. Seeded scenes, disparity and depth maps.
+TEST(MetricDepth, AScaleFittedOnTheLowPassIsCarriedToTheFusedMapThroughTheScene) {
+  for (const bool inverse : {true, false}) {
+    for (uint64_t seed = 1; seed <= 3; ++seed) {
+      const AnalyticScene scene = RandomAnalyticScene({}, 1000020 + seed);
+      const RenderedFrame frame = Render(scene);
+      const double a = inverse ? 37.0 : 0.013;
+      const cv::Mat low = MakeRelative(frame.depth_mm, inverse, a, 0, 0.03, 0.01, seed);
+      cv::Mat fused = MakeRelative(frame.depth_mm, inverse, 0.8 * a, 0, 0.03, 0.01, seed + 10);
+      // Nearer: a larger disparity, a smaller depth.
+      const cv::Mat tool = frame.labels > 0;
+      fused.setTo(0, tool);
+      cv::Mat tool_values = MakeRelative(
+          frame.depth_mm, inverse, 0.8 * a * (inverse ? 1.15 : 1 / 1.15), 0, 0.03, 0.01, seed + 10);
+      tool_values.copyTo(fused, tool);
+      const DepthSpace space = inverse ? DepthSpace::kInverseDepth : DepthSpace::kDepth;
+      const FrameScale on_low = SolveFrameScale(frame.labels, cv::Mat(), low, space, scene.camera);
+      const FrameScale on_fused =
+          SolveFrameScale(frame.labels, cv::Mat(), fused, space, scene.camera);
+      ASSERT_TRUE(on_low.fit && on_fused.fit) << on_low.failure << on_fused.failure;
+      const std::optional<ScaleFit> carried =
+          TransferScaleToMap(*on_low.fit, low, fused, frame.labels);
+      ASSERT_TRUE(carried);
+      EXPECT_NEAR(carried->reference_ratio, 1 / 0.8, 0.03);
+      EXPECT_DOUBLE_EQ(carried->log_std, on_low.fit->log_std);
+      auto scene_ratio = [&](const ScaleFit& fit) {  // true over metric, median over the scene
+        const cv::Mat metric = ApplyScale(fused, fit, 1000);
+        std::vector<double> gt, pred;
+        for (int i = 0; i < static_cast<int>(metric.total()); ++i) {
+          if (tool.at<uchar>(i) == 0 && metric.at<float>(i) > 0) {
+            gt.push_back(frame.depth_mm.at<float>(i));
+            pred.push_back(metric.at<float>(i));
+          }
+        }
+        return Median(gt) / Median(pred);
+      };
+      EXPECT_NEAR(scene_ratio(*carried), 1.0, 0.03) << "seed " << seed;
+      EXPECT_GT(std::abs(scene_ratio(*on_fused.fit) - 1.0), 0.1) << "seed " << seed;
+    }
+  }
+}
+
+TEST(MetricDepth, AScaleCarriedToAnotherMapNeedsSceneAndMapsOfOneSize) {
+  const cv::Mat low(8, 8, CV_32F, cv::Scalar(2)), fused(8, 8, CV_32F, cv::Scalar(1));
+  ScaleFit fit;
+  fit.eta = 10;
+  fit.gamma = 0.5;
+  const auto carried = TransferScaleToMap(fit, low, fused, cv::Mat::zeros(8, 8, CV_8U), 64);
+  ASSERT_TRUE(carried);
+  EXPECT_DOUBLE_EQ(carried->eta, 5);
+  EXPECT_DOUBLE_EQ(carried->gamma, 0.25);
+  EXPECT_DOUBLE_EQ(carried->reference_ratio, 2);
+  // All tool: no scene to carry it through.
+  EXPECT_FALSE(TransferScaleToMap(fit, low, fused, cv::Mat(8, 8, CV_8U, cv::Scalar(1)), 1));
+  EXPECT_THROW(TransferScaleToMap(fit, low, cv::Mat(8, 9, CV_32F, cv::Scalar(1)),
+                                  cv::Mat::zeros(8, 8, CV_8U)),
+               InputError);
+}
 
 // Samples that disagree (a broken map: 40 % noise on every pixel) give a wide log_std, and the
 // fit is refused as uncertain; the same map with 1 % noise is kept.
