@@ -24,8 +24,9 @@ cv::Size ParseSize(const std::string& text, const std::string& option);
 void ApplyPreset(const std::string& preset, std::string& size, std::string& fuse_size);
 inline constexpr const char* kPresetHelp =
     "fast: one pass at the model's training size, no fusion (the default); paper: 320x256 + "
-    "480x384 fused (the paper's pipeline; it biases the shipped model's tool pixels: "
-    "docs/results.md). --size / --fuse-size win over it";
+    "480x384 fused (the paper's pipeline; the scale is fitted on the 320x256 pass, the 480x384 "
+    "one seeing the shipped model's tools too near: docs/results.md). --size / --fuse-size win "
+    "over it";
 
 // One options field and the flag that sets it, in the commands listed.
 struct FieldFlag {

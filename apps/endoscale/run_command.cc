@@ -96,8 +96,9 @@ Command RunCommand() {
             ->capture_default_str();
         sub.add_option("--size", a->size, "network input WxH, multiples of 32 (default 320x256)");
         sub.add_option("--fuse-size", a->fuse_size,
-                       "high-resolution pass WxH fused in (default none; the paper: 480x384, "
-                       "which biases the shipped model's tool pixels: docs/results.md)");
+                       "high-resolution pass WxH fused in (default none; the paper: 480x384); "
+                       "the scale is fitted on the --size pass and carried to the fused map "
+                       "through the scene (frame_fit.reference_ratio, docs/FORMATS.md)");
         sub.add_option("--normalize", a->normalize, "network input normalisation")
             ->check(CLI::IsMember({"monodepth2", "none"}))
             ->capture_default_str();
