@@ -65,6 +65,19 @@ void DrawShaft(cv::Mat& image, cv::Mat& truth, cv::Point2d from, cv::Point2d to,
   }
 }
 
+// A white highlight along the middle of the shaft DrawShaft drew from `from` to `to`, over the
+// first `fraction` of its length and `width` px wide (the light beside the camera on metal).
+// Returns its pixels.
+cv::Mat DrawHighlightAlongShaft(cv::Mat& image, const cv::Mat& truth, cv::Point2d from,
+                                cv::Point2d to, double fraction, int width,
+                                const cv::Scalar& white_bgr) {
+  cv::Mat highlight = cv::Mat::zeros(image.size(), CV_8U);
+  cv::line(highlight, from, from + fraction * (to - from), cv::Scalar(255), width);
+  highlight &= truth;
+  image.setTo(white_bgr, highlight);
+  return highlight;
+}
+
 double Iou(const cv::Mat& a, const cv::Mat& b) {
   return cv::countNonZero(a & b) / static_cast<double>(cv::countNonZero(a | b));
 }
@@ -139,10 +152,8 @@ TEST(ColorSegmenter, AHighlightAlongAShaftToTheBorderIsToolAndOneOnTissueIsNot) 
   cv::Mat truth = cv::Mat::zeros(image.size(), CV_8U);
   const cv::Point2d from(-20, 300), to(420, 250);
   DrawShaft(image, truth, from, to, 76, cv::Scalar(60, 60, 64), cv::Scalar(165, 165, 170));
-  cv::Mat stripe = cv::Mat::zeros(image.size(), CV_8U);
-  cv::line(stripe, from, from + 0.75 * (to - from), cv::Scalar(255), 16);
-  stripe &= truth;
-  image.setTo(cv::Scalar(248, 249, 250), stripe);
+  const cv::Mat stripe =
+      DrawHighlightAlongShaft(image, truth, from, to, 0.75, 16, cv::Scalar(248, 249, 250));
   cv::Mat tissue_highlight = cv::Mat::zeros(image.size(), CV_8U);
   cv::ellipse(tissue_highlight, cv::Point(520, 110), cv::Size(40, 12), 30, 0, 360, cv::Scalar(255),
               cv::FILLED);
@@ -166,10 +177,8 @@ TEST(ColorSegmenter, ASpeckledHighlightRunningToTheFieldStopIsTool) {
   cv::Mat truth = cv::Mat::zeros(image.size(), CV_8U);
   const cv::Point2d from(-20, 330), to(430, 240);
   DrawShaft(image, truth, from, to, 110, cv::Scalar(60, 60, 64), cv::Scalar(160, 160, 166));
-  cv::Mat band = cv::Mat::zeros(image.size(), CV_8U);
-  cv::line(band, from, from + 0.6 * (to - from), cv::Scalar(255), 40);
-  band &= truth;
-  image.setTo(cv::Scalar(246, 248, 250), band);
+  cv::Mat band =
+      DrawHighlightAlongShaft(image, truth, from, to, 0.6, 40, cv::Scalar(246, 248, 250));
   std::mt19937_64 rng(7);
   std::uniform_int_distribution<int> u_of(0, kWidth - 1), v_of(0, kHeight - 1);
   for (int placed = 0; placed < 250;) {
