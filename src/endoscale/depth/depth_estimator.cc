@@ -40,17 +40,19 @@ DepthEstimate EstimateRelativeDepth(const RelativeDepthModel& model, const cv::M
   const auto fusion_start = std::chrono::steady_clock::now();
   GuidedFusionOptions fusion = options.fusion;
   fusion.output_size = bgr.size();
-  const cv::Mat low_disp = ToDisparity(low, options.min_depth, options.max_depth);
+  // The low pass at the image's size once: the fusion's input (FuseMultiResolution takes a map
+  // already at its output size as it is) and the scale's reference.
+  const RelativeDepth low_at_image{
+      ResizedBilinear(ToDisparity(low, options.min_depth, options.max_depth), bgr.size()),
+      RelativeDepthKind::kDisparity};
   const cv::Mat high_disp = ToDisparity(high, options.min_depth, options.max_depth);
-  const RelativeDepth fused{FuseMultiResolution(low_disp, high_disp, fusion),
+  const RelativeDepth fused{FuseMultiResolution(low_at_image.values, high_disp, fusion),
                             RelativeDepthKind::kDisparity};
   out.fusion_ms = MsSince(fusion_start);
   out.kind = options.output_kind;
   out.values = options.output_kind == RelativeDepthKind::kDisparity
                    ? fused.values
                    : ToDepth(fused, options.min_depth, options.max_depth);
-  const RelativeDepth low_at_image{ResizedBilinear(low_disp, bgr.size()),
-                                   RelativeDepthKind::kDisparity};
   out.scale_reference = options.output_kind == RelativeDepthKind::kDisparity
                             ? low_at_image.values
                             : ToDepth(low_at_image, options.min_depth, options.max_depth);

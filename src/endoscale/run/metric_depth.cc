@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
+#include <utility>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
@@ -286,7 +287,7 @@ std::optional<ScaleFit> TransferScaleToMap(const ScaleFit& fit, const cv::Mat& r
     }
   }
   if (static_cast<int>(ratios.size()) < std::max(1, min_pixels)) return std::nullopt;
-  const double k = Quantile(ratios, 0.5);
+  const double k = Quantile(std::move(ratios), 0.5);
   ScaleFit carried = fit;
   carried.eta = fit.eta / k;
   carried.gamma = fit.gamma / k;
