@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "endoscale/core/errors.h"
@@ -42,6 +43,9 @@ void LineFitOptions::Check() const {
   if (irls_iterations < 0) throw InputError("LineFitOptions", "irls_iterations must be >= 0");
   if (!(sigma_floor > 0)) throw InputError("LineFitOptions", "sigma_floor must be > 0");
   if (min_points < 2) throw InputError("LineFitOptions", "min_points must be >= 2");
+  if (!(max_scale_growth == 0 || max_scale_growth >= 1)) {
+    throw InputError("LineFitOptions", "max_scale_growth must be 0 (off) or >= 1");
+  }
 }
 
 namespace {
@@ -121,6 +125,53 @@ Expected<LineFit> FitLineTls(const std::vector<Eigen::Vector2d>& points,
   return fit;
 }
 
+namespace {
+
+// Tukey-biweight IRLS from a start fit: each iteration takes the MAD of the current inliers'
+// residuals (about zero, the line's own centre) as the scale, c = 4.685 sigma. With hold_scale
+// the scale may shrink from one iteration to the next but never grow.
+struct IrlsResult {
+  LineFit fit;
+  double sigma = 0;        // the last iteration's scale
+  double start_sigma = 0;  // the first iteration's: the RANSAC inliers' MAD
+  bool held = false;       // made with hold_scale
+};
+
+IrlsResult TukeyIrls(const std::vector<Eigen::Vector2d>& points, std::vector<double> weights,
+                     LineFit fit, const LineFitOptions& options, bool hold_scale) {
+  const int n = static_cast<int>(points.size());
+  IrlsResult out;
+  out.held = hold_scale;
+  out.sigma = out.start_sigma = options.ransac_threshold;  // without iterations
+  double sigma_limit = std::numeric_limits<double>::infinity();
+  std::vector<double> abs_residuals(n);
+  for (int iter = 0; iter < options.irls_iterations; ++iter) {
+    for (int i = 0; i < n; ++i) abs_residuals[i] = std::abs(fit.line.SignedDistance(points[i]));
+    std::vector<double> inlier_residuals;
+    for (int i = 0; i < n; ++i) {
+      if (weights[i] > 0) inlier_residuals.push_back(abs_residuals[i]);
+    }
+    if (inlier_residuals.empty()) break;
+    auto mid = inlier_residuals.begin() + inlier_residuals.size() / 2;
+    std::nth_element(inlier_residuals.begin(), mid, inlier_residuals.end());
+    out.sigma = std::min(std::max(1.4826 * *mid, options.sigma_floor), sigma_limit);
+    if (iter == 0) out.start_sigma = out.sigma;
+    if (hold_scale) sigma_limit = out.sigma;
+    const double c = 4.685 * out.sigma;
+    for (int i = 0; i < n; ++i) {
+      const double u = abs_residuals[i] / c;
+      weights[i] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+    }
+    auto refit = FitLineTls(points, weights);
+    if (!refit) break;
+    fit = std::move(*refit);
+  }
+  out.fit = std::move(fit);
+  return out;
+}
+
+}  // namespace
+
 Expected<LineFit> FitLineRobust(const std::vector<Eigen::Vector2d>& points,
                                 const LineFitOptions& options) {
   options.Check();
@@ -154,31 +205,21 @@ Expected<LineFit> FitLineRobust(const std::vector<Eigen::Vector2d>& points,
       weights[i] = std::abs(best_line.SignedDistance(points[i])) < options.ransac_threshold;
     }
   }
-  auto fit = FitLineTls(points, weights);
-  if (!fit) return fit;
+  auto start = FitLineTls(points, weights);
+  if (!start) return start;
 
-  double sigma = options.ransac_threshold;
-  std::vector<double> abs_residuals(n);
-  for (int iter = 0; iter < options.irls_iterations; ++iter) {
-    for (int i = 0; i < n; ++i) abs_residuals[i] = std::abs(fit->line.SignedDistance(points[i]));
-    // MAD of the current inliers' residuals (median of |r| about zero, the line's own centre).
-    std::vector<double> inlier_residuals;
-    for (int i = 0; i < n; ++i) {
-      if (weights[i] > 0) inlier_residuals.push_back(abs_residuals[i]);
-    }
-    if (inlier_residuals.empty()) break;
-    auto mid = inlier_residuals.begin() + inlier_residuals.size() / 2;
-    std::nth_element(inlier_residuals.begin(), mid, inlier_residuals.end());
-    sigma = std::max(1.4826 * *mid, options.sigma_floor);
-    const double c = 4.685 * sigma;
-    for (int i = 0; i < n; ++i) {
-      const double u = abs_residuals[i] / c;
-      weights[i] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
-    }
-    auto refit = FitLineTls(points, weights);
-    if (!refit) break;
-    fit = std::move(refit);
+  IrlsResult irls = TukeyIrls(points, weights, *start, options, /*hold_scale=*/false);
+  // A scale that ran away: a second structure parallel to the edge and a few pixels off it (a
+  // sleeve's step, the narrower part past it, a clevis that lines up with the shaft) entered at
+  // the Tukey cut-off, widened the MAD, widened the cut-off and was taken in whole, the line
+  // tilted between the two (a real sleeved shaft: about 1.2 -> 6.7 px). Then the fit is made again
+  // with the scale held to the start's, so that only the main structure stays in.
+  if (options.max_scale_growth > 0 && irls.sigma > options.max_scale_growth * irls.start_sigma) {
+    irls = TukeyIrls(points, weights, *start, options, /*hold_scale=*/true);
   }
+  auto fit = Expected<LineFit>(std::move(irls.fit));
+  const double sigma = irls.sigma;
+  fit->scale_held = irls.held;
 
   fit->inliers.assign(n, 0);
   for (int i = 0; i < n; ++i) {

@@ -36,6 +36,9 @@ struct LineFit {
   double extent = 0;        // length of the inliers' span along the line
   int num_inliers = 0;
   std::vector<uint8_t> inliers;  // one flag per input point
+  // The IRLS scale ran away and was held (LineFitOptions::max_scale_growth): the points hold a
+  // second structure beside this line, which the fit left out.
+  bool scale_held = false;
   double var_theta = 0;
   double var_rho = 0;
 
@@ -53,6 +56,16 @@ struct LineFitOptions {
   // MAD scale of the residuals, never below `sigma_floor`.
   int irls_iterations = 8;
   double sigma_floor = 0.05;
+  // When the IRLS scale ends above this multiple of its start (the RANSAC inliers' MAD), it has
+  // run away over a second structure beside the line, and the IRLS is made again with the scale
+  // never growing (0: not). The start is truncated at ransac_threshold, so plain Gaussian noise
+  // grows it too: by about 1.5x on average at a sigma of ransac_threshold (a NumPy model of this
+  // fit), so that such noise is now and then held (2 of 10 seeds in
+  // FitLine.GaussianNoiseUpToTheThresholdKeepsItsScale, its scale still within 20 %), noise of
+  // 2/3 of it never. A real sleeved shaft's edge past its step grew it about 5.6x (1.2 to 6.7
+  // px; docs/results.md, "A sleeve's step"), FitLine.RobustFitDoesNotFollowATaperPastAStep's
+  // tapered step 1.9x and more.
+  double max_scale_growth = 1.6;
   int min_points = 5;
   void Check() const;  // throws InputError naming the field
 };
@@ -63,8 +76,9 @@ struct LineFitOptions {
 Expected<LineFit> FitLineTls(const std::vector<Eigen::Vector2d>& points,
                              const std::vector<double>& weights = {});
 
-// Robust fit: RANSAC on pairs of points for a start, then Tukey-IRLS TLS. Inliers are the
-// points within 3 sigma of the final line. Fails with kInsufficientData when fewer than
+// Robust fit: RANSAC on pairs of points for a start, then Tukey-IRLS TLS (its scale held when
+// it runs away, LineFitOptions::max_scale_growth). Inliers are the points within 3 sigma of the
+// final line. Fails with kInsufficientData when fewer than
 // options.min_points points (or inliers) are given.
 Expected<LineFit> FitLineRobust(const std::vector<Eigen::Vector2d>& points,
                                 const LineFitOptions& options = {});

@@ -235,7 +235,12 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
     if (s_tip) pose.tip_source = TipSource::kEdgeEnd;
     pose.cylinder_end_axial_mm = s_tip;
     // The straight part may be the shaft and the clevis' collar: the image can tell them apart.
-    if (s_tip && !gray.empty() && options.finish.enabled) {
+    // Not where the mask's edges step in (a fit that left a second, parallel structure out: a
+    // sleeve's end, the narrower part past it): there the straight part ends at a change of
+    // radius, not over a collar of the shaft's, and a change of light along the sleeve would be
+    // taken for the shaft's end (the real sleeved shaft of docs/results.md, "A sleeve's step").
+    const bool edges_step_in = mask_fits[0].scale_held || mask_fits[1].scale_held;
+    if (s_tip && !gray.empty() && options.finish.enabled && !edges_step_in) {
       const auto s_finish = FinishChange(pose.axis, camera, gray, *s_tip, options.finish);
       if (s_finish) {
         s_tip = s_finish;

@@ -175,7 +175,9 @@ struct PoseEstimate {
 // scatter to an uncertainty. With a non-empty `image` (BGR or grey, same size) each edge is
 // refined on the image gradient and keeps the refined line where the evidence says it is
 // better (ChooseEdgeSource), and a binary mask's tip is moved to the shaft's change of
-// finish where the image shows one (FinishChangeOptions).
+// finish where the image shows one (FinishChangeOptions), unless its edges step in (either
+// mask edge's fit left a second, parallel structure out: LineFit::scale_held), where the
+// straight part ends at a change of radius and the tip stays at the edges' end.
 // Frame status: "no_tool" if the mask has no instrument, "degenerate" if none could be
 // solved, "ok" otherwise (individual instruments may still be degenerate, with a reason).
 // Throws InputError when the mask or image size differs from the calibration's.
