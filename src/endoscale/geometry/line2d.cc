@@ -134,14 +134,12 @@ struct IrlsResult {
   LineFit fit;
   double sigma = 0;        // the last iteration's scale
   double start_sigma = 0;  // the first iteration's: the RANSAC inliers' MAD
-  bool held = false;       // made with hold_scale
 };
 
 IrlsResult TukeyIrls(const std::vector<Eigen::Vector2d>& points, std::vector<double> weights,
                      LineFit fit, const LineFitOptions& options, bool hold_scale) {
   const int n = static_cast<int>(points.size());
   IrlsResult out;
-  out.held = hold_scale;
   out.sigma = out.start_sigma = options.ransac_threshold;  // without iterations
   double sigma_limit = std::numeric_limits<double>::infinity();
   std::vector<double> abs_residuals(n);
@@ -214,12 +212,12 @@ Expected<LineFit> FitLineRobust(const std::vector<Eigen::Vector2d>& points,
   // the Tukey cut-off, widened the MAD, widened the cut-off and was taken in whole, the line
   // tilted between the two (a real sleeved shaft: about 1.2 -> 6.7 px). Then the fit is made again
   // with the scale held to the start's, so that only the main structure stays in.
-  if (options.max_scale_growth > 0 && irls.sigma > options.max_scale_growth * irls.start_sigma) {
-    irls = TukeyIrls(points, weights, *start, options, /*hold_scale=*/true);
-  }
+  const bool scale_held =
+      options.max_scale_growth > 0 && irls.sigma > options.max_scale_growth * irls.start_sigma;
+  if (scale_held) irls = TukeyIrls(points, weights, *start, options, /*hold_scale=*/true);
   auto fit = Expected<LineFit>(std::move(irls.fit));
   const double sigma = irls.sigma;
-  fit->scale_held = irls.held;
+  fit->scale_held = scale_held;
 
   fit->inliers.assign(n, 0);
   for (int i = 0; i < n; ++i) {
