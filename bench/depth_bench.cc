@@ -6,16 +6,20 @@
 //   nhwc       channels-last (oneDNN's preferred layout), batch norm as such
 //   optimized  both
 //   bf16       optimized, in bfloat16 (fast on CPUs with AVX512-BF16 / AMX)
+//   int8       optimized, the encoder in int8 (only where DIR has its int8_ranges.json)
 //
 //   build/bench/depth_bench --weights=DIR [--threads=N] [--benchmark_format=json]
 #include <benchmark/benchmark.h>
 
 #include <cstring>
+#include <filesystem>
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/guided_fusion.h"
+#include "endoscale/depth/int8_calibration.h"
 #include "endoscale/depth/relative_depth.h"
 
 namespace {
@@ -37,7 +41,9 @@ RelativeDepthOptions Variant(const std::string& name) {
   o.threads = g_threads;
   o.fold_batchnorm = name != "plain" && name != "nhwc";
   o.channels_last = name != "plain" && name != "folded";
-  o.precision = name == "bf16" ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32;
+  o.precision = name == "bf16"   ? InferencePrecision::kBFloat16
+                : name == "int8" ? InferencePrecision::kInt8
+                                 : InferencePrecision::kFloat32;
   return o;
 }
 
@@ -76,7 +82,9 @@ int main(int argc, char** argv) {
   benchmark::RegisterBenchmark("GuidedFusion/480x384", BM_GuidedFusion)
       ->Unit(benchmark::kMillisecond);
   if (!g_weights.empty()) {
-    for (const std::string variant : {"plain", "folded", "nhwc", "optimized", "bf16"}) {
+    std::vector<std::string> variants = {"plain", "folded", "nhwc", "optimized", "bf16"};
+    if (std::filesystem::exists(g_weights + "/" + kInt8RangesFile)) variants.push_back("int8");
+    for (const std::string& variant : variants) {
       for (const cv::Size size : {cv::Size(320, 256), cv::Size(480, 384), cv::Size(640, 512)}) {
         const std::string name = "Forward/" + variant + "/" + std::to_string(size.width) + "x" +
                                  std::to_string(size.height);

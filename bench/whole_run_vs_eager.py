@@ -12,9 +12,10 @@ The frames are rendered (`endoscale synth`, 640x512); the weights are the shippe
 (models/monodepth2_synth), loaded into the transcription of Monodepth2's networks that the
 parity tests use. Eager is timed before and after the C++ processes (the machine is shared: the
 spread says how much). Each C++ process runs with its default precision (auto: bf16 where the
-CPU has it) and with --precision fp32.
+CPU has it), with --precision fp32 and with --precision int8.
 
   /usr/bin/python3 bench/whole_run_vs_eager.py [--build build] [--frames 16] [--threads N]
+      [--repeats 3]
 """
 import argparse
 import glob
@@ -32,6 +33,8 @@ sys.path.insert(0, os.path.join(ROOT, "src/endoscale/depth/testdata"))
 import make_monodepth2_fixture as md2  # noqa: E402
 
 PAIR = [(320, 256), (480, 384)]
+# int8: the encoder from models/monodepth2_synth/int8_ranges.json (CPUs without bf16).
+PRECISIONS = ("auto", "fp32", "int8")
 
 
 def load_shipped():
@@ -72,6 +75,7 @@ def main():
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
     ap.add_argument("--frames", type=int, default=16)
     ap.add_argument("--threads", type=int, default=os.cpu_count())
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each process (median)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     endoscale = os.path.join(args.build, "apps/endoscale/endoscale")
@@ -89,17 +93,22 @@ def main():
 
         pair_before = eager_ms(encoder, decoder, PAIR, args.frames)
         one_before = eager_ms(encoder, decoder, [PAIR[1]], 8)
-        run_s, depth_s = {}, {}
-        for precision in ("auto", "fp32"):
-            run_s[precision] = process_seconds(
-                [endoscale, "run", "--input", seq, "--camera", f"{seq}/camera.yaml",
-                 "--output", f"{tmp}/run_{precision}", "--fuse-size", "480x384", "--ply",
-                 "--threads", str(args.threads), "--precision", precision, "--quiet"])
-            depth_s[precision] = process_seconds(
-                [endoscale, "depth", "--input", f"{tmp}/eight", "--size", "480x384",
-                 "--weights", os.path.join(ROOT, "models/monodepth2_synth"),
-                 "--output", f"{tmp}/depth_{precision}", "--threads", str(args.threads),
-                 "--precision", precision])
+        # Each process `--repeats` times, the precisions interleaved, the median kept: on this
+        # shared machine one process alone can be 30 % off the next.
+        run_all, depth_all = {p: [] for p in PRECISIONS}, {p: [] for p in PRECISIONS}
+        for r in range(args.repeats):
+            for precision in PRECISIONS:
+                run_all[precision].append(process_seconds(
+                    [endoscale, "run", "--input", seq, "--camera", f"{seq}/camera.yaml",
+                     "--output", f"{tmp}/run_{precision}_{r}", "--fuse-size", "480x384", "--ply",
+                     "--threads", str(args.threads), "--precision", precision, "--quiet"]))
+                depth_all[precision].append(process_seconds(
+                    [endoscale, "depth", "--input", f"{tmp}/eight", "--size", "480x384",
+                     "--weights", os.path.join(ROOT, "models/monodepth2_synth"),
+                     "--output", f"{tmp}/depth_{precision}_{r}", "--threads", str(args.threads),
+                     "--precision", precision]))
+        run_s = {p: float(np.median(v)) for p, v in run_all.items()}
+        depth_s = {p: float(np.median(v)) for p, v in depth_all.items()}
         pair_after = eager_ms(encoder, decoder, PAIR, args.frames)
         one_after = eager_ms(encoder, decoder, [PAIR[1]], 8)
 
@@ -109,13 +118,14 @@ def main():
     print(f"PyTorch eager, two passes (320x256 + 480x384) per frame: {pair_before:.1f} / "
           f"{pair_after:.1f} ms (before / after); one 480x384 pass: {one_before:.1f} / "
           f"{one_after:.1f} ms")
+    print(f"each process {args.repeats} times, interleaved; the median")
     print("| process | precision | whole process (s) | per frame (ms) | / eager | goal |")
     print("|---|---|---:|---:|---:|---:|")
-    for precision in ("auto", "fp32"):
+    for precision in PRECISIONS:
         per = 1000 * run_s[precision] / args.frames
         print(f"| run, fused, every output | {precision} | {run_s[precision]:.2f} | {per:.1f} | "
               f"{per / pair:.2f} | <= 0.6 |")
-    for precision in ("auto", "fp32"):
+    for precision in PRECISIONS:
         per = 1000 * depth_s[precision] / 8
         print(f"| depth 480x384, 8 images | {precision} | {depth_s[precision]:.2f} | {per:.1f} | "
               f"{per / one:.2f} | <= 0.8 |")

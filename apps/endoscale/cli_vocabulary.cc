@@ -49,6 +49,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       // the depth network
       {"RelativeDepthOptions.threads", "--threads", {"depth", "run"}},
       {"RelativeDepthOptions.device", "--device", {"depth", "run"}},
+      {"RelativeDepthOptions.precision", "--precision", {"depth", "run", "eval"}},
       {"DepthEstimatorOptions.size", "--size", {"depth", "run", "eval"}},
       {"DepthEstimatorOptions.fuse_size", "--fuse-size", {"depth", "run", "eval"}},
       {"DepthEstimatorOptions.min_depth", "--min-depth", {"depth"}},

@@ -24,7 +24,7 @@ struct DepthArgs {
   std::string size, fuse_size;
   std::string normalize = "monodepth2";
   std::string output_kind = "disparity";
-  bool overwrite = false, recursive = false;
+  bool overwrite = false, recursive = false, calibrate_int8 = false;
   std::string model_output = "disparity";
   std::string format = "npy";
   std::string precision = "auto";
@@ -45,7 +45,37 @@ void WriteMap(const std::string& path, const cv::Mat& map) {
   }
 }
 
+// --calibrate-int8: the fp32 encoder's activation ranges over the input's frames, at the
+// network size (and the fusion size) the maps would be made at, written beside the weights.
+int CalibrateInt8(const DepthArgs& a) {
+  if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
+  const InputNormalization normalization = ParseInputNormalization(a.normalize, "--normalize");
+  Int8Calibrator calibrator(a.weights, normalization, a.threads);
+  std::vector<cv::Size> sizes;
+  if (a.size.empty()) {
+    const auto model = LoadRelativeDepthModel(a.weights, {});
+    sizes.push_back(model->TrainedSize().area() > 0 ? model->TrainedSize() : cv::Size(320, 256));
+  } else {
+    sizes.push_back(ParseSize(a.size, "--size"));
+  }
+  if (!a.fuse_size.empty()) sizes.push_back(ParseSize(a.fuse_size, "--fuse-size"));
+  FrameSource source(FrameSelection{a.input, 0, -1, 1, a.recursive});
+  std::string stem, error, where;
+  cv::Mat bgr;
+  while (source.Next(stem, bgr, error, where)) {
+    if (bgr.empty()) throw InputError(error);
+    for (const cv::Size& size : sizes) calibrator.Add(bgr, size);
+  }
+  if (calibrator.frames() == 0) throw InputError(a.input, "holds no frame to calibrate on");
+  const std::string path = calibrator.Write(a.overwrite);
+  std::cerr << "wrote the int8 encoder's activation ranges over " << calibrator.frames()
+            << " frame passes to " << path << "\n";
+  return 0;
+}
+
 int RunDepth(const DepthArgs& a) {
+  if (a.calibrate_int8) return CalibrateInt8(a);
+  if (a.output.empty()) throw OptionError("--output", "is required (unless --calibrate-int8)");
   RelativeDepthOptions model_options;
   model_options.normalization = ParseInputNormalization(a.normalize, "--normalize");
   model_options.model_output = ParseRelativeDepthKind(a.model_output, "--model-output");
@@ -129,8 +159,13 @@ Command DepthCommand() {
                        "Monodepth2 folder (encoder.pth + depth.pth), TorchScript .pt or .onnx")
             ->required();
         sub.add_option("--output", a->output,
-                       "OUT.npy / OUT.tiff, or a folder for a folder or a video")
-            ->required();
+                       "OUT.npy / OUT.tiff, or a folder for a folder or a video (required "
+                       "unless --calibrate-int8)");
+        sub.add_flag("--calibrate-int8", a->calibrate_int8,
+                     "instead of maps, record the fp32 encoder's activation ranges over the "
+                     "input's frames at --size (and --fuse-size) and write them beside a "
+                     "Monodepth2 folder's weights (int8_ranges.json), for --precision int8; "
+                     "--overwrite replaces them");
         sub.add_option("--size", a->size,
                        "network input WxH, multiples of 32 (default: the encoder's training "
                        "size, else 320x256)");
@@ -158,8 +193,9 @@ Command DepthCommand() {
         sub.add_option("--threads", a->threads, "intra-op threads, 0 = all cores");
         sub.add_option(
                "--precision", a->precision,
-               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16")
-            ->check(CLI::IsMember({"auto", "fp32", "bf16"}));
+               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16, "
+               "int8 (a Monodepth2 folder's encoder, from its int8_ranges.json)")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}));
         sub.add_option("--device", a->device, "cpu, cuda, cuda:N");
         sub.add_option("--fusion-radius", a->fusion_radius, "guided filter radius (px)");
         sub.add_option("--fusion-eps", a->fusion_eps, "guided filter eps (relative)");

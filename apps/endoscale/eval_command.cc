@@ -169,8 +169,9 @@ Command EvalCommand() {
         sub.add_option("--seg-weights", a->run.segmenter.weights, "segmenter weights");
         sub.add_option(
                "--precision", a->precision,
-               "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32, bf16")
-            ->check(CLI::IsMember({"auto", "fp32", "bf16"}))
+               "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32, bf16, "
+               "int8 (from the weights' int8_ranges.json)")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))
             ->capture_default_str();
         sub.add_option("--scale-model", a->scale_model,
                        "with --dataset: scale (D = eta f(z)) or affine (D = eta f(z) + gamma); "

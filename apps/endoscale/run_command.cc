@@ -104,8 +104,10 @@ Command RunCommand() {
             ->capture_default_str();
         sub.add_option(
                "--precision", a->precision,
-               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16")
-            ->check(CLI::IsMember({"auto", "fp32", "bf16"}))
+               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16, "
+               "int8 (a Monodepth2 folder's encoder, from its int8_ranges.json: endoscale depth "
+               "--calibrate-int8)")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))
             ->capture_default_str();
         sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores")
             ->capture_default_str();

@@ -181,7 +181,7 @@ class Pipeline:
     size and fuse_size (width, height), multiples of 32; scale_time_constant 5 (frames);
     max_shaft_disagreement 0.15 (log; 0: poses are not checked against the depth network);
     map_log_std 0.1 (log: the depth network's own scale error, added to the scale's log_std);
-    precision "auto" | "fp32" | "bf16"; threads (None: all cores); device "cpu" | "cuda";
+    precision "auto" | "fp32" | "bf16" | "int8"; threads (None: all cores); device "cpu" | "cuda";
     max_depth_mm 300; field_stop True; refine_edges False (given masks' edges on the image).
 
     One Pipeline is not for two threads at once; two Pipelines in two threads are independent.

@@ -25,3 +25,4 @@ endoscale_test(NAME core_calibration_io_test SRCS calibration_io_test.cc DEPS en
 endoscale_test(NAME core_statistics_test SRCS statistics_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_nearest_name_test SRCS nearest_name_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_ordered_worker_test SRCS ordered_worker_test.cc DEPS endoscale::core)
+endoscale_test(NAME core_threads_test SRCS threads_test.cc DEPS endoscale::core)

@@ -1,10 +1,11 @@
 endoscale_library(NAME depth
-  SRCS relative_depth.cc monodepth2_layout.cc monodepth2_network.cc guided_fusion.cc
-       depth_estimator.cc
-  HDRS relative_depth.h monodepth2_layout.h monodepth2_network.h guided_fusion.h
-       depth_estimator.h
+  SRCS relative_depth.cc monodepth2_layout.cc monodepth2_network.cc monodepth2_int8.cc
+       int8_calibration.cc guided_fusion.cc depth_estimator.cc
+  HDRS relative_depth.h monodepth2_layout.h monodepth2_network.h monodepth2_int8.h
+       int8_calibration.h guided_fusion.h depth_estimator.h
   DEPS endoscale::core endoscale::checkpoint opencv_core
-  PRIVATE_DEPS opencv_imgproc opencv_dnn opencv_ximgproc)
+  PRIVATE_DEPS endoscale::io opencv_imgproc opencv_dnn opencv_ximgproc
+               nlohmann_json::nlohmann_json)
 
 if(ENDOSCALE_BUILD_TESTS)
   # Random Monodepth2 weights under the official names, both checkpoint formats, PyTorch's

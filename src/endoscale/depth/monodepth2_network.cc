@@ -3,7 +3,9 @@
 #include <ATen/ATen.h>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/depth/monodepth2_int8.h"
 #include "endoscale/depth/monodepth2_layout.h"
+#include "endoscale/io/files.h"
 
 namespace endoscale {
 namespace {
@@ -56,16 +58,48 @@ at::Tensor ReflectionPad1(const at::Tensor& x) {
   return at::cat({rows.narrow(3, 1, 1), rows, rows.narrow(3, w - 2, 1)}, 3);
 }
 
+// "encoder.layer1.0.conv1" -> "layer1.0".
+std::string BlockName(const monodepth2::BasicBlockLayers& spec) {
+  const std::string& conv1 = spec.conv1.conv.name;
+  const std::string prefix = "encoder.", suffix = ".conv1";
+  return conv1.substr(prefix.size(), conv1.size() - prefix.size() - suffix.size());
+}
+
+void Record(ActivationRanges* ranges, const std::string& name, const at::Tensor& t) {
+  if (!ranges) return;
+  const auto [lo, hi] = at::aminmax(t.to(at::kFloat));
+  WidenRange(*ranges, name, lo.item<float>(), hi.item<float>());
+}
+
+void CheckInt8Options(const RelativeDepthOptions& options, const ActivationRanges* ranges) {
+  if (options.precision != InferencePrecision::kInt8) return;
+  if (!ranges) {
+    throw OptionError("RelativeDepthOptions.precision",
+                      "int8 needs the encoder's activation ranges (int8_ranges.json)");
+  }
+  if (!options.fold_batchnorm) {
+    throw InputError("RelativeDepthOptions",
+                     "fold_batchnorm is false: int8 needs batch norms folded");
+  }
+  if (at::Device(options.device).type() != at::kCPU) {
+    throw OptionError("RelativeDepthOptions.precision",
+                      "int8 runs on the CPU only, not on '" + options.device + "'");
+  }
+}
+
 }  // namespace
 
 Monodepth2Network::Monodepth2Network(const StateDict& encoder, const StateDict& decoder,
-                                     const RelativeDepthOptions& options)
+                                     const RelativeDepthOptions& options,
+                                     const ActivationRanges* int8_ranges)
     : options_(options) {
   options_.Check();
+  CheckInt8Options(options_, int8_ranges);
   const bool fold = options.fold_batchnorm;
   conv1_ = LoadConvBn(encoder, monodepth2::EncoderStem(1), fold);
   for (const monodepth2::BasicBlockLayers& spec : monodepth2::EncoderBlocks()) {
     BasicBlock block;
+    block.name = BlockName(spec);
     block.conv1 = LoadConvBn(encoder, spec.conv1, fold);
     block.conv2 = LoadConvBn(encoder, spec.conv2, fold);
     if (spec.downsample) {
@@ -106,15 +140,36 @@ Monodepth2Network::Monodepth2Network(const StateDict& encoder, const StateDict& 
   }
   for (auto& c : upconvs_) prep_conv(c);
   for (auto& c : dispconvs_) prep_conv(c);
+  if (int8_ranges) int8_encoder_ = std::make_unique<Int8Encoder>(conv1_, blocks_, *int8_ranges);
 }
+
+Monodepth2Network::Monodepth2Network(Monodepth2Network&&) noexcept = default;
+Monodepth2Network::~Monodepth2Network() = default;
 
 Monodepth2Network Monodepth2Network::FromDirectory(const std::string& directory,
                                                    const RelativeDepthOptions& options) {
   const StateDictOptions no_wrapper{{}, ""};
-  const StateDict encoder =
-      ExtractStateDict(LoadCheckpoint(directory + "/encoder.pth"), no_wrapper);
+  const std::string encoder_path = directory + "/encoder.pth";
+  const StateDict encoder = ExtractStateDict(LoadCheckpoint(encoder_path), no_wrapper);
   const StateDict decoder = ExtractStateDict(LoadCheckpoint(directory + "/depth.pth"), no_wrapper);
-  return Monodepth2Network(encoder, decoder, options);
+  if (options.precision != InferencePrecision::kInt8) {
+    return Monodepth2Network(encoder, decoder, options);
+  }
+  const std::string ranges_path = directory + "/" + kInt8RangesFile;
+  const Int8Calibration calibration = ReadInt8Calibration(ranges_path);
+  if (calibration.encoder_digest != FileDigest(encoder_path)) {
+    throw InputError(ranges_path, "was made for another encoder.pth (digest " +
+                                      calibration.encoder_digest +
+                                      "); calibrate again: endoscale depth --calibrate-int8");
+  }
+  return Monodepth2Network(encoder, decoder, options, &calibration.ranges);
+}
+
+void Monodepth2Network::RecordEncoderRanges(const at::Tensor& rgb, ActivationRanges& ranges) const {
+  at::Tensor x = Prepare(rgb);
+  if (options_.normalization == InputNormalization::kMonodepth2) x = (x - 0.45) / 0.225;
+  Record(&ranges, "input", x);
+  Encode(x, &ranges);
 }
 
 at::Tensor Monodepth2Network::Prepare(const at::Tensor& t) const {
@@ -136,11 +191,39 @@ at::Tensor Monodepth2Network::RunConvBn(const ConvBn& layer, const at::Tensor& x
   return y;
 }
 
-at::Tensor Monodepth2Network::RunBlock(const BasicBlock& block, const at::Tensor& x) const {
+at::Tensor Monodepth2Network::RunBlock(const BasicBlock& block, const at::Tensor& x,
+                                       ActivationRanges* record) const {
   at::Tensor y = at::relu(RunConvBn(block.conv1, x));
+  Record(record, block.name + ".conv1", y);
   y = RunConvBn(block.conv2, y);
+  Record(record, block.name + ".conv2", y);
   const at::Tensor identity = block.has_downsample ? RunConvBn(block.downsample, x) : x;
-  return at::relu(y + identity);
+  if (block.has_downsample) Record(record, block.name + ".downsample", identity);
+  at::Tensor out = at::relu(y + identity);
+  Record(record, block.name + ".out", out);
+  return out;
+}
+
+std::vector<at::Tensor> Monodepth2Network::Encode(const at::Tensor& x,
+                                                  ActivationRanges* record) const {
+  if (int8_encoder_ && !record) {
+    // The decoder's own layout (its concatenations and convolutions would reorder otherwise).
+    std::vector<at::Tensor> features = int8_encoder_->Encode(x);
+    for (at::Tensor& f : features) {
+      f = f.contiguous(options_.channels_last ? at::MemoryFormat::ChannelsLast
+                                              : at::MemoryFormat::Contiguous);
+    }
+    return features;
+  }
+  std::vector<at::Tensor> features;
+  features.push_back(at::relu(RunConvBn(conv1_, x)));
+  Record(record, "conv1", features.back());
+  at::Tensor y = at::max_pool2d(features.back(), 3, 2, 1);
+  for (size_t b = 0; b < blocks_.size(); ++b) {
+    y = RunBlock(blocks_[b], y, record);
+    if (b % 2 == 1) features.push_back(y);
+  }
+  return features;
 }
 
 std::vector<at::Tensor> Monodepth2Network::Forward(const at::Tensor& rgb, int num_scales) const {
@@ -157,13 +240,7 @@ std::vector<at::Tensor> Monodepth2Network::Forward(const at::Tensor& rgb, int nu
   at::Tensor x = Prepare(rgb);
   if (options_.normalization == InputNormalization::kMonodepth2) x = (x - 0.45) / 0.225;
 
-  std::vector<at::Tensor> features;
-  features.push_back(at::relu(RunConvBn(conv1_, x)));
-  x = at::max_pool2d(features.back(), 3, 2, 1);
-  for (size_t b = 0; b < blocks_.size(); ++b) {
-    x = RunBlock(blocks_[b], x);
-    if (b % 2 == 1) features.push_back(x);
-  }
+  const std::vector<at::Tensor> features = Encode(x);
 
   const auto conv3x3 = [](const Conv& c, const at::Tensor& in) {
     return at::conv2d(ReflectionPad1(in), c.weight, c.bias);

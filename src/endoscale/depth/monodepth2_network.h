@@ -14,25 +14,39 @@
 
 #include <ATen/core/Tensor.h>
 
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "endoscale/checkpoint/checkpoint.h"
+#include "endoscale/depth/int8_calibration.h"
 #include "endoscale/depth/relative_depth.h"
 
 namespace endoscale {
 
+class Int8Encoder;
+
 class Monodepth2Network {
  public:
   // Builds the network from the two state dicts; `options` says whether batch norm is folded
-  // into the convolutions, the memory layout, the precision and the device. Throws InputError
-  // naming the file and the parameter for a missing or misshapen parameter.
+  // into the convolutions, the memory layout, the precision and the device. Precision int8
+  // quantizes the encoder with `int8_ranges` (monodepth2_int8.h) and needs them, folded batch
+  // norms and the CPU. Throws InputError naming the file and the parameter for a missing or
+  // misshapen parameter, OptionError for int8 without ranges, folding or on another device.
   Monodepth2Network(const StateDict& encoder, const StateDict& decoder,
-                    const RelativeDepthOptions& options);
+                    const RelativeDepthOptions& options,
+                    const ActivationRanges* int8_ranges = nullptr);
+  Monodepth2Network(Monodepth2Network&&) noexcept;
+  ~Monodepth2Network();
 
-  // Loads `encoder.pth` and `depth.pth` from `directory`.
+  // Loads `encoder.pth` and `depth.pth` from `directory`; for int8, also its int8_ranges.json,
+  // which must have been made on this encoder.pth (InputError otherwise, saying how to make it).
   static Monodepth2Network FromDirectory(const std::string& directory,
                                          const RelativeDepthOptions& options);
+
+  // Runs the fp32 encoder on `rgb` (as Forward takes it) and widens `ranges` to every value of
+  // the activations an int8 encoder quantizes (int8_calibration.h's names).
+  void RecordEncoderRanges(const at::Tensor& rgb, ActivationRanges& ranges) const;
 
   // rgb: N x 3 x H x W float32 in [0, 1] (H, W multiples of 32; InputError otherwise). Returns
   // the sigmoid disparities at scales 0..num_scales-1 (scale s is H / 2^s), float32 on the CPU.
@@ -55,6 +69,7 @@ class Monodepth2Network {
     bool folded = false;
   };
   struct BasicBlock {
+    std::string name;  // "layer1.0" .. "layer4.1"
     ConvBn conv1, conv2;
     bool has_downsample = false;
     ConvBn downsample;
@@ -62,7 +77,11 @@ class Monodepth2Network {
 
  private:
   at::Tensor RunConvBn(const ConvBn& layer, const at::Tensor& x) const;
-  at::Tensor RunBlock(const BasicBlock& block, const at::Tensor& x) const;
+  at::Tensor RunBlock(const BasicBlock& block, const at::Tensor& x,
+                      ActivationRanges* record = nullptr) const;
+  // The five features of the normalised input x, in fp32 (recording each activation's range
+  // when `record` is given) or through the int8 encoder.
+  std::vector<at::Tensor> Encode(const at::Tensor& x, ActivationRanges* record = nullptr) const;
   at::Tensor Prepare(const at::Tensor& t) const;
 
   RelativeDepthOptions options_;
@@ -71,6 +90,7 @@ class Monodepth2Network {
   std::vector<Conv> upconvs_;       // decoder.0..9
   std::vector<Conv> dispconvs_;     // decoder.10..13
   int trained_width_ = 0, trained_height_ = 0;
+  std::unique_ptr<const Int8Encoder> int8_encoder_;  // set for precision int8
 };
 
 }  // namespace endoscale

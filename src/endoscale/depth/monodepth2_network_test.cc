@@ -7,12 +7,15 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/depth/depth_estimator.h"
+#include "endoscale/depth/int8_calibration.h"
 #include "endoscale/depth/relative_depth.h"
+#include "endoscale/io/files.h"
 #include "endoscale/io/npy.h"
 
 namespace endoscale {
@@ -135,6 +138,149 @@ TEST(RelativeDepthModel, BFloat16StaysCloseToFloat32) {
   cv::meanStdDev(fp32, mean, std);
   EXPECT_LT(MaxAbsDiff(bf16, fp32) / std[0], 0.5);
   EXPECT_LT(cv::norm(bf16, fp32, cv::NORM_L1) / fp32.total() / std[0], 0.1);
+}
+
+// A copy of the fixture's weights in a fresh folder: int8 calibration writes beside them.
+std::string CopyOfWeights(const std::string& name) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("endoscale_int8_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  for (const char* f : {"encoder.pth", "depth.pth"}) {
+    fs::copy_file(FixtureDir() + "/zip/" + f, dir / f);
+  }
+  return dir.string();
+}
+
+std::string Calibrated(const std::string& name, cv::Size size) {
+  const std::string dir = CopyOfWeights(name);
+  Int8Calibrator calibrator(dir, InputNormalization::kMonodepth2, 2);
+  calibrator.Add(Image(size), size);
+  calibrator.Write(/*overwrite=*/false);
+  return dir;
+}
+
+std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Int8Encoder, CalibratedOnTheFrameItStaysCloseToFloat32) {
+  const cv::Size size(320, 256);
+  RelativeDepthOptions options;
+  options.precision = InferencePrecision::kInt8;
+  const auto model = LoadRelativeDepthModel(Calibrated("close", size), options);
+  EXPECT_NE(model->Describe().find("int8 encoder"), std::string::npos) << model->Describe();
+  // As depth (Monodepth2's 0.1-100 range), what the scale fit and the metrics see.
+  const cv::Mat int8 = ToDepth(model->Predict({Image(size)}, size)[0], 0.1, 100);
+  const cv::Mat fp32 = ToDepth({Reference(size, 0), RelativeDepthKind::kDisparity}, 0.1, 100);
+  cv::Mat relative;
+  cv::absdiff(int8, fp32, relative);
+  relative /= fp32;
+  EXPECT_LT(cv::mean(relative)[0], 0.01);
+  double largest = 0;
+  cv::minMaxLoc(relative, nullptr, &largest);
+  EXPECT_LT(largest, 0.1);
+  EXPECT_GT(largest, 0) << "int8 gave fp32's map exactly: the int8 encoder did not run";
+  // Another input size in the same model: LibTorch's oneDNN engine packs weights per shape.
+  const cv::Mat larger = model->Predict({Image(size)}, {640, 512})[0].values;
+  EXPECT_EQ(larger.size(), cv::Size(640, 512));
+  EXPECT_TRUE(cv::checkRange(larger, true, nullptr, 0.0, 1.0));
+}
+
+TEST(Int8Encoder, MissingStaleOrIncompleteRangesAreRefusedWithTheFix) {
+  RelativeDepthOptions options;
+  options.precision = InferencePrecision::kInt8;
+  const std::string none = CopyOfWeights("none");
+  const std::string no_file = ErrorOf([&] { LoadRelativeDepthModel(none, options); });
+  EXPECT_NE(no_file.find("int8_ranges.json: file not found (make it with `endoscale depth "
+                         "--calibrate-int8`)"),
+            std::string::npos)
+      << no_file;
+
+  const std::string dir = Calibrated("stale", {320, 256});
+  const std::string path = dir + "/" + kInt8RangesFile;
+  Int8Calibration calibration = ReadInt8Calibration(path);
+  Int8Calibration stale = calibration;
+  stale.encoder_digest = "fnv1a64:0000000000000000";
+  WriteInt8Calibration(path, stale);
+  const std::string other = ErrorOf([&] { LoadRelativeDepthModel(dir, options); });
+  EXPECT_NE(other.find("was made for another encoder.pth"), std::string::npos) << other;
+
+  Int8Calibration incomplete = calibration;
+  incomplete.ranges.erase("layer3.1.out");
+  WriteInt8Calibration(path, incomplete);
+  const std::string missing = ErrorOf([&] { LoadRelativeDepthModel(dir, options); });
+  EXPECT_NE(missing.find("has no range for the activation 'layer3.1.out'"), std::string::npos)
+      << missing;
+}
+
+TEST(Int8Encoder, IsForMonodepth2FoldersOnTheCpu) {
+  RelativeDepthOptions options;
+  options.precision = InferencePrecision::kInt8;
+  const std::string script =
+      ErrorOf([&] { LoadRelativeDepthModel(FixtureDir() + "/monodepth2.pt", options); });
+  EXPECT_NE(script.find("int8 is for Monodepth2 folders only"), std::string::npos) << script;
+  const StateDictOptions plain{{}, ""};
+  const StateDict encoder =
+      ExtractStateDict(LoadCheckpoint(FixtureDir() + "/zip/encoder.pth"), plain);
+  const StateDict decoder =
+      ExtractStateDict(LoadCheckpoint(FixtureDir() + "/zip/depth.pth"), plain);
+  EXPECT_THROW(Monodepth2Network(encoder, decoder, options), InputError);  // no ranges
+  const ActivationRanges ranges;
+  RelativeDepthOptions unfolded = options;
+  unfolded.fold_batchnorm = false;
+  const std::string fold = ErrorOf([&] { Monodepth2Network(encoder, decoder, unfolded, &ranges); });
+  EXPECT_NE(fold.find("int8 needs batch norms folded"), std::string::npos) << fold;
+  EXPECT_EQ(ParseInferencePrecision("int8", "--precision"), InferencePrecision::kInt8);
+}
+
+TEST(Int8Calibration, RoundTripsAndRefusesMalformedFiles) {
+  const std::string dir = CopyOfWeights("file");
+  const std::string path = dir + "/ranges.json";
+  Int8Calibration c;
+  c.ranges = {{"input", {-2.0f, 2.5f}}, {"conv1", {0.0f, 11.5f}}};
+  c.encoder_digest = "fnv1a64:0123456789abcdef";
+  c.images = 3;
+  c.sizes = "320x256";
+  WriteInt8Calibration(path, c);
+  const Int8Calibration back = ReadInt8Calibration(path);
+  EXPECT_EQ(back.ranges, c.ranges);
+  EXPECT_EQ(back.encoder_digest, c.encoder_digest);
+  EXPECT_EQ(back.images, 3);
+  EXPECT_EQ(back.sizes, "320x256");
+
+  WriteFileAtomic(path,
+                  "{\"format\": \"endoscale-int8-ranges\", \"version\": 1, "
+                  "\"encoder_digest\": \"x\", \"images\": 1, "
+                  "\"ranges\": {\"conv1\": [3, 1]}}");
+  const std::string reversed = ErrorOf([&] { ReadInt8Calibration(path); });
+  EXPECT_NE(reversed.find("range 'conv1': smallest 3"), std::string::npos) << reversed;
+  WriteFileAtomic(path, "{\"format\": \"something else\"}");
+  EXPECT_NE(ErrorOf([&] { ReadInt8Calibration(path); }).find("not an int8 range file"),
+            std::string::npos);
+  WriteFileAtomic(path, "not json");
+  EXPECT_NE(ErrorOf([&] { ReadInt8Calibration(path); }).find("not JSON"), std::string::npos);
+}
+
+TEST(Int8Calibrator, NeedsAFrameAndKeepsAnExistingFileUnlessTold) {
+  const std::string dir = CopyOfWeights("calibrator");
+  Int8Calibrator calibrator(dir, InputNormalization::kMonodepth2, 2);
+  EXPECT_NE(ErrorOf([&] { calibrator.Write(false); }).find("no calibration frame was given"),
+            std::string::npos);
+  calibrator.Add(Image({320, 256}), {320, 256});
+  calibrator.Add(Image({320, 256}), {480, 384});
+  EXPECT_EQ(calibrator.frames(), 2);
+  const std::string path = calibrator.Write(false);
+  EXPECT_EQ(ReadInt8Calibration(path).sizes, "320x256,480x384");
+  EXPECT_EQ(ReadInt8Calibration(path).encoder_digest, FileDigest(dir + "/encoder.pth"));
+  EXPECT_NE(ErrorOf([&] { calibrator.Write(false); }).find("give --overwrite"), std::string::npos);
+  EXPECT_NO_THROW(calibrator.Write(true));
+  EXPECT_THROW(Int8Calibrator(FixtureDir(), InputNormalization::kMonodepth2, 2), InputError);
 }
 
 TEST(Monodepth2Network, NamesAMissingOrMisshapenParameter) {

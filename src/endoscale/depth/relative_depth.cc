@@ -15,6 +15,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/depth/monodepth2_network.h"
+#include "endoscale/io/files.h"
 
 namespace endoscale {
 
@@ -62,7 +63,9 @@ std::vector<RelativeDepth> SplitBatch(const at::Tensor& out, RelativeDepthKind k
 class Monodepth2Model final : public RelativeDepthModel {
  public:
   Monodepth2Model(const std::string& dir, const RelativeDepthOptions& options)
-      : network_(Monodepth2Network::FromDirectory(dir, options)), dir_(dir) {}
+      : network_(Monodepth2Network::FromDirectory(dir, options)),
+        dir_(dir),
+        int8_(options.precision == InferencePrecision::kInt8) {}
 
   std::vector<RelativeDepth> Predict(const std::vector<cv::Mat>& images,
                                      cv::Size size) const override {
@@ -74,11 +77,14 @@ class Monodepth2Model final : public RelativeDepthModel {
   cv::Size TrainedSize() const override {
     return {network_.trained_width(), network_.trained_height()};
   }
-  std::string Describe() const override { return "Monodepth2 (ResNet18) from " + dir_; }
+  std::string Describe() const override {
+    return std::string("Monodepth2 (ResNet18") + (int8_ ? ", int8 encoder" : "") + ") from " + dir_;
+  }
 
  private:
   Monodepth2Network network_;
   std::string dir_;
+  bool int8_ = false;
 };
 
 class TorchScriptModel final : public RelativeDepthModel {
@@ -199,17 +205,79 @@ InferencePrecision ParseInferencePrecision(const std::string& name, const std::s
                                            const std::string& device) {
   if (name == "fp32") return InferencePrecision::kFloat32;
   if (name == "bf16") return InferencePrecision::kBFloat16;
+  if (name == "int8") return InferencePrecision::kInt8;
   if (name == "auto") {
     return device == "cpu" && CpuHasFastBfloat16() ? InferencePrecision::kBFloat16
                                                    : InferencePrecision::kFloat32;
   }
-  throw OptionError(option, "'" + name + "' is not auto, fp32 or bf16");
+  throw OptionError(option, "'" + name + "' is not auto, fp32, bf16 or int8");
 }
 
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option) {
   if (name == "disparity") return RelativeDepthKind::kDisparity;
   if (name == "depth") return RelativeDepthKind::kDepth;
   throw OptionError(option, "'" + name + "' is not disparity or depth");
+}
+
+struct Int8Calibrator::Impl {
+  std::string dir;
+  Monodepth2Network network;
+  Int8Calibration calibration;
+  std::vector<std::string> sizes;
+};
+
+namespace {
+
+RelativeDepthOptions CalibrationOptions(InputNormalization normalization, int threads) {
+  RelativeDepthOptions o;
+  o.normalization = normalization;
+  o.threads = threads;
+  o.precision = InferencePrecision::kFloat32;
+  return o;
+}
+
+}  // namespace
+
+Int8Calibrator::Int8Calibrator(const std::string& dir, InputNormalization normalization,
+                               int threads) {
+  if (!std::filesystem::is_regular_file(dir + "/encoder.pth")) {
+    throw InputError(dir, "int8 calibration needs a Monodepth2 folder (encoder.pth, depth.pth)");
+  }
+  at::set_num_threads(ResolveThreadCount(threads));  // LibTorch's default is one thread
+  impl_ = std::make_unique<Impl>(
+      Impl{dir,
+           Monodepth2Network::FromDirectory(dir, CalibrationOptions(normalization, threads)),
+           {},
+           {}});
+  impl_->calibration.encoder_digest = FileDigest(dir + "/encoder.pth");
+}
+
+Int8Calibrator::~Int8Calibrator() = default;
+
+void Int8Calibrator::Add(const cv::Mat& bgr, cv::Size size) {
+  CheckNetworkSize(size);
+  const cv::Mat blob = ImagesToBlob({bgr}, size);
+  c10::InferenceMode guard;
+  impl_->network.RecordEncoderRanges(BlobToTensor(blob), impl_->calibration.ranges);
+  ++impl_->calibration.images;
+  const std::string text = std::to_string(size.width) + "x" + std::to_string(size.height);
+  if (std::find(impl_->sizes.begin(), impl_->sizes.end(), text) == impl_->sizes.end()) {
+    impl_->sizes.push_back(text);
+  }
+}
+
+int Int8Calibrator::frames() const { return impl_->calibration.images; }
+
+std::string Int8Calibrator::Write(bool overwrite) const {
+  const std::string path = impl_->dir + "/" + kInt8RangesFile;
+  if (impl_->calibration.images == 0) throw InputError(path, "no calibration frame was given");
+  if (!overwrite && std::filesystem::exists(path)) {
+    throw InputError(path, "exists (give --overwrite to replace it)");
+  }
+  Int8Calibration c = impl_->calibration;
+  for (const std::string& s : impl_->sizes) c.sizes += (c.sizes.empty() ? "" : ",") + s;
+  WriteInt8Calibration(path, c);
+  return path;
 }
 
 cv::Mat ImagesToBlob(const std::vector<cv::Mat>& bgr_images, cv::Size size) {
@@ -243,6 +311,7 @@ std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& we
                                                            const RelativeDepthOptions& options) {
   options.Check();
   at::set_num_threads(ResolveThreadCount(options.threads));  // LibTorch's default is one thread
+  KeepFreedMemoryForReuse();  // each frame's tensors would page-fault again (threads.h)
   namespace fs = std::filesystem;
   if (!fs::exists(weights)) throw InputError(weights, "weights not found");
   if (fs::is_directory(weights)) {
@@ -252,6 +321,11 @@ std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& we
       }
     }
     return std::make_unique<Monodepth2Model>(weights, options);
+  }
+  if (options.precision == InferencePrecision::kInt8) {
+    throw InputError(weights,
+                     "int8 is for Monodepth2 folders only (calibrated with endoscale "
+                     "depth --calibrate-int8); use fp32 or bf16 for this model");
   }
   const std::string ext = fs::path(weights).extension().string();
   if (ext == ".onnx") return std::make_unique<OnnxModel>(weights, options);

@@ -16,7 +16,11 @@ enum class InputNormalization {
   kNone,        // AF-SfMLearner's endoscopic models drop it
 };
 enum class RelativeDepthKind { kDisparity, kDepth };
-enum class InferencePrecision { kFloat32, kBFloat16 };
+enum class InferencePrecision {
+  kFloat32,
+  kBFloat16,
+  kInt8,  // Monodepth2 only: the encoder in int8 from calibrated ranges (monodepth2_int8.h)
+};
 
 struct RelativeDepthOptions {
   InputNormalization normalization = InputNormalization::kMonodepth2;
@@ -56,7 +60,8 @@ class RelativeDepthModel {
 
 // Loads a model: a directory holding Monodepth2's encoder.pth and depth.pth, a TorchScript
 // file (.pt, .ts, .torchscript), or an ONNX file (.onnx). Sets the LibTorch thread count.
-// Throws InputError naming the path for anything missing or unreadable.
+// Throws InputError naming the path for anything missing or unreadable, and for precision
+// int8 with a model that is not a Monodepth2 folder or has no int8_ranges.json of its encoder.
 std::unique_ptr<RelativeDepthModel> LoadRelativeDepthModel(const std::string& weights,
                                                            const RelativeDepthOptions& options);
 
@@ -75,7 +80,7 @@ void CheckNetworkInputSize(cv::Size size, const std::string& option);
 // The command-line spellings: "monodepth2" | "none", "fp32" | "bf16", "disparity" | "depth".
 // Throw InputError naming `option` for anything else.
 InputNormalization ParseInputNormalization(const std::string& name, const std::string& option);
-// "fp32", "bf16", or "auto": bf16 on a CPU `device` that has AVX512-BF16 or AMX
+// "fp32", "bf16", "int8", or "auto": bf16 on a CPU `device` that has AVX512-BF16 or AMX
 // (CpuHasFastBfloat16), fp32 elsewhere. Throws InputError naming `option` for other names.
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device = "cpu");
@@ -85,6 +90,26 @@ InferencePrecision ParseInferencePrecision(const std::string& name, const std::s
 // decimal in bf16 and 1.5-1.8 times faster (docs/results.md).
 bool CpuHasFastBfloat16();
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
+
+// Records the activation ranges of a Monodepth2 folder's fp32 encoder over calibration frames
+// and writes them beside its weights (int8_calibration.h), for precision int8.
+class Int8Calibrator {
+ public:
+  // Loads the model in `monodepth2_dir` (fp32, on the CPU, `threads` intra-op threads; 0 = all
+  // cores). Throws InputError naming the folder when it is not a Monodepth2 folder.
+  Int8Calibrator(const std::string& monodepth2_dir, InputNormalization normalization, int threads);
+  ~Int8Calibrator();
+  // Runs the encoder on a BGR frame resized to `size` (multiples of 32) and widens the ranges.
+  void Add(const cv::Mat& bgr, cv::Size size);
+  int frames() const;
+  // Writes monodepth2_dir/int8_ranges.json and returns its path. Throws InputError when no
+  // frame was added, or when the file exists and `overwrite` is false.
+  std::string Write(bool overwrite) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // The input tensor a network is fed: BGR CV_8UC3 images resized to `size` (INTER_AREA when
 // shrinking, bilinear otherwise), RGB, [0, 1], as one N x 3 x H x W float32 blob in a cv::Mat

@@ -181,6 +181,7 @@ class LiteUnetSegmenter final : public Segmenter {
 
 std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& requested) {
   requested.Check();
+  KeepFreedMemoryForReuse();  // each frame's buffers would page-fault again (threads.h)
   if (requested.name == "color") return std::make_unique<ColorSegmenter>();
   SegmenterOptions options = requested;
   if (options.name == "lite" && options.weights.empty()) {

@@ -1,0 +1,41 @@
+#pragma once
+
+// Monodepth2's ResNet18 encoder in int8 (static quantization with LibTorch's quantized CPU
+// engine: fbgemm where the build has it, else oneDNN): per-channel symmetric int8 weights
+// (scale max|w_c| / 127), per-tensor affine uint8 activations from the calibration's ranges
+// (int8_calibration.h), ReLUs fused into the convolutions, each block's sum and ReLU one
+// quantized op. The decoder stays in fp32: the five features are dequantized for it. Why only
+// the encoder: on this project's 2-core AMD EPYC (no AVX-512) its convolutions run about 5x
+// faster in int8, where the decoder's cost is mostly its padding, upsampling and concatenation
+// (docs/results.md). Heavy header (ATen): include it only in the depth module's sources.
+
+#include <ATen/core/Tensor.h>
+
+#include <memory>
+#include <vector>
+
+#include "endoscale/depth/int8_calibration.h"
+#include "endoscale/depth/monodepth2_network.h"
+
+namespace endoscale {
+
+class Int8Encoder {
+ public:
+  // Quantizes the encoder whose batch norms are folded (`stem`, `blocks`) with `ranges`. Throws
+  // InputError naming the missing activation when `ranges` lacks one, or when this LibTorch has
+  // no x86 quantized engine.
+  Int8Encoder(const Monodepth2Network::ConvBn& stem,
+              const std::vector<Monodepth2Network::BasicBlock>& blocks,
+              const ActivationRanges& ranges);
+  ~Int8Encoder();
+
+  // x: N x 3 x H x W float32 on the CPU, normalised as the encoder's input. Returns the five
+  // features (float32) as the fp32 encoder does.
+  std::vector<at::Tensor> Encode(const at::Tensor& x) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace endoscale
