@@ -80,6 +80,25 @@ b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b)
                             --fuse-size 480x384 --output-kind depth --format tiff --output ${md2}/out && \
                           test -s ${md2}/out/image_320x256.tiff && test -s ${md2}/out/image_480x384.tiff")
   set_tests_properties(cli_depth_folder_with_fusion PROPERTIES FIXTURES_REQUIRED monodepth2)
+  # int8: calibrate a copy of the weights on the fixture's images, then predict with them; the
+  # maps stay within 1 % of fp32's in depth on average (random weights, their own frames: 0.19 %).
+  add_test(NAME cli_depth_int8_calibrated
+           COMMAND sh -c "rm -rf ${md2}/int8 && mkdir -p ${md2}/int8/in && \
+                          cp ${md2}/zip/encoder.pth ${md2}/zip/depth.pth ${md2}/int8/ && \
+                          cp ${md2}/image_*.png ${md2}/int8/in/ && \
+                          $<TARGET_FILE:endoscale> depth --input ${md2}/int8/in --weights ${md2}/int8 \
+                            --calibrate-int8 --size 320x256 --fuse-size 480x384 && \
+                          $<TARGET_FILE:endoscale> depth --input ${md2}/image_480x384.png \
+                            --weights ${md2}/int8 --size 480x384 --precision int8 --output ${md2}/int8/q.npy && \
+                          ${ENDOSCALE_PYTHON3} -c \"import numpy as n; a=1/(0.01+9.99*n.load('${md2}/int8/q.npy')); \
+b=1/(0.01+9.99*n.load('${md2}/disp_480x384_scale0.npy')); r=abs(a-b)/b; assert 0 < r.mean() < 0.01, r.mean(); print('int8 mean change', r.mean())\"")
+  set_tests_properties(cli_depth_int8_calibrated PROPERTIES FIXTURES_REQUIRED monodepth2
+                       PASS_REGULAR_EXPRESSION "int8 mean change")
+  add_test(NAME cli_depth_int8_without_ranges
+           COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
+                   --precision int8 --output x.npy)
+  set_tests_properties(cli_depth_int8_without_ranges PROPERTIES FIXTURES_REQUIRED monodepth2
+                       PASS_REGULAR_EXPRESSION "int8_ranges.json: file not found \\(make it with `endoscale depth --calibrate-int8`\\)")
   add_test(NAME cli_depth_bad_size
            COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
                    --size 300x256 --output x.npy)

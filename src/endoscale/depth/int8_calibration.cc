@@ -39,6 +39,7 @@ Int8Calibration ReadInt8Calibration(const std::string& path) {
     c.encoder_digest = j.at("encoder_digest").get<std::string>();
     c.images = j.at("images").get<int>();
     c.sizes = j.value("sizes", "");
+    c.normalization = j.at("normalization").get<std::string>();
     for (const auto& [name, range] : j.at("ranges").items()) {
       const float lo = range.at(0).get<float>(), hi = range.at(1).get<float>();
       if (!(lo <= hi)) {
@@ -58,7 +59,8 @@ void WriteInt8Calibration(const std::string& path, const Int8Calibration& c) {
   for (const auto& [name, r] : c.ranges) ranges[name] = {r.first, r.second};
   const nlohmann::json j = {
       {"format", kFormat},  {"version", kVersion}, {"encoder_digest", c.encoder_digest},
-      {"images", c.images}, {"sizes", c.sizes},    {"ranges", ranges}};
+      {"images", c.images}, {"sizes", c.sizes},    {"normalization", c.normalization},
+      {"ranges", ranges}};
   WriteFileAtomic(path, j.dump(1) + "\n");
 }
 

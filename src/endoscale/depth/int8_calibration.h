@@ -23,6 +23,9 @@ struct Int8Calibration {
   std::string encoder_digest;  // FileDigest of the encoder.pth the ranges were recorded on
   int images = 0;              // how many frames (and sizes) were seen
   std::string sizes;           // the network input sizes, "320x256,480x384"
+  // The input normalisation the ranges were recorded under ("monodepth2" | "none"): the
+  // input's range, and every range after it, depend on it.
+  std::string normalization = "monodepth2";
 };
 
 inline constexpr const char* kInt8RangesFile = "int8_ranges.json";

@@ -162,6 +162,13 @@ Monodepth2Network Monodepth2Network::FromDirectory(const std::string& directory,
                                       calibration.encoder_digest +
                                       "); calibrate again: endoscale depth --calibrate-int8");
   }
+  const std::string normalization =
+      options.normalization == InputNormalization::kNone ? "none" : "monodepth2";
+  if (calibration.normalization != normalization) {
+    throw InputError(ranges_path, "was recorded with input normalisation '" +
+                                      calibration.normalization + "', this run uses '" +
+                                      normalization + "' (--normalize)");
+  }
   return Monodepth2Network(encoder, decoder, options, &calibration.ranges);
 }
 

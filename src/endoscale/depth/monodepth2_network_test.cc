@@ -211,6 +211,15 @@ TEST(Int8Encoder, MissingStaleOrIncompleteRangesAreRefusedWithTheFix) {
   const std::string other = ErrorOf([&] { LoadRelativeDepthModel(dir, options); });
   EXPECT_NE(other.find("was made for another encoder.pth"), std::string::npos) << other;
 
+  Int8Calibration other_input = calibration;
+  other_input.normalization = "none";
+  WriteInt8Calibration(path, other_input);
+  const std::string normalised = ErrorOf([&] { LoadRelativeDepthModel(dir, options); });
+  EXPECT_NE(normalised.find("was recorded with input normalisation 'none', this run uses "
+                            "'monodepth2' (--normalize)"),
+            std::string::npos)
+      << normalised;
+
   Int8Calibration incomplete = calibration;
   incomplete.ranges.erase("layer3.1.out");
   WriteInt8Calibration(path, incomplete);
@@ -247,16 +256,18 @@ TEST(Int8Calibration, RoundTripsAndRefusesMalformedFiles) {
   c.encoder_digest = "fnv1a64:0123456789abcdef";
   c.images = 3;
   c.sizes = "320x256";
+  c.normalization = "none";
   WriteInt8Calibration(path, c);
   const Int8Calibration back = ReadInt8Calibration(path);
   EXPECT_EQ(back.ranges, c.ranges);
   EXPECT_EQ(back.encoder_digest, c.encoder_digest);
   EXPECT_EQ(back.images, 3);
   EXPECT_EQ(back.sizes, "320x256");
+  EXPECT_EQ(back.normalization, "none");
 
   WriteFileAtomic(path,
                   "{\"format\": \"endoscale-int8-ranges\", \"version\": 1, "
-                  "\"encoder_digest\": \"x\", \"images\": 1, "
+                  "\"encoder_digest\": \"x\", \"images\": 1, \"normalization\": \"none\", "
                   "\"ranges\": {\"conv1\": [3, 1]}}");
   const std::string reversed = ErrorOf([&] { ReadInt8Calibration(path); });
   EXPECT_NE(reversed.find("range 'conv1': smallest 3"), std::string::npos) << reversed;

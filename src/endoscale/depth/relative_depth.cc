@@ -250,6 +250,8 @@ Int8Calibrator::Int8Calibrator(const std::string& dir, InputNormalization normal
            {},
            {}});
   impl_->calibration.encoder_digest = FileDigest(dir + "/encoder.pth");
+  impl_->calibration.normalization =
+      normalization == InputNormalization::kNone ? "none" : "monodepth2";
 }
 
 Int8Calibrator::~Int8Calibrator() = default;
