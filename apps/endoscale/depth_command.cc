@@ -53,8 +53,8 @@ int CalibrateInt8(const DepthArgs& a) {
   Int8Calibrator calibrator(a.weights, normalization, a.threads);
   std::vector<cv::Size> sizes;
   if (a.size.empty()) {
-    const auto model = LoadRelativeDepthModel(a.weights, {});
-    sizes.push_back(model->TrainedSize().area() > 0 ? model->TrainedSize() : cv::Size(320, 256));
+    const cv::Size trained = calibrator.TrainedSize();
+    sizes.push_back(trained.area() > 0 ? trained : cv::Size(320, 256));
   } else {
     sizes.push_back(ParseSize(a.size, "--size"));
   }

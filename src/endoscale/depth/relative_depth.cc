@@ -244,6 +244,7 @@ Int8Calibrator::Int8Calibrator(const std::string& dir, InputNormalization normal
     throw InputError(dir, "int8 calibration needs a Monodepth2 folder (encoder.pth, depth.pth)");
   }
   at::set_num_threads(ResolveThreadCount(threads));  // LibTorch's default is one thread
+  KeepFreedMemoryForReuse();
   impl_ = std::make_unique<Impl>(
       Impl{dir,
            Monodepth2Network::FromDirectory(dir, CalibrationOptions(normalization, threads)),
@@ -269,6 +270,10 @@ void Int8Calibrator::Add(const cv::Mat& bgr, cv::Size size) {
 }
 
 int Int8Calibrator::frames() const { return impl_->calibration.images; }
+
+cv::Size Int8Calibrator::TrainedSize() const {
+  return {impl_->network.trained_width(), impl_->network.trained_height()};
+}
 
 std::string Int8Calibrator::Write(bool overwrite) const {
   const std::string path = impl_->dir + "/" + kInt8RangesFile;

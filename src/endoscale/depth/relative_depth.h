@@ -102,6 +102,8 @@ class Int8Calibrator {
   // Runs the encoder on a BGR frame resized to `size` (multiples of 32) and widens the ranges.
   void Add(const cv::Mat& bgr, cv::Size size);
   int frames() const;
+  // The size the encoder file records it was trained at (else 0 x 0).
+  cv::Size TrainedSize() const;
   // Writes monodepth2_dir/int8_ranges.json and returns its path. Throws InputError when no
   // frame was added, or when the file exists and `overwrite` is false.
   std::string Write(bool overwrite) const;
