@@ -5,8 +5,9 @@
 // (scale max|w_c| / 127), per-tensor affine uint8 activations from the calibration's ranges
 // (int8_calibration.h), ReLUs fused into the convolutions, each block's sum and ReLU one
 // quantized op. The decoder stays in fp32: the five features are dequantized for it. Why only
-// the encoder: on this project's 2-core AMD EPYC (no AVX-512) its convolutions run about 5x
-// faster in int8, where the decoder's cost is mostly its padding, upsampling and concatenation
+// the encoder: in python3-torch on a 2-core Zen 5 EPYC (the same engine) the int8 encoder ran
+// 5x faster than fp32's (55 -> 10 ms at 320x256), the int8 decoder only 1.6x with twice the
+// depth change, its cost being padding, upsampling and concatenation more than convolution
 // (docs/results.md). Heavy header (ATen): include it only in the depth module's sources.
 
 #include <ATen/core/Tensor.h>
