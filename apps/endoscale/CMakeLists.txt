@@ -94,6 +94,13 @@ b=n.load('${md2}/disp_480x384_scale0.npy'); assert a.shape==b.shape and abs(a-b)
 b=1/(0.01+9.99*n.load('${md2}/disp_480x384_scale0.npy')); r=abs(a-b)/b; assert 0 < r.mean() < 0.01, r.mean(); print('int8 mean change', r.mean())\"")
   set_tests_properties(cli_depth_int8_calibrated PROPERTIES FIXTURES_REQUIRED monodepth2
                        PASS_REGULAR_EXPRESSION "int8 mean change")
+  # oneDNN held below its bf16 ISA: `auto` must not pick bf16 even where the CPU lists it (it
+  # failed with an internal error on a Zen 5 EPYC).
+  add_test(NAME cli_depth_auto_under_an_isa_cap
+           COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
+                   --precision auto --output ${md2}/capped.npy)
+  set_tests_properties(cli_depth_auto_under_an_isa_cap PROPERTIES FIXTURES_REQUIRED monodepth2
+                       ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2")
   add_test(NAME cli_depth_int8_without_ranges
            COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
                    --precision int8 --output x.npy)

@@ -6,6 +6,8 @@
 #include <torch/script.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/dnn.hpp>
@@ -183,8 +185,31 @@ InputNormalization ParseInputNormalization(const std::string& name, const std::s
   throw OptionError(option, "'" + name + "' is not monodepth2 or none");
 }
 
+namespace {
+
+// oneDNN's ISA cap (ONEDNN_MAX_CPU_ISA, or DNNL_MAX_CPU_ISA before oneDNN 2.0), when it rules
+// out bf16 instructions: oneDNN then has no bf16 convolution at all, and LibTorch's bf16 pass
+// fails ("could not create a primitive descriptor iterator") on a CPU that lists avx512_bf16.
+bool OneDnnCappedBelowBfloat16() {
+  for (const char* variable : {"ONEDNN_MAX_CPU_ISA", "DNNL_MAX_CPU_ISA"}) {
+    const char* value = std::getenv(variable);
+    if (!value || !*value) continue;
+    std::string isa(value);
+    std::transform(isa.begin(), isa.end(), isa.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
+    const bool below = isa == "SSE41" || isa == "AVX" || isa.rfind("AVX2", 0) == 0 ||
+                       isa == "AVX512_CORE" || isa == "AVX512_CORE_VNNI" || isa == "AVX512_MIC" ||
+                       isa == "AVX512_MIC_4OPS";
+    return below;
+  }
+  return false;
+}
+
+}  // namespace
+
 bool CpuHasFastBfloat16() {
   static const bool has = [] {
+    if (OneDnnCappedBelowBfloat16()) return false;
     std::ifstream cpuinfo("/proc/cpuinfo");
     std::string line;
     while (std::getline(cpuinfo, line)) {

@@ -86,7 +86,7 @@ InferencePrecision ParseInferencePrecision(const std::string& name, const std::s
                                            const std::string& device = "cpu");
 
 // Whether this CPU runs bf16 natively (the avx512_bf16 or amx_bf16 flag of /proc/cpuinfo; false
-// where that cannot be read). There the shipped model's metric depth is the same to the third
+// where that cannot be read, or where ONEDNN_MAX_CPU_ISA caps oneDNN below its bf16 ISA). There the shipped model's metric depth is the same to the third
 // decimal in bf16 and 1.5-1.8 times faster (docs/results.md).
 bool CpuHasFastBfloat16();
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
