@@ -17,10 +17,6 @@ int ResolveThreadCount(int requested) {
   return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
-}  // namespace endoscale
-
-namespace endoscale {
-
 void KeepFreedMemoryForReuse() {
 #ifdef __GLIBC__
   static const bool done = [] {

@@ -6,10 +6,6 @@ namespace endoscale {
 // machine (at least 1). Throws InputError for N < 0.
 int ResolveThreadCount(int requested);
 
-}  // namespace endoscale
-
-namespace endoscale {
-
 // Has glibc keep freed memory in the process for the next allocation of its size, instead of
 // handing every large block back to the kernel (its default: blocks over a threshold that
 // starts at 128 KB are mmap'ed and unmapped one by one, and the heap's top is trimmed), so
