@@ -199,10 +199,8 @@ class PyDepthNetwork {
       py::gil_scoped_release release;
       model_ = LoadRelativeDepthModel(weights_, m);
     }
-    // As `endoscale depth`: the size the weights were trained at, else the paper's 320x256.
-    options_.size = size                               ? SizeArg(*size, "size")
-                    : model_->TrainedSize().area() > 0 ? model_->TrainedSize()
-                                                       : cv::Size(320, 256);
+    // As `endoscale depth`.
+    options_.size = size ? SizeArg(*size, "size") : DefaultNetworkSize(model_->TrainedSize());
     options_.Check();
   }
 

@@ -45,19 +45,18 @@ void WriteMap(const std::string& path, const cv::Mat& map) {
   }
 }
 
+// --size, else the model's training size (else 320x256).
+cv::Size NetworkSize(const DepthArgs& a, cv::Size trained) {
+  return a.size.empty() ? DefaultNetworkSize(trained) : ParseSize(a.size, "--size");
+}
+
 // --calibrate-int8: the fp32 encoder's activation ranges over the input's frames, at the
 // network size (and the fusion size) the maps would be made at, written beside the weights.
 int CalibrateInt8(const DepthArgs& a) {
   if (!fs::exists(a.input)) throw InputError(a.input, "file not found");
   const InputNormalization normalization = ParseInputNormalization(a.normalize, "--normalize");
   Int8Calibrator calibrator(a.weights, normalization, a.threads);
-  std::vector<cv::Size> sizes;
-  if (a.size.empty()) {
-    const cv::Size trained = calibrator.TrainedSize();
-    sizes.push_back(trained.area() > 0 ? trained : cv::Size(320, 256));
-  } else {
-    sizes.push_back(ParseSize(a.size, "--size"));
-  }
+  std::vector<cv::Size> sizes = {NetworkSize(a, calibrator.TrainedSize())};
   if (!a.fuse_size.empty()) sizes.push_back(ParseSize(a.fuse_size, "--fuse-size"));
   FrameSource source(FrameSelection{a.input, 0, -1, 1, a.recursive});
   std::string stem, error, where;
@@ -111,12 +110,7 @@ int RunDepth(const DepthArgs& a) {
   }
 
   const auto model = LoadRelativeDepthModel(a.weights, model_options);  // loaded once
-  if (a.size.empty()) {
-    // The encoder's recorded training size when it has one, else the paper's 320x256.
-    options.size = model->TrainedSize().area() > 0 ? model->TrainedSize() : cv::Size(320, 256);
-  } else {
-    options.size = ParseSize(a.size, "--size");
-  }
+  options.size = NetworkSize(a, model->TrainedSize());
   options.Check();
   std::cerr << model->Describe() << ", input " << options.size.width << "x" << options.size.height;
   if (options.fuse_size.area() > 0) {

@@ -162,8 +162,7 @@ Monodepth2Network Monodepth2Network::FromDirectory(const std::string& directory,
                                       calibration.encoder_digest +
                                       "); calibrate again: endoscale depth --calibrate-int8");
   }
-  const std::string normalization =
-      options.normalization == InputNormalization::kNone ? "none" : "monodepth2";
+  const std::string normalization = ToString(options.normalization);
   if (calibration.normalization != normalization) {
     throw InputError(ranges_path, "was recorded with input normalisation '" +
                                       calibration.normalization + "', this run uses '" +

@@ -207,6 +207,14 @@ bool OneDnnCappedBelowBfloat16() {
 
 }  // namespace
 
+std::string ToString(InputNormalization normalization) {
+  return normalization == InputNormalization::kNone ? "none" : "monodepth2";
+}
+
+cv::Size DefaultNetworkSize(cv::Size trained) {
+  return trained.area() > 0 ? trained : cv::Size(320, 256);
+}
+
 bool CpuHasFastBfloat16() {
   static const bool has = [] {
     if (OneDnnCappedBelowBfloat16()) return false;
@@ -276,8 +284,7 @@ Int8Calibrator::Int8Calibrator(const std::string& dir, InputNormalization normal
            {},
            {}});
   impl_->calibration.encoder_digest = FileDigest(dir + "/encoder.pth");
-  impl_->calibration.normalization =
-      normalization == InputNormalization::kNone ? "none" : "monodepth2";
+  impl_->calibration.normalization = ToString(normalization);
 }
 
 Int8Calibrator::~Int8Calibrator() = default;

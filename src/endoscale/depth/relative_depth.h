@@ -73,6 +73,10 @@ cv::Mat ToDepth(const RelativeDepth& prediction, double min_depth, double max_de
 // The inverse: a depth becomes the matching sigmoid disparity (values outside [min, max] clip).
 cv::Mat ToDisparity(const RelativeDepth& prediction, double min_depth, double max_depth);
 
+// The network input size a model runs at when none is given: the size its weights record they
+// were trained at (`trained`, RelativeDepthModel::TrainedSize), else the paper's 320x256.
+cv::Size DefaultNetworkSize(cv::Size trained);
+
 // Throws OptionError "<option>: WxH: both sides must be positive multiples of 32" unless both
 // sides of a network input size are positive multiples of 32.
 void CheckNetworkInputSize(cv::Size size, const std::string& option);
@@ -80,14 +84,17 @@ void CheckNetworkInputSize(cv::Size size, const std::string& option);
 // The command-line spellings: "monodepth2" | "none", "fp32" | "bf16", "disparity" | "depth".
 // Throw InputError naming `option` for anything else.
 InputNormalization ParseInputNormalization(const std::string& name, const std::string& option);
+// The inverse: "monodepth2" | "none".
+std::string ToString(InputNormalization normalization);
 // "fp32", "bf16", "int8", or "auto": bf16 on a CPU `device` that has AVX512-BF16 or AMX
 // (CpuHasFastBfloat16), fp32 elsewhere. Throws InputError naming `option` for other names.
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device = "cpu");
 
 // Whether this CPU runs bf16 natively (the avx512_bf16 or amx_bf16 flag of /proc/cpuinfo; false
-// where that cannot be read, or where ONEDNN_MAX_CPU_ISA caps oneDNN below its bf16 ISA). There the shipped model's metric depth is the same to the third
-// decimal in bf16 and 1.5-1.8 times faster (docs/results.md).
+// where that cannot be read, or where ONEDNN_MAX_CPU_ISA caps oneDNN below its bf16 ISA). There the
+// shipped model's metric depth is the same to the third decimal in bf16 and 1.5-1.8 times faster
+// (docs/results.md).
 bool CpuHasFastBfloat16();
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
 
