@@ -64,6 +64,21 @@ void BM_FusedPair(benchmark::State& state, std::string variant) {
   for (auto _ : state) benchmark::DoNotOptimize(EstimateRelativeDepth(*model, image, options));
 }
 
+// Start-up: the model loaded and prepared (read, checked, converted, folded), then its first
+// pass at 320x256, in which oneDNN creates and compiles its primitives.
+void BM_LoadAndFirstPass(benchmark::State& state, std::string variant) {
+  const cv::Mat image = TestImage({320, 256});
+  for (auto _ : state) {
+    const auto model = LoadRelativeDepthModel(g_weights, Variant(variant));
+    benchmark::DoNotOptimize(model->Predict({image}, {320, 256}));
+  }
+}
+
+void BM_Load(benchmark::State& state, std::string variant) {
+  for (auto _ : state)
+    benchmark::DoNotOptimize(LoadRelativeDepthModel(g_weights, Variant(variant)));
+}
+
 void BM_GuidedFusion(benchmark::State& state) {
   cv::Mat low(256, 320, CV_32F), high(384, 480, CV_32F);
   cv::randu(low, 0.1, 1.0);
@@ -95,6 +110,11 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(("FusedPair/" + variant).c_str(), BM_FusedPair, variant)
           ->Unit(benchmark::kMillisecond)
           ->MinTime(1.0);
+      benchmark::RegisterBenchmark(("Load/" + variant).c_str(), BM_Load, variant)
+          ->Unit(benchmark::kMillisecond);
+      benchmark::RegisterBenchmark(("LoadAndFirstPass/" + variant).c_str(), BM_LoadAndFirstPass,
+                                   variant)
+          ->Unit(benchmark::kMillisecond);
     }
   }
   benchmark::Initialize(&argc, argv);

@@ -1,6 +1,8 @@
 // The `endoscale` command: a table of subcommands, each a thin layer over the library.
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <map>
 
@@ -34,9 +36,34 @@ void SuggestOptions(const CLI::App& sub, int argc, char** argv) {
   }
 }
 
-}  // namespace
+// Whether the process may leave without running its static destructors. Not under a sanitizer,
+// whose leak check runs at a normal exit.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kLeaveWithoutTeardown = false;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kLeaveWithoutTeardown = false;
+#else
+constexpr bool kLeaveWithoutTeardown = true;
+#endif
+#else
+constexpr bool kLeaveWithoutTeardown = true;
+#endif
 
-int main(int argc, char** argv) {
+// Ends the process once the command is done: its files are written and closed, its threads
+// joined, and only static objects are left. Their teardown is skipped, because LibTorch's
+// deregisters its thousands of operators one by one: 220 ms of a one-frame `run`, more than
+// its frame's network passes (docs/results.md, "Start and exit"). The standard streams are
+// flushed first.
+[[noreturn]] void Leave(int code) {
+  std::cout.flush();
+  std::cerr.flush();
+  std::fflush(nullptr);
+  if (kLeaveWithoutTeardown) std::_Exit(code);
+  std::exit(code);
+}
+
+int RunCommandLine(int argc, char** argv) {
   CLI::App app{"endoscale: metric depth and instrument pose for monocular endoscopy"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("endoscale 0.1.0"));
@@ -77,3 +104,7 @@ int main(int argc, char** argv) {
   }
   return 1;
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { Leave(RunCommandLine(argc, argv)); }

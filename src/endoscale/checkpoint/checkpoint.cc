@@ -2,6 +2,10 @@
 
 #include <ATen/ATen.h>
 #include <caffe2/serialize/versions.h>
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -56,16 +60,50 @@ at::Tensor AllocateStorage(const StorageId& id, size_t available, const std::str
   return at::empty({id.numel}, at::TensorOptions().dtype(id.dtype));
 }
 
-std::vector<uint8_t> ReadWholeFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) throw InputError(path, "cannot open the checkpoint file");
-  std::vector<uint8_t> bytes(static_cast<size_t>(in.tellg()));
-  in.seekg(0);
-  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()))) {
-    throw InputError(path, "cannot read the checkpoint file");
+// A checkpoint file's bytes, mapped read-only rather than read into memory: its bytes are then
+// neither zero-filled nor copied before its tensors' are. The shipped depth model's encoder
+// (23 MB) loaded in 82-104 ms instead of 147-167 in a fresh `run` (docs/results.md, "Start and
+// exit"), fresh memory's page faults being most of the cost. Read into memory where the file
+// cannot be mapped (a pipe, an empty file). A file truncated by another process while mapped
+// would fault; `train depth` writes a temporary file and renames it.
+class FileBytes {
+ public:
+  explicit FileBytes(const std::string& path) {
+    const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw InputError(path, "cannot open the checkpoint file");
+    struct stat st {};
+    if (fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+      void* p = mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+      if (p != MAP_FAILED) {
+        mapped_ = static_cast<const uint8_t*>(p);
+        size_ = static_cast<size_t>(st.st_size);
+        madvise(p, size_, MADV_WILLNEED);  // read ahead: every byte is CRC-checked and copied
+        close(fd);
+        return;
+      }
+    }
+    close(fd);
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "cannot open the checkpoint file");
+    copy_.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) throw InputError(path, "cannot read the checkpoint file");
+    size_ = copy_.size();
   }
-  return bytes;
-}
+  ~FileBytes() {
+    if (mapped_) munmap(const_cast<uint8_t*>(mapped_), size_);
+  }
+  FileBytes(const FileBytes&) = delete;
+  FileBytes& operator=(const FileBytes&) = delete;
+
+  const uint8_t* data() const { return mapped_ ? mapped_ : copy_.data(); }
+  size_t size() const { return size_; }
+  const uint8_t& operator[](size_t i) const { return data()[i]; }
+
+ private:
+  const uint8_t* mapped_ = nullptr;
+  std::vector<uint8_t> copy_;
+  size_t size_ = 0;
+};
 
 uint32_t Le32(const uint8_t* p) { return p[0] | p[1] << 8 | p[2] << 16 | uint32_t{p[3]} << 24; }
 uint16_t Le16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | p[1] << 8); }
@@ -83,8 +121,7 @@ struct ZipRecord {
 // folder. Everything is checked before any allocation: the central directory and each local
 // header lie within the file, names are relative with no ".." (nothing is ever extracted, but
 // such a name is no torch.save archive), and entries are stored, not encrypted.
-std::map<std::string, ZipRecord> ReadZipDirectory(const std::vector<uint8_t>& bytes,
-                                                  const std::string& path) {
+std::map<std::string, ZipRecord> ReadZipDirectory(const FileBytes& bytes, const std::string& path) {
   const size_t n = bytes.size();
   constexpr size_t kEnd = 22;  // the end-of-central-directory record, without its comment
   size_t end = std::string::npos;
@@ -159,8 +196,8 @@ std::map<std::string, ZipRecord> ReadZipDirectory(const std::vector<uint8_t>& by
 }
 
 // A record's bytes, checked against their CRC-32 (a corrupt or partly overwritten file).
-const uint8_t* RecordBytes(const std::vector<uint8_t>& bytes, const ZipRecord& r,
-                           const std::string& name, const std::string& path) {
+const uint8_t* RecordBytes(const FileBytes& bytes, const ZipRecord& r, const std::string& name,
+                           const std::string& path) {
   const uint8_t* p = bytes.data() + r.offset;
   const auto crc = static_cast<uint32_t>(
       crc32(0, r.size ? p : Z_NULL, static_cast<uInt>(r.size)));  // sizes < 4 GB (no ZIP64)
@@ -168,7 +205,7 @@ const uint8_t* RecordBytes(const std::vector<uint8_t>& bytes, const ZipRecord& r
   return p;
 }
 
-Checkpoint LoadZip(const std::string& path, const std::vector<uint8_t>& bytes) {
+Checkpoint LoadZip(const std::string& path, const FileBytes& bytes) {
   const std::map<std::string, ZipRecord> records = ReadZipDirectory(bytes, path);
   const auto find = [&](const std::string& name) -> const ZipRecord* {
     const auto it = records.find(name);
@@ -227,7 +264,7 @@ Checkpoint LoadZip(const std::string& path, const std::vector<uint8_t>& bytes) {
 
 // Legacy layout: pickle(magic), pickle(protocol version), pickle(sys_info), pickle(object),
 // pickle(list of storage keys), then per key: int64 element count + raw little-endian data.
-Checkpoint LoadLegacy(const std::string& path, const std::vector<uint8_t>& bytes) {
+Checkpoint LoadLegacy(const std::string& path, const FileBytes& bytes) {
   size_t pos = 0, used = 0;
   const PersistentLoader no_storage = [&](const PickleList&) -> at::Tensor {
     throw InputError(path, "unexpected storage in the checkpoint header");
@@ -300,10 +337,10 @@ Checkpoint LoadCheckpoint(const std::string& path) {
     char magic[4] = {};
     if (in && in.read(magic, 4) && std::memcmp(magic, "PK\x03\x04", 4) == 0) {
       in.close();
-      return LoadZip(path, ReadWholeFile(path));
+      return LoadZip(path, FileBytes(path));
     }
   }
-  const std::vector<uint8_t> bytes = ReadWholeFile(path);
+  const FileBytes bytes(path);
   if (bytes.size() > 262 && std::memcmp(bytes.data() + 257, "ustar", 5) == 0) {
     throw InputError(path, "tar checkpoints (PyTorch < 0.4) are not supported; re-save it");
   }

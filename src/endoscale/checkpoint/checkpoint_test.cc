@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
@@ -97,6 +99,31 @@ TEST_P(CheckpointFormats, RefusesArbitraryGlobals) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ZipAndLegacy, CheckpointFormats, ::testing::Values("zip", "legacy"));
+
+// float16 weights (the shipped depth model's) are converted exactly, whatever the layout, and
+// odd sizes, infinities and subnormals included.
+TEST(RequireTensor, HalfWeightsBecomeTheSameFloats) {
+  at::manual_seed(5);
+  StateDict s;
+  s.source = "half.pth";
+  at::Tensor half = (at::randn({7, 3, 5, 3}) * 100).to(at::kHalf);
+  half.view(-1)[0] = std::numeric_limits<float>::infinity();
+  half.view(-1)[1] = 1e-7f;  // subnormal in float16
+  half.view(-1)[2] = -0.0f;
+  s.tensors["contiguous"] = half;
+  s.tensors["transposed"] = half.transpose(0, 1);
+  for (const char* name : {"contiguous", "transposed"}) {
+    const at::Tensor expected = s.tensors.at(name).to(at::kFloat);
+    const at::Tensor got = RequireTensor(s, name, {});
+    EXPECT_EQ(got.scalar_type(), at::kFloat) << name;
+    EXPECT_TRUE(got.is_contiguous()) << name;
+    EXPECT_EQ(got.sizes(), expected.sizes()) << name;
+    EXPECT_TRUE(at::equal(got, expected)) << name;
+  }
+  EXPECT_EQ(RequireTensor(s, "contiguous", {}).view(-1)[0].item<float>(),
+            std::numeric_limits<float>::infinity());
+  EXPECT_TRUE(std::signbit(RequireTensor(s, "contiguous", {}).view(-1)[2].item<float>()));
+}
 
 TEST(RequireTensor, NamesMissingAndMisshapenParameters) {
   const StateDict s = ExtractStateDict(LoadCheckpoint(Fixture("state_zip.pth")));

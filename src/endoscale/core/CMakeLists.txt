@@ -1,8 +1,8 @@
 endoscale_library(NAME core
   SRCS status.cc errors.cc statistics.cc threads.cc progress.cc camera.cc calibration_io.cc
-       models.cc version.cc ordered_worker.cc nearest_name.cc
+       models.cc version.cc ordered_worker.cc nearest_name.cc machine.cc
   HDRS status.h errors.h statistics.h threads.h progress.h timing.h camera.h calibration_io.h
-       models.h version.h ordered_worker.h nearest_name.h
+       models.h version.h ordered_worker.h nearest_name.h machine.h
   DEPS Eigen3::Eigen tl::expected opencv_core
   PRIVATE_DEPS opencv_calib3d Threads::Threads)
 # The version recorded in outputs: git describe at configure time, else the project's version.
@@ -26,3 +26,4 @@ endoscale_test(NAME core_statistics_test SRCS statistics_test.cc DEPS endoscale:
 endoscale_test(NAME core_nearest_name_test SRCS nearest_name_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_ordered_worker_test SRCS ordered_worker_test.cc DEPS endoscale::core)
 endoscale_test(NAME core_threads_test SRCS threads_test.cc DEPS endoscale::core)
+endoscale_test(NAME core_machine_test SRCS machine_test.cc DEPS endoscale::core)

@@ -234,6 +234,18 @@ bool CpuHasFastBfloat16() {
   return has;
 }
 
+std::string ToString(InferencePrecision precision) {
+  switch (precision) {
+    case InferencePrecision::kFloat32:
+      return "fp32";
+    case InferencePrecision::kBFloat16:
+      return "bf16";
+    case InferencePrecision::kInt8:
+      return "int8";
+  }
+  return "unknown";  // not reached: every enumerator is named above
+}
+
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device) {
   if (name == "fp32") return InferencePrecision::kFloat32;

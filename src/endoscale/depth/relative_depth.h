@@ -96,6 +96,8 @@ InferencePrecision ParseInferencePrecision(const std::string& name, const std::s
 // shipped model's metric depth is the same to the third decimal in bf16 and 1.5-1.8 times faster
 // (docs/results.md).
 bool CpuHasFastBfloat16();
+// "fp32", "bf16" or "int8": the names ParseInferencePrecision reads.
+std::string ToString(InferencePrecision precision);
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
 
 // Records the activation ranges of a Monodepth2 folder's fp32 encoder over calibration frames

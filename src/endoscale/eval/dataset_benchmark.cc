@@ -8,7 +8,9 @@
 #include <sstream>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/machine.h"
 #include "endoscale/core/models.h"
+#include "endoscale/core/threads.h"
 #include "endoscale/core/timing.h"
 #include "endoscale/datasets/synth_layout.h"
 #include "endoscale/depth/depth_estimator.h"
@@ -122,6 +124,15 @@ TextTable PoseTable(const DatasetBenchmark& b) {
   return t;
 }
 
+// How Table 3's times were measured: "ms/frame is the frame loop's wall clock on CPU, N threads,
+// the depth network in P" (the pipeline variant's threads and precision).
+std::string TimedWith(const DatasetBenchmark& b) {
+  const VariantResult* v = PoseVariant(b);
+  if (!v) return "no variant timed";
+  return "ms/frame is the frame loop's wall clock on " + b.cpu + ", " + std::to_string(v->threads) +
+         (v->threads == 1 ? " thread" : " threads") + ", the depth network in " + v->precision;
+}
+
 // The evaluation of what run wrote under pred_dir; empty (no frame) when it wrote no metric
 // depth at all (no frame got a scale), which MatchDepthFiles would refuse.
 DepthEvaluation EvaluateRun(const std::string& pred_dir, const std::string& gt_dir,
@@ -186,11 +197,11 @@ std::vector<PipelineVariant> PaperVariants(const RunOptions& base, bool dataset_
     v.push_back(p);
     return v.back().run;
   };
-  add("pipeline", "pipeline (320x256 + 480x384 fused)");
+  add("pipeline", "pipeline (320x256 + 480x384 fused; --preset paper)");
   add("network_only", "depth network alone, 320x256 (no scale recovery)").depth.fuse_size =
       cv::Size();
   v.back().network_only = true;
-  add("low_only", "320x256 only (no fusion)").depth.fuse_size = cv::Size();
+  add("low_only", "320x256 only (no fusion; --preset fast)").depth.fuse_size = cv::Size();
   add("fuse_640", "320x256 + 640x512 fused").depth.fuse_size = cv::Size(640, 512);
   add("least_squares", "least-squares scale fit (the paper's)").frame.fit.estimator =
       ScaleEstimator::kLeastSquares;
@@ -239,6 +250,7 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
   if (variants.empty()) throw InputError("variants", "none given");
   PrepareOutputFolder(o.out_dir, "eval", {o.dataset_dir}, o.overwrite);
   DatasetBenchmark b;
+  b.cpu = CpuModelName();
   b.layout = o.layout == "auto" ? DetectDatasetLayout(o.dataset_dir)
                                 : ParseDatasetLayout(o.layout, "DatasetBenchmarkOptions.layout");
   if (b.layout == DatasetLayout::kSynth) {
@@ -264,6 +276,8 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& o,
   for (const PipelineVariant& variant : variants) {
     VariantResult result;
     result.variant = variant;
+    result.precision = ToString(variant.run.model.precision);
+    result.threads = ResolveThreadCount(variant.run.model.threads);
     const fs::path variant_dir = fs::path(o.out_dir) / variant.name;
     double total_ms = 0;
     for (const std::string& sequence : b.sequences) {
@@ -321,12 +335,15 @@ std::string TablesJson(const DatasetBenchmark& b) {
   nlohmann::json j;
   j["layout"] = ToString(b.layout);
   j["sequences"] = b.sequences;
+  j["cpu"] = b.cpu;
   j["variants"] = nlohmann::json::array();
   for (const VariantResult& v : b.variants) {
     nlohmann::json entry = {{"name", v.variant.name},
                             {"description", v.variant.description},
                             {"frames", v.frames},
                             {"ms_per_frame", v.ms_per_frame},
+                            {"precision", v.precision},
+                            {"threads", v.threads},
                             {"evaluation", nlohmann::json::parse(v.overall.ToJson())}};
     nlohmann::json per_sequence = nlohmann::json::array();
     for (const SequenceEvaluation& s : v.sequences) {
@@ -356,7 +373,8 @@ void WriteTables(const DatasetBenchmark& b, const std::string& dir) {
          "over frames; metric Abs Rel with the recovered scale\n\n"
       << t1.Markdown() << "\nTable 2: instrument pose errors per sequence ("
       << (PoseVariant(b) ? PoseVariant(b)->variant.description : std::string("none")) << ")\n\n"
-      << t2.Markdown() << "\nTable 3: fusion resolutions\n\n"
+      << t2.Markdown() << "\nTable 3: fusion resolutions and the presets; " << TimedWith(b)
+      << "\n\n"
       << t3.Markdown();
   WriteFileAtomic((d / "tables.md").string(), all.str());
   WriteFileAtomic((d / "tables.json").string(), TablesJson(b));

@@ -61,6 +61,8 @@ struct VariantResult {
   std::vector<SequenceEvaluation> sequences;
   double ms_per_frame = 0;  // wall-clock time per frame of the frame loop (model load excluded)
   int frames = 0;
+  std::string precision;  // the depth network's, resolved ("bf16" for auto on a bf16 CPU)
+  int threads = 0;        // the depth network's intra-op threads, resolved
 };
 
 struct DatasetBenchmark {
@@ -68,6 +70,7 @@ struct DatasetBenchmark {
   std::vector<std::string> sequences;
   DatasetLayout layout = DatasetLayout::kSynth;
   std::vector<VariantResult> variants;
+  std::string cpu;  // what the times were measured on (core/machine.h CpuModelName)
 };
 
 // Finds (or converts) the split's sequences, runs each variant on each and evaluates it with
@@ -81,7 +84,8 @@ DatasetBenchmark RunDatasetBenchmark(const DatasetBenchmarkOptions& options,
 // scale (run writes its map as <stem>.relative.tiff) has no depth to evaluate: the depth tables
 // count "frames with depth" out of the frames run. Table 3 lists the variants
 // low_only, fuse_640 and pipeline that are present; Table 2 uses the "pipeline" variant (the
-// first one when absent).
+// first one when absent). Table 3's title, in tables.md, names the CPU, the threads and the
+// precision its times were measured with; tables.json has them too.
 std::string Table1Markdown(const DatasetBenchmark& b);
 std::string Table2Markdown(const DatasetBenchmark& b);
 std::string Table3Markdown(const DatasetBenchmark& b);

@@ -4,10 +4,13 @@
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/machine.h"
+#include "endoscale/core/threads.h"
 #include "endoscale/eval/report.h"
 #include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
@@ -111,6 +114,20 @@ TEST(DatasetBenchmark, RunsTheVariantsAndWritesTheThreeTables) {
   EXPECT_NE(Table3Markdown(b).find("320x256 + 640x512 fused"), std::string::npos);
   EXPECT_TRUE(fs::exists(out / "tables.json"));
   EXPECT_TRUE(fs::exists(out / "tables.md"));
+  // The times name what they were measured on: the CPU, the threads, the precision.
+  const nlohmann::json tables = nlohmann::json::parse(std::ifstream(out / "tables.json"));
+  EXPECT_EQ(tables.at("cpu"), CpuModelName());
+  EXPECT_EQ(tables.at("variants").at(0).at("precision"), "fp32");
+  EXPECT_EQ(tables.at("variants").at(0).at("threads"), ResolveThreadCount(0));
+  std::ifstream all_tables(out / "tables.md");
+  const std::string all((std::istreambuf_iterator<char>(all_tables)), {});
+  EXPECT_NE(all.find("Table 3: fusion resolutions and the presets; ms/frame is the frame loop's "
+                     "wall clock on " +
+                     CpuModelName()),
+            std::string::npos)
+      << all;
+  EXPECT_NE(Table3Markdown(b).find("--preset paper"), std::string::npos);
+  EXPECT_NE(Table3Markdown(b).find("--preset fast"), std::string::npos);
 
   // The report of one variant: three figures, images, the summary numbers.
   const std::string page =

@@ -1,0 +1,12 @@
+#pragma once
+
+#include <string>
+
+namespace endoscale {
+
+// The CPU this process runs on, as /proc/cpuinfo names it ("AMD EPYC (family 26, model 2)"), for
+// the records of timed runs: an absolute time holds only with its hardware named. "unknown
+// CPU" where that cannot be read (no /proc, another OS). Never throws.
+std::string CpuModelName();
+
+}  // namespace endoscale
