@@ -274,8 +274,7 @@ RunOptions PipelineOptions(const PyCamera& camera, const py::dict& kw) {
       ParseInputNormalization(string_or("normalize", "monodepth2"), "normalize");
   o.model.threads = KeywordOr<int>(kw, "threads", o.model.threads, "an int");
   o.model.device = string_or("device", "cpu");
-  o.model.precision =
-      ParseInferencePrecision(string_or("precision", "auto"), "precision", o.model.device);
+  o.model.precision = ResolvePrecision(string_or("precision", "auto"), "precision", o);
   o.tracker.time_constant_frames = number("scale_time_constant", o.tracker.time_constant_frames);
   o.frame.shaft_check.max_log_disagreement =
       number("max_shaft_disagreement", o.frame.shaft_check.max_log_disagreement);

@@ -64,7 +64,7 @@ int RunDatasetEval(EvalArgs& a) {
   if (!a.size.empty()) a.run.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) a.run.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   a.run.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
-  a.run.model.precision = ParseInferencePrecision(a.precision, "--precision", a.run.model.device);
+  a.run.model.precision = ResolvePrecision(a.precision, "--precision", a.run);
   std::vector<PipelineVariant> variants;
   if (a.tables) {
     const std::string layout = a.dataset.layout == "auto"
@@ -78,6 +78,9 @@ int RunDatasetEval(EvalArgs& a) {
     v.run = a.run;
     variants.push_back(v);
   }
+  // Each variant's own: auto is fp32 in the one under the other scale model when that is affine.
+  for (PipelineVariant& v : variants)
+    v.run.model.precision = ResolvePrecision(a.precision, "--precision", v.run);
   const DatasetBenchmark b = RunDatasetBenchmark(a.dataset, variants, std::cerr);
   std::printf("%s dataset %s: %zu sequences\n", ToString(b.layout).c_str(),
               a.dataset.dataset_dir.c_str(), b.sequences.size());
@@ -169,7 +172,8 @@ Command EvalCommand() {
         sub.add_option("--seg-weights", a->run.segmenter.weights, "segmenter weights");
         sub.add_option(
                "--precision", a->precision,
-               "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32, bf16, "
+               "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32; fp32 under "
+               "the affine scale model), fp32, bf16, "
                "int8 (from the weights' int8_ranges.json)")
             ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))
             ->capture_default_str();

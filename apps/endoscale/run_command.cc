@@ -27,7 +27,7 @@ int RunRun(RunArgs& a) {
   if (!a.size.empty()) o.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) o.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   o.model.normalization = ParseInputNormalization(a.normalize, "--normalize");
-  o.model.precision = ParseInferencePrecision(a.precision, "--precision", o.model.device);
+  o.model.precision = ResolvePrecision(a.precision, "--precision", o);
   o.verbosity = a.quiet ? Verbosity::kQuiet : a.verbose ? Verbosity::kVerbose : Verbosity::kNormal;
   o.field_stop.enabled = !a.no_field_stop;
   const RunSummary s = RunPipeline(o, std::cerr);
@@ -104,7 +104,8 @@ Command RunCommand() {
             ->capture_default_str();
         sub.add_option(
                "--precision", a->precision,
-               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32), fp32 (reproducible), bf16, "
+               "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32; fp32 with --scale-model "
+               "affine), fp32 (reproducible), bf16, "
                "int8 (a Monodepth2 folder's encoder, from its int8_ranges.json: endoscale depth "
                "--calibrate-int8)")
             ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))

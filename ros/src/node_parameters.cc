@@ -126,12 +126,11 @@ NodeParameters ReadNodeParameters(const ros::NodeHandle& private_node) {
   });
   o.model.threads = p.Integer("threads", o.model.threads);
   o.model.device = p.String("device", o.model.device);
-  o.model.precision = AsParameter("precision", [&] {
-    return ParseInferencePrecision(p.String("precision", "auto"), "precision", o.model.device);
-  });
   o.frame.fit.model = AsParameter("scale_model", [&] {
     return ParseScaleModel(p.String("scale_model", "scale"), "scale_model");
   });
+  o.model.precision = AsParameter(
+      "precision", [&] { return ResolvePrecision(p.String("precision", "auto"), "precision", o); });
   o.tracker.time_constant_frames = p.Number("scale_time_constant", o.tracker.time_constant_frames);
   o.frame.shaft_check.max_log_disagreement =
       p.Number("max_shaft_disagreement", o.frame.shaft_check.max_log_disagreement);

@@ -73,6 +73,14 @@ void RemoveTemporaryFiles(const std::string& output_dir) {
 
 }  // namespace
 
+InferencePrecision ResolvePrecision(const std::string& name, const std::string& option,
+                                    const RunOptions& options) {
+  const InferencePrecision precision = ParseInferencePrecision(name, option, options.model.device);
+  if (name == "auto" && options.frame.fit.model == ScaleModel::kAffine)
+    return InferencePrecision::kFloat32;
+  return precision;
+}
+
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log) {
   options.Check();
   const Camera camera = LoadCamera(options.camera_path);

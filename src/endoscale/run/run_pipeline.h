@@ -101,4 +101,13 @@ struct RunSummary {
 // killed run left (*.tmp) are removed first.
 RunSummary RunPipeline(const RunOptions& options, std::ostream& log);
 
+// The depth network's precision that `name` (auto, fp32, bf16, int8) gives under `options`
+// (their device and scale model, which must be set first). auto is bf16 on a CPU that runs it
+// natively (CpuHasFastBfloat16) and fp32 elsewhere, and fp32 under the affine scale model: its
+// fit on one shaft's short depth range magnifies bf16's change of the map fourfold (results/'
+// metric Abs Rel +1.10 % where the proportional rows moved by -0.12 to +0.42 %,
+// docs/results.md). Throws InputError naming `option` for any other name.
+InferencePrecision ResolvePrecision(const std::string& name, const std::string& option,
+                                    const RunOptions& options);
+
 }  // namespace endoscale

@@ -106,6 +106,28 @@ std::string Bytes(const fs::path& p) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
+// auto follows the CPU under the proportional model and is fp32 under the affine one; a
+// precision the user names is kept whatever the model.
+TEST(ResolvePrecision, AutoIsFp32UnderTheAffineModelAndANamedPrecisionStays) {
+  RunOptions o;
+  const InferencePrecision cpu_auto = ParseInferencePrecision("auto", "--precision", "cpu");
+  EXPECT_EQ(ResolvePrecision("auto", "--precision", o), cpu_auto);
+  o.model.device = "cuda";
+  EXPECT_EQ(ResolvePrecision("auto", "--precision", o), InferencePrecision::kFloat32);
+  o.model.device = "cpu";
+  o.frame.fit.model = ScaleModel::kAffine;
+  EXPECT_EQ(ResolvePrecision("auto", "--precision", o), InferencePrecision::kFloat32);
+  EXPECT_EQ(ResolvePrecision("bf16", "--precision", o), InferencePrecision::kBFloat16);
+  EXPECT_EQ(ResolvePrecision("int8", "--precision", o), InferencePrecision::kInt8);
+  try {
+    ResolvePrecision("fp16", "--precision", o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--precision"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("fp16"), std::string::npos) << e.what();
+  }
+}
+
 TEST(RunPipeline, MetricDepthOverASequenceWithACarriedScale) {
   const Sequence seq = MakeSequence("run_sequence", 5);
   std::ostringstream log;
