@@ -6,6 +6,7 @@
 // model card and docs/results.md.
 //
 //   build/bench/segment_dataset_quality DATASET [--split test] [--lite WEIGHTS]
+//   (the lite U-Net twice: in fp32 and in bf16, rows "lite" and "lite bf16")
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -16,8 +17,8 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/timing.h"
-#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/pose/instrument_pose.h"
+#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
 int main(int argc, char** argv) {
@@ -44,6 +45,8 @@ int main(int argc, char** argv) {
     o.name = "lite";
     o.weights = lite;
     segmenters.emplace_back("lite", MakeSegmenter(o));
+    o.bfloat16 = true;
+    segmenters.emplace_back("lite bf16", MakeSegmenter(o));
   }
   for (auto& [name, segmenter] : segmenters) {
     double tool_i = 0, tool_u = 0, ms = 0, shaft_i = 0, shaft_u = 0;

@@ -107,7 +107,7 @@ Command RunCommand() {
                "auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32; fp32 with --scale-model "
                "affine), fp32 (reproducible), bf16, "
                "int8 (a Monodepth2 folder's encoder, from its int8_ranges.json: endoscale depth "
-               "--calibrate-int8)")
+               "--calibrate-int8); --segmenter lite runs in bf16 with a bf16 depth network")
             ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))
             ->capture_default_str();
         sub.add_option("--threads", o.model.threads, "network threads, 0 = all cores")

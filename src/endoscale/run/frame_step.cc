@@ -60,10 +60,17 @@ void CheckGivenMap(const cv::Mat& map, int type, const char* name, const cv::Siz
 
 }  // namespace
 
+SegmenterOptions FrameSegmenterOptions(const RunOptions& options) {
+  SegmenterOptions s = options.segmenter;
+  if (s.name == "lite" && options.model.precision == InferencePrecision::kBFloat16)
+    s.bfloat16 = true;
+  return s;
+}
+
 FrameStep::FrameStep(const RunOptions& options, const Camera& camera, const std::string& weights,
                      std::string settings_json)
     : options_(options), camera_(camera), settings_json_(std::move(settings_json)) {
-  if (options.mask.empty()) segmenter_ = MakeSegmenter(options.segmenter);
+  if (options.mask.empty()) segmenter_ = MakeSegmenter(FrameSegmenterOptions(options));
   if (options.relative_depth.empty()) model_ = LoadRelativeDepthModel(weights, options.model);
 }
 

@@ -41,6 +41,10 @@ struct FrameGivenInputs {
   RelativeDepthKind relative_kind = RelativeDepthKind::kDisparity;  // what `relative` holds
 };
 
+// The segmenter a run makes from `options`: its segmenter options, with the lite U-Net in bf16
+// when the depth network runs in bf16 (so `--precision fp32` keeps the whole run reproducible).
+SegmenterOptions FrameSegmenterOptions(const RunOptions& options);
+
 class FrameStep {
  public:
   // Loads what the run computes with: the segmenter (when options.mask is empty) and the depth

@@ -153,14 +153,21 @@ class LiteUnetSegmenter final : public Segmenter {
       throw InputError(o.weights, "the lite segmenter has a 4-class parts head only (" +
                                       std::to_string(network_->classes()) + " classes here)");
     }
+    if (o.bfloat16) network_->to(at::kBFloat16);
+    // Channels-last weights and inputs: oneDNN's preferred layout for its convolutions.
+    for (at::Tensor& p : network_->parameters()) {
+      if (p.dim() == 4) p.set_data(p.data().contiguous(at::MemoryFormat::ChannelsLast));
+    }
   }
 
   Segmentation Segment(const cv::Mat& bgr) const override {
     CheckBgr(bgr);
     const cv::Size size = network_->input_size();
     c10::InferenceMode guard;
-    const at::Tensor out =
-        at::log_softmax(network_->forward(NormalizeImageNet(RgbTensor(bgr, size))), 1)[0];
+    at::Tensor x = NormalizeImageNet(RgbTensor(bgr, size));
+    if (options_.bfloat16) x = x.to(at::kBFloat16);
+    x = x.contiguous(at::MemoryFormat::ChannelsLast);
+    const at::Tensor out = at::log_softmax(network_->forward(x).to(at::kFloat), 1)[0];
     Segmentation seg;
     seg.head = SegmentationHead::kParts;
     const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();

@@ -46,8 +46,11 @@ struct SegmenterOptions {
   SegmentationHead head = SegmentationHead::kParts;
   int threads = 0;  // the networks' intra-op threads, 0 = all cores
   std::string device = "cpu";
-  bool bfloat16 = false;  // unet11 .. linknet34 in bf16 (CPUs with AVX512-BF16 or AMX)
-  void Check() const;     // throws InputError naming the option
+  // The network in bf16 (fast on CPUs with AVX512-BF16 or AMX). run gives it to the lite U-Net
+  // when its depth network runs in bf16: the lite U-Net's IoUs are those of fp32 to the third
+  // decimal (docs/results.md); for unet11 .. linknet34 it is `segment --precision bf16` only.
+  bool bfloat16 = false;
+  void Check() const;  // throws InputError naming the option
 };
 
 // Throws InputError for an unknown name, missing weights (lite: and no shipped model), or

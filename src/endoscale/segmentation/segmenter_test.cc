@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -9,6 +10,7 @@
 #include "endoscale/io/npy.h"
 #include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/synth/analytic_scene.h"
+#include "endoscale/synth/synth_dataset.h"
 
 namespace endoscale {
 namespace {
@@ -107,6 +109,32 @@ TEST(Segmenter, HeadMismatchAndBadOptionsAreInputErrors) {
   options.name = "sam";
   EXPECT_THROW(MakeSegmenter(options), InputError);
   EXPECT_THROW(ParseSegmentationHead("tools"), InputError);
+}
+
+// The shipped lite U-Net in bf16 (run's default on CPUs with AVX512-BF16 or AMX) labels rendered
+// frames as in fp32: on results/' 136 frames its instrument and part IoUs agree to the third
+// decimal (docs/results.md); here, on four frames, nearly every pixel keeps its label.
+TEST(LiteSegmenter, Bfloat16LabelsAsFloat32) {
+  SegmenterOptions o;
+  o.name = "lite";
+  if (ShippedSegmenterWeights().empty()) GTEST_SKIP() << "no shipped lite U-Net";
+  const std::string dir = ::testing::TempDir() + "/endoscale_lite_bf16";
+  WriteSmallSynthDataset(dir, 2, 2, 320, 256, 2);
+  const auto fp32 = MakeSegmenter(o);
+  o.bfloat16 = true;
+  const auto bf16 = MakeSegmenter(o);
+  int frames = 0;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() != 10 || name.substr(6) != ".png") continue;  // 000000.png, not masks
+    const cv::Mat image = cv::imread(e.path().string(), cv::IMREAD_COLOR);
+    const cv::Mat a = fp32->Segment(image).labels, b = bf16->Segment(image).labels;
+    ASSERT_EQ(a.size(), image.size());
+    const double same = 1.0 - cv::countNonZero(a != b) / static_cast<double>(a.total());
+    EXPECT_GT(same, 0.99) << e.path();
+    ++frames;
+  }
+  EXPECT_EQ(frames, 4);
 }
 
 TEST(ColorSegmenter, FindsTheInstrumentsOfSyntheticFrames) {
