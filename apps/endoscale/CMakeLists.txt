@@ -101,6 +101,19 @@ b=1/(0.01+9.99*n.load('${md2}/disp_480x384_scale0.npy')); r=abs(a-b)/b; assert 0
                    --precision auto --output ${md2}/capped.npy)
   set_tests_properties(cli_depth_auto_under_an_isa_cap PROPERTIES FIXTURES_REQUIRED monodepth2
                        ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2")
+  # Named bf16 under the same cap, on a CPU with bf16 instructions (found at configure time):
+  # refused with the reason, where it used to fail inside oneDNN.
+  if(EXISTS /proc/cpuinfo)
+    file(STRINGS /proc/cpuinfo endoscale_cpu_flags REGEX "^flags" LIMIT_COUNT 1)
+    if(endoscale_cpu_flags MATCHES "avx512_bf16|amx_bf16")
+      add_test(NAME cli_depth_bf16_under_an_isa_cap
+               COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
+                       --precision bf16 --output ${md2}/capped_bf16.npy)
+      set_tests_properties(cli_depth_bf16_under_an_isa_cap PROPERTIES
+                           FIXTURES_REQUIRED monodepth2 ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2"
+                           PASS_REGULAR_EXPRESSION "--precision: bf16: ONEDNN_MAX_CPU_ISA=AVX2 holds oneDNN below the bf16 instructions this CPU has")
+    endif()
+  endif()
   add_test(NAME cli_depth_int8_without_ranges
            COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
                    --precision int8 --output x.npy)

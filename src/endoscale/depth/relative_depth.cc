@@ -205,19 +205,9 @@ bool OneDnnCappedBelowBfloat16() {
   return false;
 }
 
-}  // namespace
-
-std::string ToString(InputNormalization normalization) {
-  return normalization == InputNormalization::kNone ? "none" : "monodepth2";
-}
-
-cv::Size DefaultNetworkSize(cv::Size trained) {
-  return trained.area() > 0 ? trained : cv::Size(320, 256);
-}
-
-bool CpuHasFastBfloat16() {
+// Whether /proc/cpuinfo lists avx512_bf16 or amx_bf16 (false where it cannot be read).
+bool CpuListsBfloat16() {
   static const bool has = [] {
-    if (OneDnnCappedBelowBfloat16()) return false;
     std::ifstream cpuinfo("/proc/cpuinfo");
     std::string line;
     while (std::getline(cpuinfo, line)) {
@@ -234,6 +224,27 @@ bool CpuHasFastBfloat16() {
   return has;
 }
 
+}  // namespace
+
+std::string ToString(InputNormalization normalization) {
+  return normalization == InputNormalization::kNone ? "none" : "monodepth2";
+}
+
+cv::Size DefaultNetworkSize(cv::Size trained) {
+  return trained.area() > 0 ? trained : cv::Size(320, 256);
+}
+
+std::string Bfloat16Refusal() {
+  if (!OneDnnCappedBelowBfloat16() || !CpuListsBfloat16()) return "";
+  const char* cap = std::getenv("ONEDNN_MAX_CPU_ISA");
+  const std::string variable = cap && *cap ? "ONEDNN_MAX_CPU_ISA" : "DNNL_MAX_CPU_ISA";
+  return variable + "=" + std::getenv(variable.c_str()) +
+         " holds oneDNN below the bf16 instructions this CPU has, and LibTorch's bf16 "
+         "convolutions then fail inside oneDNN: unset it, or use fp32";
+}
+
+bool CpuHasFastBfloat16() { return CpuListsBfloat16() && !OneDnnCappedBelowBfloat16(); }
+
 std::string ToString(InferencePrecision precision) {
   switch (precision) {
     case InferencePrecision::kFloat32:
@@ -249,7 +260,11 @@ std::string ToString(InferencePrecision precision) {
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device) {
   if (name == "fp32") return InferencePrecision::kFloat32;
-  if (name == "bf16") return InferencePrecision::kBFloat16;
+  if (name == "bf16") {
+    const std::string refusal = device == "cpu" ? Bfloat16Refusal() : std::string();
+    if (!refusal.empty()) throw OptionError(option, "bf16: " + refusal);
+    return InferencePrecision::kBFloat16;
+  }
   if (name == "int8") return InferencePrecision::kInt8;
   if (name == "auto") {
     return device == "cpu" && CpuHasFastBfloat16() ? InferencePrecision::kBFloat16

@@ -87,7 +87,8 @@ InputNormalization ParseInputNormalization(const std::string& name, const std::s
 // The inverse: "monodepth2" | "none".
 std::string ToString(InputNormalization normalization);
 // "fp32", "bf16", "int8", or "auto": bf16 on a CPU `device` that has AVX512-BF16 or AMX
-// (CpuHasFastBfloat16), fp32 elsewhere. Throws InputError naming `option` for other names.
+// (CpuHasFastBfloat16), fp32 elsewhere. Throws OptionError naming `option` for another name,
+// or for bf16 on a CPU where Bfloat16Refusal says why it cannot run.
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device = "cpu");
 
@@ -96,6 +97,10 @@ InferencePrecision ParseInferencePrecision(const std::string& name, const std::s
 // shipped model's metric depth is the same to the third decimal in bf16 and 1.5-1.8 times faster
 // (docs/results.md).
 bool CpuHasFastBfloat16();
+// Why bf16 cannot run on this CPU, or an empty string: a CPU that lists bf16 instructions while
+// ONEDNN_MAX_CPU_ISA (DNNL_MAX_CPU_ISA) caps oneDNN below them, where LibTorch takes oneDNN's
+// bf16 path and oneDNN refuses it. (Elsewhere bf16 runs; without the instructions, slowly.)
+std::string Bfloat16Refusal();
 // "fp32", "bf16" or "int8": the names ParseInferencePrecision reads.
 std::string ToString(InferencePrecision precision);
 RelativeDepthKind ParseRelativeDepthKind(const std::string& name, const std::string& option);
