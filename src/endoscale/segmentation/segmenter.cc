@@ -153,10 +153,16 @@ class LiteUnetSegmenter final : public Segmenter {
       throw InputError(o.weights, "the lite segmenter has a 4-class parts head only (" +
                                       std::to_string(network_->classes()) + " classes here)");
     }
-    if (o.bfloat16) network_->to(at::kBFloat16);
-    // Channels-last weights and inputs: oneDNN's preferred layout for its convolutions.
-    for (at::Tensor& p : network_->parameters()) {
-      if (p.dim() == 4) p.set_data(p.data().contiguous(at::MemoryFormat::ChannelsLast));
+    // In bf16 the floating-point tensors only (Module::to would make the stored input size
+    // and batch counts bf16 as well); channels-last weights and inputs: oneDNN's preferred
+    // layout for its convolutions.
+    std::vector<at::Tensor> tensors = network_->parameters();
+    for (const at::Tensor& b : network_->buffers()) tensors.push_back(b);
+    for (at::Tensor& t : tensors) {
+      at::Tensor data = t.data();
+      if (o.bfloat16 && data.is_floating_point()) data = data.to(at::kBFloat16);
+      if (data.dim() == 4) data = data.contiguous(at::MemoryFormat::ChannelsLast);
+      t.set_data(data);
     }
   }
 
