@@ -64,7 +64,6 @@ int RunDatasetEval(EvalArgs& a) {
   if (!a.size.empty()) a.run.depth.size = ParseSize(a.size, "--size");
   if (!a.fuse_size.empty()) a.run.depth.fuse_size = ParseSize(a.fuse_size, "--fuse-size");
   a.run.frame.fit.model = ParseScaleModel(a.scale_model, "--scale-model");
-  a.run.model.precision = ResolvePrecision(a.precision, "--precision", a.run);
   std::vector<PipelineVariant> variants;
   if (a.tables) {
     const std::string layout = a.dataset.layout == "auto"
@@ -78,7 +77,7 @@ int RunDatasetEval(EvalArgs& a) {
     v.run = a.run;
     variants.push_back(v);
   }
-  // Each variant's own: auto is fp32 in the one under the other scale model when that is affine.
+  // Each variant's own precision: auto is fp32 in the one under the affine scale model.
   for (PipelineVariant& v : variants)
     v.run.model.precision = ResolvePrecision(a.precision, "--precision", v.run);
   const DatasetBenchmark b = RunDatasetBenchmark(a.dataset, variants, std::cerr);
@@ -174,7 +173,8 @@ Command EvalCommand() {
                "--precision", a->precision,
                "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32; fp32 under "
                "the affine scale model), fp32, bf16, "
-               "int8 (from the weights' int8_ranges.json); the lite segmenter runs in bf16 with a bf16 "
+               "int8 (from the weights' int8_ranges.json); the lite segmenter runs in bf16 with a "
+               "bf16 "
                "depth network")
             ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))
             ->capture_default_str();

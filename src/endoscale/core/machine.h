@@ -9,4 +9,8 @@ namespace endoscale {
 // CPU" where that cannot be read (no /proc, another OS). Never throws.
 std::string CpuModelName();
 
+// The value of `key` ("flags", "model name") in /proc/cpuinfo's first processor block, without
+// the spaces around it; empty where there is none or the file cannot be read. Never throws.
+std::string CpuInfoField(const std::string& key);
+
 }  // namespace endoscale

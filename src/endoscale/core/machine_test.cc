@@ -36,5 +36,16 @@ TEST(CpuModelName, NamesTheCpuWithItsFamilyAndModel) {
   EXPECT_EQ(name.find('\n'), std::string::npos);
 }
 
+TEST(CpuInfoField, GivesTheFirstProcessorsValuesAndNothingForAnUnknownKey) {
+  EXPECT_EQ(CpuInfoField("model name"), FirstModelNameLine());
+  EXPECT_EQ(CpuInfoField("no such key"), "");
+#if defined(__x86_64__)
+  if (!FirstModelNameLine().empty()) {
+    const std::string flags = CpuInfoField("flags");
+    EXPECT_NE((" " + flags + " ").find(" fpu "), std::string::npos) << flags;  // every x86 has it
+  }
+#endif
+}
+
 }  // namespace
 }  // namespace endoscale

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/machine.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/depth/monodepth2_network.h"
 #include "endoscale/io/files.h"
@@ -187,10 +188,11 @@ InputNormalization ParseInputNormalization(const std::string& name, const std::s
 
 namespace {
 
-// oneDNN's ISA cap (ONEDNN_MAX_CPU_ISA, or DNNL_MAX_CPU_ISA before oneDNN 2.0), when it rules
-// out bf16 instructions: oneDNN then has no bf16 convolution at all, and LibTorch's bf16 pass
-// fails ("could not create a primitive descriptor iterator") on a CPU that lists avx512_bf16.
-bool OneDnnCappedBelowBfloat16() {
+// oneDNN's ISA cap (ONEDNN_MAX_CPU_ISA, or DNNL_MAX_CPU_ISA before oneDNN 2.0) as
+// "VARIABLE=value" when it rules out bf16 instructions, else empty: oneDNN then has no bf16
+// convolution at all, and LibTorch's bf16 pass fails ("could not create a primitive descriptor
+// iterator") on a CPU that lists avx512_bf16.
+std::string OneDnnCapBelowBfloat16() {
   for (const char* variable : {"ONEDNN_MAX_CPU_ISA", "DNNL_MAX_CPU_ISA"}) {
     const char* value = std::getenv(variable);
     if (!value || !*value) continue;
@@ -200,24 +202,17 @@ bool OneDnnCappedBelowBfloat16() {
     const bool below = isa == "SSE41" || isa == "AVX" || isa.rfind("AVX2", 0) == 0 ||
                        isa == "AVX512_CORE" || isa == "AVX512_CORE_VNNI" || isa == "AVX512_MIC" ||
                        isa == "AVX512_MIC_4OPS";
-    return below;
+    return below ? std::string(variable) + "=" + value : std::string();
   }
-  return false;
+  return "";
 }
 
 // Whether /proc/cpuinfo lists avx512_bf16 or amx_bf16 (false where it cannot be read).
 bool CpuListsBfloat16() {
   static const bool has = [] {
-    std::ifstream cpuinfo("/proc/cpuinfo");
-    std::string line;
-    while (std::getline(cpuinfo, line)) {
-      if (line.rfind("flags", 0) != 0) continue;
-      std::istringstream flags(line.substr(line.find(':') + 1));
-      std::string flag;
-      while (flags >> flag) {
-        if (flag == "avx512_bf16" || flag == "amx_bf16") return true;
-      }
-      return false;  // every core lists the same flags
+    std::istringstream flags(CpuInfoField("flags"));
+    for (std::string flag; flags >> flag;) {
+      if (flag == "avx512_bf16" || flag == "amx_bf16") return true;
     }
     return false;
   }();
@@ -235,15 +230,14 @@ cv::Size DefaultNetworkSize(cv::Size trained) {
 }
 
 std::string Bfloat16Refusal() {
-  if (!OneDnnCappedBelowBfloat16() || !CpuListsBfloat16()) return "";
-  const char* cap = std::getenv("ONEDNN_MAX_CPU_ISA");
-  const std::string variable = cap && *cap ? "ONEDNN_MAX_CPU_ISA" : "DNNL_MAX_CPU_ISA";
-  return variable + "=" + std::getenv(variable.c_str()) +
+  const std::string cap = OneDnnCapBelowBfloat16();
+  if (cap.empty() || !CpuListsBfloat16()) return "";
+  return cap +
          " holds oneDNN below the bf16 instructions this CPU has, and LibTorch's bf16 "
          "convolutions then fail inside oneDNN: unset it, or use fp32";
 }
 
-bool CpuHasFastBfloat16() { return CpuListsBfloat16() && !OneDnnCappedBelowBfloat16(); }
+bool CpuHasFastBfloat16() { return CpuListsBfloat16() && OneDnnCapBelowBfloat16().empty(); }
 
 std::string ToString(InferencePrecision precision) {
   switch (precision) {
