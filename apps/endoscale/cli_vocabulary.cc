@@ -79,6 +79,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.lr_step_epochs", "--lr-step", {"train"}},
       {"DepthTrainingOptions.smoothness_weight", "--smoothness", {"train"}},
       {"DepthTrainingOptions.supervised_weight", "--supervised-weight", {"train"}},
+      {"DepthTrainingOptions.pose_supervised_weight", "--pose-supervised-weight", {"train"}},
       {"DepthTrainingOptions.min_depth", "--min-depth", {"train"}},
       {"DepthTrainingOptions.max_gt_mm", "--max-gt", {"train"}},
       {"DepthTrainingOptions.threads", "--threads", {"train"}},

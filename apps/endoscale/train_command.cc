@@ -99,6 +99,10 @@ int RunTrainDepth(TrainDepthArgs& a) {
       std::cout << r.epochs.front().val_photometric << " at the start, ";
     std::cout << r.val_photometric_unwarped << " with the neighbours not warped)";
   }
+  if (last.val_pose_targets > 0) {
+    std::cout << ", pose flow error " << last.val_pose_flow_error_px << " px (true flow "
+              << last.val_true_flow_px << " px)";
+  }
   std::cout << ", " << last.samples_per_second << " samples/s; best weights " << r.best_weights
             << ", log " << a.options.out_dir << "/log.csv\n";
   return 0;
@@ -164,6 +168,11 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   depth
       ->add_option("--supervised-weight", o.supervised_weight,
                    "weight of a scale-invariant log loss on the ground-truth depth (0: off)")
+      ->capture_default_str();
+  depth
+      ->add_option("--pose-supervised-weight", o.pose_supervised_weight,
+                   "weight of an L1 loss on the true camera motion (synth layout: each frame's "
+                   "world_from_cam), its translation in the depth's units (0: off)")
       ->capture_default_str();
   depth
       ->add_option("--min-depth", o.min_depth,

@@ -1,11 +1,13 @@
 #include "endoscale/datasets/training_sequences.h"
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
@@ -103,6 +105,8 @@ std::vector<TrainingSequence> ListSynth(const fs::path& dir) {
       s.images.push_back((folder / (stem + ".png")).string());
       const fs::path depth = folder / (stem + ".depth.tiff");
       s.depths.push_back(fs::exists(depth) ? depth.string() : "");
+      const fs::path truth = folder / (stem + ".json");
+      s.poses.push_back(fs::exists(truth) ? truth.string() : "");
     }
     s.frames = static_cast<int>(s.images.size());
     s.depth_format = DepthFileFormat::kFloatTiffMm;
@@ -415,6 +419,33 @@ cv::Mat ReadTrainingDepth(const TrainingSequence& s, int frame) {
                                std::to_string(s.camera.height));
   }
   return depth;
+}
+
+std::optional<Eigen::Matrix4d> ReadTrainingPose(const TrainingSequence& s, int frame) {
+  if (frame < 0 || frame >= static_cast<int>(s.poses.size()) || s.poses[frame].empty()) {
+    return std::nullopt;
+  }
+  const std::string& path = s.poses[frame];
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "cannot read the frame's truth");
+  const nlohmann::json json = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (json.is_discarded()) throw InputError(path, "is not JSON");
+  const auto it = json.find("world_from_cam");
+  if (it == json.end()) return std::nullopt;  // a frame without a camera pose
+  if (!it->is_array() || it->size() != 16) {
+    throw InputError(path, "world_from_cam must be 16 numbers (4x4, row-major)");
+  }
+  Eigen::Matrix4d m;
+  for (int i = 0; i < 16; ++i) {
+    if (!(*it)[i].is_number()) throw InputError(path, "world_from_cam must be 16 numbers");
+    m(i / 4, i % 4) = (*it)[i].get<double>();
+  }
+  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+  const bool rigid =
+      (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-6 &&
+      R.determinant() > 0 && m.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1));
+  if (!rigid) throw InputError(path, "world_from_cam is not a rigid transform");
+  return m;
 }
 
 void TrainingSplitOptions::Check() const {

@@ -5,7 +5,9 @@
 // their frames into training targets and held-out validation frames. No decoding here beyond
 // what listing needs (an image's or a video's size): train/ loads the frames it needs.
 
+#include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +47,9 @@ struct TrainingSequence {
   int frames = 0;                   // frame count (a video's: counted by decoding it)
   DepthFileFormat depth_format = DepthFileFormat::kNone;
   std::vector<std::string> depths;  // per frame (index = frame), "" where none; or empty
+  // Per frame, the file that holds the camera's true pose, "" where none; or empty (synth only:
+  // NNNNNN.json's world_from_cam; for a supervised pose term and the pose validation).
+  std::vector<std::string> poses;
 };
 
 // The sequences of `dir` in `layout`, sorted by name. `calibration` is the camera file of the
@@ -68,6 +73,12 @@ std::vector<TrainingSequence> ListTrainingSequences(const std::string& dir, Trai
 // unknown (SCARED: the top half of its points' z). Empty when the frame has none. Throws
 // InputError naming the file when it cannot be read or is not of its format or size.
 cv::Mat ReadTrainingDepth(const TrainingSequence& sequence, int frame);
+
+// The true pose of `frame`'s camera, world_from_cam (rotation, translation in mm), from its
+// synth NNNNNN.json; nullopt when the sequence has none for it. Throws InputError naming the
+// file when it cannot be read, is not JSON or its world_from_cam is not 16 numbers of a rigid
+// transform (rotation orthonormal to 1e-6, last row 0 0 0 1).
+std::optional<Eigen::Matrix4d> ReadTrainingPose(const TrainingSequence& sequence, int frame);
 
 // A frame of one of the listed sequences.
 struct FrameRef {

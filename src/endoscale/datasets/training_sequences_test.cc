@@ -79,6 +79,32 @@ TEST(TrainingSequences, SynthListsItsSplitsSequencesAndTheirDepth) {
   EXPECT_EQ(split.val_targets, val_targets);
 }
 
+// The camera poses of synth's NNNNNN.json: read where a frame has one, nullopt where not, and
+// a file that is not a rigid transform is refused by name.
+TEST(TrainingSequences, SynthFramesGiveTheirTrueCameraPose) {
+  const fs::path root = MakeSynth();
+  const fs::path seq = root / "seq_000";
+  std::ofstream(seq / "000001.json")
+      << R"({"instruments": [], "world_from_cam": [0, -1, 0, 1.5, 1, 0, 0, -2, 0, 0, 1, 3,
+                                                   0, 0, 0, 1]})";
+  std::ofstream(seq / "000002.json") << R"({"instruments": []})";
+  std::ofstream(seq / "000003.json") << R"({"world_from_cam": [2, 0, 0, 0, 0, 1, 0, 0,
+                                                             0, 0, 1, 0, 0, 0, 0, 1]})";
+  const auto sequences = ListTrainingSequences(root.string(), TrainingLayout::kSynth);
+  ASSERT_EQ(sequences[0].poses.size(), 5u);
+  EXPECT_FALSE(ReadTrainingPose(sequences[0], 0).has_value());  // no file
+  const auto pose = ReadTrainingPose(sequences[0], 1);
+  ASSERT_TRUE(pose.has_value());
+  EXPECT_DOUBLE_EQ((*pose)(0, 1), -1);
+  EXPECT_DOUBLE_EQ((*pose)(1, 3), -2);
+  EXPECT_DOUBLE_EQ((*pose)(2, 3), 3);
+  EXPECT_FALSE(ReadTrainingPose(sequences[0], 2).has_value());  // a file without the pose
+  const std::string error = ErrorOf([&] { ReadTrainingPose(sequences[0], 3); });
+  EXPECT_NE(error.find("000003.json"), std::string::npos) << error;
+  EXPECT_NE(error.find("not a rigid transform"), std::string::npos) << error;
+  EXPECT_FALSE(ReadTrainingPose(sequences[0], 9).has_value());  // no such frame
+}
+
 TEST(TrainingSequences, ScaredVideoIsTheLeftHalfWithItsCalibrationAndPoints) {
   const fs::path root = MakeScared(/*with_video=*/true);
   if (root.empty()) GTEST_SKIP() << "this OpenCV cannot write mp4v";

@@ -5,6 +5,7 @@
 #include <torch/serialize.h>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <array>
 #include <chrono>
@@ -19,6 +20,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
 #include <random>
 #include <set>
 #include <tuple>
@@ -39,10 +41,11 @@ namespace fs = std::filesystem;
 constexpr int kScales = 4;
 
 // The frames a training needs of one sequence, at the training size, undistorted: images
-// (CV_8UC3 BGR) and ground-truth depths (CV_32F mm) by frame index, and the pinhole K of the
-// training size.
+// (CV_8UC3 BGR), ground-truth depths (CV_32F mm) and true camera poses (world_from_cam, mm) by
+// frame index, and the pinhole K of the training size.
 struct SequenceData {
   std::map<int, cv::Mat> images, depths;
+  std::map<int, Eigen::Matrix4d> world_from_cam;
   Eigen::Matrix3d K;
   int video_ended_at = -1;  // the frame a video ended at before the last needed one, else -1
 };
@@ -87,6 +90,9 @@ class SequenceLoader {
     for (int f : needed.depths) {
       const cv::Mat depth = ReadTrainingDepth(sequence_, f);
       if (!depth.empty()) data.depths[f] = Prepared(depth, cv::INTER_NEAREST);
+    }
+    for (int f : needed.images) {
+      if (const auto pose = ReadTrainingPose(sequence_, f)) data.world_from_cam[f] = *pose;
     }
     return data;
   }
@@ -253,16 +259,40 @@ struct ColorJitter {
 };
 
 // frames[0..2] = t - 1, t, t + 1, each (B, 3, H, W): the originals (for the losses) and the
-// augmented images (for the networks); K (B, 4, 4); gt (B, 1, H, W) or undefined.
+// augmented images (for the networks); K (B, 4, 4); gt (B, 1, H, W) or undefined; and, for
+// the true-pose term, per sample and pair ((t - 1, t), (t, t + 1)) the true motion
+// cam_later_from_cam_earlier as axis-angle (B, 2, 3) and translation in mm (B, 2, 3), with
+// pose_known (B) false where a frame has no true pose (undefined without the term).
 struct Batch {
   std::array<at::Tensor, 3> frames, augmented;
   at::Tensor K, gt;
+  at::Tensor true_axis_angle, true_translation_mm, pose_known;
 };
 
+// cam_later_from_cam_earlier from the two cameras' world_from_cam.
+Eigen::Matrix4d MotionBetween(const Eigen::Matrix4d& world_from_earlier,
+                              const Eigen::Matrix4d& world_from_later) {
+  Eigen::Isometry3d later(world_from_later), earlier(world_from_earlier);
+  return (later.inverse() * earlier).matrix();
+}
+
+// The true motions of a sample's two pairs, or nullopt when one of its frames has no pose.
+std::optional<std::array<Eigen::Matrix4d, 2>> TrueMotions(const SequenceData& seq, int frame) {
+  const auto& poses = seq.world_from_cam;
+  if (!poses.count(frame - 1) || !poses.count(frame) || !poses.count(frame + 1)) {
+    return std::nullopt;
+  }
+  return std::array<Eigen::Matrix4d, 2>{MotionBetween(poses.at(frame - 1), poses.at(frame)),
+                                        MotionBetween(poses.at(frame), poses.at(frame + 1))};
+}
+
 Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sample>& samples,
-                const std::vector<int>& indices, bool with_depth, std::mt19937_64* rng) {
+                const std::vector<int>& indices, bool with_depth, bool with_pose,
+                std::mt19937_64* rng) {
   std::array<std::vector<at::Tensor>, 3> frames, augmented;
   std::vector<at::Tensor> Ks, gts;
+  std::vector<at::Tensor> true_axis_angle, true_translation;
+  std::vector<uint8_t> pose_known;
   std::uniform_real_distribution<double> unit(0, 1);
   for (int i : indices) {
     const Sample& sample = samples[i];
@@ -291,6 +321,25 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
               : at::from_blob(it->second.data, {1, image.rows, image.cols}, at::kFloat).clone();
       gts.push_back(flip ? gt.flip({2}).contiguous() : gt);
     }
+    if (with_pose) {
+      const auto motions = TrueMotions(seq, sample.frame);
+      pose_known.push_back(motions.has_value());
+      std::vector<float> axis_angle, translation;
+      for (int k = 0; k < 2; ++k) {
+        const Eigen::Matrix4d m = motions ? (*motions)[k] : Eigen::Matrix4d::Identity();
+        const Eigen::AngleAxisd rotation(Eigen::Matrix3d(m.topLeftCorner<3, 3>()));
+        const Eigen::Vector3d a = rotation.angle() * rotation.axis();
+        for (int c = 0; c < 3; ++c) {
+          axis_angle.push_back(static_cast<float>(a[c]));
+          translation.push_back(static_cast<float>(m(c, 3)));
+        }
+      }
+      MotionParameters motion{at::tensor(axis_angle).view({2, 3}),
+                              at::tensor(translation).view({2, 3})};
+      if (flip) motion = MirroredHorizontally(motion);
+      true_axis_angle.push_back(motion.axis_angle);
+      true_translation.push_back(motion.translation);
+    }
   }
   Batch batch;
   for (int k = 0; k < 3; ++k) {
@@ -299,6 +348,12 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
   }
   batch.K = at::stack(Ks);
   if (with_depth) batch.gt = at::stack(gts);
+  if (with_pose) {
+    batch.true_axis_angle = at::stack(true_axis_angle);
+    batch.true_translation_mm = at::stack(true_translation);
+    batch.pose_known =
+        at::tensor(std::vector<int64_t>(pose_known.begin(), pose_known.end())).to(at::kBool);
+  }
   return batch;
 }
 
@@ -326,21 +381,68 @@ at::Tensor SilogLoss(const at::Tensor& depth, const at::Tensor& gt, double max_g
 struct StepLoss {
   at::Tensor total;
   double photometric = 0;  // scale 0's reprojection term
+  double pose = 0;         // the true-pose term, unweighted (0 when off or no sample has one)
 };
 
-// The pose of source k (0: t - 1, 2: t + 1) relative to the target, cam_source_from_cam_target.
-at::Tensor SourcePose(Monodepth2Model& model, const Batch& b, int k) {
-  const at::Tensor pair = k == 0 ? at::cat({b.augmented[0], b.augmented[1]}, 1)
-                                 : at::cat({b.augmented[1], b.augmented[2]}, 1);
-  const PoseOutput pose = model.pose->forward(model.pose_encoder->forward(pair));
-  return TransformFromParameters(pose.axis_angle.select(1, 0), pose.translation.select(1, 0),
-                                 /*invert=*/k == 0);
+// The pose network's output for a pair (earlier, later) of (B, 3, H, W) images: axis-angle and
+// translation (B, 1, 3) of cam_later_from_cam_earlier.
+MotionParameters PredictMotion(Monodepth2Model& model, const at::Tensor& earlier,
+                               const at::Tensor& later) {
+  const PoseOutput pose =
+      model.pose->forward(model.pose_encoder->forward(at::cat({earlier, later}, 1)));
+  return {pose.axis_angle.select(1, 0), pose.translation.select(1, 0)};
+}
+
+// Source k's pose (0: t - 1, 2: t + 1) relative to the target, cam_source_from_cam_target, from
+// the motion of its pair: the pair (t - 1, t) gives cam_t_from_cam_t-1, which is inverted.
+at::Tensor SourcePose(const MotionParameters& motion, int k) {
+  return TransformFromParameters(motion.axis_angle, motion.translation, /*invert=*/k == 0);
+}
+
+// The median over an image's ground-truth pixels (0 < gt <= max_gt) of depth / gt: the depth
+// network's units per mm. Undefined where fewer than two such pixels.
+std::vector<std::optional<double>> UnitsPerMm(const at::Tensor& depth, const at::Tensor& gt,
+                                              double max_gt) {
+  std::vector<std::optional<double>> scales;
+  for (int64_t i = 0; i < depth.size(0); ++i) {
+    const at::Tensor valid = (gt[i] > 0) & (gt[i] <= max_gt);
+    if (valid.sum().item<int64_t>() < 2) {
+      scales.emplace_back();
+      continue;
+    }
+    scales.emplace_back(
+        (depth[i].masked_select(valid) / gt[i].masked_select(valid)).median().item<double>());
+  }
+  return scales;
+}
+
+// The true-pose term of the header, or undefined when no sample of the batch has one.
+at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, const Batch& b,
+                               const at::Tensor& depth0, double max_gt) {
+  const std::vector<std::optional<double>> scales = UnitsPerMm(depth0.detach(), b.gt, max_gt);
+  std::vector<at::Tensor> per_sample;
+  for (int64_t i = 0; i < depth0.size(0); ++i) {
+    if (!b.pose_known[i].item<bool>() || !scales[i]) continue;
+    at::Tensor error = at::zeros({}, at::kFloat);
+    for (int k = 0; k < 2; ++k) {
+      const at::Tensor a = motions[k].axis_angle[i].view({3});
+      const at::Tensor t = motions[k].translation[i].view({3});
+      error = error + (a - b.true_axis_angle[i][k]).abs().sum() +
+              (t - *scales[i] * b.true_translation_mm[i][k]).abs().sum();
+    }
+    per_sample.push_back(error / 2);
+  }
+  if (per_sample.empty()) return {};
+  return at::stack(per_sample).mean();
 }
 
 StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTrainingOptions& o) {
   const std::vector<at::Tensor> disparities =
       model.depth->forward(model.encoder->forward(b.augmented[1]));
-  const std::array<at::Tensor, 2> poses = {SourcePose(model, b, 0), SourcePose(model, b, 2)};
+  const std::array<MotionParameters, 2> motions = {
+      PredictMotion(model, b.augmented[0], b.augmented[1]),
+      PredictMotion(model, b.augmented[1], b.augmented[2])};
+  const std::array<at::Tensor, 2> poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};
   const int64_t H = b.frames[1].size(2), W = b.frames[1].size(3);
   StepLoss result;
   at::Tensor total = at::zeros({}, at::kFloat);
@@ -368,6 +470,13 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
   if (o.supervised_weight > 0 && b.gt.defined()) {
     const at::Tensor silog = SilogLoss(depth0, b.gt, o.max_gt_mm);
     if (silog.defined()) total = total + o.supervised_weight * silog;
+  }
+  if (o.pose_supervised_weight > 0 && b.pose_known.defined() && b.gt.defined()) {
+    const at::Tensor pose = PoseSupervisionLoss(motions, b, depth0, o.max_gt_mm);
+    if (pose.defined()) {
+      total = total + o.pose_supervised_weight * pose;
+      result.pose = pose.item<double>();
+    }
   }
   result.total = total;
   return result;
@@ -411,6 +520,81 @@ double UnwarpedError(const std::vector<SequenceData>& sequences,
   return sum / targets.size();
 }
 
+// A (1, 4, 4) float transform as Eigen's.
+Eigen::Matrix4d EigenTransform(const at::Tensor& transform) {
+  const at::Tensor t = transform.reshape({4, 4}).to(at::kDouble).contiguous();
+  return Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(t.data_ptr<double>());
+}
+
+struct FlowError {
+  double error_px = 0, true_px = 0;
+  int pixels = 0;
+};
+
+// Over the target's pixels with ground truth (0 < z <= max_gt, mm): where the two transforms
+// cam_source_from_cam_target (translations in mm) move each pixel, the mean distance between
+// the two (px), and the mean distance the true one moves it. Pixels that either puts behind the
+// source camera are left out.
+FlowError PoseFlowError(const cv::Mat& gt, const Eigen::Matrix3d& K,
+                        const Eigen::Matrix4d& predicted, const Eigen::Matrix4d& truth,
+                        double max_gt) {
+  const Eigen::Matrix3d K_inv = K.inverse();
+  FlowError e;
+  for (int v = 0; v < gt.rows; ++v) {
+    for (int u = 0; u < gt.cols; ++u) {
+      const float z = gt.at<float>(v, u);
+      if (!(z > 0 && z <= max_gt)) continue;
+      const Eigen::Vector4d p_target((z * (K_inv * Eigen::Vector3d(u, v, 1))).homogeneous());
+      const Eigen::Vector3d p_predicted = K * (predicted * p_target).head<3>();
+      const Eigen::Vector3d p_true = K * (truth * p_target).head<3>();
+      if (p_predicted.z() <= 0 || p_true.z() <= 0) continue;
+      const Eigen::Vector2d uv_true = p_true.hnormalized();
+      e.error_px += (p_predicted.hnormalized() - uv_true).norm();
+      e.true_px += (uv_true - Eigen::Vector2d(u, v)).norm();
+      ++e.pixels;
+    }
+  }
+  if (e.pixels > 0) {
+    e.error_px /= e.pixels;
+    e.true_px /= e.pixels;
+  }
+  return e;
+}
+
+struct PoseErrorSum {
+  double error_px = 0, true_px = 0;
+  int targets = 0;
+};
+
+// Adds a validation target's PoseFlowError, averaged over its two neighbours, when it has true
+// poses and ground-truth depth; the predicted translations brought to mm by UnitsPerMm.
+void AddPoseFlowError(const SequenceData& seq, int frame, const at::Tensor& depth,
+                      const std::array<at::Tensor, 2>& source_from_target, double max_gt,
+                      PoseErrorSum& sum) {
+  const auto motions = TrueMotions(seq, frame);
+  const auto gt = seq.depths.find(frame);
+  if (!motions || gt == seq.depths.end()) return;
+  const at::Tensor gt_tensor =
+      at::from_blob(gt->second.data, {1, 1, gt->second.rows, gt->second.cols}, at::kFloat);
+  const std::optional<double> units_per_mm = UnitsPerMm(depth, gt_tensor, max_gt)[0];
+  if (!units_per_mm || !(*units_per_mm > 0)) return;
+  FlowError mean;
+  for (int k = 0; k < 2; ++k) {
+    Eigen::Matrix4d predicted = EigenTransform(source_from_target[k]);
+    predicted.topRightCorner<3, 1>() /= *units_per_mm;
+    // The pair (t - 1, t) gives cam_t_from_cam_t-1: the source's pose is its inverse.
+    const Eigen::Matrix4d truth =
+        k == 0 ? Eigen::Isometry3d((*motions)[0]).inverse().matrix() : (*motions)[1];
+    const FlowError e = PoseFlowError(gt->second, seq.K, predicted, truth, max_gt);
+    if (e.pixels == 0) return;
+    mean.error_px += e.error_px / 2;
+    mean.true_px += e.true_px / 2;
+  }
+  sum.error_px += mean.error_px;
+  sum.true_px += mean.true_px;
+  ++sum.targets;
+}
+
 void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences,
               const std::vector<FrameRef>& val_frames, const std::vector<Sample>& val_targets,
               const DepthTrainingOptions& o, DepthEpochLog& log) {
@@ -449,20 +633,25 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
   }
   double photometric = 0;
   int targets = 0;
+  PoseErrorSum pose_error;
   for (const Sample& t : val_targets) {
     if (o.max_val_frames > 0 && targets >= o.max_val_frames) break;
     const SequenceData& seq = sequences[t.sequence];
     const std::array<at::Tensor, 3> f = FramesOfTarget(seq, t.frame);
-    const auto pose = [&](const at::Tensor& a, const at::Tensor& b, bool invert) {
-      const PoseOutput p = model.pose->forward(model.pose_encoder->forward(at::cat({a, b}, 1)));
-      return TransformFromParameters(p.axis_angle.select(1, 0), p.translation.select(1, 0), invert);
-    };
-    photometric += TwoNeighbourError(f, depth_of(f[1]),
-                                     {pose(f[0], f[1], true), pose(f[1], f[2], false)}, KOf(seq));
+    const at::Tensor depth = depth_of(f[1]);
+    const std::array<at::Tensor, 2> poses = {SourcePose(PredictMotion(model, f[0], f[1]), 0),
+                                             SourcePose(PredictMotion(model, f[1], f[2]), 2)};
+    photometric += TwoNeighbourError(f, depth, poses, KOf(seq));
     ++targets;
+    AddPoseFlowError(seq, t.frame, depth, poses, o.max_gt_mm, pose_error);
   }
   log.val_targets = targets;
   if (targets > 0) log.val_photometric = photometric / targets;
+  log.val_pose_targets = pose_error.targets;
+  if (pose_error.targets > 0) {
+    log.val_pose_flow_error_px = pose_error.error_px / pose_error.targets;
+    log.val_true_flow_px = pose_error.true_px / pose_error.targets;
+  }
   model.Train(true);
 }
 
@@ -472,12 +661,14 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
   if (!out) throw InputError(path.string(), "cannot write the training log");
   if (fresh) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
-           "val_photometric,val_targets,learning_rate,seconds,samples_per_second\n";
+           "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
+           "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
       << e.val_photometric << "," << e.val_targets << "," << e.learning_rate << "," << e.seconds
-      << "," << e.samples_per_second << "\n";
+      << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
+      << "," << e.val_pose_targets << "," << e.train_pose << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -557,8 +748,9 @@ std::vector<at::Tensor> TrainedParameters(Monodepth2Model& model, const DepthTra
 }
 
 // The score "best" is kept by (lower is better): see TrainDepth's contract.
-double Score(const DepthEpochLog& e) {
-  if (e.val_frames > 0) return e.val_abs_rel;
+double Score(const DepthEpochLog& e, bool freeze_depth) {
+  if (freeze_depth && e.val_pose_targets > 0) return e.val_pose_flow_error_px;
+  if (!freeze_depth && e.val_frames > 0) return e.val_abs_rel;
   if (e.val_targets > 0) return e.val_photometric;
   return e.epoch == 0 ? std::numeric_limits<double>::infinity() : e.train_loss;
 }
@@ -566,7 +758,9 @@ double Score(const DepthEpochLog& e) {
 void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
   log << "train depth: epoch " << e.epoch << "/" << epochs;
   if (e.epoch > 0) {
-    log << " loss " << e.train_loss << " (photometric " << e.train_photometric << "),";
+    log << " loss " << e.train_loss << " (photometric " << e.train_photometric;
+    if (e.train_pose > 0) log << ", true-pose term " << e.train_pose;
+    log << "),";
   } else {
     log << " (the starting weights):";
   }
@@ -576,6 +770,9 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
   if (e.val_targets > 0)
     log << " held-out photometric " << e.val_photometric << " over " << e.val_targets
         << " targets,";
+  if (e.val_pose_targets > 0)
+    log << " pose flow error " << e.val_pose_flow_error_px << " px (true flow "
+        << e.val_true_flow_px << " px),";
   if (e.epoch > 0) log << " " << e.samples_per_second << " samples/s";
   log << "\n";
 }
@@ -603,6 +800,13 @@ void DepthTrainingOptions::Check() const {
     throw OptionError("DepthTrainingOptions.max_samples", "and max_val_frames: must be >= 0");
   if (!(min_flow_percent >= 0 && min_flow_percent < 100))
     throw OptionError("DepthTrainingOptions.min_flow_percent", "must be in [0, 100)");
+  if (!(pose_supervised_weight >= 0))
+    throw OptionError("DepthTrainingOptions.pose_supervised_weight", "must be >= 0");
+  if (pose_supervised_weight > 0 && layout != TrainingLayout::kSynth) {
+    throw OptionError("DepthTrainingOptions.pose_supervised_weight",
+                      "must be 0 for the " + ToString(layout) +
+                          " layout: only synth's frames carry true camera poses");
+  }
   if (supervised_weight > 0 && layout != TrainingLayout::kSynth) {
     throw OptionError("DepthTrainingOptions.supervised_weight",
                       "must be 0 for the " + ToString(layout) +
@@ -626,10 +830,12 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   o.Check();
   at::set_num_threads(ResolveThreadCount(o.threads));
   const bool supervised = o.supervised_weight > 0;
+  const bool pose_supervised = o.pose_supervised_weight > 0;
   const std::vector<TrainingSequence> listed =
       ListTrainingSequences(o.data_dir, o.layout, o.calibration);
   TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
-  const std::vector<FramesNeeded> needed = FramesOf(split, listed.size(), supervised);
+  const std::vector<FramesNeeded> needed =
+      FramesOf(split, listed.size(), supervised || pose_supervised);
   std::vector<SequenceData> sequences;
   for (size_t i = 0; i < listed.size(); ++i) {
     sequences.push_back(SequenceLoader(listed[i], o.size).Load(needed[i]));
@@ -699,8 +905,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
   auto keep_if_best = [&](const DepthEpochLog& e) {
-    if (Score(e) >= best_score) return;
-    best_score = Score(e);
+    const double score = Score(e, o.freeze_depth);
+    if (score >= best_score) return;
+    best_score = score;
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
   };
   if (o.resume) {
@@ -735,13 +942,13 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     const std::vector<int> order = ShuffledOrder(samples.size(), rng);
     const auto start = std::chrono::steady_clock::now();
     ProgressBar bar(log, progress_bar, steps_per_epoch);
-    double loss_sum = 0, photometric_sum = 0;
+    double loss_sum = 0, photometric_sum = 0, pose_sum = 0;
     for (int step = 0; step < steps_per_epoch; ++step) {
       const size_t begin = static_cast<size_t>(step) * o.batch;
       const std::vector<int> idx(order.begin() + begin,
                                  order.begin() + std::min(order.size(), begin + o.batch));
-      const Batch batch =
-          MakeBatch(sequences, samples, idx, supervised, o.augment ? &rng : nullptr);
+      const Batch batch = MakeBatch(sequences, samples, idx, supervised || pose_supervised,
+                                    pose_supervised, o.augment ? &rng : nullptr);
       // The auto-masking noise is drawn from the global generator: seeded per step.
       torch::manual_seed(o.seed * 7919 + static_cast<uint64_t>(epoch) * 100003 + step);
       const StepLoss loss = ComputeLoss(model, batch, o);
@@ -755,11 +962,13 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       result.step_losses.push_back(value);
       loss_sum += value;
       photometric_sum += loss.photometric;
+      pose_sum += loss.pose;
       bar.Tick(step + 1);
     }
     bar.Done();
     e.train_loss = loss_sum / steps_per_epoch;
     e.train_photometric = photometric_sum / steps_per_epoch;
+    e.train_pose = pose_sum / steps_per_epoch;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);

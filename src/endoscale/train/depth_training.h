@@ -26,7 +26,17 @@ namespace endoscale::train {
 // supervised_weight > 0 (synth layout only), supervised_weight * SILog(depth_0, gt) with, per
 // image,
 //   SILog = sqrt(mean d^2 - (mean d)^2), d = ln depth - ln gt over 0 < gt <= max_gt_mm
-// (Eigen et al.'s loss with lambda = 1, fully scale-invariant: the output stays relative). Networks
+// (Eigen et al.'s loss with lambda = 1, fully scale-invariant: the output stays relative); plus,
+// when pose_supervised_weight > 0 (synth layout only: its frames' world_from_cam), for the
+// samples whose three frames have true poses and whose target has ground-truth depth,
+//   pose_supervised_weight * mean_pairs (|a - a_true|_1 + |t - s t_true|_1)
+// where (a, t) is the pose network's output for a pair (earlier, later): axis-angle (rad) and
+// translation of cam_later_from_cam_earlier; a_true and t_true (mm) the true motion, mirrored
+// with the images when they are flipped; s = median over the target's ground-truth pixels of
+// depth_0 / gt (not differentiated), the true translation in the depth network's units, which is
+// what the warps need. Rendered scenes' light moves with the camera and their instruments move
+// on their own, so the photometric loss alone pulls the pose towards no motion there
+// (docs/results.md); this term teaches the motion itself. Networks
 // see colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
 // probability 1/2), the losses the originals; both are flipped horizontally with probability 1/2
 // (cx mirrored). Calibrations with distortion are undistorted to their pinhole K first.
@@ -60,7 +70,8 @@ struct DepthTrainingOptions {
   double learning_rate = 1e-4;
   int lr_step_epochs = 15;  // multiply the learning rate by 0.1 every this many epochs (0: never)
   double smoothness_weight = 1e-3;
-  double supervised_weight = 0;  // weight of the SILog term on ground-truth depth (0: off)
+  double supervised_weight = 0;       // weight of the SILog term on ground-truth depth (0: off)
+  double pose_supervised_weight = 0;  // weight of the true-pose term (0: off; synth only)
   double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
   double max_gt_mm = 150;                   // ground truth counted up to this depth
   int threads = 0;                          // 0: all cores
@@ -76,6 +87,7 @@ struct DepthEpochLog {
   int epoch = 0;
   double train_loss = 0;         // mean total loss over the epoch's steps
   double train_photometric = 0;  // mean of the reprojection part alone (scale 0)
+  double train_pose = 0;         // mean of the true-pose term, unweighted (0: off)
   // Validation at the training size: depth metrics, median-scaled per frame, over the
   // validation frames with ground truth (val_frames of them); and the held-out photometric
   // error over the validation targets (val_targets of them): per pixel the smaller pe of the two
@@ -84,6 +96,13 @@ struct DepthEpochLog {
   int val_frames = 0;
   double val_photometric = 0;
   int val_targets = 0;
+  // The pose's error where the validation targets have true poses and depth (synth): per target
+  // and neighbour, the mean over the target's ground-truth pixels of the distance (px) between
+  // where the predicted and the true motion move the pixel, the predicted translation brought
+  // to mm by the depth's s (above); and the mean true motion of the pixels, for scale (a pose
+  // of no motion errs by about that much).
+  double val_pose_flow_error_px = 0, val_true_flow_px = 0;
+  int val_pose_targets = 0;
   double learning_rate = 0, seconds = 0, samples_per_second = 0;
 };
 
@@ -109,7 +128,9 @@ struct DepthTrainingResult {
 // out_dir/last (encoder.pth, depth.pth, pose_encoder.pth, pose.pth; float32, loadable by
 // Monodepth2's PyTorch code) and, when validation improved, the same under out_dir/best in
 // float16. Validation decides "best": the depth metrics where validation frames have ground
-// truth, else the held-out photometric error, else the training loss. Progress to `log`.
+// truth, else the held-out photometric error, else the training loss; with freeze_depth, whose
+// depth metrics cannot change, the pose's flow error where targets have true poses, else the
+// held-out photometric error, else the training loss. Progress to `log`.
 // Throws InputError for bad options, a dataset without (moving) samples, unreadable files or
 // init weights that are not Monodepth2's networks.
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,

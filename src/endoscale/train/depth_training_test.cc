@@ -4,9 +4,12 @@
 #include <gtest/gtest.h>
 #include <torch/nn/module.h>
 
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
@@ -324,6 +327,123 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
   EXPECT_GT(r.epochs[0].val_targets, 0);
 }
 
+// Weights whose pose decoder predicts no motion at all (its last layer zeroed).
+fs::path NoMotionWeights(const std::string& name) {
+  torch::manual_seed(13);
+  Monodepth2Model init;
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& p : init.pose->named_parameters()) {
+      if (p.key().rfind("net.3.", 0) == 0) p.value().zero_();
+    }
+  }
+  const fs::path dir = TempDir(name);
+  SaveMonodepth2(init, dir.string(), 96, 64, /*half=*/false);
+  return dir;
+}
+
+// The mean distance (px) the true camera motion moves the pixels of validation target `frame`
+// with ground truth, over its two neighbours: computed here from the dataset's files
+// (camera.yaml, NNNNNN.depth.tiff, NNNNNN.json), as the renderer's truth has it.
+double TrueFlowOfTarget(const TrainingSequence& sequence, int frame) {
+  const Eigen::Matrix3d K = LoadCamera(sequence.camera_source).K();
+  const cv::Mat depth = ReadTrainingDepth(sequence, frame);
+  const Eigen::Matrix4d world_from_target = ReadTrainingPose(sequence, frame).value();
+  double mean = 0;
+  for (int source : {frame - 1, frame + 1}) {
+    const Eigen::Matrix4d source_from_target =
+        ReadTrainingPose(sequence, source).value().inverse() * world_from_target;
+    double sum = 0;
+    int n = 0;
+    for (int v = 0; v < depth.rows; ++v) {
+      for (int u = 0; u < depth.cols; ++u) {
+        const double z = depth.at<float>(v, u);
+        if (!(z > 0 && z <= 150)) continue;
+        const Eigen::Vector3d p = z * K.inverse() * Eigen::Vector3d(u, v, 1);
+        const Eigen::Vector3d q = K * (source_from_target * p.homogeneous()).head<3>();
+        sum += (q.hnormalized() - Eigen::Vector2d(u, v)).norm();
+        ++n;
+      }
+    }
+    mean += sum / n / 2;
+  }
+  return mean;
+}
+
+// The validation's pose error, for a pose network that predicts no motion, is the distance the
+// true motion moves the pixels, and that distance is the renderer's (its files read here).
+TEST(TrainDepth, ThePoseErrorOfNoMotionIsTheTrueFlow) {
+  DepthTrainingOptions o = TinyOptions("pose_no_motion");
+  o.init_dir = NoMotionWeights("pose_no_motion_init").string();
+  o.freeze_depth = true;
+  o.epochs = 1;
+  std::ostringstream log;
+  const DepthEpochLog start = TrainDepth(o, log, false).epochs.front();
+  ASSERT_EQ(start.val_pose_targets, 3) << log.str();  // frames 1..3 of the validation sequence
+  EXPECT_NEAR(start.val_pose_flow_error_px, start.val_true_flow_px, 1e-4);
+  const auto sequences = ListTrainingSequences(o.data_dir, TrainingLayout::kSynth);
+  const TrainingSplit split =
+      SplitTrainingFrames(o.data_dir, TrainingLayout::kSynth, sequences, {});
+  double expected = 0;
+  for (const FrameRef& t : split.val_targets)
+    expected += TrueFlowOfTarget(sequences[t.sequence], t.frame) / split.val_targets.size();
+  EXPECT_GT(expected, 0.1);
+  EXPECT_NEAR(start.val_true_flow_px, expected, 1e-4 * expected);
+}
+
+// A tiny rendered dataset whose camera moves four times faster than synth's default (the
+// default moves the pixels of 96x64 frames by 0.3 px a frame: too little to learn from in a few
+// steps): 5 sequences of 6 frames, 3 of them for training.
+const std::string& FastCameraDataset() {
+  static const std::string dir = [] {
+    SynthDatasetOptions o;
+    o.out_dir = TempDir("fast_camera").string();
+    o.sequences = 5;
+    o.frames = 6;
+    o.sequence.width = 96;
+    o.sequence.height = 64;
+    o.sequence.min_instruments = o.sequence.max_instruments = 1;
+    o.sequence.distortion = SynthDistortion::kNone;
+    o.sequence.camera_speed = 4;
+    WriteSynthDataset(o);
+    return o.out_dir;
+  }();
+  return dir;
+}
+
+// The true-pose term is learnt (three samples, memorised), the depth frozen; "best" follows the
+// pose's flow error, since the depth metrics cannot change: validating best/ again gives the
+// smallest error of the run. (That flips mirror the motion: the Losses test.)
+TEST(TrainDepth, TheTruePoseTermIsLearnt) {
+  DepthTrainingOptions o = TinyOptions("pose_term");
+  o.data_dir = FastCameraDataset();
+  o.init_dir = NoMotionWeights("pose_term_init").string();
+  o.freeze_depth = true;
+  o.pose_supervised_weight = 100;  // over the photometric loss of a random depth
+  o.learning_rate = 3e-4;
+  o.max_samples = 3;
+  o.augment = false;
+  o.epochs = 8;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(r.epochs.size(), 9u);
+  ASSERT_GT(r.epochs[0].val_true_flow_px, 0.8) << log.str();
+  EXPECT_GT(r.epochs[1].train_pose, 0);
+  EXPECT_LT(r.epochs.back().train_pose, 0.5 * r.epochs[1].train_pose) << log.str();
+  double best = std::numeric_limits<double>::infinity();
+  for (const DepthEpochLog& e : r.epochs) {
+    EXPECT_DOUBLE_EQ(e.val_abs_rel, r.epochs[0].val_abs_rel);  // the depth is frozen
+    best = std::min(best, e.val_pose_flow_error_px);
+  }
+  DepthTrainingOptions check = TinyOptions("pose_term_check");
+  check.data_dir = o.data_dir;
+  check.init_dir = r.best_weights;
+  check.freeze_depth = true;
+  check.epochs = 1;
+  const DepthTrainingResult again = TrainDepth(check, log, false);
+  EXPECT_NEAR(again.epochs.front().val_pose_flow_error_px, best, 0.02 * best + 1e-3);
+}
+
 // Monodepth2's multi-image initialisation: the pose encoder sees the pair (x, x) as the depth
 // encoder sees x.
 TEST(Monodepth2Model, ThePoseEncoderFromTheDepthEncoderSeesAPairOfOneImageAsIt) {
@@ -460,6 +580,9 @@ TEST(TrainDepth, TrainsOnEachRealLayout) {
     ASSERT_EQ(r.epochs.size(), 2u);
     EXPECT_TRUE(std::isfinite(r.epochs[1].train_loss));
     o.supervised_weight = 1;
+    EXPECT_THROW(o.Check(), InputError) << ToString(layout);
+    o.supervised_weight = 0;
+    o.pose_supervised_weight = 1;  // only synth's frames carry true poses
     EXPECT_THROW(o.Check(), InputError) << ToString(layout);
   }
 }

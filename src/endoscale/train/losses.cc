@@ -110,6 +110,12 @@ at::Tensor TransformFromParameters(const at::Tensor& axis_angle, const at::Tenso
   return invert ? at::matmul(R, T) : at::matmul(T, R);
 }
 
+MotionParameters MirroredHorizontally(const MotionParameters& motion) {
+  const at::Tensor rotation_sign = at::tensor({1.f, -1.f, -1.f}, motion.axis_angle.options());
+  const at::Tensor translation_sign = at::tensor({-1.f, 1.f, 1.f}, motion.translation.options());
+  return {motion.axis_angle * rotation_sign, motion.translation * translation_sign};
+}
+
 at::Tensor WarpToTarget(const at::Tensor& source, const at::Tensor& target_depth,
                         const at::Tensor& K, const at::Tensor& cam_source_from_cam_target) {
   ENDOSCALE_CHECK(source.dim() == 4 && target_depth.dim() == 4 && target_depth.size(1) == 1 &&

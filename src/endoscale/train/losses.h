@@ -36,6 +36,15 @@ at::Tensor RotationFromAxisAngle(const at::Tensor& axis_angle);
 at::Tensor TransformFromParameters(const at::Tensor& axis_angle, const at::Tensor& translation,
                                    bool invert);
 
+// A motion's parameters (axis-angle, translation: tensors of any shape (..., 3)) as seen in
+// images flipped horizontally, with cx mirrored to W - 1 - cx: a camera point (x, y, z) is
+// (-x, y, z) in the mirrored camera, so M = [R | t] becomes F M F with F = diag(-1, 1, 1), whose
+// axis-angle is (a_x, -a_y, -a_z) and translation (-t_x, t_y, t_z).
+struct MotionParameters {
+  at::Tensor axis_angle, translation;
+};
+MotionParameters MirroredHorizontally(const MotionParameters& motion);
+
 // Samples `source` (B, C, H, W) where the target's pixels land in the source camera:
 //   p_target = depth K^-1 (u, v, 1),  p_source = cam_source_from_cam_target p_target,
 //   (u', v') = project(K p_source),

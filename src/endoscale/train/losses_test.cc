@@ -56,6 +56,27 @@ TEST(Losses, WarpWithAKnownPoseAndDepthMatchesPyTorch) {
   EXPECT_LT(MaxDiff(same, source), 1e-4);
 }
 
+// Flipping the images flips the warp, when the motion is mirrored with them and cx too.
+TEST(Losses, AMirroredMotionWarpsTheFlippedImagesAsTheFlippedWarp) {
+  const at::Tensor source = Load("source_a"), depth = Load("depth"), K = Load("K");
+  const MotionParameters motion{Load("axis_angle"), Load("translation")};
+  const at::Tensor warped = WarpToTarget(
+      source, depth, K, TransformFromParameters(motion.axis_angle, motion.translation, false));
+  const int64_t W = source.size(3);
+  at::Tensor K_mirrored = K.clone();
+  K_mirrored.select(1, 0).select(1, 2).copy_((W - 1) - K.select(1, 0).select(1, 2));
+  const MotionParameters mirrored = MirroredHorizontally(motion);
+  const at::Tensor warped_flipped =
+      WarpToTarget(source.flip({3}), depth.flip({3}), K_mirrored,
+                   TransformFromParameters(mirrored.axis_angle, mirrored.translation, false));
+  EXPECT_LT(MaxDiff(warped_flipped, warped.flip({3})), 1e-4);
+  // Not mirroring the motion does not give the flipped warp: the test can tell.
+  const at::Tensor unmirrored =
+      WarpToTarget(source.flip({3}), depth.flip({3}), K_mirrored,
+                   TransformFromParameters(motion.axis_angle, motion.translation, false));
+  EXPECT_GT(MaxDiff(unmirrored, warped.flip({3})), 1e-2);
+}
+
 TEST(Losses, MinimumReprojectionAndAutoMaskMatchPyTorch) {
   const at::Tensor target = Load("target"), a = Load("source_a"), b = Load("source_b");
   const at::Tensor depth = Load("depth"), K = Load("K"), pose = Load("transform");
