@@ -38,14 +38,17 @@ void HashFile(uint64_t& h, const std::filesystem::path& path) {
 
 }  // namespace
 
-std::string FileDigest(const std::string& path) {
+std::string FileDigest(const std::string& path, const std::vector<std::string>& only_names) {
   namespace fs = std::filesystem;
   if (!fs::exists(path)) throw InputError(path, "not found");
   uint64_t h = kFnvOffset;
   if (fs::is_directory(path)) {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(path)) {
-      if (e.is_regular_file()) files.push_back(e.path());
+      const bool wanted =
+          only_names.empty() || std::find(only_names.begin(), only_names.end(),
+                                          e.path().filename().string()) != only_names.end();
+      if (e.is_regular_file() && wanted) files.push_back(e.path());
     }
     std::sort(files.begin(), files.end());
     for (const fs::path& f : files) {

@@ -2,6 +2,7 @@
 
 #include <opencv2/core/mat.hpp>
 #include <string>
+#include <vector>
 
 namespace endoscale {
 
@@ -31,9 +32,10 @@ bool EndsWith(const std::string& s, const std::string& suffix);
 // Writes an image atomically (encoded by the extension of `path`).
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 
-// A digest of a file's bytes, or of a folder's regular files (names and bytes, in name order):
+// A digest of a file's bytes, or of a folder's regular files (names and bytes, in name order;
+// when `only_names` is not empty, only the files of those names that are there):
 // "fnv1a64:<16 hex digits>". For telling whether an input changed between runs, not for
 // security. Throws InputError when `path` does not exist or cannot be read.
-std::string FileDigest(const std::string& path);
+std::string FileDigest(const std::string& path, const std::vector<std::string>& only_names = {});
 
 }  // namespace endoscale

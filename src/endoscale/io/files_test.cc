@@ -45,6 +45,11 @@ TEST(Files, DigestsChangeWithContentAndNamesAndAreStable) {
   EXPECT_EQ(FileDigest((dir / "model" / "a.pth").string()), "fnv1a64:b1494b6ef08a411e");
   std::ofstream(dir / "model" / "b.pth") << "More";
   EXPECT_NE(FileDigest((dir / "model").string()), folder);
+  // Only the named files: another file beside them does not change the digest.
+  const std::string named = FileDigest((dir / "model").string(), {"a.pth", "absent.pth"});
+  std::ofstream(dir / "model" / "README.md") << "a model card";
+  EXPECT_EQ(FileDigest((dir / "model").string(), {"a.pth", "absent.pth"}), named);
+  EXPECT_NE(FileDigest((dir / "model").string(), {"a.pth", "b.pth"}), named);
   EXPECT_THROW(FileDigest((dir / "missing").string()), InputError);
   std::filesystem::remove_all(dir);
 }

@@ -37,12 +37,15 @@ nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) 
   j["refine_edges"] = o.refine_edges_on_image;
   j["field_stop"] = o.field_stop.enabled;
   if (o.relative_depth.empty()) {
-    j["depth_model"] = {{"weights", weights},
-                        {"digest", FileDigest(weights)},
-                        {"size", SizeText(o.depth.size.width, o.depth.size.height)},
-                        {"fuse_size", SizeText(o.depth.fuse_size.width, o.depth.fuse_size.height)},
-                        {"normalization", static_cast<int>(o.model.normalization)},
-                        {"precision", static_cast<int>(o.model.precision)}};
+    j["depth_model"] = {
+        {"weights", weights},
+        // The files the depth network reads: not a model card's edits, nor
+        // a pose network shipped beside it for fine-tuning.
+        {"digest", FileDigest(weights, {"encoder.pth", "depth.pth", "int8_ranges.json"})},
+        {"size", SizeText(o.depth.size.width, o.depth.size.height)},
+        {"fuse_size", SizeText(o.depth.fuse_size.width, o.depth.fuse_size.height)},
+        {"normalization", static_cast<int>(o.model.normalization)},
+        {"precision", static_cast<int>(o.model.precision)}};
   } else {
     j["relative_depth"] = {
         {"path", o.relative_depth},
