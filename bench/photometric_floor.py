@@ -5,9 +5,12 @@ For each validation target t of a dataset in endoscale synth's layout (the "val"
 frame with both neighbours), the error `train depth` logs as val_photometric (per pixel the
 smaller photometric error of the two neighbours warped into t, no auto-masking; pe = 0.85
 (1 - SSIM) / 2 + 0.15 L1 with 3x3 SSIM, train/losses.h), computed here with the renderer's TRUE
-depth and camera poses (NNNNNN.depth.tiff, NNNNNN.json world_from_cam), and with the neighbours
-not warped. A network's figure lies between what the truth gives and what no warp gives; sensor
-noise and instruments that move on their own keep even the truth's figure well above 0.
+depth and camera poses (NNNNNN.depth.tiff, NNNNNN.json world_from_cam), with the neighbours
+not warped, and with the neighbours only shifted by half a pixel (no geometry at all: bilinear
+resampling averages the source's noise, which lowers the error by itself). Where the shift beats
+the truth, the loss rewards blur over geometry on that data: sensor noise, not motion, dominates
+its photometric error (docs/results.md: so on endoscale synth's default noise, not with
+--no-noise).
 
     bench/photometric_floor.py DATASET [--split val]
 
@@ -69,13 +72,22 @@ def warp(source, depth, K, cam_source_from_cam_target):
     return F.grid_sample(source, grid.float(), padding_mode="border", align_corners=True)
 
 
+def shifted(source, offset_px):
+    """The source resampled half a pixel off (bilinear, as the warp samples), no geometry."""
+    h, w = source.shape[-2:]
+    v, u = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32),
+                          indexing="ij")
+    grid = torch.stack([(u + offset_px) / (w - 1) * 2 - 1, (v + offset_px) / (h - 1) * 2 - 1], -1)
+    return F.grid_sample(source, grid[None], padding_mode="border", align_corners=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("dataset", type=pathlib.Path)
     parser.add_argument("--split", default="val")
     args = parser.parse_args()
     names = json.loads((args.dataset / "splits.json").read_text())[args.split]
-    warped_sum = unwarped_sum = 0.0
+    warped_sum = unwarped_sum = shifted_sum = 0.0
     targets = 0
     for name in names:
         sequence = args.dataset / name
@@ -90,10 +102,13 @@ def main():
             warped_sum += torch.minimum(e_before, e_after).mean().item()
             unwarped_sum += torch.minimum(photometric_error(before, target),
                                           photometric_error(after, target)).mean().item()
+            shifted_sum += torch.minimum(photometric_error(shifted(before, 0.5), target),
+                                         photometric_error(shifted(after, 0.5), target)).mean().item()
             targets += 1
     print(f"{args.dataset} {args.split}: {targets} targets; held-out photometric error with the "
           f"true depth and poses {warped_sum / targets:.4f}, with the neighbours not warped "
-          f"{unwarped_sum / targets:.4f}")
+          f"{unwarped_sum / targets:.4f}, shifted by half a pixel (no geometry) "
+          f"{shifted_sum / targets:.4f}")
 
 
 if __name__ == "__main__":
