@@ -23,6 +23,7 @@ struct SynthArgs {
   SynthDatasetOptions dataset;
   std::string size = "640x512";
   std::string distortion = "random";
+  std::string camera_motion = "wander";
   std::string contact_sheet;
   bool quiet = false;
 };
@@ -91,6 +92,7 @@ int RunSynth(SynthArgs& a) {
   a.dataset.sequence.width = size.width;
   a.dataset.sequence.height = size.height;
   ParseDistortion(a.distortion, a.dataset.sequence);
+  a.dataset.sequence.camera_motion = ParseSynthCameraMotion(a.camera_motion, "--camera-motion");
   a.dataset.Check();
   ProgressBar progress(std::cerr, !a.quiet && isatty(STDERR_FILENO),
                        a.dataset.sequences * a.dataset.frames);
@@ -146,8 +148,13 @@ Command SynthCommand() {
                "--motion-blur-probability", d.sequence.motion_blur_probability,
                "chance that a sequence has motion blur, 0-1 (it renders 3 sub-frames a frame)")
             ->capture_default_str();
-        sub.add_option("--camera-speed", d.sequence.camera_speed,
-                       "scales the endoscope's motion: 0 static, 1 the default, at most 10")
+        sub.add_option("--camera-motion", a->camera_motion,
+                       "wander (near the cavity's centre) or port (pivoting about a port in the "
+                       "wall behind it, with a slow zoom, as a laparoscope)")
+            ->capture_default_str();
+        sub.add_option(
+               "--camera-speed", d.sequence.camera_speed,
+               "how fast the endoscope moves along its path: 0 still, 1 the default, at most 10")
             ->capture_default_str();
         sub.add_option("--val-fraction", d.val_fraction,
                        "share of sequences in the val split, >= 0 (val + test < 1)")

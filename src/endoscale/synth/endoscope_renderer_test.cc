@@ -285,6 +285,76 @@ TEST(SynthSequence, AnySeedGivesAValidSequence) {
   }
 }
 
+// --camera-speed scales the time along the endoscope's path, not the path: at speed 2 frame f is
+// speed 1's frame 2f, speed 0 stands still, and at every allowed speed the endoscope stays inside
+// the cavity (scaling the path's extent took it through the wall from speed 6 on).
+TEST(SynthSequence, CameraSpeedIsTimeAlongTheSamePathInsideTheCavity) {
+  SynthSequenceOptions o;
+  o.width = 64;
+  o.height = 64;
+  for (uint64_t seed = 0; seed < 5; ++seed) {
+    o.camera_speed = 1;
+    const SynthSequence normal(o, seed);
+    o.camera_speed = 2;
+    const SynthSequence twice(o, seed);
+    o.camera_speed = 0;
+    const SynthSequence still(o, seed);
+    for (int f : {1, 7, 30}) {
+      EXPECT_TRUE(twice.State(f).world_from_cam.isApprox(normal.State(2 * f).world_from_cam, 1e-9))
+          << "seed " << seed << " frame " << f;
+      EXPECT_TRUE(still.State(f).world_from_cam.isApprox(still.State(0).world_from_cam, 1e-12));
+    }
+    o.camera_speed = 10;
+    const SynthSequence fastest(o, seed);
+    for (int f = 0; f < 200; f += 3) {
+      const Eigen::Vector3d centre = fastest.State(f).world_from_cam.translation();
+      EXPECT_LT(centre.norm(), fastest.cavity().Radius(centre.normalized()))
+          << "seed " << seed << " frame " << f;
+    }
+  }
+}
+
+// Through a port: at every frame and speed the optical axis passes through the port, which is on
+// the cavity's wall behind the camera; the camera slides along it by at most 8 mm, stays inside
+// the cavity, and its instruments start in view as under kWander.
+TEST(SynthSequence, ThroughAPortTheOpticalAxisPassesThroughThePort) {
+  SynthSequenceOptions o;
+  o.width = 64;
+  o.height = 64;
+  o.camera_motion = SynthCameraMotion::kPort;
+  for (uint64_t seed = 0; seed < 5; ++seed) {
+    for (double speed : {1.0, 10.0}) {
+      o.camera_speed = speed;
+      const SynthSequence sequence(o, seed);
+      ASSERT_TRUE(sequence.port_world().has_value());
+      const Eigen::Vector3d port = *sequence.port_world();
+      EXPECT_NEAR(port.norm(), sequence.cavity().Radius(port.normalized()), 1e-3);
+      double nearest = 1e9, farthest = 0;
+      for (int f = 0; f < 200; f += 5) {
+        const Eigen::Isometry3d world_from_cam = sequence.State(f).world_from_cam;
+        const Eigen::Vector3d from_port = world_from_cam.translation() - port;
+        const Eigen::Vector3d axis = world_from_cam.linear().col(2);
+        EXPECT_LT(from_port.normalized().cross(axis).norm(), 1e-9) << "seed " << seed;
+        EXPECT_GT(from_port.dot(axis), 0);  // the port is behind the camera
+        const Eigen::Vector3d centre = world_from_cam.translation();
+        EXPECT_LT(centre.norm(), sequence.cavity().Radius(centre.normalized()));
+        nearest = std::min(nearest, from_port.norm());
+        farthest = std::max(farthest, from_port.norm());
+      }
+      EXPECT_LE(farthest - nearest, 16 + 1e-9);
+      if (speed == 10) {
+        EXPECT_GT(farthest - nearest, 0.5);  // it zooms
+      }
+      for (const SynthInstrument& s : sequence.State(0).instruments) EXPECT_GT(s.tip_cam.z(), 0);
+    }
+  }
+  o.camera_motion = SynthCameraMotion::kWander;
+  EXPECT_FALSE(SynthSequence(o, 1).port_world().has_value());
+  EXPECT_EQ(ParseSynthCameraMotion(ToString(SynthCameraMotion::kPort), "x"),
+            SynthCameraMotion::kPort);
+  EXPECT_THROW(ParseSynthCameraMotion("pivot", "--camera-motion"), InputError);
+}
+
 TEST(SynthSequenceOptions, NamesTheBadField) {
   SynthSequenceOptions o;
   o.width = 10;

@@ -105,6 +105,16 @@ void SynthSequenceOptions::Check() const {
   }
 }
 
+std::string ToString(SynthCameraMotion motion) {
+  return motion == SynthCameraMotion::kPort ? "port" : "wander";
+}
+
+SynthCameraMotion ParseSynthCameraMotion(const std::string& name, const std::string& what) {
+  if (name == "wander") return SynthCameraMotion::kWander;
+  if (name == "port") return SynthCameraMotion::kPort;
+  throw InputError(what, "'" + name + "': expected wander or port");
+}
+
 Eigen::Vector3d SynthSequence::Oscillation::At(double t) const {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   for (size_t k = 0; k < amplitude.size(); ++k) {
@@ -138,11 +148,21 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
   camera_centre0_ =
       Eigen::Vector3d(Uniform(rng, -8, 8), Uniform(rng, -8, 8), Uniform(rng, -0.1, 0.2) * cz);
   camera_target0_ = Eigen::Vector3d(Uniform(rng, -20, 20), Uniform(rng, -15, 15), cz);
-  const double s = options_.camera_speed;
-  camera_centre_motion_ = oscillation(3, 10 * s, 50, 150);
-  camera_target_motion_ = oscillation(2, 20 * s, 60, 180);
-  camera_roll_motion_ = oscillation(1, 0.3 * s, 80, 200);
+  // camera_speed scales the time along this path (WorldFromCam), not its extent: a faster
+  // endoscope still stays inside the cavity.
+  camera_centre_motion_ = oscillation(3, 10, 50, 150);
+  camera_target_motion_ = oscillation(2, 20, 60, 180);
+  camera_roll_motion_ = oscillation(1, 0.3, 80, 200);
   camera_roll0_ = Uniform(rng, -M_PI, M_PI);
+  if (options_.camera_motion == SynthCameraMotion::kPort) {
+    // The port is where the line from the gaze through the starting centre meets the wall
+    // behind the camera; the camera slides along its axis by up to 8 mm, slowly (drawn only
+    // here, so that kWander's sequences stay what they were).
+    const Eigen::Vector3d back = (camera_centre0_ - camera_target0_).normalized();
+    insertion0_mm_ = cavity_.DistanceToWall(camera_centre0_, back);
+    port_world_ = camera_centre0_ + insertion0_mm_ * back;
+    insertion_motion_ = oscillation(1, std::min(8.0, 0.3 * insertion0_mm_), 120, 240);
+  }
 
   // Instruments: each from its own image border, jaws a few mm off the wall at frame 0.
   const int count = static_cast<int>(
@@ -214,11 +234,18 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
   }
 }
 
-Eigen::Isometry3d SynthSequence::WorldFromCam(double t) const {
-  const Eigen::Vector3d centre = camera_centre0_ + camera_centre_motion_.At(t);
+Eigen::Isometry3d SynthSequence::WorldFromCam(double frame) const {
+  const double t = options_.camera_speed * frame;
   const Eigen::Vector3d target = camera_target0_ + camera_target_motion_.At(t);
   const double roll = camera_roll0_ + camera_roll_motion_.At(t).x();
-  const Eigen::Vector3d z = (target - centre).normalized();
+  Eigen::Vector3d centre, z;
+  if (port_world_) {  // on the line from the port to the gaze
+    z = (target - *port_world_).normalized();
+    centre = *port_world_ + (insertion0_mm_ + insertion_motion_.At(t).x()) * z;
+  } else {
+    centre = camera_centre0_ + camera_centre_motion_.At(t);
+    z = (target - centre).normalized();
+  }
   const Eigen::Vector3d y_ref(std::sin(roll), std::cos(roll), 0);
   Eigen::Vector3d x = y_ref.cross(z);
   if (x.norm() < 1e-6) x = Eigen::Vector3d::UnitX().cross(z);  // looking along the roll axis

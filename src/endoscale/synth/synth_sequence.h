@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,18 @@ struct SynthFrameState {
 
 enum class SynthDistortion { kNone, kRandom, kFixed };
 
+// How the endoscope moves.
+enum class SynthCameraMotion {
+  kWander,  // its centre and its gaze wander smoothly near the cavity's centre
+  // As a laparoscope through its port: the camera pivots about a fixed point on the cavity's
+  // wall behind it (its optical axis always passes through the port), rolls slowly, and slides
+  // in and out along its axis (a slow zoom).
+  kPort,
+};
+// "wander", "port"; and back (throws InputError naming `what` for another name).
+std::string ToString(SynthCameraMotion motion);
+SynthCameraMotion ParseSynthCameraMotion(const std::string& name, const std::string& what);
+
 struct SynthSequenceOptions {
   int width = 640, height = 512;
   double radius_mm = 4.5;  // shaft radius of every instrument
@@ -59,9 +72,10 @@ struct SynthSequenceOptions {
   double smoke_probability = 0.25;
   double field_stop_probability = 0.3;
   double motion_blur_probability = 0;  // motion blur costs 3 renders a frame
-  double camera_speed = 1.0;           // scales the camera's motion amplitudes
-  double instrument_speed = 1.0;       // scales the instruments' motion amplitudes
-  void Check() const;                  // throws InputError naming the field
+  SynthCameraMotion camera_motion = SynthCameraMotion::kWander;
+  double camera_speed = 1.0;      // scales how fast the endoscope moves along its path (0: still)
+  double instrument_speed = 1.0;  // scales the instruments' motion amplitudes
+  void Check() const;             // throws InputError naming the field
 };
 
 // One synthetic endoscopic sequence: a random cavity with its texture, a random camera
@@ -82,6 +96,10 @@ class SynthSequence {
 
   // The state at time `frame` (frames are integers; fractional times serve motion blur).
   SynthFrameState State(double frame) const;
+
+  // The port the endoscope pivots about (world, mm), under SynthCameraMotion::kPort; nullopt
+  // under kWander.
+  std::optional<Eigen::Vector3d> port_world() const { return port_world_; }
 
  private:
   struct Oscillation {  // sum of sinusoids: sum_k amplitude_k sin(2 pi t / period_k + phase_k)
@@ -105,6 +123,9 @@ class SynthSequence {
   Eigen::Vector3d camera_centre0_, camera_target0_;
   Oscillation camera_centre_motion_, camera_target_motion_, camera_roll_motion_;
   double camera_roll0_ = 0;
+  std::optional<Eigen::Vector3d> port_world_;  // kPort: the pivot
+  double insertion0_mm_ = 0;                   // kPort: the camera's distance from the port
+  Oscillation insertion_motion_;               // kPort: x component, mm
   std::vector<InstrumentPath> instruments_;
 };
 
