@@ -174,8 +174,7 @@ Command EvalCommand() {
                "depth network: auto (bf16 on CPUs with AVX512-BF16 or AMX, else fp32; fp32 under "
                "the affine scale model), fp32, bf16, "
                "int8 (from the weights' int8_ranges.json); the lite segmenter runs in bf16 with a "
-               "bf16 "
-               "depth network")
+               "bf16 depth network")
             ->check(CLI::IsMember({"auto", "fp32", "bf16", "int8"}))
             ->capture_default_str();
         sub.add_option("--scale-model", a->scale_model,

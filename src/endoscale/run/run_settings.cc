@@ -7,6 +7,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/version.h"
+#include "endoscale/depth/int8_calibration.h"
 #include "endoscale/io/files.h"
 #include "endoscale/record/frame_record.h"
 #include "endoscale/run/frame_inputs.h"
@@ -39,9 +40,9 @@ nlohmann::json RunSettingsJson(const RunOptions& o, const std::string& weights) 
   if (o.relative_depth.empty()) {
     j["depth_model"] = {
         {"weights", weights},
-        // The files the depth network reads: not a model card's edits, nor
-        // a pose network shipped beside it for fine-tuning.
-        {"digest", FileDigest(weights, {"encoder.pth", "depth.pth", "int8_ranges.json"})},
+        // The files the depth network reads: not a model card's edits, nor a pose network
+        // shipped beside it for fine-tuning.
+        {"digest", FileDigest(weights, {"encoder.pth", "depth.pth", kInt8RangesFile})},
         {"size", SizeText(o.depth.size.width, o.depth.size.height)},
         {"fuse_size", SizeText(o.depth.fuse_size.width, o.depth.fuse_size.height)},
         {"normalization", static_cast<int>(o.model.normalization)},

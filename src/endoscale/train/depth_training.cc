@@ -66,10 +66,10 @@ std::pair<cv::Mat, cv::Mat> UndistortMaps(const Camera& camera) {
   return {map1, map2};
 }
 
-// Which frames of each sequence are read: images, and depths for validation (and for the
-// supervised term).
+// Which frames of each sequence are read: images; depths for validation (and for the supervised
+// terms); true camera poses for the validation's pose error (and for the true-pose term).
 struct FramesNeeded {
-  std::set<int> images, depths;
+  std::set<int> images, depths, poses;
 };
 
 class SequenceLoader {
@@ -91,7 +91,7 @@ class SequenceLoader {
       const cv::Mat depth = ReadTrainingDepth(sequence_, f);
       if (!depth.empty()) data.depths[f] = Prepared(depth, cv::INTER_NEAREST);
     }
-    for (int f : needed.images) {
+    for (int f : needed.poses) {
       if (const auto pose = ReadTrainingPose(sequence_, f)) data.world_from_cam[f] = *pose;
     }
     return data;
@@ -153,20 +153,25 @@ class SequenceLoader {
   cv::Mat map1_, map2_;
 };
 
-std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences, bool supervised) {
+// `train_depths` / `train_poses`: the training targets' depths / their three frames' poses too.
+std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences, bool train_depths,
+                                   bool train_poses) {
   std::vector<FramesNeeded> needed(sequences);
-  auto with_neighbours = [&](const FrameRef& t) {
-    for (int k = -1; k <= 1; ++k) needed[t.sequence].images.insert(t.frame + k);
+  auto with_neighbours = [&](const FrameRef& t, bool poses) {
+    for (int k = -1; k <= 1; ++k) {
+      needed[t.sequence].images.insert(t.frame + k);
+      if (poses) needed[t.sequence].poses.insert(t.frame + k);
+    }
   };
   for (const FrameRef& t : split.train) {
-    with_neighbours(t);
-    if (supervised) needed[t.sequence].depths.insert(t.frame);
+    with_neighbours(t, train_poses);
+    if (train_depths) needed[t.sequence].depths.insert(t.frame);
   }
   for (const FrameRef& v : split.val) {
     needed[v.sequence].images.insert(v.frame);
     needed[v.sequence].depths.insert(v.frame);
   }
-  for (const FrameRef& v : split.val_targets) with_neighbours(v);
+  for (const FrameRef& v : split.val_targets) with_neighbours(v, /*poses=*/true);
   return needed;
 }
 
@@ -835,7 +840,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       ListTrainingSequences(o.data_dir, o.layout, o.calibration);
   TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
   const std::vector<FramesNeeded> needed =
-      FramesOf(split, listed.size(), supervised || pose_supervised);
+      FramesOf(split, listed.size(), supervised || pose_supervised, pose_supervised);
   std::vector<SequenceData> sequences;
   for (size_t i = 0; i < listed.size(); ++i) {
     sequences.push_back(SequenceLoader(listed[i], o.size).Load(needed[i]));

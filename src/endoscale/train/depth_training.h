@@ -34,9 +34,10 @@ namespace endoscale::train {
 // translation of cam_later_from_cam_earlier; a_true and t_true (mm) the true motion, mirrored
 // with the images when they are flipped; s = median over the target's ground-truth pixels of
 // depth_0 / gt (not differentiated), the true translation in the depth network's units, which is
-// what the warps need. Rendered scenes' light moves with the camera and their instruments move
-// on their own, so the photometric loss alone pulls the pose towards no motion there
-// (docs/results.md); this term teaches the motion itself. Networks
+// what the warps need. On rendered frames the sensor noise dominates the photometric error (the
+// neighbours shifted by half a pixel, no geometry, score better than the true depth and poses:
+// bench/photometric_floor.py, docs/results.md), so the photometric loss alone does not teach
+// the motion there; this term teaches it directly. Networks
 // see colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
 // probability 1/2), the losses the originals; both are flipped horizontally with probability 1/2
 // (cx mirrored). Calibrations with distortion are undistorted to their pinhole K first.
