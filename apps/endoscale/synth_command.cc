@@ -24,6 +24,7 @@ struct SynthArgs {
   std::string size = "640x512";
   std::string distortion = "random";
   std::string camera_motion = "wander";
+  std::string look = "classic";
   std::string contact_sheet;
   bool quiet = false;
 };
@@ -93,6 +94,7 @@ int RunSynth(SynthArgs& a) {
   a.dataset.sequence.height = size.height;
   ParseDistortion(a.distortion, a.dataset.sequence);
   a.dataset.sequence.camera_motion = ParseSynthCameraMotion(a.camera_motion, "--camera-motion");
+  a.dataset.sequence.look = ParseSynthLook(a.look, "--look");
   a.dataset.Check();
   ProgressBar progress(std::cerr, !a.quiet && isatty(STDERR_FILENO),
                        a.dataset.sequences * a.dataset.frames);
@@ -151,6 +153,10 @@ Command SynthCommand() {
         sub.add_option("--camera-motion", a->camera_motion,
                        "wander (near the cavity's centre) or port (pivoting about a port in the "
                        "wall behind it, with a slow zoom, as a laparoscope)")
+            ->capture_default_str();
+        sub.add_option("--look", a->look,
+                       "classic (metal shafts on pink tissue) or surgical (black, grey, white "
+                       "plastic or metal shafts, sleeves, printed marks; dark organs, blood)")
             ->capture_default_str();
         sub.add_option(
                "--camera-speed", d.sequence.camera_speed,

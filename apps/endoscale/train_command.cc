@@ -19,12 +19,14 @@ namespace {
 struct TrainSegArgs {
   train::SegTrainingOptions options;
   std::string size = "320x256";
+  std::string augmentation = "basic";
   bool quiet = false, overwrite = false;
 };
 
 int RunTrainSeg(TrainSegArgs& a) {
   const cv::Size size = ParseSize(a.size, "--size");
   a.options.size = size;
+  a.options.augmentation = train::ParseSegAugmentation(a.augmentation, "--augmentation");
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
   PrepareOutputFolder(a.options.out_dir, "train seg", {a.options.data_dir}, a.overwrite);
   const train::SegTrainingResult r =
@@ -229,6 +231,13 @@ Command TrainCommand() {
                         "use only the first N training frames (0: all)")
             ->capture_default_str();
         seg->add_flag("--resume", o.resume, "continue from OUT/checkpoint.pt");
+        seg->add_option("--init", o.init_weights,
+                        "start from these lite U-Net weights (fine-tuning), e.g. "
+                        "models/lite_unet_parts.pt; ignored by --resume");
+        seg->add_option("--augmentation", a->augmentation,
+                        "basic (flips, brightness, contrast, gain, gamma) or heavy (also zoomed "
+                        "crops, blur, saturation, noise, JPEG artefacts)")
+            ->capture_default_str();
         seg->add_flag("--quiet", a->quiet, "no progress bar");
         const std::function<int()> run_depth = AddTrainDepth(sub);
         return [a, seg, run_depth] { return seg->parsed() ? RunTrainSeg(*a) : run_depth(); };

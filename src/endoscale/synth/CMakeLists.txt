@@ -15,8 +15,8 @@ find_package(embree 3 REQUIRED)
 
 endoscale_library(NAME synth
   SRCS analytic_scene.cc ray_cylinder.cc mesh.cc tissue.cc psm_meshes.cc ${psm_embedded}
-       synth_sequence.cc endoscope_renderer.cc synth_dataset.cc
-  HDRS analytic_scene.h ray_cylinder.h mesh.h tissue.h psm_meshes.h synth_sequence.h
+       shaft_look.cc synth_sequence.cc endoscope_renderer.cc synth_dataset.cc
+  HDRS analytic_scene.h ray_cylinder.h mesh.h tissue.h psm_meshes.h shaft_look.h synth_sequence.h
        endoscope_renderer.h synth_dataset.h
   DEPS endoscale::core endoscale::datasets Eigen3::Eigen opencv_core
   PRIVATE_DEPS embree opencv_imgproc endoscale::io endoscale::record nlohmann_json::nlohmann_json)
@@ -29,6 +29,7 @@ endoscale_test(NAME synth_analytic_scene_test SRCS analytic_scene_test.cc
 set_source_files_properties(endoscope_renderer.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
 
 endoscale_test(NAME synth_mesh_test SRCS mesh_test.cc DEPS endoscale::synth)
+endoscale_test(NAME synth_shaft_look_test SRCS shaft_look_test.cc DEPS endoscale::synth)
 endoscale_test(NAME synth_endoscope_renderer_test SRCS endoscope_renderer_test.cc
                DEPS endoscale::synth)
 endoscale_test(NAME synth_dataset_test SRCS synth_dataset_test.cc

@@ -351,9 +351,19 @@ struct EndoscopeRenderer::Impl {
     Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // shafts only
   };
 
-  Eigen::Vector3f ShadePixel(const PixelHit& hit, const Eigen::Vector3d& r) const {
+  Eigen::Vector3f ShadePixel(const PixelHit& hit, const Eigen::Vector3d& r,
+                             const SynthFrameState& state) const {
     const Appearance& look = sequence.appearance();
     Material material = MaterialOf(hit.label);
+    const bool surgical_shaft = !hit.mesh && hit.label == PartLabel::kShaft && !look.shafts.empty();
+    if (surgical_shaft) {
+      const SynthInstrument& instrument = state.instruments[hit.instrument];
+      const ShaftSurface surface =
+          ShaftSurfaceAt(look.shafts[instrument.id % look.shafts.size()], instrument.tip_cam,
+                         instrument.axis_direction_cam.normalized(), instrument.radius_mm,
+                         instrument.roll_rad, hit.depth * r);
+      material = {surface.albedo, surface.specular, surface.shininess};
+    }
     Eigen::Vector3f albedo = material.albedo.cast<float>();
     Eigen::Vector3f normal = hit.normal.cast<float>();
     if (hit.mesh) {
@@ -383,7 +393,10 @@ struct EndoscopeRenderer::Impl {
         1.f, std::abs(normal.dot(p)) * std::sqrt(inverse_distance2));  // light at the camera
     const float falloff = static_cast<float>(kReferenceMm * kReferenceMm) * inverse_distance2;
     // Blinn-Phong with light and eye together: the half vector is the direction to both.
-    const float highlight = static_cast<float>(material.specular) * Highlight(hit.label, cos_i);
+    const float highlight =
+        static_cast<float>(material.specular) *
+        (surgical_shaft ? std::pow(cos_i, static_cast<float>(material.shininess))
+                        : Highlight(hit.label, cos_i));
     return static_cast<float>(exposure) * falloff *
            (albedo * (0.08f + 0.92f * cos_i) + Eigen::Vector3f::Constant(highlight));
   }
@@ -472,7 +485,7 @@ struct EndoscopeRenderer::Impl {
           out.labels.at<uint8_t>(v, u) = static_cast<uint8_t>(hit.label);
           out.instances.at<uint8_t>(v, u) = static_cast<uint8_t>(hit.instrument + 1);
           if (shade) {
-            const Eigen::Vector3f c = ShadePixel(hit, r);
+            const Eigen::Vector3f c = ShadePixel(hit, r, state);
             out.radiance.at<cv::Vec3f>(v, u) = cv::Vec3f(c[0], c[1], c[2]);
           }
         }

@@ -24,7 +24,8 @@ struct EndoscopeRenderOptions {
 // z in mm of the first surface, labels are PartLabel, instance ids are instrument id + 1.
 // Outside the field stop (when the appearance has one) nothing is seen: depth 0, label 0.
 // The image: light at the camera with inverse-square fall-off, Lambert + Blinn-Phong (tissue
-// texture, bumps, metal), smoke, vignetting, optics blur, gamma, read and shot noise; motion
+// texture, bumps, metal; under SynthLook::kSurgical each shaft's finish, sleeve and printed
+// marks, ShaftLook), smoke, vignetting, optics blur, gamma, read and shot noise; motion
 // blur averages sub-frames. Deterministic for a sequence and frame, whatever the thread count.
 class EndoscopeRenderer {
  public:

@@ -214,6 +214,25 @@ TEST(EndoscopeRenderer, SameSequenceAndFrameGiveTheSameBytesWhateverTheThreadCou
   EXPECT_GT(cv::norm(a.image, c.image, cv::NORM_L1), 0);
 }
 
+TEST(EndoscopeRenderer, TheSurgicalLookChangesTheImageAndNotTheTruth) {
+  SynthSequenceOptions classic = SmallOptions(), surgical = SmallOptions();
+  surgical.look = SynthLook::kSurgical;
+  for (const uint64_t seed : {1u, 2u, 3u}) {
+    const SynthSequence a(classic, seed), b(surgical, seed);
+    EXPECT_TRUE(a.appearance().shafts.empty());
+    EXPECT_EQ(b.appearance().shafts.size(), 3u);
+    const RenderedFrame fa = EndoscopeRenderer(a).Render(2), fb = EndoscopeRenderer(b).Render(2);
+    EXPECT_EQ(cv::norm(fa.depth_mm, fb.depth_mm, cv::NORM_INF), 0) << seed;
+    EXPECT_EQ(cv::norm(fa.labels, fb.labels, cv::NORM_INF), 0) << seed;
+    EXPECT_EQ(cv::norm(fa.instance_ids, fb.instance_ids, cv::NORM_INF), 0) << seed;
+    const cv::Mat shaft = fa.labels == static_cast<int>(PartLabel::kShaft);
+    ASSERT_GT(cv::countNonZero(shaft), 100) << seed;
+    cv::Mat difference;
+    cv::absdiff(fa.image, fb.image, difference);
+    EXPECT_GT(cv::mean(difference, shaft)[0], 2.0) << seed;
+  }
+}
+
 TEST(EndoscopeRenderer, NoInstrumentsMeansOnlyTissue) {
   SynthSequenceOptions o = SmallOptions();
   o.min_instruments = o.max_instruments = 0;

@@ -109,6 +109,16 @@ std::string ToString(SynthCameraMotion motion) {
   return motion == SynthCameraMotion::kPort ? "port" : "wander";
 }
 
+std::string ToString(SynthLook look) {
+  return look == SynthLook::kSurgical ? "surgical" : "classic";
+}
+
+SynthLook ParseSynthLook(const std::string& name, const std::string& what) {
+  if (name == "classic") return SynthLook::kClassic;
+  if (name == "surgical") return SynthLook::kSurgical;
+  throw InputError(what, "'" + name + "': expected classic or surgical");
+}
+
 SynthCameraMotion ParseSynthCameraMotion(const std::string& name, const std::string& what) {
   if (name == "wander") return SynthCameraMotion::kWander;
   if (name == "port") return SynthCameraMotion::kPort;
@@ -127,10 +137,16 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
     : seed_(seed), options_((options.Check(), options)), camera_(RandomCamera(options, seed)) {
   std::mt19937_64 scene_rng = Stream(seed, 2);
   cavity_ = RandomCavity(scene_rng);
-  std::mt19937_64 texture_rng = Stream(seed, 3);
-  texture_ = RandomTissueTexture(texture_rng);
+  // The surgical look draws from streams of its own: the classic parts stay as they were.
+  const bool surgical = options_.look == SynthLook::kSurgical;
+  std::mt19937_64 texture_rng = Stream(seed, 3), organ_rng = Stream(seed, 6);
+  texture_ = RandomTissueTexture(texture_rng, 2048, 1024, surgical ? &organ_rng : nullptr);
   std::mt19937_64 look_rng = Stream(seed, 4);
   appearance_ = RandomAppearance(options_, look_rng);
+  if (surgical) {
+    std::mt19937_64 shaft_rng = Stream(seed, 7);
+    for (int i = 0; i < 3; ++i) appearance_.shafts.push_back(RandomShaftLook(shaft_rng));
+  }
 
   std::mt19937_64 rng = Stream(seed, 5);
   auto oscillation = [&](int terms, double max_amplitude, double min_period, double max_period) {

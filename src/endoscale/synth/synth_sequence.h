@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "endoscale/core/camera.h"
+#include "endoscale/synth/shaft_look.h"
 #include "endoscale/synth/tissue.h"
 
 namespace endoscale {
@@ -29,6 +30,9 @@ struct Appearance {
   double shot_noise = 0.6;      // grey levels at a grey level of 1, grows with sqrt(level)
   double smoke_density = 0;     // 0: no smoke; up to ~0.6: dense
   int motion_blur_samples = 1;  // 1: no motion blur; else sub-frames over one frame's motion
+  // SynthLook::kSurgical: one look per instrument (by id), which replaces shaft_albedo and the
+  // metal's specular on its shaft. Empty under kClassic.
+  std::vector<ShaftLook> shafts;
 };
 
 // Ground truth of one instrument in one frame, camera frame of docs/DESIGN.md, mm. The tip is the
@@ -62,6 +66,17 @@ enum class SynthCameraMotion {
 std::string ToString(SynthCameraMotion motion);
 SynthCameraMotion ParseSynthCameraMotion(const std::string& name, const std::string& what);
 
+// What the scenes are made of.
+enum class SynthLook {
+  kClassic,  // grey-to-black metal shafts on pink-red tissue (the look results/ was made with)
+  // Closer to surgery: shafts of black, grey or white plastic or bare metal, some with sleeves
+  // of another finish and printed marks; tissue with dark organ lobes (liver) and blood.
+  kSurgical,
+};
+// "classic", "surgical"; and back (throws InputError naming `what` for another name).
+std::string ToString(SynthLook look);
+SynthLook ParseSynthLook(const std::string& name, const std::string& what);
+
 struct SynthSequenceOptions {
   int width = 640, height = 512;
   double radius_mm = 4.5;  // shaft radius of every instrument
@@ -73,6 +88,7 @@ struct SynthSequenceOptions {
   double field_stop_probability = 0.3;
   double motion_blur_probability = 0;  // motion blur costs 3 renders a frame
   SynthCameraMotion camera_motion = SynthCameraMotion::kWander;
+  SynthLook look = SynthLook::kClassic;
   double camera_speed = 1.0;      // scales how fast the endoscope moves along its path (0: still)
   double instrument_speed = 1.0;  // scales the instruments' motion amplitudes
   void Check() const;             // throws InputError naming the field

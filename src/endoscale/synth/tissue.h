@@ -50,6 +50,11 @@ TriangleMesh CavityMesh(const CavityModel& cavity, int rings, int segments);
 struct TissueTexture {
   cv::Mat texels;
 };
-TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width = 2048, int height = 1024);
+//
+// With `organs_and_blood` (SynthLook::kSurgical), drawn from `extra_rng` so that the base
+// texture stays what `rng` alone gives: large dark lobes of a red-brown organ (liver), covering
+// 0-45 % of the wall with soft rims, and 0-6 pools and smears of blood (deep, saturated red).
+TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width = 2048, int height = 1024,
+                                  std::mt19937_64* extra_rng = nullptr);
 
 }  // namespace endoscale

@@ -54,15 +54,63 @@ Frames LoadFrames(const std::string& data_dir, const std::vector<std::string>& s
   return frames;
 }
 
-// Batch tensors: normalised RGB (B, 3, H, W) and labels (B, H, W) int64, augmented with `rng`.
-std::pair<at::Tensor, at::Tensor> MakeBatch(const Frames& frames, const std::vector<int>& indices,
-                                            std::mt19937_64* rng) {
+// SegAugmentation::kHeavy's image-space part, into new images (never the stored frame's
+// pixels, which `image` and `labels` share on entry): a zoomed crop (image and labels), blur
+// and JPEG compression. Every draw is made whether or not its operation is applied, so that
+// the stream stays aligned.
+void HeavyImageAugmentation(cv::Mat& image, cv::Mat& labels, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> unit(0, 1);
+  const double crop_draw = unit(rng), scale = 0.6 + 0.4 * unit(rng);
+  const double cx = unit(rng), cy = unit(rng);
+  const double blur_draw = unit(rng), sigma = 0.3 + 1.2 * unit(rng);
+  const double noise_draw = unit(rng), noise_sigma = 8 * unit(rng);  // grey levels
+  const uint64_t noise_seed = rng();
+  const double jpeg_draw = unit(rng), quality = 15 + 70 * unit(rng);
+  const cv::Size size = image.size();
+  if (crop_draw < 0.5) {
+    const int w = std::max(16, static_cast<int>(size.width * scale));
+    const int h = std::max(16, static_cast<int>(size.height * scale));
+    const cv::Rect roi(static_cast<int>(cx * (size.width - w)),
+                       static_cast<int>(cy * (size.height - h)), w, h);
+    // Into new images: `image` and `labels` share the stored frame's pixels.
+    cv::Mat zoomed_image, zoomed_labels;
+    cv::resize(image(roi), zoomed_image, size, 0, 0, cv::INTER_LINEAR);
+    cv::resize(labels(roi), zoomed_labels, size, 0, 0, cv::INTER_NEAREST);
+    image = zoomed_image;
+    labels = zoomed_labels;
+  } else {
+    image = image.clone();
+  }
+  if (blur_draw < 0.3) cv::GaussianBlur(image, image, cv::Size(0, 0), sigma);
+  if (noise_draw < 0.5) {  // sensor noise before the codec, as in a camera
+    cv::Mat noise(image.size(), CV_32FC3);
+    cv::RNG(noise_seed).fill(noise, cv::RNG::NORMAL, 0.0, noise_sigma);
+    cv::Mat level;
+    image.convertTo(level, CV_32FC3);
+    level += noise;
+    level.convertTo(image, CV_8UC3);
+  }
+  if (jpeg_draw < 0.5) {
+    std::vector<uint8_t> bytes;
+    cv::imencode(".jpg", image, bytes, {cv::IMWRITE_JPEG_QUALITY, static_cast<int>(quality)});
+    image = cv::imdecode(bytes, cv::IMREAD_COLOR);
+  }
+}
+
+// Batch tensors: normalised RGB (B, 3, H, W) and labels (B, H, W) int64, augmented with `rng`
+// (none without it).
+std::pair<at::Tensor, at::Tensor> MakeBatch(
+    const Frames& frames, const std::vector<int>& indices, std::mt19937_64* rng,
+    SegAugmentation augmentation = SegAugmentation::kBasic) {
   std::vector<at::Tensor> xs, ys;
   std::uniform_real_distribution<double> unit(0, 1);
+  const bool heavy = rng && augmentation == SegAugmentation::kHeavy;
   for (int i : indices) {
-    at::Tensor x = RgbTensorFromBgr(frames.images[i]);
-    const cv::Mat& labels = frames.labels[i];
-    at::Tensor y = at::from_blob(labels.data, {labels.rows, labels.cols}, at::kByte).to(at::kLong);
+    cv::Mat image = frames.images[i], labels = frames.labels[i];
+    if (heavy) HeavyImageAugmentation(image, labels, *rng);
+    at::Tensor x = RgbTensorFromBgr(image);
+    at::Tensor y =
+        at::from_blob(labels.data, {labels.rows, labels.cols}, at::kByte).to(at::kLong).clone();
     if (rng) {
       if (unit(*rng) < 0.5) {
         x = x.flip({2});
@@ -81,6 +129,11 @@ std::pair<at::Tensor, at::Tensor> MakeBatch(const Frames& frames, const std::vec
       const at::Tensor mean = x.mean();
       x = ((x - mean) * contrast + mean) * brightness * gain;
       x = at::clamp(x, 0, 1).pow(gamma);
+      if (heavy) {
+        const double saturation = 0.5 + unit(*rng);
+        const at::Tensor grey = x.mean(0, /*keepdim=*/true);
+        x = at::clamp(grey + (x - grey) * saturation, 0, 1);
+      }
     }
     xs.push_back(x.contiguous());
     ys.push_back(y.contiguous());
@@ -148,6 +201,16 @@ void AppendCsv(const fs::path& path, const SegEpochLog& e) {
 
 }  // namespace
 
+std::string ToString(SegAugmentation augmentation) {
+  return augmentation == SegAugmentation::kHeavy ? "heavy" : "basic";
+}
+
+SegAugmentation ParseSegAugmentation(const std::string& name, const std::string& what) {
+  if (name == "basic") return SegAugmentation::kBasic;
+  if (name == "heavy") return SegAugmentation::kHeavy;
+  throw InputError(what, "'" + name + "': expected basic or heavy");
+}
+
 void SegTrainingOptions::Check() const {
   CheckTrainingBasics("SegTrainingOptions", {data_dir, out_dir, epochs, batch, size, 16,
                                              learning_rate, lr_step_epochs, threads});
@@ -174,6 +237,14 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
 
   torch::manual_seed(o.seed);
   LiteUnet net(kClasses);
+  if (!o.init_weights.empty() && !o.resume) {
+    net = LoadLiteUnet(o.init_weights);
+    if (net->classes() != kClasses)
+      throw InputError(o.init_weights, "has " + std::to_string(net->classes()) +
+                                           " classes; the parts labels need " +
+                                           std::to_string(kClasses));
+    log << "train seg: starting from " << o.init_weights << "\n";
+  }
   net->set_input_size(o.size);
   torch::optim::Adam optimizer(net->parameters(), torch::optim::AdamOptions(o.learning_rate));
   int first_epoch = 1;
@@ -211,7 +282,7 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
     for (size_t b = 0; b < order.size(); b += o.batch) {
       const std::vector<int> idx(order.begin() + b,
                                  order.begin() + std::min(order.size(), b + o.batch));
-      auto [x, y] = MakeBatch(train, idx, &rng);
+      auto [x, y] = MakeBatch(train, idx, &rng, o.augmentation);
       namespace F = torch::nn::functional;
       const at::Tensor loss =
           F::cross_entropy(net->forward(x), y, F::CrossEntropyFuncOptions().weight(weights));

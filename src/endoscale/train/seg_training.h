@@ -9,6 +9,19 @@
 
 namespace endoscale::train {
 
+// How much the training images are varied (SegTrainingOptions::augmentation).
+enum class SegAugmentation {
+  kBasic,  // flips; brightness, contrast, per-channel gain, gamma
+  // Basic, and what real recordings add: a random zoomed crop (scale 0.6-1; half the samples),
+  // blur (sigma 0.3-1.5 px; 30 %), sensor noise (sigma up to 8 grey levels; half), JPEG
+  // compression at quality 15-85 (block artefacts like a video codec's; half), saturation
+  // 0.5-1.5 (all).
+  kHeavy,
+};
+// "basic", "heavy"; and back (throws InputError naming `what` for another name).
+std::string ToString(SegAugmentation augmentation);
+SegAugmentation ParseSegAugmentation(const std::string& name, const std::string& what);
+
 // Training of the lite U-Net (segmentation/lite_unet.h) for the parts labels on a dataset in
 // `endoscale synth`'s layout (splits.json, <sequence>/NNNNNN.png and NNNNNN.mask.png).
 struct SegTrainingOptions {
@@ -22,7 +35,11 @@ struct SegTrainingOptions {
   uint64_t seed = 1;
   int max_frames = 0;   // 0: every training frame; else the first N (quick runs)
   bool resume = false;  // continue from out_dir/checkpoint.pt
-  void Check() const;   // throws InputError naming the option
+  SegAugmentation augmentation = SegAugmentation::kBasic;
+  // Weights to start from (a file SaveLiteUnet wrote, e.g. models/lite_unet_parts.pt): fine-
+  // tuning. Empty: random weights drawn from `seed`. Ignored by a resume.
+  std::string init_weights;
+  void Check() const;  // throws InputError naming the option
 };
 
 struct SegEpochLog {
@@ -40,13 +57,12 @@ struct SegTrainingResult {
 };
 
 // Adam on class-weighted cross-entropy (weights 1 / sqrt(class frequency) of the training
-// labels), with flips and colour augmentation (brightness, contrast, per-channel gain,
-// gamma) drawn from (seed, epoch), so that a run resumed at an epoch boundary continues
-// exactly as an uninterrupted one. Validates on the "val" split (the training frames when it
-// is empty) after each epoch: loss and per-class IoU. Writes out_dir/log.csv (one row per
-// epoch), out_dir/checkpoint.pt (model, optimiser, epoch) after every epoch and the best
-// epoch's weights. Progress to `log`. Throws InputError for bad options, a dataset without
-// frames or unreadable files.
+// labels), with the augmentation of `augmentation` drawn from (seed, epoch), so that a run resumed
+// at an epoch boundary continues exactly as an uninterrupted one. Validates on the "val" split (the
+// training frames when it is empty) after each epoch: loss and per-class IoU. Writes
+// out_dir/log.csv (one row per epoch), out_dir/checkpoint.pt (model, optimiser, epoch) after every
+// epoch and the best epoch's weights. Progress to `log`. Throws InputError for bad options, a
+// dataset without frames or unreadable files.
 SegTrainingResult TrainSegmenter(const SegTrainingOptions& options, std::ostream& log,
                                  bool progress_bar);
 

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
 
@@ -84,6 +85,69 @@ TEST(TrainSegmenter, ResumingAtAnEpochGivesTheUninterruptedLossCurve) {
   EXPECT_DOUBLE_EQ(first.epochs[0].train_loss, uninterrupted.epochs[0].train_loss);
   EXPECT_DOUBLE_EQ(second.epochs[0].train_loss, uninterrupted.epochs[1].train_loss);
   EXPECT_DOUBLE_EQ(second.epochs[0].val_miou, uninterrupted.epochs[1].val_miou);
+}
+
+TEST(TrainSegmenter, HeavyAugmentationResumesExactly) {
+  SegTrainingOptions whole = TinyOptions("endoscale_seg_training_heavy_whole");
+  fs::remove_all(whole.out_dir);
+  whole.augmentation = SegAugmentation::kHeavy;
+  whole.epochs = 2;
+  std::ostringstream log;
+  const SegTrainingResult uninterrupted = TrainSegmenter(whole, log, false);
+  SegTrainingOptions basic = TinyOptions("endoscale_seg_training_heavy_basic");
+  fs::remove_all(basic.out_dir);
+  basic.epochs = 1;
+  const SegTrainingResult plain = TrainSegmenter(basic, log, false);
+  // The heavy augmentation changes what is trained on.
+  EXPECT_NE(plain.epochs[0].train_loss, uninterrupted.epochs[0].train_loss);
+
+  SegTrainingOptions split = whole;
+  split.out_dir = (fs::temp_directory_path() / "endoscale_seg_training_heavy_split").string();
+  fs::remove_all(split.out_dir);
+  split.epochs = 1;
+  TrainSegmenter(split, log, false);
+  split.epochs = 2;
+  split.resume = true;
+  const SegTrainingResult second = TrainSegmenter(split, log, false);
+  ASSERT_EQ(second.epochs.size(), 1u);
+  EXPECT_DOUBLE_EQ(second.epochs[0].train_loss, uninterrupted.epochs[1].train_loss);
+  EXPECT_DOUBLE_EQ(second.epochs[0].val_miou, uninterrupted.epochs[1].val_miou);
+}
+
+TEST(TrainSegmenter, InitStartsFromTheGivenWeights) {
+  SegTrainingOptions first = TinyOptions("endoscale_seg_training_init_first");
+  fs::remove_all(first.out_dir);
+  first.epochs = 2;
+  std::ostringstream log;
+  const SegTrainingResult trained = TrainSegmenter(first, log, false);
+
+  // With a learning rate too small to move them, the weights after an epoch are the ones the
+  // run started from: the trained ones with --init (to float16's rounding), random ones without.
+  auto max_difference = [](const std::string& a_path, const std::string& b_path) {
+    LiteUnet a = LoadLiteUnet(a_path), b = LoadLiteUnet(b_path);
+    double worst = 0;
+    for (const auto& p : a->named_parameters()) {
+      const at::Tensor q = b->named_parameters()[p.key()];
+      worst = std::max(worst, (p.value() - q).abs().max().item<double>());
+    }
+    return worst;
+  };
+  SegTrainingOptions from = TinyOptions("endoscale_seg_training_init_from");
+  from.learning_rate = 1e-12;
+  from.epochs = 1;
+  from.init_weights = trained.weights;
+  fs::remove_all(from.out_dir);
+  const SegTrainingResult initialised = TrainSegmenter(from, log, false);
+  EXPECT_LT(max_difference(initialised.weights, trained.weights), 1e-6);
+  from.init_weights.clear();
+  from.seed = 7;
+  fs::remove_all(from.out_dir);
+  const SegTrainingResult random = TrainSegmenter(from, log, false);
+  EXPECT_GT(max_difference(random.weights, trained.weights), 1e-2);
+
+  from.init_weights = "/nonexistent/lite.pt";
+  fs::remove_all(from.out_dir);
+  EXPECT_THROW(TrainSegmenter(from, log, false), InputError);
 }
 
 TEST(TrainSegmenter, BadOptionsAreNamed) {
