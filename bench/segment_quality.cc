@@ -1,12 +1,15 @@
-// IoU of the colour segmenter against reference masks: a development tool for images that
-// cannot ship with the project (the EndoVis sample), and a check on synthetic ones.
+// IoU of the colour segmenter (or, with --lite, the lite U-Net) against reference masks: a
+// development tool for images that cannot ship with the project (the EndoVis sample), and a
+// check on synthetic ones.
 //
 //   build/bench/segment_quality IMAGE MASK [MASK ...] [--out PRED.png] [--focal PX]
+//                               [--lite WEIGHTS [--bf16]]
 //   (mask pixels > 0 are instrument; several masks are united; 10/20/30 EndoVis part values
 //    give the shaft too, the pixels equal to 10: its recall by the instrument mask, and the
 //    IoU of the shaft the binary pose solver finds on the mask with the image (ShaftPixels),
 //    for a pinhole camera of focal length --focal (default: the image height) centred on the
-//    image, since the sample frame has no calibration)
+//    image, since the sample frame has no calibration; with --lite, the solver gets the
+//    network's part labels)
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -16,6 +19,7 @@
 
 #include "endoscale/pose/instrument_pose.h"
 #include "endoscale/segmentation/color_segmenter.h"
+#include "endoscale/segmentation/segmenter.h"
 
 int main(int argc, char** argv) {
   if (argc < 3) {
@@ -26,7 +30,17 @@ int main(int argc, char** argv) {
   cv::Mat truth, shaft;
   std::string out;
   double focal = image.rows;
+  std::string lite;
+  bool bf16 = false;
   for (int i = 2; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--lite") && i + 1 < argc) {
+      lite = argv[++i];
+      continue;
+    }
+    if (!std::strcmp(argv[i], "--bf16")) {
+      bf16 = true;
+      continue;
+    }
     if (!std::strcmp(argv[i], "--out") && i + 1 < argc) {
       out = argv[++i];
       continue;
@@ -39,7 +53,18 @@ int main(int argc, char** argv) {
     truth = truth.empty() ? (m > 0) : (truth | (m > 0));
     shaft = shaft.empty() ? (m == 10) : (shaft | (m == 10));
   }
-  const cv::Mat pred = endoscale::SegmentInstrumentsByColor(image);
+  cv::Mat pred, labels;
+  if (lite.empty()) {
+    pred = endoscale::SegmentInstrumentsByColor(image);
+    labels = pred / 255;
+  } else {
+    endoscale::SegmenterOptions options;
+    options.name = "lite";
+    options.weights = lite;
+    options.bfloat16 = bf16;
+    labels = endoscale::MakeSegmenter(options)->Segment(image).labels;
+    pred = labels > 0;
+  }
   const auto iou = [](const cv::Mat& a, const cv::Mat& b) {
     const double inter = cv::countNonZero(a & b), uni = cv::countNonZero(a | b);
     return uni > 0 ? inter / uni : 1.0;
@@ -58,7 +83,7 @@ int main(int argc, char** argv) {
                                      (image.rows - 1) / 2.0,
                                      DistortionModel::kNone,
                                      {}});
-    const PoseEstimate poses = EstimateInstrumentPoses(pred / 255, camera, image);
+    const PoseEstimate poses = EstimateInstrumentPoses(labels, camera, image);
     const cv::Mat solved_shaft = ShaftPixels(poses, camera);
     std::printf("; shaft IoU of the binary solver's shaft %.3f (%zu instruments, %s)",
                 iou(solved_shaft, shaft), poses.instruments.size(),

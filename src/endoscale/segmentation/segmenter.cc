@@ -11,6 +11,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/threads.h"
+#include "endoscale/perception/field_stop.h"
 #include "endoscale/segmentation/color_segmenter.h"
 #include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/segmentation/ternaus_networks.h"
@@ -181,6 +182,11 @@ class LiteUnetSegmenter final : public Segmenter {
     const at::Tensor arg = out.argmax(0).to(at::kByte).contiguous();
     cv::Mat labels = cv::Mat(size, CV_8U, arg.data_ptr<uint8_t>()).clone();
     cv::resize(labels, seg.labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
+    // Nothing outside the lens's view is seen, let alone an instrument: the network, trained on
+    // rendered views, takes a recording's uniform dark bars for black shafts. The colour
+    // segmenter applies the same rule (field_stop.h).
+    const FieldStop field_stop = DetectFieldStop(bgr);
+    if (field_stop.found) seg.labels.setTo(0, field_stop.inside == 0);
     return seg;
   }
   std::string Describe() const override { return "lite U-Net from " + options_.weights; }

@@ -3,7 +3,8 @@
 // Instrument segmentation behind one interface, chosen by name: "color" (no weights: a
 // colour-space classifier), "unet11", "unet16", "albunet", "linknet34" (the EndoVis 2017
 // winners' networks in LibTorch, from their checkpoints: ternaus_networks.h) or "lite" (the
-// project's small U-Net, lite_unet.h, trained by `endoscale train seg`).
+// project's small U-Net, lite_unet.h, trained by `endoscale train seg`). The colour and lite
+// segmenters label nothing outside the image's field stop (perception/field_stop.h).
 // Light header: no LibTorch include.
 
 #include <memory>

@@ -137,6 +137,27 @@ TEST(LiteSegmenter, Bfloat16LabelsAsFloat32) {
   EXPECT_EQ(frames, 4);
 }
 
+// A video padded with side bars (as EndoVis 2017's 1920x1080 frames are): nothing in the bars
+// is an instrument. The shipped network alone takes large uniform dark areas for a black shaft.
+TEST(LiteSegmenter, NothingOutsideTheFieldStopIsAnInstrument) {
+  SegmenterOptions o;
+  o.name = "lite";
+  if (ShippedSegmenterWeights().empty()) GTEST_SKIP() << "no shipped lite U-Net";
+  const std::string dir = ::testing::TempDir() + "/endoscale_lite_letterbox";
+  WriteSmallSynthDataset(dir, 1, 2, 320, 256, 2);
+  const auto lite = MakeSegmenter(o);
+  for (const char* frame : {"/seq_000/000000.png", "/seq_000/000001.png"}) {
+    const cv::Mat image = cv::imread(dir + frame, cv::IMREAD_COLOR);
+    ASSERT_FALSE(image.empty()) << frame;
+    cv::Mat padded;
+    cv::copyMakeBorder(image, padded, 0, 0, 160, 160, cv::BORDER_CONSTANT, cv::Scalar::all(15));
+    const cv::Mat labels = lite->Segment(padded).labels;
+    EXPECT_EQ(cv::countNonZero(labels(cv::Rect(0, 0, 158, 256))), 0) << frame;
+    EXPECT_EQ(cv::countNonZero(labels(cv::Rect(482, 0, 158, 256))), 0) << frame;
+    EXPECT_GT(cv::countNonZero(labels(cv::Rect(160, 0, 320, 256))), 100) << frame;
+  }
+}
+
 TEST(ColorSegmenter, FindsTheInstrumentsOfSyntheticFrames) {
   RandomSceneOptions scene_options;
   scene_options.num_instruments = 2;

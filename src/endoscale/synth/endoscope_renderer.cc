@@ -199,7 +199,8 @@ struct EndoscopeRenderer::Impl {
       for (int u = 0; u < W; ++u) {
         const double rho = std::hypot(u - cx, v - cy) / half_diagonal;
         vignette.at<float>(v, u) = static_cast<float>(1 - look.vignetting * rho * rho);
-        const bool lit = look.field_stop <= 0 || rho <= look.field_stop;
+        const bool lit = (look.field_stop <= 0 || rho <= look.field_stop) &&
+                         (look.letterbox <= 0 || std::abs(u - cx) <= look.letterbox * W / 2);
         field_stop.at<uint8_t>(v, u) = lit ? 255 : 0;
       }
     }
@@ -575,6 +576,10 @@ struct EndoscopeRenderer::Impl {
         const uint8_t* lit = field_stop.ptr<uint8_t>(v);
         cv::Vec3b* out = image.ptr<cv::Vec3b>(v);
         for (int u = 0; u < W; ++u) {
+          if (!lit[u] && look.letterbox > 0) {  // padding: one grey, no sensor behind it
+            out[u] = cv::Vec3b::all(cv::saturate_cast<uint8_t>(look.letterbox_level));
+            continue;
+          }
           for (int c = 0; c < 3; ++c) {
             const float x = lit[u] ? std::clamp(in[u][c], 0.f, 1.f) : 0.f;
             float level = gamma_lut[static_cast<size_t>(x * lut_scale + 0.5f)];

@@ -214,23 +214,50 @@ TEST(EndoscopeRenderer, SameSequenceAndFrameGiveTheSameBytesWhateverTheThreadCou
   EXPECT_GT(cv::norm(a.image, c.image, cv::NORM_L1), 0);
 }
 
+// The surgical look changes how things look, and what is seen only where it letterboxes the view.
 TEST(EndoscopeRenderer, TheSurgicalLookChangesTheImageAndNotTheTruth) {
   SynthSequenceOptions classic = SmallOptions(), surgical = SmallOptions();
   surgical.look = SynthLook::kSurgical;
-  for (const uint64_t seed : {1u, 2u, 3u}) {
+  // Seed 18 is the first letterboxed view (a quarter of the views without a circle are).
+  const std::vector<uint64_t> seeds = {1, 2, 18};
+  int letterboxed = 0;
+  for (const uint64_t seed : seeds) {
     const SynthSequence a(classic, seed), b(surgical, seed);
     EXPECT_TRUE(a.appearance().shafts.empty());
     EXPECT_EQ(b.appearance().shafts.size(), 3u);
     const RenderedFrame fa = EndoscopeRenderer(a).Render(2), fb = EndoscopeRenderer(b).Render(2);
-    EXPECT_EQ(cv::norm(fa.depth_mm, fb.depth_mm, cv::NORM_INF), 0) << seed;
-    EXPECT_EQ(cv::norm(fa.labels, fb.labels, cv::NORM_INF), 0) << seed;
-    EXPECT_EQ(cv::norm(fa.instance_ids, fb.instance_ids, cv::NORM_INF), 0) << seed;
-    const cv::Mat shaft = fa.labels == static_cast<int>(PartLabel::kShaft);
-    ASSERT_GT(cv::countNonZero(shaft), 100) << seed;
+    cv::Mat seen(fa.image.size(), CV_8U, cv::Scalar(255));
+    const Appearance& look = b.appearance();
+    if (look.letterbox > 0) {
+      ++letterboxed;
+      EXPECT_EQ(a.appearance().field_stop, 0) << seed;  // only views without a circle
+      const double cx = (fa.image.cols - 1) / 2.0, half = look.letterbox * fa.image.cols / 2;
+      for (int u = 0; u < fa.image.cols; ++u) {
+        if (std::abs(u - cx) <= half) continue;
+        seen.col(u).setTo(0);
+        EXPECT_EQ(cv::countNonZero(fb.depth_mm.col(u)), 0) << seed << ", column " << u;
+        EXPECT_EQ(cv::countNonZero(fb.labels.col(u)), 0) << seed << ", column " << u;
+        cv::Mat bar;
+        cv::absdiff(fb.image.col(u), cv::Scalar::all(std::round(look.letterbox_level)), bar);
+        EXPECT_EQ(cv::norm(bar, cv::NORM_INF), 0) << seed << ", column " << u;  // one grey
+      }
+    }
+    const cv::Mat unseen = seen == 0;
+    cv::Mat depth_a = fa.depth_mm.clone(), labels_a = fa.labels.clone(),
+            ids_a = fa.instance_ids.clone();
+    depth_a.setTo(0, unseen);
+    labels_a.setTo(0, unseen);
+    ids_a.setTo(0, unseen);
+    EXPECT_EQ(cv::norm(depth_a, fb.depth_mm, cv::NORM_INF), 0) << seed;
+    EXPECT_EQ(cv::norm(labels_a, fb.labels, cv::NORM_INF), 0) << seed;
+    EXPECT_EQ(cv::norm(ids_a, fb.instance_ids, cv::NORM_INF), 0) << seed;
+    const cv::Mat shaft = fb.labels == static_cast<int>(PartLabel::kShaft);
+    if (cv::countNonZero(shaft) < 100) continue;
     cv::Mat difference;
     cv::absdiff(fa.image, fb.image, difference);
     EXPECT_GT(cv::mean(difference, shaft)[0], 2.0) << seed;
   }
+  EXPECT_EQ(letterboxed, 1);
 }
 
 TEST(EndoscopeRenderer, NoInstrumentsMeansOnlyTissue) {

@@ -33,6 +33,25 @@ Finish RandomFinish(std::mt19937_64& rng) {
   return {grey(0.2, 0.5), Uniform(rng, 0.6, 1.0), Uniform(rng, 40, 120)};  // bare metal
 }
 
+uint32_t Hash(int i, int j, uint32_t seed) {
+  uint32_t h = static_cast<uint32_t>(i) * 73856093u ^ static_cast<uint32_t>(j) * 19349663u ^
+               seed * 83492791u;
+  h ^= h >> 13;
+  h *= 0x5bd1e995u;
+  h ^= h >> 15;
+  return h;
+}
+
+// Value noise in [-1, 1]: hashed lattice values, bilinearly interpolated.
+double ValueNoise(double x, double y, uint32_t seed) {
+  const double fx = std::floor(x), fy = std::floor(y);
+  const int i = static_cast<int>(fx), j = static_cast<int>(fy);
+  const double ax = x - fx, ay = y - fy;
+  auto value = [&](int di, int dj) { return (Hash(i + di, j + dj, seed) & 0xffff) / 32767.5 - 1; };
+  return (1 - ay) * ((1 - ax) * value(0, 0) + ax * value(1, 0)) +
+         ay * ((1 - ax) * value(0, 1) + ax * value(1, 1));
+}
+
 }  // namespace
 
 ShaftLook RandomShaftLook(std::mt19937_64& rng) {
@@ -60,6 +79,11 @@ ShaftLook RandomShaftLook(std::mt19937_64& rng) {
     look.print_albedo = Eigen::Vector3d::Constant(look.albedo.mean() < 0.3 ? light : dark);
     look.print_pattern = static_cast<uint32_t>(rng() | 1);
   }
+  if (Uniform(rng, 0, 1) < 0.6) {
+    look.wear = Uniform(rng, 0, 0.6);
+    look.wear_along_mm = Uniform(rng, 2, 12);
+    look.wear_around_mm = Uniform(rng, 0.2, 1.5);
+  }
   return look;
 }
 
@@ -70,10 +94,25 @@ ShaftSurface ShaftSurfaceAt(const ShaftLook& look, const Eigen::Vector3d& tip_ca
   const double along_mm = d.dot(axis_cam);
   if (along_mm >= look.sleeve_begin_mm && along_mm < look.sleeve_end_mm)
     return {look.sleeve_albedo, look.sleeve_specular, look.sleeve_shininess};
-  const ShaftSurface finish{look.albedo, look.specular, look.shininess};
-  if (!(along_mm >= look.print_begin_mm && along_mm < look.print_end_mm)) return finish;
   const Eigen::Vector3d e1 = axis_cam.unitOrthogonal(), e2 = axis_cam.cross(e1);
   const double angle = std::atan2(d.dot(e2), d.dot(e1)) - roll_rad;
+  ShaftSurface finish{look.albedo, look.specular, look.shininess};
+  if (look.wear > 0) {
+    // Around the circumference in mm, wrapped so that the streaks close up (no seam).
+    const double around = std::remainder(angle, 2 * M_PI) + M_PI;
+    const double cells_around =
+        std::max(1.0, std::round(2 * M_PI * radius_mm / look.wear_around_mm));
+    const double y = around / (2 * M_PI) * cells_around;
+    const double wrapped = y >= cells_around ? y - cells_around : y;
+    const int j = static_cast<int>(std::floor(wrapped));
+    const double ay = wrapped - j;
+    const double x = along_mm / look.wear_along_mm;
+    const uint32_t seed = look.print_pattern ^ 0x9e3779b9u;
+    const double n = (1 - ay) * ValueNoise(x, j, seed) +
+                     ay * ValueNoise(x, (j + 1) % static_cast<int>(cells_around), seed);
+    finish.albedo *= std::max(0.0, 1 + look.wear * n);
+  }
+  if (!(along_mm >= look.print_begin_mm && along_mm < look.print_end_mm)) return finish;
   const double offset = std::remainder(angle - look.print_angle_rad, 2 * M_PI);
   if (std::abs(offset) > look.print_arc_rad / 2) return finish;
   const int i = static_cast<int>(std::floor((along_mm - look.print_begin_mm) / look.print_cell_mm));
@@ -83,12 +122,7 @@ ShaftSurface ShaftSurfaceAt(const ShaftLook& look, const Eigen::Vector3d& tip_ca
   if (look.print_pattern % 3 == 0) {
     marked = i % 3 == 0;
   } else {  // a glyph cell: 3 of every 4 cells along, 5 of every 6 around, half of them on
-    uint32_t h = static_cast<uint32_t>(i) * 73856093u ^ static_cast<uint32_t>(j % 6) * 19349663u ^
-                 look.print_pattern * 83492791u;
-    h ^= h >> 13;
-    h *= 0x5bd1e995u;
-    h ^= h >> 15;
-    marked = i % 4 != 3 && j % 6 != 5 && (h & 1u);
+    marked = i % 4 != 3 && j % 6 != 5 && (Hash(i, j % 6, look.print_pattern) & 1u);
   }
   return marked ? ShaftSurface{look.print_albedo, 0.3 * look.specular, look.shininess} : finish;
 }

@@ -22,12 +22,17 @@ struct ShaftLook {
   double print_cell_mm = 0.6;  // the marks' stroke: square cells of this side, on or off
   Eigen::Vector3d print_albedo = Eigen::Vector3d::Constant(0.7);
   uint32_t print_pattern = 1;  // which cells are marked; a multiple of 3: scale rings
+  // Wear: the finish's albedo times (1 + wear * n), n a smooth noise in [-1, 1] whose cells are
+  // wear_along_mm along the axis and wear_around_mm around it (streaks, as on brushed or worn
+  // shafts). 0: a uniform finish.
+  double wear = 0, wear_along_mm = 5, wear_around_mm = 0.5;
 };
 
 // A random look: a finish of black plastic (40 %), grey plastic (25 %), white or cream plastic
 // (15 %) or bare metal (20 %); a sleeve of another random finish on half of the shafts, 5-25 mm
 // long from 0-3 mm behind the tip; printed marks on half, 5-25 mm long from 1-15 mm behind the
-// sleeve (or the tip), light on a dark finish and dark on a light one.
+// sleeve (or the tip), light on a dark finish and dark on a light one; wear of 0-0.6 on 60 %,
+// in streaks of 2-12 mm along by 0.2-1.5 mm around.
 ShaftLook RandomShaftLook(std::mt19937_64& rng);
 
 struct ShaftSurface {
@@ -38,10 +43,10 @@ struct ShaftSurface {
 // The surface at point p_cam on the side of a shaft whose axis passes through tip_cam with unit
 // direction axis_cam (from the tip back along the shaft; camera frame, mm), of radius
 // radius_mm, rolled by roll_rad: the sleeve's finish within the sleeve's band, a printed mark's
-// on a marked cell, else the shaft's finish. Marks: cells of print_cell_mm along the axis and
-// around it; glyphs of 3 x 5 cells with a gap between them, or rings every third cell.
-// The angle's reference (Eigen's unitOrthogonal of the axis) is not tied to the instrument, so
-// marks may turn a little as the axis moves: they are texture for the segmenter, not truth.
+// on a marked cell, else the shaft's finish with its wear. Marks: cells of print_cell_mm along the
+// axis and around it; glyphs of 3 x 5 cells with a gap between them, or rings every third cell. The
+// angle's reference (Eigen's unitOrthogonal of the axis) is not tied to the instrument, so marks
+// may turn a little as the axis moves: they are texture for the segmenter, not truth.
 ShaftSurface ShaftSurfaceAt(const ShaftLook& look, const Eigen::Vector3d& tip_cam,
                             const Eigen::Vector3d& axis_cam, double radius_mm, double roll_rad,
                             const Eigen::Vector3d& p_cam);

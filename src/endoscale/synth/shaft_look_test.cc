@@ -41,8 +41,8 @@ TEST(ShaftSurfaceAt, TheSleeveCoversItsBandAllRound) {
   const ShaftLook look = BandedLook();
   for (double along = 0; along < 15; along += 0.25) {
     for (double angle = -M_PI; angle < M_PI; angle += 0.1) {
-      const ShaftSurface s = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam, shaft.radius_mm,
-                                            0, shaft.PointAt(along, angle));
+      const ShaftSurface s = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam, shaft.radius_mm, 0,
+                                            shaft.PointAt(along, angle));
       const bool in_sleeve = along >= 2 && along < 10;
       EXPECT_DOUBLE_EQ(s.albedo[0], in_sleeve ? 0.4 : 0.03) << along << " mm, " << angle;
     }
@@ -56,8 +56,8 @@ TEST(ShaftSurfaceAt, MarksLieOnlyInTheirBandAndArcAndTurnWithTheRoll) {
     int inside = 0, marked_inside = 0;
     for (double along = 12; along < 45; along += 0.1) {
       for (double angle = -M_PI; angle < M_PI; angle += 0.02) {
-        const ShaftSurface s = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam,
-                                              shaft.radius_mm, roll, shaft.PointAt(along, angle));
+        const ShaftSurface s = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam, shaft.radius_mm,
+                                              roll, shaft.PointAt(along, angle));
         const bool marked = s.albedo[0] == 0.7;
         const double offset = std::remainder(angle - roll - look.print_angle_rad, 2 * M_PI);
         const bool in_band = along >= 20 && along < 35 && std::abs(offset) <= 0.75;
@@ -86,6 +86,40 @@ TEST(ShaftSurfaceAt, RingMarksAreEveryThirdCell) {
     const int cell = static_cast<int>(std::floor((along - 20) / 0.6));
     EXPECT_EQ(s.albedo[0] == 0.7, cell % 3 == 0) << along << " mm";
   }
+}
+
+TEST(ShaftSurfaceAt, WearVariesTheFinishWithinItsAmplitudeWithoutASeam) {
+  const TestShaft shaft;
+  ShaftLook look;  // no sleeve, no marks
+  look.albedo = Eigen::Vector3d::Constant(0.2);
+  look.wear = 0.5;
+  look.wear_along_mm = 4;
+  look.wear_around_mm = 0.7;
+  double lo = 1, hi = 0, sum = 0;
+  int n = 0;
+  for (double along = 0; along < 40; along += 0.37) {
+    for (double angle = -M_PI; angle < M_PI; angle += 0.05) {
+      const double albedo = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam, shaft.radius_mm, 0,
+                                           shaft.PointAt(along, angle))
+                                .albedo[0];
+      lo = std::min(lo, albedo);
+      hi = std::max(hi, albedo);
+      sum += albedo;
+      ++n;
+    }
+    // Either side of the angle's wrap the albedo is continuous.
+    const double before = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam, shaft.radius_mm, 0,
+                                         shaft.PointAt(along, M_PI - 1e-6))
+                              .albedo[0];
+    const double after = ShaftSurfaceAt(look, shaft.tip_cam, shaft.axis_cam, shaft.radius_mm, 0,
+                                        shaft.PointAt(along, -M_PI + 1e-6))
+                             .albedo[0];
+    EXPECT_NEAR(before, after, 1e-4) << along << " mm";
+  }
+  EXPECT_GE(lo, 0.2 * 0.5 - 1e-12);
+  EXPECT_LE(hi, 0.2 * 1.5 + 1e-12);
+  EXPECT_GT(hi - lo, 0.1);  // it does vary
+  EXPECT_NEAR(sum / n, 0.2, 0.02);
 }
 
 TEST(RandomShaftLook, FinishesSleevesAndMarksAreDrawnInTheirRanges) {

@@ -146,6 +146,12 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
   if (surgical) {
     std::mt19937_64 shaft_rng = Stream(seed, 7);
     for (int i = 0; i < 3; ++i) appearance_.shafts.push_back(RandomShaftLook(shaft_rng));
+    const double letterbox_draw = Uniform(shaft_rng, 0, 1);
+    const double width = Uniform(shaft_rng, 0.6, 0.9), level = Uniform(shaft_rng, 0, 20);
+    if (appearance_.field_stop <= 0 && letterbox_draw < 0.25) {
+      appearance_.letterbox = width;
+      appearance_.letterbox_level = level;
+    }
   }
 
   std::mt19937_64 rng = Stream(seed, 5);

@@ -23,8 +23,11 @@ struct Appearance {
   Eigen::Vector3d wrist_albedo = Eigen::Vector3d::Constant(0.45);
   Eigen::Vector3d jaw_albedo = Eigen::Vector3d::Constant(0.55);
   double metal_specular = 1.0, metal_shininess = 60;
-  double vignetting = 0.4;      // relative fall-off at the image corners
-  double field_stop = 0;        // 0: none; else the lit circle's radius / half-diagonal
+  double vignetting = 0.4;  // relative fall-off at the image corners
+  double field_stop = 0;    // 0: none; else the lit circle's radius / half-diagonal
+  // 0: none; else a recording's side bars: the lit band's width / the image's width, the bars
+  // a constant grey level (no noise), as a video padded to 16:9 has.
+  double letterbox = 0, letterbox_level = 0;
   double blur_sigma_px = 0.6;   // optics and anti-aliasing
   double read_noise = 1.5;      // grey levels (0-255)
   double shot_noise = 0.6;      // grey levels at a grey level of 1, grows with sqrt(level)
@@ -70,7 +73,8 @@ SynthCameraMotion ParseSynthCameraMotion(const std::string& name, const std::str
 enum class SynthLook {
   kClassic,  // grey-to-black metal shafts on pink-red tissue (the look results/ was made with)
   // Closer to surgery: shafts of black, grey or white plastic or bare metal, some with sleeves
-  // of another finish and printed marks; tissue with dark organ lobes (liver) and blood.
+  // of another finish, printed marks and wear (ShaftLook); tissue with dark organ lobes (liver)
+  // and blood; a quarter of the views without a circular field stop letterboxed.
   kSurgical,
 };
 // "classic", "surgical"; and back (throws InputError naming `what` for another name).
