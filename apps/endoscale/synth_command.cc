@@ -25,6 +25,7 @@ struct SynthArgs {
   std::string distortion = "random";
   std::string camera_motion = "wander";
   std::string look = "classic";
+  std::string codec = "none";
   std::string contact_sheet;
   bool quiet = false;
 };
@@ -95,6 +96,9 @@ int RunSynth(SynthArgs& a) {
   ParseDistortion(a.distortion, a.dataset.sequence);
   a.dataset.sequence.camera_motion = ParseSynthCameraMotion(a.camera_motion, "--camera-motion");
   a.dataset.sequence.look = ParseSynthLook(a.look, "--look");
+  if (a.codec != "none" && a.codec != "h264")
+    throw InputError("--codec", "'" + a.codec + "': expected none or h264");
+  a.dataset.h264 = a.codec == "h264";
   a.dataset.Check();
   ProgressBar progress(std::cerr, !a.quiet && isatty(STDERR_FILENO),
                        a.dataset.sequences * a.dataset.frames);
@@ -157,6 +161,10 @@ Command SynthCommand() {
         sub.add_option("--look", a->look,
                        "classic (metal shafts on pink tissue) or surgical (black, grey, white "
                        "plastic or metal shafts, sleeves, printed marks; dark organs, blood)")
+            ->capture_default_str();
+        sub.add_option("--codec", a->codec,
+                       "none, or h264: each sequence's images through H.264 and back, as a "
+                       "recording's (the ground truth stays the render's)")
             ->capture_default_str();
         sub.add_option(
                "--camera-speed", d.sequence.camera_speed,

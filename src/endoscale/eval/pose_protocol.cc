@@ -4,13 +4,12 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/videoio.hpp>
 #include <tuple>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
 #include "endoscale/core/timing.h"
+#include "endoscale/io/video_codec.h"
 #include "endoscale/synth/endoscope_renderer.h"
 
 namespace endoscale {
@@ -148,27 +147,12 @@ std::vector<RenderedFrame> RenderThroughCodec(const EndoscopeRenderer& renderer,
   for (int f = 0; f < o.frames_per_sequence; ++f)
     frames.push_back(renderer.Render(f * o.frame_step));
   if (o.codec == FrameCodec::kJpeg) {
-    for (RenderedFrame& frame : frames) {
-      std::vector<uchar> bytes;
-      cv::imencode(".jpg", frame.image, bytes, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
-      frame.image = cv::imdecode(bytes, cv::IMREAD_COLOR);
-    }
+    for (RenderedFrame& frame : frames) frame.image = ThroughJpeg(frame.image, o.jpeg_quality);
   } else if (o.codec == FrameCodec::kH264) {
-    const std::string path =
-        (std::filesystem::temp_directory_path() / (work_name + ".mp4")).string();
-    {
-      cv::VideoWriter writer(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc('a', 'v', 'c', '1'), 25,
-                             frames.front().image.size());
-      if (!writer.isOpened()) throw InputError(path, "cannot write an H.264 video (FFmpeg)");
-      for (const RenderedFrame& frame : frames) writer.write(frame.image);
-    }
-    cv::VideoCapture reader(path);
-    for (RenderedFrame& frame : frames) {
-      cv::Mat decoded;
-      if (!reader.read(decoded)) throw InputError(path, "the H.264 video ended early");
-      frame.image = decoded;
-    }
-    std::filesystem::remove(path);
+    std::vector<cv::Mat> images;
+    for (const RenderedFrame& frame : frames) images.push_back(frame.image);
+    ThroughH264(images, (std::filesystem::temp_directory_path() / (work_name + ".mp4")).string());
+    for (size_t i = 0; i < frames.size(); ++i) frames[i].image = images[i];
   }
   return frames;
 }

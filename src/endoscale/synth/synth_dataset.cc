@@ -15,6 +15,7 @@
 #include "endoscale/core/timing.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/output_folder.h"
+#include "endoscale/io/video_codec.h"
 #include "endoscale/record/frame_record.h"
 
 namespace endoscale {
@@ -85,13 +86,18 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
     const SynthSequence sequence(options.sequence, SequenceSeed(options.seed, s));
     const EndoscopeRenderer renderer(sequence, options.render);
     SaveCamera(sequence.camera(), (dir / "camera.yaml").string());
+    std::vector<cv::Mat> images;  // h264: the sequence's images, written after the codec
     for (int f = 0; f < options.frames; ++f) {
       auto start = std::chrono::steady_clock::now();
       const RenderedFrame frame = renderer.Render(f);
       render_ms += MsSince(start);
       start = std::chrono::steady_clock::now();
       const std::string stem = (dir / FrameStem(f)).string();
-      if (!frame.image.empty()) WriteImageAtomic(stem + ".png", frame.image);
+      if (options.h264 && !frame.image.empty()) {
+        images.push_back(frame.image);
+      } else if (!frame.image.empty()) {
+        WriteImageAtomic(stem + ".png", frame.image);
+      }
       WriteImageAtomic(stem + ".depth.tiff", frame.depth_mm);
       WriteImageAtomic(stem + ".mask.png", frame.labels);
       WriteImageAtomic(stem + ".instances.png", frame.instance_ids);
@@ -99,6 +105,13 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
       write_ms += MsSince(start);
       ++summary.frames_written;
       if (progress) progress(summary.frames_written, total);
+    }
+    if (!images.empty()) {
+      const auto start = std::chrono::steady_clock::now();
+      ThroughH264(images, (dir / "through_h264.mp4").string());
+      for (int f = 0; f < options.frames; ++f)
+        WriteImageAtomic((dir / FrameStem(f)).string() + ".png", images[f]);
+      write_ms += MsSince(start);
     }
   }
   nlohmann::json splits = {{"train", summary.train},

@@ -22,6 +22,9 @@ struct SynthDatasetOptions {
   double val_fraction = 0.15, test_fraction = 0.15;  // of the sequences, at least 1 each from 3 up
   SynthSequenceOptions sequence;
   EndoscopeRenderOptions render;
+  // Pass each sequence's images through H.264 before they are written (io/video_codec.h), as a
+  // recording's are; the ground truth is the render's.
+  bool h264 = false;
   void Check() const;  // throws InputError naming the field
 };
 

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "endoscale/core/calibration_io.h"
@@ -79,6 +80,37 @@ TEST(WriteSynthDataset, WritesTheLayoutTheOtherCommandsRead) {
   ASSERT_EQ(record["world_from_cam"].size(), 16u);
   EXPECT_EQ(record["world_from_cam"][15].get<double>(), 1.0);
   fs::remove_all(out);
+}
+
+TEST(WriteSynthDataset, H264ChangesTheImagesAndNotTheTruth) {
+  SynthDatasetOptions o;
+  o.sequences = 1;
+  o.frames = 4;
+  o.sequence.width = 160;
+  o.sequence.height = 128;
+  o.out_dir = (fs::temp_directory_path() / "endoscale_synth_dataset_plain").string();
+  fs::remove_all(o.out_dir);
+  WriteSynthDataset(o);
+  const fs::path plain = o.out_dir;
+  o.h264 = true;
+  o.out_dir = (fs::temp_directory_path() / "endoscale_synth_dataset_h264").string();
+  fs::remove_all(o.out_dir);
+  WriteSynthDataset(o);
+  const fs::path coded = o.out_dir;
+  for (const char* stem : {"seq_000/000000", "seq_000/000003"}) {
+    const std::string s = stem;
+    const cv::Mat a = cv::imread((plain / (s + ".png")).string(), cv::IMREAD_COLOR);
+    const cv::Mat b = cv::imread((coded / (s + ".png")).string(), cv::IMREAD_COLOR);
+    ASSERT_EQ(a.size(), b.size()) << stem;
+    EXPECT_GT(cv::norm(a, b, cv::NORM_L1), 0) << stem;
+    EXPECT_GT(cv::PSNR(a, b), 25) << stem;
+    for (const char* truth : {".depth.tiff", ".mask.png"}) {
+      const cv::Mat ta = cv::imread((plain / (s + truth)).string(), cv::IMREAD_UNCHANGED);
+      const cv::Mat tb = cv::imread((coded / (s + truth)).string(), cv::IMREAD_UNCHANGED);
+      EXPECT_EQ(cv::norm(ta, tb, cv::NORM_INF), 0) << stem << truth;
+    }
+  }
+  EXPECT_FALSE(fs::exists(coded / "seq_000" / "through_h264.mp4"));
 }
 
 TEST(WriteSynthDataset, RejectsBadOptionsByName) {
