@@ -42,14 +42,14 @@ uint32_t Hash(int i, int j, uint32_t seed) {
   return h;
 }
 
-// Value noise in [-1, 1]: hashed lattice values, bilinearly interpolated.
-double ValueNoise(double x, double y, uint32_t seed) {
-  const double fx = std::floor(x), fy = std::floor(y);
-  const int i = static_cast<int>(fx), j = static_cast<int>(fy);
-  const double ax = x - fx, ay = y - fy;
-  auto value = [&](int di, int dj) { return (Hash(i + di, j + dj, seed) & 0xffff) / 32767.5 - 1; };
-  return (1 - ay) * ((1 - ax) * value(0, 0) + ax * value(1, 0)) +
-         ay * ((1 - ax) * value(0, 1) + ax * value(1, 1));
+// Value noise in [-1, 1] along lattice row j: hashed lattice values, linearly interpolated in x.
+// Rows are interpolated by the caller, which wraps them around the shaft.
+double RowNoise(double x, int j, uint32_t seed) {
+  const double fx = std::floor(x);
+  const int i = static_cast<int>(fx);
+  const double ax = x - fx;
+  auto value = [&](int di) { return (Hash(i + di, j, seed) & 0xffff) / 32767.5 - 1; };
+  return (1 - ax) * value(0) + ax * value(1);
 }
 
 }  // namespace
@@ -94,9 +94,11 @@ ShaftSurface ShaftSurfaceAt(const ShaftLook& look, const Eigen::Vector3d& tip_ca
   const double along_mm = d.dot(axis_cam);
   if (along_mm >= look.sleeve_begin_mm && along_mm < look.sleeve_end_mm)
     return {look.sleeve_albedo, look.sleeve_specular, look.sleeve_shininess};
+  ShaftSurface finish{look.albedo, look.specular, look.shininess};
+  const bool in_print = along_mm >= look.print_begin_mm && along_mm < look.print_end_mm;
+  if (look.wear <= 0 && !in_print) return finish;  // a uniform finish: no angle needed
   const Eigen::Vector3d e1 = axis_cam.unitOrthogonal(), e2 = axis_cam.cross(e1);
   const double angle = std::atan2(d.dot(e2), d.dot(e1)) - roll_rad;
-  ShaftSurface finish{look.albedo, look.specular, look.shininess};
   if (look.wear > 0) {
     // Around the circumference in mm, wrapped so that the streaks close up (no seam).
     const double around = std::remainder(angle, 2 * M_PI) + M_PI;
@@ -108,11 +110,11 @@ ShaftSurface ShaftSurfaceAt(const ShaftLook& look, const Eigen::Vector3d& tip_ca
     const double ay = wrapped - j;
     const double x = along_mm / look.wear_along_mm;
     const uint32_t seed = look.print_pattern ^ 0x9e3779b9u;
-    const double n = (1 - ay) * ValueNoise(x, j, seed) +
-                     ay * ValueNoise(x, (j + 1) % static_cast<int>(cells_around), seed);
+    const double n = (1 - ay) * RowNoise(x, j, seed) +
+                     ay * RowNoise(x, (j + 1) % static_cast<int>(cells_around), seed);
     finish.albedo *= std::max(0.0, 1 + look.wear * n);
   }
-  if (!(along_mm >= look.print_begin_mm && along_mm < look.print_end_mm)) return finish;
+  if (!in_print) return finish;
   const double offset = std::remainder(angle - look.print_angle_rad, 2 * M_PI);
   if (std::abs(offset) > look.print_arc_rad / 2) return finish;
   const int i = static_cast<int>(std::floor((along_mm - look.print_begin_mm) / look.print_cell_mm));

@@ -93,10 +93,12 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
       render_ms += MsSince(start);
       start = std::chrono::steady_clock::now();
       const std::string stem = (dir / FrameStem(f)).string();
-      if (options.h264 && !frame.image.empty()) {
-        images.push_back(frame.image);
-      } else if (!frame.image.empty()) {
-        WriteImageAtomic(stem + ".png", frame.image);
+      if (!frame.image.empty()) {
+        if (options.h264) {
+          images.push_back(frame.image);
+        } else {
+          WriteImageAtomic(stem + ".png", frame.image);
+        }
       }
       WriteImageAtomic(stem + ".depth.tiff", frame.depth_mm);
       WriteImageAtomic(stem + ".mask.png", frame.labels);

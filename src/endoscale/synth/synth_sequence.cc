@@ -109,10 +109,6 @@ std::string ToString(SynthCameraMotion motion) {
   return motion == SynthCameraMotion::kPort ? "port" : "wander";
 }
 
-std::string ToString(SynthLook look) {
-  return look == SynthLook::kSurgical ? "surgical" : "classic";
-}
-
 SynthLook ParseSynthLook(const std::string& name, const std::string& what) {
   if (name == "classic") return SynthLook::kClassic;
   if (name == "surgical") return SynthLook::kSurgical;

@@ -77,8 +77,7 @@ enum class SynthLook {
   // and blood; a quarter of the views without a circular field stop letterboxed.
   kSurgical,
 };
-// "classic", "surgical"; and back (throws InputError naming `what` for another name).
-std::string ToString(SynthLook look);
+// "classic" or "surgical" (throws InputError naming `what` for another name).
 SynthLook ParseSynthLook(const std::string& name, const std::string& what);
 
 struct SynthSequenceOptions {

@@ -77,6 +77,55 @@ void DrawVessels(std::mt19937_64& rng, cv::Mat& mask, int count) {
   }
 }
 
+// Dark organ lobes and blood over the wall (RandomTissueTexture's organs_and_blood): weights in
+// [0, 1] per texel and the colours they blend towards.
+struct OrgansAndBlood {
+  cv::Mat organ, blood;  // CV_32F
+  cv::Vec3f organ_colour, blood_colour;
+};
+
+OrgansAndBlood RandomOrgansAndBlood(std::mt19937_64& rng, int width, int height) {
+  OrgansAndBlood out;
+  // A liver's red-brown, much darker than the surrounding tissue (BGR, linear).
+  out.organ_colour = cv::Vec3f(static_cast<float>(Uniform(rng, 0.004, 0.015)),
+                               static_cast<float>(Uniform(rng, 0.006, 0.02)),
+                               static_cast<float>(Uniform(rng, 0.08, 0.25)));
+  out.blood_colour = cv::Vec3f(static_cast<float>(Uniform(rng, 0.002, 0.008)),
+                               static_cast<float>(Uniform(rng, 0.002, 0.008)),
+                               static_cast<float>(Uniform(rng, 0.12, 0.30)));
+  // Lobes: where a coarse noise field is above its (1 - coverage) quantile, with a soft rim.
+  const cv::Mat field = FractalNoise(rng, width, height, 4, 3);
+  const double coverage = Uniform(rng, 0.0, 0.45);
+  out.organ = cv::Mat::zeros(height, width, CV_32F);
+  if (coverage > 0.01) {  // else no lobes
+    std::vector<float> values(field.begin<float>(), field.end<float>());
+    const size_t k = static_cast<size_t>((1.0 - coverage) * (values.size() - 1));
+    std::nth_element(values.begin(), values.begin() + k, values.end());
+    const float threshold = values[k], rim = 0.06f;
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        const float t = std::clamp((field.at<float>(y, x) - threshold) / rim + 0.5f, 0.f, 1.f);
+        out.organ.at<float>(y, x) = t * t * (3 - 2 * t);
+      }
+    }
+  }
+  // Blood: pools and smears (filled ellipses), their edges blurred, their density uneven.
+  out.blood = cv::Mat::zeros(height, width, CV_32F);
+  const int pools = static_cast<int>(Uniform(rng, 0, 7));
+  for (int i = 0; i < pools; ++i) {
+    const cv::Point centre(static_cast<int>(Uniform(rng, 0, width)),
+                           static_cast<int>(Uniform(rng, 0, height)));
+    const cv::Size axes(static_cast<int>(Uniform(rng, 8, 90)),
+                        static_cast<int>(Uniform(rng, 4, 40)));
+    cv::ellipse(out.blood, centre, axes, Uniform(rng, 0, 180), 0, 360, cv::Scalar(1), cv::FILLED,
+                cv::LINE_AA);
+  }
+  cv::GaussianBlur(out.blood, out.blood, cv::Size(0, 0), 4.0);
+  const cv::Mat density = FractalNoise(rng, width, height, 48, 2);
+  out.blood = out.blood.mul(0.75 + 0.25 * density);
+  return out;
+}
+
 }  // namespace
 
 double CavityModel::Radius(const Eigen::Vector3d& d) const {
@@ -167,53 +216,6 @@ TriangleMesh CavityMesh(const CavityModel& cavity, int rings, int segments) {
   }
   mesh.Check("cavity");
   return mesh;
-}
-
-// Dark organ lobes and blood over the wall (RandomTissueTexture's organs_and_blood): weights in
-// [0, 1] per texel and the colours they blend towards.
-struct OrgansAndBlood {
-  cv::Mat organ, blood;  // CV_32F
-  cv::Vec3f organ_colour, blood_colour;
-};
-
-OrgansAndBlood RandomOrgansAndBlood(std::mt19937_64& rng, int width, int height) {
-  OrgansAndBlood out;
-  // A liver's red-brown, much darker than the surrounding tissue (BGR, linear).
-  out.organ_colour = cv::Vec3f(static_cast<float>(Uniform(rng, 0.004, 0.015)),
-                               static_cast<float>(Uniform(rng, 0.006, 0.02)),
-                               static_cast<float>(Uniform(rng, 0.08, 0.25)));
-  out.blood_colour = cv::Vec3f(static_cast<float>(Uniform(rng, 0.002, 0.008)),
-                               static_cast<float>(Uniform(rng, 0.002, 0.008)),
-                               static_cast<float>(Uniform(rng, 0.12, 0.30)));
-  // Lobes: where a coarse noise field is above its (1 - coverage) quantile, with a soft rim.
-  const cv::Mat field = FractalNoise(rng, width, height, 4, 3);
-  const double coverage = Uniform(rng, 0.0, 0.45);
-  std::vector<float> values(field.begin<float>(), field.end<float>());
-  const size_t k = static_cast<size_t>((1.0 - coverage) * (values.size() - 1));
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  const float threshold = values[k], rim = 0.06f;
-  out.organ.create(height, width, CV_32F);
-  for (int y = 0; y < height; ++y) {
-    for (int x = 0; x < width; ++x) {
-      const float t = std::clamp((field.at<float>(y, x) - threshold) / rim + 0.5f, 0.f, 1.f);
-      out.organ.at<float>(y, x) = coverage > 0.01 ? t * t * (3 - 2 * t) : 0.f;
-    }
-  }
-  // Blood: pools and smears (filled ellipses), their edges blurred, their density uneven.
-  out.blood = cv::Mat::zeros(height, width, CV_32F);
-  const int pools = static_cast<int>(Uniform(rng, 0, 7));
-  for (int i = 0; i < pools; ++i) {
-    const cv::Point centre(static_cast<int>(Uniform(rng, 0, width)),
-                           static_cast<int>(Uniform(rng, 0, height)));
-    const cv::Size axes(static_cast<int>(Uniform(rng, 8, 90)),
-                        static_cast<int>(Uniform(rng, 4, 40)));
-    cv::ellipse(out.blood, centre, axes, Uniform(rng, 0, 180), 0, 360, cv::Scalar(1), cv::FILLED,
-                cv::LINE_AA);
-  }
-  cv::GaussianBlur(out.blood, out.blood, cv::Size(0, 0), 4.0);
-  const cv::Mat density = FractalNoise(rng, width, height, 48, 2);
-  out.blood = out.blood.mul(0.75 + 0.25 * density);
-  return out;
 }
 
 TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width, int height,

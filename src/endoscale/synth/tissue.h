@@ -51,8 +51,8 @@ struct TissueTexture {
   cv::Mat texels;
 };
 //
-// With `organs_and_blood` (SynthLook::kSurgical), drawn from `extra_rng` so that the base
-// texture stays what `rng` alone gives: large dark lobes of a red-brown organ (liver), covering
+// With `extra_rng` (SynthLook::kSurgical; drawn from it, so that the base texture stays what
+// `rng` alone gives): large dark lobes of a red-brown organ (liver), covering
 // 0-45 % of the wall with soft rims, and 0-6 pools and smears of blood (deep, saturated red).
 TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width = 2048, int height = 1024,
                                   std::mt19937_64* extra_rng = nullptr);

@@ -2,7 +2,7 @@ endoscale_library(NAME train
   SRCS losses.cc seg_training.cc monodepth2_model.cc depth_training.cc epoch_data.cc
   HDRS losses.h seg_training.h monodepth2_model.h depth_training.h
   DEPS endoscale::core endoscale::datasets endoscale::depth torch opencv_core
-  PRIVATE_DEPS endoscale::segmentation endoscale::checkpoint endoscale::metrics
+  PRIVATE_DEPS endoscale::segmentation endoscale::checkpoint endoscale::metrics endoscale::io
                opencv_imgcodecs opencv_imgproc opencv_calib3d opencv_video opencv_videoio)
 
 if(ENDOSCALE_BUILD_TESTS)

@@ -17,6 +17,7 @@
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/datasets/synth_layout.h"
+#include "endoscale/io/video_codec.h"
 #include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/train/epoch_data.h"
 
@@ -90,11 +91,7 @@ void HeavyImageAugmentation(cv::Mat& image, cv::Mat& labels, std::mt19937_64& rn
     level += noise;
     level.convertTo(image, CV_8UC3);
   }
-  if (jpeg_draw < 0.5) {
-    std::vector<uint8_t> bytes;
-    cv::imencode(".jpg", image, bytes, {cv::IMWRITE_JPEG_QUALITY, static_cast<int>(quality)});
-    image = cv::imdecode(bytes, cv::IMREAD_COLOR);
-  }
+  if (jpeg_draw < 0.5) image = ThroughJpeg(image, static_cast<int>(quality));
 }
 
 // Batch tensors: normalised RGB (B, 3, H, W) and labels (B, H, W) int64, augmented with `rng`
@@ -109,8 +106,8 @@ std::pair<at::Tensor, at::Tensor> MakeBatch(
     cv::Mat image = frames.images[i], labels = frames.labels[i];
     if (heavy) HeavyImageAugmentation(image, labels, *rng);
     at::Tensor x = RgbTensorFromBgr(image);
-    at::Tensor y =
-        at::from_blob(labels.data, {labels.rows, labels.cols}, at::kByte).to(at::kLong).clone();
+    // to(kLong) copies: the tensor outlives `labels`, which may be the augmentation's.
+    at::Tensor y = at::from_blob(labels.data, {labels.rows, labels.cols}, at::kByte).to(at::kLong);
     if (rng) {
       if (unit(*rng) < 0.5) {
         x = x.flip({2});
@@ -200,10 +197,6 @@ void AppendCsv(const fs::path& path, const SegEpochLog& e) {
 }
 
 }  // namespace
-
-std::string ToString(SegAugmentation augmentation) {
-  return augmentation == SegAugmentation::kHeavy ? "heavy" : "basic";
-}
 
 SegAugmentation ParseSegAugmentation(const std::string& name, const std::string& what) {
   if (name == "basic") return SegAugmentation::kBasic;

@@ -18,8 +18,7 @@ enum class SegAugmentation {
   // 0.5-1.5 (all).
   kHeavy,
 };
-// "basic", "heavy"; and back (throws InputError naming `what` for another name).
-std::string ToString(SegAugmentation augmentation);
+// "basic" or "heavy" (throws InputError naming `what` for another name).
 SegAugmentation ParseSegAugmentation(const std::string& name, const std::string& what);
 
 // Training of the lite U-Net (segmentation/lite_unet.h) for the parts labels on a dataset in
