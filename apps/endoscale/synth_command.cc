@@ -162,6 +162,10 @@ Command SynthCommand() {
                        "classic (metal shafts on pink tissue) or surgical (black, grey, white "
                        "plastic or metal shafts, sleeves, printed marks; dark organs, blood)")
             ->capture_default_str();
+        sub.add_option("--max-tubes", d.sequence.max_tubes,
+                       "tubular structures on the wall (vessels, loops of bowel): 0 to N per "
+                       "sequence, N in [0, 8]; they change the geometry (0: none)")
+            ->capture_default_str();
         sub.add_option("--codec", a->codec,
                        "none, or h264: each sequence's images through H.264 and back, as a "
                        "recording's (the ground truth stays the render's)")

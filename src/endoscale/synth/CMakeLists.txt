@@ -29,6 +29,7 @@ endoscale_test(NAME synth_analytic_scene_test SRCS analytic_scene_test.cc
 set_source_files_properties(endoscope_renderer.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
 
 endoscale_test(NAME synth_mesh_test SRCS mesh_test.cc DEPS endoscale::synth)
+endoscale_test(NAME synth_tissue_test SRCS tissue_test.cc DEPS endoscale::synth opencv_core)
 endoscale_test(NAME synth_shaft_look_test SRCS shaft_look_test.cc DEPS endoscale::synth)
 endoscale_test(NAME synth_endoscope_renderer_test SRCS endoscope_renderer_test.cc
                DEPS endoscale::synth)

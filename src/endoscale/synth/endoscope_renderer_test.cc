@@ -70,9 +70,13 @@ TEST(EndoscopeRenderer, ShaftPixelsHaveTheRecordedCylindersDepth) {
   EXPECT_GT(checked, 5000);  // the check saw shafts
 }
 
+// Also with tubes on the wall (seed 8 with up to 8: the wall's radius then includes them).
 TEST(EndoscopeRenderer, LabelsAgreeWithTheGeometry) {
-  for (uint64_t seed : {5, 6, 7}) {
-    const SynthSequence sequence(SmallOptions(), seed);
+  for (uint64_t seed : {5, 6, 7, 8}) {
+    SynthSequenceOptions options = SmallOptions();
+    if (seed == 8) options.max_tubes = 8;
+    const SynthSequence sequence(options, seed);
+    if (seed == 8) ASSERT_FALSE(sequence.cavity().tubes.empty());
     EndoscopeRenderOptions render;
     render.render_image = false;
     const EndoscopeRenderer renderer(sequence, render);
@@ -120,6 +124,29 @@ TEST(EndoscopeRenderer, LabelsAgreeWithTheGeometry) {
     EXPECT_EQ(parts_misplaced, 0) << "seed " << seed;
     EXPECT_EQ(hidden_shaft, 0) << "seed " << seed;
   }
+}
+
+// Tubes bring the wall nearer where the camera sees them, and only there: no tissue pixel is
+// farther than without them, and the image changes with the geometry.
+TEST(EndoscopeRenderer, TubesBringTheWallNearer) {
+  SynthSequenceOptions plain = SmallOptions(), tubes = SmallOptions();
+  plain.min_instruments = plain.max_instruments = 0;
+  tubes.min_instruments = tubes.max_instruments = 0;
+  tubes.max_tubes = 8;
+  const SynthSequence a(plain, 8), b(tubes, 8);
+  const RenderedFrame fa = EndoscopeRenderer(a).Render(2), fb = EndoscopeRenderer(b).Render(2);
+  int nearer = 0, farther = 0;
+  for (int v = 0; v < fa.depth_mm.rows; ++v) {
+    for (int u = 0; u < fa.depth_mm.cols; ++u) {
+      const float da = fa.depth_mm.at<float>(v, u), db = fb.depth_mm.at<float>(v, u);
+      if (da <= 0 || db <= 0) continue;
+      nearer += db < da - 1.0f;
+      farther += db > da + 0.3f;  // the mesh's tessellation error, not a tube
+    }
+  }
+  EXPECT_GT(nearer, 500);
+  EXPECT_EQ(farther, 0);
+  EXPECT_GT(cv::norm(fa.image, fb.image, cv::NORM_L1), 0);
 }
 
 // Mean absolute grey-level difference between frame a and frame b warped onto it through
@@ -415,6 +442,9 @@ TEST(SynthSequenceOptions, NamesTheBadField) {
   EXPECT_THROW(o.Check(), InputError);
   o = {};
   o.max_instruments = 4;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.max_tubes = 9;
   EXPECT_THROW(o.Check(), InputError);
   o = {};
   o.distortion = SynthDistortion::kFixed;

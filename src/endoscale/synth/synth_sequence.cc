@@ -99,6 +99,7 @@ void SynthSequenceOptions::Check() const {
   for (double p : {smoke_probability, field_stop_probability, motion_blur_probability}) {
     if (!(p >= 0 && p <= 1)) fail("probability", "probabilities must be in [0, 1]");
   }
+  if (max_tubes < 0 || max_tubes > 8) fail("max_tubes", "must be in [0, 8]");
   if (!(camera_speed >= 0 && camera_speed <= 10 && instrument_speed >= 0 &&
         instrument_speed <= 10)) {
     fail("speed", "speeds must be in [0, 10]");
@@ -137,6 +138,11 @@ SynthSequence::SynthSequence(const SynthSequenceOptions& options, uint64_t seed)
   const bool surgical = options_.look == SynthLook::kSurgical;
   std::mt19937_64 texture_rng = Stream(seed, 3), organ_rng = Stream(seed, 6);
   texture_ = RandomTissueTexture(texture_rng, 2048, 1024, surgical ? &organ_rng : nullptr);
+  if (options_.max_tubes > 0) {  // before the instruments, which are placed near the wall
+    std::mt19937_64 tube_rng = Stream(seed, 8);
+    AddRandomTubes(tube_rng, options_.max_tubes, cavity_);
+    PaintTubes(cavity_, tube_rng, texture_);
+  }
   std::mt19937_64 look_rng = Stream(seed, 4);
   appearance_ = RandomAppearance(options_, look_rng);
   if (surgical) {

@@ -92,6 +92,9 @@ struct SynthSequenceOptions {
   double motion_blur_probability = 0;  // motion blur costs 3 renders a frame
   SynthCameraMotion camera_motion = SynthCameraMotion::kWander;
   SynthLook look = SynthLook::kClassic;
+  // Tubular structures on the wall (CavityModel::Tube: vessels, loops of bowel): 0 to
+  // max_tubes per sequence, drawn from a stream of their own (0: none, the scenes as before).
+  int max_tubes = 0;
   double camera_speed = 1.0;      // scales how fast the endoscope moves along its path (0: still)
   double instrument_speed = 1.0;  // scales the instruments' motion amplitudes
   void Check() const;             // throws InputError naming the field

@@ -80,9 +80,46 @@ void DrawVessels(std::mt19937_64& rng, cv::Mat& mask, int count) {
 // Dark organ lobes and blood over the wall (RandomTissueTexture's organs_and_blood): weights in
 // [0, 1] per texel and the colours they blend towards.
 struct OrgansAndBlood {
-  cv::Mat organ, blood;  // CV_32F
-  cv::Vec3f organ_colour, blood_colour;
+  cv::Mat organ, blood, fat;  // CV_32F
+  cv::Mat fat_shade;          // CV_32F: the lobules' brightness, 0.7-1.1 (darker on the septa)
+  cv::Vec3f organ_colour, blood_colour, fat_colour;
 };
+
+// 1 where `field` is well above its (1 - coverage) quantile, 0 well below, a smoothstep over a
+// rim of `rim` field units between; all 0 for a coverage under 1 %.
+cv::Mat SoftMaskAbove(const cv::Mat& field, double coverage, float rim) {
+  cv::Mat mask = cv::Mat::zeros(field.size(), CV_32F);
+  if (coverage <= 0.01) return mask;
+  std::vector<float> values(field.begin<float>(), field.end<float>());
+  const size_t k = static_cast<size_t>((1.0 - coverage) * (values.size() - 1));
+  std::nth_element(values.begin(), values.begin() + k, values.end());
+  const float threshold = values[k];
+  for (int y = 0; y < field.rows; ++y) {
+    for (int x = 0; x < field.cols; ++x) {
+      const float t = std::clamp((field.at<float>(y, x) - threshold) / rim + 0.5f, 0.f, 1.f);
+      mask.at<float>(y, x) = t * t * (3 - 2 * t);
+    }
+  }
+  return mask;
+}
+
+// Fat deposits: where a coarse field is above its quantile (70 % of walls, up to 30 % of the
+// wall), lobulated by a fine field whose zero crossings are the darker septa.
+void DrawFat(std::mt19937_64& rng, int width, int height, OrgansAndBlood& out) {
+  out.fat_colour = cv::Vec3f(static_cast<float>(Uniform(rng, 0.20, 0.35)),
+                             static_cast<float>(Uniform(rng, 0.50, 0.72)),
+                             static_cast<float>(Uniform(rng, 0.75, 0.95)));
+  const double coverage = Uniform(rng, 0, 1) < 0.7 ? Uniform(rng, 0.03, 0.30) : 0.0;
+  out.fat = SoftMaskAbove(FractalNoise(rng, width, height, 8, 3), coverage, 0.05f);
+  const cv::Mat lobules = FractalNoise(rng, width, height, 160, 2);
+  out.fat_shade.create(height, width, CV_32F);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const float t = std::min(1.f, std::abs(lobules.at<float>(y, x)) / 0.25f);
+      out.fat_shade.at<float>(y, x) = 0.7f + 0.4f * t * t * (3 - 2 * t);
+    }
+  }
+}
 
 OrgansAndBlood RandomOrgansAndBlood(std::mt19937_64& rng, int width, int height) {
   OrgansAndBlood out;
@@ -95,20 +132,7 @@ OrgansAndBlood RandomOrgansAndBlood(std::mt19937_64& rng, int width, int height)
                                static_cast<float>(Uniform(rng, 0.12, 0.30)));
   // Lobes: where a coarse noise field is above its (1 - coverage) quantile, with a soft rim.
   const cv::Mat field = FractalNoise(rng, width, height, 4, 3);
-  const double coverage = Uniform(rng, 0.0, 0.45);
-  out.organ = cv::Mat::zeros(height, width, CV_32F);
-  if (coverage > 0.01) {  // else no lobes
-    std::vector<float> values(field.begin<float>(), field.end<float>());
-    const size_t k = static_cast<size_t>((1.0 - coverage) * (values.size() - 1));
-    std::nth_element(values.begin(), values.begin() + k, values.end());
-    const float threshold = values[k], rim = 0.06f;
-    for (int y = 0; y < height; ++y) {
-      for (int x = 0; x < width; ++x) {
-        const float t = std::clamp((field.at<float>(y, x) - threshold) / rim + 0.5f, 0.f, 1.f);
-        out.organ.at<float>(y, x) = t * t * (3 - 2 * t);
-      }
-    }
-  }
+  out.organ = SoftMaskAbove(field, Uniform(rng, 0.0, 0.45), 0.06f);
   // Blood: pools and smears (filled ellipses), their edges blurred, their density uneven.
   out.blood = cv::Mat::zeros(height, width, CV_32F);
   const int pools = static_cast<int>(Uniform(rng, 0, 7));
@@ -123,10 +147,25 @@ OrgansAndBlood RandomOrgansAndBlood(std::mt19937_64& rng, int width, int height)
   cv::GaussianBlur(out.blood, out.blood, cv::Size(0, 0), 4.0);
   const cv::Mat density = FractalNoise(rng, width, height, 48, 2);
   out.blood = out.blood.mul(0.75 + 0.25 * density);
+  DrawFat(rng, width, height, out);  // drawn last: organs and blood stay what they were
   return out;
 }
 
 }  // namespace
+
+double CavityModel::Tube::Profile(const Eigen::Vector3d& d) const {
+  // Cheap rejection: farther from the great circle than the meander and the width reach.
+  const double reach = meander_amplitude + half_width;
+  if (reach < M_PI / 2 && std::abs(pole.dot(d)) >= std::sin(reach)) return 0;
+  const double offset = std::asin(std::clamp(pole.dot(d), -1.0, 1.0));
+  const double along = std::atan2(pole.cross(centre).dot(d), centre.dot(d));
+  const double past_end = std::max(0.0, std::abs(along) - half_length);
+  if (past_end >= half_width) return 0;
+  const double off_line =
+      offset - meander_amplitude * std::sin(meander_frequency * along + meander_phase);
+  const double r2 = (off_line * off_line + past_end * past_end) / (half_width * half_width);
+  return r2 >= 1 ? 0 : (1 - r2) * (1 - r2);
+}
 
 double CavityModel::Radius(const Eigen::Vector3d& d) const {
   const double ellipsoid = 1.0 / d.cwiseQuotient(radii).norm();
@@ -139,7 +178,9 @@ double CavityModel::Radius(const Eigen::Vector3d& d) const {
     const double c2 = c * c;
     relief -= f.amplitude * c2 * c2 * c2 * c2;
   }
-  return ellipsoid * relief;
+  double tube = 0;
+  for (const Tube& t : tubes) tube = std::max(tube, t.height * t.Profile(d));
+  return ellipsoid * (relief - tube);
 }
 
 Eigen::Vector3d CavityModel::Direction(double u, double v) {
@@ -183,6 +224,27 @@ CavityModel RandomCavity(std::mt19937_64& rng) {
                        Uniform(rng, 0.04, 0.12)});
   }
   return c;
+}
+
+void AddRandomTubes(std::mt19937_64& rng, int max_tubes, CavityModel& cavity) {
+  if (max_tubes < 0 || max_tubes > 8) {
+    throw InputError("max_tubes", std::to_string(max_tubes) + ": must be in [0, 8]");
+  }
+  const int count = std::uniform_int_distribution<int>(0, max_tubes)(rng);
+  const double wall_mm = cavity.radii.mean();
+  for (int k = 0; k < count; ++k) {
+    CavityModel::Tube t;
+    t.pole = RandomUnitVector(rng);
+    const Eigen::Vector3d c = RandomUnitVector(rng);
+    t.centre = (c - c.dot(t.pole) * t.pole).normalized();
+    t.half_length = Uniform(rng, 0.3, 1.2);
+    t.half_width = Uniform(rng, 4, 12) / wall_mm;
+    t.height = t.half_width * Uniform(rng, 0.5, 0.9);
+    t.meander_amplitude = Uniform(rng, 0, 1) * t.half_width;
+    t.meander_frequency = Uniform(rng, 2, 6);
+    t.meander_phase = Uniform(rng, 0, 2 * M_PI);
+    cavity.tubes.push_back(t);
+  }
 }
 
 TriangleMesh CavityMesh(const CavityModel& cavity, int rings, int segments) {
@@ -250,19 +312,62 @@ TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width, int height,
       const float v = std::min(1.f, vessels.at<float>(y, x)) * vessel_strength;
       c = cv::Vec3f(c[0] * (1.f - 0.7f * v), c[1] * (1.f - 0.85f * v), c[2] * (1.f - 0.25f * v));
       float smooth = 1.f;  // blood pools are smoother than tissue
+      float lumps = 0;     // fat's lobules stand proud of the septa
       if (extra_rng) {
         const float organ = extra.organ.at<float>(y, x), blood = extra.blood.at<float>(y, x);
+        const float fat = extra.fat.at<float>(y, x), shade = extra.fat_shade.at<float>(y, x);
+        c = c * (1.f - fat) + extra.fat_colour * (fat * shade * b);
+        lumps = fat * (shade - 0.9f);
         c = c * (1.f - organ) + extra.organ_colour * (organ * b);
         c = c * (1.f - blood) + extra.blood_colour * blood;
         smooth = 1.f - 0.8f * blood;
       }
-      const float h = 0.5f + 0.4f * smooth * bumps.at<float>(y, x);
+      const float h = 0.5f + 0.4f * smooth * bumps.at<float>(y, x) + 0.5f * lumps;
       texture.texels.at<cv::Vec4b>(y, x) =
           cv::Vec4b(cv::saturate_cast<uint8_t>(255 * c[0]), cv::saturate_cast<uint8_t>(255 * c[1]),
                     cv::saturate_cast<uint8_t>(255 * c[2]), cv::saturate_cast<uint8_t>(255 * h));
     }
   }
   return texture;
+}
+
+void PaintTubes(const CavityModel& cavity, std::mt19937_64& rng, TissueTexture& texture) {
+  cv::Mat& texels = texture.texels;
+  ENDOSCALE_CHECK(texels.type() == CV_8UC4 && !texels.empty(), "PaintTubes: not a tissue texture");
+  if (cavity.tubes.empty()) return;
+  std::vector<cv::Vec3f> colours;  // BGR, linear
+  for (size_t k = 0; k < cavity.tubes.size(); ++k) {
+    const bool vein = Uniform(rng, 0, 1) < 0.5;
+    colours.push_back(vein ? cv::Vec3f(static_cast<float>(Uniform(rng, 0.12, 0.30)),
+                                       static_cast<float>(Uniform(rng, 0.03, 0.08)),
+                                       static_cast<float>(Uniform(rng, 0.10, 0.25)))
+                           : cv::Vec3f(static_cast<float>(Uniform(rng, 0.25, 0.40)),
+                                       static_cast<float>(Uniform(rng, 0.30, 0.45)),
+                                       static_cast<float>(Uniform(rng, 0.75, 0.95))));
+  }
+  for (int y = 0; y < texels.rows; ++y) {
+    const double v = (y + 0.5) / texels.rows;
+    for (int x = 0; x < texels.cols; ++x) {
+      const Eigen::Vector3d d = CavityModel::Direction((x + 0.5) / texels.cols, v);
+      // The highest tube here, as CavityModel::Radius counts it.
+      double best = 0;
+      int which = -1;
+      for (size_t k = 0; k < cavity.tubes.size(); ++k) {
+        const CavityModel::Tube& tube = cavity.tubes[k];
+        const double p = tube.height * tube.Profile(d);
+        if (p > best) best = p, which = static_cast<int>(k);
+      }
+      if (which < 0) continue;
+      // Opaque over most of the tube, blending into the wall over its outermost flanks.
+      const double p = best / cavity.tubes[which].height;
+      const float w = static_cast<float>(std::min(1.0, 4 * p));
+      cv::Vec4b& t = texels.at<cv::Vec4b>(y, x);
+      for (int ch = 0; ch < 3; ++ch) {
+        t[ch] = cv::saturate_cast<uint8_t>(t[ch] * (1 - w) + 255 * colours[which][ch] * w);
+      }
+      t[3] = cv::saturate_cast<uint8_t>(128 + (t[3] - 128) * (1 - 0.7f * w));
+    }
+  }
 }
 
 }  // namespace endoscale

@@ -21,8 +21,25 @@ struct CavityModel {
     Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
     double frequency = 1, phase = 0, amplitude = 0;
   };
+  // A tubular structure lying on the wall (a vessel, a loop of bowel): along an arc of the great
+  // circle with pole `pole`, centred on the direction `centre` (orthogonal to the pole) and
+  // `half_length` rad long either way, meandering off the circle by
+  //   m(a) = meander_amplitude * sin(meander_frequency * a + meander_phase)
+  // at the angle a along it. At angular offset o from the meandering line and e = the angle
+  // past either end, with r^2 = ((o - m) / half_width)^2 + (e / half_width)^2, the wall bulges
+  // into the cavity by the relative amount height * (1 - r^2)^2 (r < 1): a rounded tube whose
+  // flanks meet the wall with zero slope, so that the wall's mesh follows it within its
+  // tessellation error, and whose ends are rounded.
+  struct Tube {
+    Eigen::Vector3d pole = Eigen::Vector3d::UnitY(), centre = Eigen::Vector3d::UnitZ();
+    double half_length = 0.5, half_width = 0.1, height = 0.1;  // rad, rad, relative
+    double meander_amplitude = 0, meander_frequency = 1, meander_phase = 0;
+    // (1 - r^2)^2 at the unit direction d: 1 on the tube's crest, 0 off the tube.
+    double Profile(const Eigen::Vector3d& unit_direction) const;
+  };
   Eigen::Vector3d radii = Eigen::Vector3d(70, 60, 90);
   std::vector<Wave> undulations, folds;
+  std::vector<Tube> tubes;  // where tubes overlap, the higher one counts
 
   double Radius(const Eigen::Vector3d& unit_direction) const;
   static Eigen::Vector3d Direction(double u, double v);
@@ -39,6 +56,11 @@ struct CavityModel {
 // 2-5 folds of up to 12 %.
 CavityModel RandomCavity(std::mt19937_64& rng);
 
+// Adds 0 to max_tubes (uniformly) random tubes to the cavity, each of radius 4-12 mm at the
+// wall (vessels to loops of bowel), flattened to 50-90 % of it, 0.3-1.2 rad long either way from
+// its centre, meandering by up to its own width. Throws InputError if max_tubes is not in [0, 8].
+void AddRandomTubes(std::mt19937_64& rng, int max_tubes, CavityModel& cavity);
+
 // The wall as a mesh of `rings` x `segments` quads (texture coordinates per vertex; the seam at
 // u = 0 / 1 is duplicated so that they are continuous), normals pointing into the cavity.
 TriangleMesh CavityMesh(const CavityModel& cavity, int rings, int segments);
@@ -54,7 +76,16 @@ struct TissueTexture {
 // With `extra_rng` (SynthLook::kSurgical; drawn from it, so that the base texture stays what
 // `rng` alone gives): large dark lobes of a red-brown organ (liver), covering
 // 0-45 % of the wall with soft rims, and 0-6 pools and smears of blood (deep, saturated red).
+// Also from `extra_rng`, on 70 % of the walls: deposits of fat, yellow and lobulated (bright
+// lobules with darker septa between them), covering up to 30 % of the wall, under the organ
+// and the blood.
 TissueTexture RandomTissueTexture(std::mt19937_64& rng, int width = 2048, int height = 1024,
                                   std::mt19937_64* extra_rng = nullptr);
+
+// Paints the cavity's tubes into the texture (which must cover the wall's (u, v) as
+// CavityModel::Direction parametrises it): each tube a colour of its own, a vein's dark
+// blue-purple or a bowel's pale salmon, blending in over its flanks, smoother (fewer bumps)
+// than the wall. Draws each tube's colour from rng.
+void PaintTubes(const CavityModel& cavity, std::mt19937_64& rng, TissueTexture& texture);
 
 }  // namespace endoscale
