@@ -179,6 +179,10 @@ if(ENDOSCALE_BUILD_TESTS)
            COMMAND endoscale synth --out ${syn}/bad --distortion 0.1,x)
   set_tests_properties(cli_synth_bad_distortion PROPERTIES
                        PASS_REGULAR_EXPRESSION "--distortion: '0.1,x': expected none, random or k1,k2,p1,p2")
+  add_test(NAME cli_synth_bad_hfov
+           COMMAND endoscale synth --out ${syn}/bad_hfov --hfov-deg 90,60)
+  set_tests_properties(cli_synth_bad_hfov PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--hfov-deg: 90.0+, 60.0+: need 10 <= min <= max")
   # No data lost: an input folder as the output, a foreign non-empty folder, --overwrite.
   add_test(NAME cli_no_overwrite
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/testdata/no_overwrite.sh $<TARGET_FILE:endoscale>
@@ -235,6 +239,31 @@ assert t['frames']==4 and t['frames_with_metric_depth']==4 and t['frames_with_pl
 assert len(rows)==4 and all(25<float(r['median_depth_mm'])<150 for r in rows), rows; \
 open('${rvs}/out/contact_sheet.html').read(); print('real-video-stats ok', t['median_depth_cv'])\"")
   set_tests_properties(cli_real_video_stats PROPERTIES PASS_REGULAR_EXPRESSION "real-video-stats ok")
+  # scripts/merge_synth.py: two rendered datasets linked into one that train depth reads, each
+  # sequence in its split; a non-empty output and unequal sequence lengths refused.
+  set(merge ${PROJECT_BINARY_DIR}/apps/endoscale/merge_synth)
+  add_test(NAME cli_merge_synth
+           COMMAND sh -c "rm -rf ${merge} && \
+                          $<TARGET_FILE:endoscale> synth --out ${merge}/a --sequences 3 --frames 3 \
+                            --size 64x64 --seed 1 --val-fraction 0.34 --test-fraction 0 --quiet && \
+                          $<TARGET_FILE:endoscale> synth --out ${merge}/b --sequences 2 --frames 3 \
+                            --size 64x64 --seed 2 --look surgical --max-tubes 2 --val-fraction 0 \
+                            --test-fraction 0 --quiet && \
+                          $<TARGET_FILE:endoscale> synth --out ${merge}/c --sequences 1 --frames 2 \
+                            --size 64x64 --seed 3 --val-fraction 0 --test-fraction 0 --quiet && \
+                          ${ENDOSCALE_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/merge_synth.py \
+                            --out ${merge}/ab ${merge}/a ${merge}/b && \
+                          ! ${ENDOSCALE_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/merge_synth.py \
+                            --out ${merge}/ab ${merge}/a 2> /dev/null && \
+                          ! ${ENDOSCALE_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/merge_synth.py \
+                            --out ${merge}/ac ${merge}/a ${merge}/c 2> /dev/null && \
+                          $<TARGET_FILE:endoscale> train depth --data ${merge}/ab --out ${merge}/run \
+                            --epochs 1 --batch 2 --size 64x64 --threads 1 --quiet 2>&1 | \
+                            grep -q '5 sequences (synth layout), 4 training samples' && \
+                          ${ENDOSCALE_PYTHON3} -c \"import json; s=json.load(open('${merge}/ab/splits.json')); \
+assert s['train']==['d0_seq_000','d0_seq_001','d1_seq_000','d1_seq_001'] and s['val']==['d0_seq_002'], s; \
+print('merge-synth ok')\"")
+  set_tests_properties(cli_merge_synth PROPERTIES PASS_REGULAR_EXPRESSION "merge-synth ok")
   # `run --preset paper`: the paper's two sizes, fused, as the record's settings say; an explicit
   # --fuse-size wins over the preset's.
   set(preset ${PROJECT_BINARY_DIR}/apps/endoscale/preset)

@@ -26,6 +26,7 @@ struct SynthArgs {
   std::string camera_motion = "wander";
   std::string look = "classic";
   std::string codec = "none";
+  std::string hfov_deg;  // empty: the options' focal range
   std::string contact_sheet;
   bool quiet = false;
 };
@@ -53,6 +54,22 @@ void ParseDistortion(const std::string& text, SynthSequenceOptions& o) {
     if (o.distortion_coefficients.size() < 4 || o.distortion_coefficients.size() > 5) {
       throw InputError("--distortion", "'" + text + "': expected none, random or k1,k2,p1,p2[,k3]");
     }
+  }
+}
+
+// "MIN,MAX" as two numbers; throws InputError naming `what` for anything else.
+std::pair<double, double> ParseRange(const std::string& text, const std::string& what) {
+  const size_t comma = text.find(',');
+  try {
+    if (comma == std::string::npos) throw std::invalid_argument(text);
+    size_t used_min = 0, used_max = 0;
+    const std::string min_text = text.substr(0, comma), max_text = text.substr(comma + 1);
+    const double min = std::stod(min_text, &used_min), max = std::stod(max_text, &used_max);
+    if (used_min != min_text.size() || used_max != max_text.size())
+      throw std::invalid_argument(text);
+    return {min, max};
+  } catch (const std::exception&) {
+    throw InputError(what, "'" + text + "': expected MIN,MAX (two numbers)");
   }
 }
 
@@ -96,6 +113,10 @@ int RunSynth(SynthArgs& a) {
   ParseDistortion(a.distortion, a.dataset.sequence);
   a.dataset.sequence.camera_motion = ParseSynthCameraMotion(a.camera_motion, "--camera-motion");
   a.dataset.sequence.look = ParseSynthLook(a.look, "--look");
+  if (!a.hfov_deg.empty()) {
+    const auto [min_deg, max_deg] = ParseRange(a.hfov_deg, "--hfov-deg");
+    SetHorizontalFieldOfView(a.dataset.sequence, min_deg, max_deg, "--hfov-deg");
+  }
   if (a.codec != "none" && a.codec != "h264")
     throw InputError("--codec", "'" + a.codec + "': expected none or h264");
   a.dataset.h264 = a.codec == "h264";
@@ -162,6 +183,9 @@ Command SynthCommand() {
                        "classic (metal shafts on pink tissue) or surgical (black, grey, white "
                        "plastic or metal shafts, sleeves, printed marks; dark organs, blood)")
             ->capture_default_str();
+        sub.add_option("--hfov-deg", a->hfov_deg,
+                       "MIN,MAX: the cameras' horizontal field of view, degrees (default 58,75: "
+                       "fx 0.90-0.65 x width, which holds SCARED's 63 and EndoNeRF's da Vinci 59)");
         sub.add_option("--max-tubes", d.sequence.max_tubes,
                        "tubular structures on the wall (vessels, loops of bowel): 0 to N per "
                        "sequence, N in [0, 8]; they change the geometry (0: none)")

@@ -428,6 +428,32 @@ TEST(SynthSequence, ThroughAPortTheOpticalAxisPassesThroughThePort) {
   EXPECT_THROW(ParseSynthCameraMotion("pivot", "--camera-motion"), InputError);
 }
 
+double HorizontalFovDeg(const Camera& camera) {
+  return 2 * std::atan(0.5 * camera.width() / camera.params().fx) * 180 / M_PI;
+}
+
+TEST(SynthSequenceOptions, TheFieldOfViewIsDrawnInTheGivenRange) {
+  SynthSequenceOptions defaults = SmallOptions(), wide = SmallOptions();
+  SetHorizontalFieldOfView(wide, 80, 100, "test");
+  double widest = 0, narrowest = 180;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    const double fov_default = HorizontalFovDeg(SynthSequence(defaults, seed).camera());
+    EXPECT_GE(fov_default, 58.0);
+    EXPECT_LE(fov_default, 75.3);
+    const double fov = HorizontalFovDeg(SynthSequence(wide, seed).camera());
+    EXPECT_GE(fov, 80 - 1e-9);
+    EXPECT_LE(fov, 100 + 1e-9);
+    widest = std::max(widest, fov);
+    narrowest = std::min(narrowest, fov);
+  }
+  EXPECT_GT(widest - narrowest, 5);                // drawn, not fixed
+  SetHorizontalFieldOfView(wide, 70, 70, "test");  // one lens
+  EXPECT_NEAR(HorizontalFovDeg(SynthSequence(wide, 3).camera()), 70, 1e-9);
+  EXPECT_THROW(SetHorizontalFieldOfView(wide, 90, 60, "test"), InputError);
+  EXPECT_THROW(SetHorizontalFieldOfView(wide, 5, 60, "test"), InputError);
+  EXPECT_THROW(SetHorizontalFieldOfView(wide, 60, 170, "test"), InputError);
+}
+
 TEST(SynthSequenceOptions, NamesTheBadField) {
   SynthSequenceOptions o;
   o.width = 10;

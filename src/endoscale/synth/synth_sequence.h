@@ -100,6 +100,15 @@ struct SynthSequenceOptions {
   void Check() const;             // throws InputError naming the field
 };
 
+// Sets focal_min and focal_max so that the camera's horizontal field of view,
+//   hfov = 2 atan(width / (2 fx)),
+// is drawn between min_deg and max_deg (uniformly in focal length, as by default). The default
+// range, fx = 0.65-0.90 x width, is 58-75 deg: it holds the lenses of the calibrations we have
+// (SCARED's 63 deg, the da Vinci endoscope of EndoNeRF's 59 deg). Throws InputError naming
+// `what` unless 10 <= min_deg <= max_deg <= 150.
+void SetHorizontalFieldOfView(SynthSequenceOptions& options, double min_deg, double max_deg,
+                              const std::string& what);
+
 // One synthetic endoscopic sequence: a random cavity with its texture, a random camera
 // (calibration) and appearance, a smoothly moving endoscope inside the cavity and 1-3
 // instruments entering from different image borders through fixed trocar points (remote
