@@ -38,8 +38,12 @@ def main():
         if frames is not None and n != frames:
             fail(f"{folder}: {n} frames per sequence, the first dataset has {frames}")
         frames = n
-        merged["merged_from"].append(
-            {"dataset": os.path.abspath(folder), "seed": splits.get("seed")})
+        merged["merged_from"].append({
+            "dataset": os.path.abspath(folder),
+            "seed": splits.get("seed"),
+            "rendered_with": splits.get("rendered_with"),  # absent from older datasets
+            "prefix": f"d{k}_",
+        })
         for split in ("train", "val", "test"):
             for name in splits.get(split, []):
                 source = os.path.join(folder, name)

@@ -57,6 +57,38 @@ std::string FrameTruthJson(const SynthFrameState& state) {
   return RecordText(record);
 }
 
+namespace {
+
+// The options that decide what the frames look like, so that a dataset says how it was made
+// (what `synth` was asked for, beside the seed).
+nlohmann::json RenderedWithJson(const SynthDatasetOptions& o) {
+  const SynthSequenceOptions& s = o.sequence;
+  const char* distortion = s.distortion == SynthDistortion::kNone     ? "none"
+                           : s.distortion == SynthDistortion::kRandom ? "random"
+                                                                      : "fixed";
+  nlohmann::json j = {{"width", s.width},
+                      {"height", s.height},
+                      {"radius_mm", s.radius_mm},
+                      {"instruments", {s.min_instruments, s.max_instruments}},
+                      {"focal_fraction_of_width", {s.focal_min, s.focal_max}},
+                      {"distortion", distortion},
+                      {"smoke_probability", s.smoke_probability},
+                      {"field_stop_probability", s.field_stop_probability},
+                      {"motion_blur_probability", s.motion_blur_probability},
+                      {"camera_motion", ToString(s.camera_motion)},
+                      {"look", s.look == SynthLook::kSurgical ? "surgical" : "classic"},
+                      {"max_tubes", s.max_tubes},
+                      {"camera_speed", s.camera_speed},
+                      {"instrument_speed", s.instrument_speed},
+                      {"noise", o.render.noise},
+                      {"codec", o.h264 ? "h264" : "none"}};
+  if (s.distortion == SynthDistortion::kFixed)
+    j["distortion_coefficients"] = s.distortion_coefficients;
+  return j;
+}
+
+}  // namespace
+
 SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
                                       const std::function<void(int, int)>& progress) {
   options.Check();
@@ -116,11 +148,9 @@ SynthDatasetSummary WriteSynthDataset(const SynthDatasetOptions& options,
       write_ms += MsSince(start);
     }
   }
-  nlohmann::json splits = {{"train", summary.train},
-                           {"val", summary.val},
-                           {"test", summary.test},
-                           {"frames_per_sequence", options.frames},
-                           {"seed", options.seed}};
+  nlohmann::json splits = {{"train", summary.train}, {"val", summary.val},
+                           {"test", summary.test},   {"frames_per_sequence", options.frames},
+                           {"seed", options.seed},   {"rendered_with", RenderedWithJson(options)}};
   WriteFileAtomic((fs::path(options.out_dir) / "splits.json").string(), splits.dump(1) + "\n");
   summary.render_ms_per_frame = render_ms / summary.frames_written;
   summary.write_ms_per_frame = write_ms / summary.frames_written;

@@ -42,6 +42,15 @@ TEST(WriteSynthDataset, WritesTheLayoutTheOtherCommandsRead) {
   EXPECT_EQ(splits["train"].size() + splits["val"].size() + splits["test"].size(), 3u);
   EXPECT_EQ(splits["test"].size(), 1u);
   EXPECT_EQ(splits["val"].size(), 1u);
+  // It says how it was rendered.
+  const nlohmann::json& with = splits["rendered_with"];
+  EXPECT_EQ(with["width"], 160);
+  EXPECT_EQ(with["look"], "classic");
+  EXPECT_EQ(with["camera_motion"], "wander");
+  EXPECT_EQ(with["codec"], "none");
+  EXPECT_EQ(with["max_tubes"], 0);
+  EXPECT_EQ(with["instruments"], nlohmann::json({2, 2}));
+  EXPECT_EQ(with["noise"], true);
 
   const fs::path seq = out / "seq_001";
   const Camera camera = LoadCamera((seq / "camera.yaml").string());
