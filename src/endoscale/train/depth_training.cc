@@ -685,8 +685,10 @@ ModuleList Modules(Monodepth2Model& m) {
           {"pose", m.pose.get()}};
 }
 
+// `best_score`: the best validation score so far, by Score (an Abs Rel, a flow error in px or a
+// photometric error, whichever decides "best" for the run).
 void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int epoch,
-                    double best_abs_rel, bool freeze_depth, const fs::path& path) {
+                    double best_score, bool freeze_depth, const fs::path& path) {
   torch::serialize::OutputArchive archive;
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::OutputArchive sub;
@@ -697,14 +699,15 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
   optimizer.save(optimizer_archive);
   archive.write("optimizer", optimizer_archive);
   archive.write("epoch", torch::tensor({static_cast<int64_t>(epoch)}));
-  archive.write("best_abs_rel", torch::tensor({best_abs_rel}, torch::kFloat64));
+  archive.write("best_score", torch::tensor({best_score}, torch::kFloat64));
   // What the optimiser's parameter groups depend on: a resume must train the same networks.
   archive.write("freeze_depth", torch::tensor({static_cast<int64_t>(freeze_depth)}));
   archive.save_to(path.string() + ".tmp");
   fs::rename(path.string() + ".tmp", path);
 }
 
-// Returns the epoch the checkpoint ends and its best validation Abs Rel.
+// Returns the epoch the checkpoint ends and its best validation score (checkpoints written
+// before the key was named for what it holds call it best_abs_rel).
 std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer,
                                               bool freeze_depth, const fs::path& path) {
   if (!fs::exists(path)) throw InputError(path.string(), "nothing to resume from");
@@ -728,7 +731,7 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
   optimizer.load(optimizer_archive);
   at::Tensor epoch, best;
   archive.read("epoch", epoch);
-  archive.read("best_abs_rel", best);
+  if (!archive.try_read("best_score", best)) archive.read("best_abs_rel", best);
   return {static_cast<int>(epoch.item<int64_t>()), best.item<double>()};
 }
 
