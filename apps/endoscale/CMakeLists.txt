@@ -182,7 +182,7 @@ if(ENDOSCALE_BUILD_TESTS)
   add_test(NAME cli_synth_bad_hfov
            COMMAND endoscale synth --out ${syn}/bad_hfov --hfov-deg 90,60)
   set_tests_properties(cli_synth_bad_hfov PROPERTIES
-                       PASS_REGULAR_EXPRESSION "--hfov-deg: 90.0+, 60.0+: need 10 <= min <= max")
+                       PASS_REGULAR_EXPRESSION "--hfov-deg: 90, 60: need 10 <= min <= max")
   # No data lost: an input folder as the output, a foreign non-empty folder, --overwrite.
   add_test(NAME cli_no_overwrite
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/testdata/no_overwrite.sh $<TARGET_FILE:endoscale>

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <sstream>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/synth/psm_meshes.h"
@@ -109,8 +110,9 @@ void SynthSequenceOptions::Check() const {
 void SetHorizontalFieldOfView(SynthSequenceOptions& options, double min_deg, double max_deg,
                               const std::string& what) {
   if (!(min_deg >= 10 && min_deg <= max_deg && max_deg <= 150)) {
-    throw InputError(what, std::to_string(min_deg) + ", " + std::to_string(max_deg) +
-                               ": need 10 <= min <= max <= 150 degrees");
+    std::ostringstream range;
+    range << min_deg << ", " << max_deg << ": need 10 <= min <= max <= 150 degrees";
+    throw InputError(what, range.str());
   }
   auto focal = [](double hfov_deg) { return 0.5 / std::tan(0.5 * hfov_deg * M_PI / 180); };
   options.focal_min = focal(max_deg);  // the wider view, the shorter focal length
