@@ -107,6 +107,8 @@ std::vector<TrainingSequence> ListSynth(const fs::path& dir) {
       s.depths.push_back(fs::exists(depth) ? depth.string() : "");
       const fs::path truth = folder / (stem + ".json");
       s.poses.push_back(fs::exists(truth) ? truth.string() : "");
+      const fs::path labels = folder / (stem + ".mask.png");
+      s.labels.push_back(fs::exists(labels) ? labels.string() : "");
     }
     s.frames = static_cast<int>(s.images.size());
     s.depth_format = DepthFileFormat::kFloatTiffMm;
@@ -419,6 +421,21 @@ cv::Mat ReadTrainingDepth(const TrainingSequence& s, int frame) {
                                std::to_string(s.camera.height));
   }
   return depth;
+}
+
+cv::Mat ReadTrainingLabels(const TrainingSequence& s, int frame) {
+  if (frame < 0 || frame >= static_cast<int>(s.labels.size()) || s.labels[frame].empty()) {
+    return {};
+  }
+  const std::string& path = s.labels[frame];
+  const cv::Mat labels = ReadImageFile(path, cv::IMREAD_UNCHANGED);
+  if (labels.type() != CV_8UC1) throw InputError(path, "expected an 8-bit label image");
+  if (labels.cols != s.camera.width || labels.rows != s.camera.height) {
+    throw InputError(path, "is " + std::to_string(labels.cols) + "x" + std::to_string(labels.rows) +
+                               ", its frames " + std::to_string(s.camera.width) + "x" +
+                               std::to_string(s.camera.height));
+  }
+  return labels;
 }
 
 std::optional<Eigen::Matrix4d> ReadTrainingPose(const TrainingSequence& s, int frame) {

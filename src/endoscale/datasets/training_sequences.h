@@ -50,6 +50,9 @@ struct TrainingSequence {
   // Per frame, the file that holds the camera's true pose, "" where none; or empty (synth only:
   // NNNNNN.json's world_from_cam; for a supervised pose term and the pose validation).
   std::vector<std::string> poses;
+  // Per frame, its part labels (synth only: NNNNNN.mask.png, 0 tissue, 1 shaft, 2 wrist, 3 jaws),
+  // "" where none; or empty. For the validation's shaft bias.
+  std::vector<std::string> labels;
 };
 
 // The sequences of `dir` in `layout`, sorted by name. `calibration` is the camera file of the
@@ -73,6 +76,11 @@ std::vector<TrainingSequence> ListTrainingSequences(const std::string& dir, Trai
 // unknown (SCARED: the top half of its points' z). Empty when the frame has none. Throws
 // InputError naming the file when it cannot be read or is not of its format or size.
 cv::Mat ReadTrainingDepth(const TrainingSequence& sequence, int frame);
+
+// The part labels of `frame` at the frames' size (CV_8U, PartLabel values); empty when the
+// frame has none. Throws InputError naming the file when it cannot be read or is not an 8-bit
+// single-channel image of the frames' size.
+cv::Mat ReadTrainingLabels(const TrainingSequence& sequence, int frame);
 
 // The true pose of `frame`'s camera, world_from_cam (rotation, translation in mm), from its
 // synth NNNNNN.json; nullopt when the sequence has none for it. Throws InputError naming the

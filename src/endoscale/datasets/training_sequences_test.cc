@@ -105,6 +105,24 @@ TEST(TrainingSequences, SynthFramesGiveTheirTrueCameraPose) {
   EXPECT_FALSE(ReadTrainingPose(sequences[0], 9).has_value());  // no such frame
 }
 
+TEST(TrainingSequences, SynthFramesGiveTheirLabels) {
+  const fs::path root = MakeSynth();
+  const fs::path seq = root / "seq_000";
+  cv::Mat labels(kH, kW, CV_8U, cv::Scalar(0));
+  labels.rowRange(2, 5).setTo(1);
+  cv::imwrite((seq / "000001.mask.png").string(), labels);
+  cv::imwrite((seq / "000002.mask.png").string(), cv::Mat::zeros(kH + 2, kW, CV_8U));
+  fs::remove(seq / "000003.mask.png");
+  const auto sequences = ListTrainingSequences(root.string(), TrainingLayout::kSynth);
+  const cv::Mat read = ReadTrainingLabels(sequences[0], 1);
+  ASSERT_EQ(read.type(), CV_8U);
+  EXPECT_EQ(cv::countNonZero(read != labels), 0);
+  const std::string error = ErrorOf([&] { ReadTrainingLabels(sequences[0], 2); });
+  EXPECT_NE(error.find("000002.mask.png"), std::string::npos) << error;
+  EXPECT_TRUE(ReadTrainingLabels(sequences[0], 3).empty());  // no file
+  EXPECT_TRUE(ReadTrainingLabels(sequences[0], 9).empty());  // no such frame
+}
+
 TEST(TrainingSequences, ScaredVideoIsTheLeftHalfWithItsCalibrationAndPoints) {
   const fs::path root = MakeScared(/*with_video=*/true);
   if (root.empty()) GTEST_SKIP() << "this OpenCV cannot write mp4v";

@@ -49,5 +49,50 @@ TEST(DepthMetrics, NothingToCountIsAResultAndBadInputThrows) {
   EXPECT_THROW(ComputeDepthMetrics(cv::Mat(2, 2, CV_8U), cv::Mat(2, 2, CV_32F)), InputError);
 }
 
+// A tissue plane at 60-80 mm and a shaft band at 40 mm; the prediction is the truth up to a
+// scale, the shaft's part put off it by a factor.
+struct ShaftScene {
+  cv::Mat gt, labels;
+  ShaftScene() : gt(64, 80, CV_32F), labels(64, 80, CV_8U, cv::Scalar(0)) {
+    for (int y = 0; y < gt.rows; ++y) {
+      for (int x = 0; x < gt.cols; ++x) gt.at<float>(y, x) = 60.f + 20.f * x / gt.cols;
+    }
+    gt.rowRange(20, 30).setTo(40.f);
+    labels.rowRange(20, 30).setTo(1);  // the shaft
+    labels.rowRange(30, 33).setTo(2);  // the wrist: neither shaft nor tissue
+  }
+  cv::Mat Prediction(float scale, float shaft_factor) const {
+    cv::Mat pred = gt * scale;
+    pred.rowRange(20, 30) *= shaft_factor;
+    pred.rowRange(30, 33) *= 3.f;  // not counted either way
+    return pred;
+  }
+};
+
+TEST(ShaftToTissueLogBias, IsZeroForAProportionalMapAndTheShaftsFactorOtherwise) {
+  const ShaftScene scene;
+  EXPECT_NEAR(*ShaftToTissueLogBias(scene.Prediction(0.02f, 1.f), scene.gt, scene.labels), 0, 1e-6);
+  // The map sees the shaft 10 % farther than it is, against its tissue: a scale fitted on the
+  // shaft is 1 / 1.1 of the tissue's.
+  EXPECT_NEAR(*ShaftToTissueLogBias(scene.Prediction(0.02f, 1.1f), scene.gt, scene.labels),
+              std::log(1 / 1.1), 1e-6);
+  EXPECT_NEAR(*ShaftToTissueLogBias(scene.Prediction(3.f, 0.95f), scene.gt, scene.labels),
+              std::log(1 / 0.95), 1e-6);
+}
+
+TEST(ShaftToTissueLogBias, NeedsPixelsOfBothAndMatchingInputs) {
+  const ShaftScene scene;
+  cv::Mat no_shaft = scene.labels.clone();
+  no_shaft.setTo(0, scene.labels == 1);
+  EXPECT_FALSE(ShaftToTissueLogBias(scene.Prediction(1, 1), scene.gt, no_shaft).has_value());
+  // Shaft pixels beyond max_depth_mm are not counted.
+  EXPECT_FALSE(
+      ShaftToTissueLogBias(scene.Prediction(1, 1), scene.gt, scene.labels, 39).has_value());
+  EXPECT_THROW(ShaftToTissueLogBias(scene.Prediction(1, 1), scene.gt, cv::Mat(64, 80, CV_32F)),
+               InputError);
+  EXPECT_THROW(ShaftToTissueLogBias(scene.Prediction(1, 1), scene.gt, scene.labels.rowRange(0, 8)),
+               InputError);
+}
+
 }  // namespace
 }  // namespace endoscale

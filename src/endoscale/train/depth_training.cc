@@ -28,6 +28,7 @@
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
+#include "endoscale/core/statistics.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/train/epoch_data.h"
@@ -44,7 +45,7 @@ constexpr int kScales = 4;
 // (CV_8UC3 BGR), ground-truth depths (CV_32F mm) and true camera poses (world_from_cam, mm) by
 // frame index, and the pinhole K of the training size.
 struct SequenceData {
-  std::map<int, cv::Mat> images, depths;
+  std::map<int, cv::Mat> images, depths, labels;  // labels: CV_8U part labels (synth)
   std::map<int, Eigen::Matrix4d> world_from_cam;
   Eigen::Matrix3d K;
   int video_ended_at = -1;  // the frame a video ended at before the last needed one, else -1
@@ -69,7 +70,7 @@ std::pair<cv::Mat, cv::Mat> UndistortMaps(const Camera& camera) {
 // Which frames of each sequence are read: images; depths for validation (and for the supervised
 // terms); true camera poses for the validation's pose error (and for the true-pose term).
 struct FramesNeeded {
-  std::set<int> images, depths, poses;
+  std::set<int> images, depths, poses, labels;  // labels: for the validation's shaft bias
 };
 
 class SequenceLoader {
@@ -93,6 +94,11 @@ class SequenceLoader {
     }
     for (int f : needed.poses) {
       if (const auto pose = ReadTrainingPose(sequence_, f)) data.world_from_cam[f] = *pose;
+    }
+    for (int f : needed.labels) {
+      const cv::Mat labels = ReadTrainingLabels(sequence_, f);
+      // Undistorted and resized as the depth is (nearest neighbour, 0 outside).
+      if (!labels.empty()) data.labels[f] = Prepared(labels, cv::INTER_NEAREST);
     }
     return data;
   }
@@ -170,6 +176,7 @@ std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences,
   for (const FrameRef& v : split.val) {
     needed[v.sequence].images.insert(v.frame);
     needed[v.sequence].depths.insert(v.frame);
+    needed[v.sequence].labels.insert(v.frame);
   }
   for (const FrameRef& v : split.val_targets) with_neighbours(v, /*poses=*/true);
   return needed;
@@ -613,6 +620,7 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
   metric_options.median_scaling = true;
   double abs_rel = 0, sq_rel = 0, rmse = 0, a1 = 0;
   int frames = 0;
+  std::vector<double> shaft_biases;
   for (const FrameRef& v : val_frames) {
     if (o.max_val_frames > 0 && frames >= o.max_val_frames) break;
     const SequenceData& seq = sequences[v.sequence];
@@ -623,6 +631,10 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
                        depth.data_ptr<float>());
     const Expected<DepthMetrics> m = ComputeDepthMetrics(pred, gt->second, metric_options);
     if (!m) continue;  // a frame without valid ground truth
+    if (const auto labels = seq.labels.find(v.frame); labels != seq.labels.end()) {
+      if (const auto bias = ShaftToTissueLogBias(pred, gt->second, labels->second, o.max_gt_mm))
+        shaft_biases.push_back(*bias);
+    }
     abs_rel += m->abs_rel;
     sq_rel += m->sq_rel;
     rmse += m->rmse;
@@ -636,6 +648,8 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
     log.val_rmse = rmse / frames;
     log.val_a1 = a1 / frames;
   }
+  log.val_shaft_frames = static_cast<int>(shaft_biases.size());
+  if (!shaft_biases.empty()) log.val_shaft_bias = std::exp(Median(shaft_biases)) - 1;
   double photometric = 0;
   int targets = 0;
   PoseErrorSum pose_error;
@@ -667,13 +681,15 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
   if (fresh) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
            "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
-           "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose\n";
+           "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose,val_shaft_bias,"
+           "val_shaft_frames\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
       << e.val_photometric << "," << e.val_targets << "," << e.learning_rate << "," << e.seconds
       << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
-      << "," << e.val_pose_targets << "," << e.train_pose << "\n";
+      << "," << e.val_pose_targets << "," << e.train_pose << "," << e.val_shaft_bias << ","
+      << e.val_shaft_frames << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -781,6 +797,9 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
   if (e.val_pose_targets > 0)
     log << " pose flow error " << e.val_pose_flow_error_px << " px (true flow "
         << e.val_true_flow_px << " px),";
+  if (e.val_shaft_frames > 0)
+    log << " shaft against tissue " << 100 * e.val_shaft_bias << " % over " << e.val_shaft_frames
+        << " frames,";
   if (e.epoch > 0) log << " " << e.samples_per_second << " samples/s";
   log << "\n";
 }

@@ -104,6 +104,12 @@ struct DepthEpochLog {
   // of no motion errs by about that much).
   double val_pose_flow_error_px = 0, val_true_flow_px = 0;
   int val_pose_targets = 0;
+  // Where the validation frames have part labels (synth): the median over those frames of
+  // ShaftToTissueLogBias (metrics/depth_metrics.h) of the predicted depth, as a fraction
+  // (exp(bias) - 1). The instruments' scale fit inherits it and median scaling cannot see it:
+  // a map can have a low val_abs_rel and a shaft off its tissue.
+  double val_shaft_bias = 0;
+  int val_shaft_frames = 0;
   double learning_rate = 0, seconds = 0, samples_per_second = 0;
 };
 

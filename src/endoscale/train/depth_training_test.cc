@@ -389,6 +389,16 @@ TEST(TrainDepth, ThePoseErrorOfNoMotionIsTheTrueFlow) {
     expected += TrueFlowOfTarget(sequences[t.sequence], t.frame) / split.val_targets.size();
   EXPECT_GT(expected, 0.1);
   EXPECT_NEAR(start.val_true_flow_px, expected, 1e-4 * expected);
+  // The rendered validation frames have labels: the shaft's bias against the tissue is measured
+  // (its value is ShaftToTissueLogBias's, tested in metrics/) and logged.
+  EXPECT_GT(start.val_shaft_frames, 0) << log.str();
+  EXPECT_LE(start.val_shaft_frames, start.val_frames);
+  EXPECT_TRUE(std::isfinite(start.val_shaft_bias));
+  EXPECT_NE(log.str().find("shaft against tissue"), std::string::npos) << log.str();
+  std::ifstream csv(fs::path(o.out_dir) / "log.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",val_shaft_bias,val_shaft_frames"), std::string::npos) << header;
 }
 
 // A tiny rendered dataset whose camera moves four times faster than synth's default (the
@@ -582,6 +592,7 @@ TEST(TrainDepth, TrainsOnEachRealLayout) {
     EXPECT_EQ(r.train_samples, 1) << ToString(layout);  // 3 frames: target 1
     ASSERT_EQ(r.epochs.size(), 2u);
     EXPECT_TRUE(std::isfinite(r.epochs[1].train_loss));
+    EXPECT_EQ(r.epochs[0].val_shaft_frames, 0) << ToString(layout);  // no labels: no shaft bias
     o.supervised_weight = 1;
     EXPECT_THROW(o.Check(), InputError) << ToString(layout);
     o.supervised_weight = 0;
