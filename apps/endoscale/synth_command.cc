@@ -5,6 +5,7 @@
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 
 #include "cli_vocabulary.h"
@@ -31,6 +32,23 @@ struct SynthArgs {
   bool quiet = false;
 };
 
+// "a,b,c" as numbers; nullopt when an item is not a number (the caller names the option).
+std::optional<std::vector<double>> ParseNumbers(const std::string& text) {
+  std::vector<double> numbers;
+  std::istringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    try {
+      size_t used = 0;
+      numbers.push_back(std::stod(item, &used));
+      if (used != item.size()) return std::nullopt;
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+  }
+  return numbers;
+}
+
 void ParseDistortion(const std::string& text, SynthSequenceOptions& o) {
   if (text == "none") {
     o.distortion = SynthDistortion::kNone;
@@ -38,39 +56,20 @@ void ParseDistortion(const std::string& text, SynthSequenceOptions& o) {
     o.distortion = SynthDistortion::kRandom;
   } else {
     o.distortion = SynthDistortion::kFixed;
-    o.distortion_coefficients.clear();
-    std::istringstream in(text);
-    std::string item;
-    while (std::getline(in, item, ',')) {
-      try {
-        size_t used = 0;
-        o.distortion_coefficients.push_back(std::stod(item, &used));
-        if (used != item.size()) throw std::invalid_argument(item);
-      } catch (const std::exception&) {
-        throw InputError("--distortion",
-                         "'" + text + "': expected none, random or k1,k2,p1,p2[,k3]");
-      }
-    }
-    if (o.distortion_coefficients.size() < 4 || o.distortion_coefficients.size() > 5) {
+    const auto coefficients = ParseNumbers(text);
+    if (!coefficients || coefficients->size() < 4 || coefficients->size() > 5) {
       throw InputError("--distortion", "'" + text + "': expected none, random or k1,k2,p1,p2[,k3]");
     }
+    o.distortion_coefficients = *coefficients;
   }
 }
 
 // "MIN,MAX" as two numbers; throws InputError naming `what` for anything else.
 std::pair<double, double> ParseRange(const std::string& text, const std::string& what) {
-  const size_t comma = text.find(',');
-  try {
-    if (comma == std::string::npos) throw std::invalid_argument(text);
-    size_t used_min = 0, used_max = 0;
-    const std::string min_text = text.substr(0, comma), max_text = text.substr(comma + 1);
-    const double min = std::stod(min_text, &used_min), max = std::stod(max_text, &used_max);
-    if (used_min != min_text.size() || used_max != max_text.size())
-      throw std::invalid_argument(text);
-    return {min, max};
-  } catch (const std::exception&) {
+  const auto numbers = ParseNumbers(text);
+  if (!numbers || numbers->size() != 2)
     throw InputError(what, "'" + text + "': expected MIN,MAX (two numbers)");
-  }
+  return {(*numbers)[0], (*numbers)[1]};
 }
 
 // Labels as colours a reader can tell apart: tissue black, shaft blue, wrist green, jaws red.

@@ -384,6 +384,19 @@ std::vector<TrainingSequence> ListTrainingSequences(const std::string& dir, Trai
   return sequences;
 }
 
+namespace {
+
+// A per-frame file (depth, labels) must be of its frames' size; throws InputError naming it.
+void CheckFrameSize(const cv::Mat& m, const TrainingSequence& s, const std::string& path) {
+  if (m.cols != s.camera.width || m.rows != s.camera.height) {
+    throw InputError(path, "is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                               ", its frames " + std::to_string(s.camera.width) + "x" +
+                               std::to_string(s.camera.height));
+  }
+}
+
+}  // namespace
+
 cv::Mat ReadTrainingDepth(const TrainingSequence& s, int frame) {
   if (s.depth_format == DepthFileFormat::kNone || frame < 0 ||
       frame >= static_cast<int>(s.depths.size()) || s.depths[frame].empty()) {
@@ -415,11 +428,7 @@ cv::Mat ReadTrainingDepth(const TrainingSequence& s, int frame) {
     case DepthFileFormat::kNone:
       break;
   }
-  if (depth.cols != s.camera.width || depth.rows != s.camera.height) {
-    throw InputError(path, "is " + std::to_string(depth.cols) + "x" + std::to_string(depth.rows) +
-                               ", its frames " + std::to_string(s.camera.width) + "x" +
-                               std::to_string(s.camera.height));
-  }
+  CheckFrameSize(depth, s, path);
   return depth;
 }
 
@@ -430,11 +439,7 @@ cv::Mat ReadTrainingLabels(const TrainingSequence& s, int frame) {
   const std::string& path = s.labels[frame];
   const cv::Mat labels = ReadImageFile(path, cv::IMREAD_UNCHANGED);
   if (labels.type() != CV_8UC1) throw InputError(path, "expected an 8-bit label image");
-  if (labels.cols != s.camera.width || labels.rows != s.camera.height) {
-    throw InputError(path, "is " + std::to_string(labels.cols) + "x" + std::to_string(labels.rows) +
-                               ", its frames " + std::to_string(s.camera.width) + "x" +
-                               std::to_string(s.camera.height));
-  }
+  CheckFrameSize(labels, s, path);
   return labels;
 }
 

@@ -178,9 +178,16 @@ double CavityModel::Radius(const Eigen::Vector3d& d) const {
     const double c2 = c * c;
     relief -= f.amplitude * c2 * c2 * c2 * c2;
   }
-  double tube = 0;
-  for (const Tube& t : tubes) tube = std::max(tube, t.height * t.Profile(d));
-  return ellipsoid * (relief - tube);
+  return ellipsoid * (relief - HighestTube(d).relief);
+}
+
+CavityModel::TubeHit CavityModel::HighestTube(const Eigen::Vector3d& d) const {
+  TubeHit hit;
+  for (size_t k = 0; k < tubes.size(); ++k) {
+    const double relief = tubes[k].height * tubes[k].Profile(d);
+    if (relief > hit.relief) hit = {static_cast<int>(k), relief};
+  }
+  return hit;
 }
 
 Eigen::Vector3d CavityModel::Direction(double u, double v) {
@@ -348,18 +355,12 @@ void PaintTubes(const CavityModel& cavity, std::mt19937_64& rng, TissueTexture& 
   for (int y = 0; y < texels.rows; ++y) {
     const double v = (y + 0.5) / texels.rows;
     for (int x = 0; x < texels.cols; ++x) {
-      const Eigen::Vector3d d = CavityModel::Direction((x + 0.5) / texels.cols, v);
-      // The highest tube here, as CavityModel::Radius counts it.
-      double best = 0;
-      int which = -1;
-      for (size_t k = 0; k < cavity.tubes.size(); ++k) {
-        const CavityModel::Tube& tube = cavity.tubes[k];
-        const double p = tube.height * tube.Profile(d);
-        if (p > best) best = p, which = static_cast<int>(k);
-      }
-      if (which < 0) continue;
+      const CavityModel::TubeHit hit =
+          cavity.HighestTube(CavityModel::Direction((x + 0.5) / texels.cols, v));
+      if (hit.index < 0) continue;
+      const int which = hit.index;
       // Opaque over most of the tube, blending into the wall over its outermost flanks.
-      const double p = best / cavity.tubes[which].height;
+      const double p = hit.relief / cavity.tubes[which].height;
       const float w = static_cast<float>(std::min(1.0, 4 * p));
       cv::Vec4b& t = texels.at<cv::Vec4b>(y, x);
       for (int ch = 0; ch < 3; ++ch) {

@@ -41,6 +41,12 @@ struct CavityModel {
   std::vector<Wave> undulations, folds;
   std::vector<Tube> tubes;  // where tubes overlap, the higher one counts
 
+  struct TubeHit {
+    int index = -1;     // the highest tube at the direction, -1 where none
+    double relief = 0;  // its height * Profile there (what Radius subtracts)
+  };
+  TubeHit HighestTube(const Eigen::Vector3d& unit_direction) const;
+
   double Radius(const Eigen::Vector3d& unit_direction) const;
   static Eigen::Vector3d Direction(double u, double v);
   Eigen::Vector3d SurfacePoint(double u, double v) const {
