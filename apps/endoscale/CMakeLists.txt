@@ -44,6 +44,19 @@ if(ENDOSCALE_BUILD_TESTS)
                    --layout video --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_video)
   set_tests_properties(cli_train_depth_video_needs_calibration PROPERTIES
                        PASS_REGULAR_EXPRESSION "--calibration: the video layout needs the camera's calibration file")
+  # The shaft term and the choice of best/ are refused by name where they cannot apply.
+  add_test(NAME cli_train_depth_unknown_best_by
+           COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --layout video --best-by shaft
+                   --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_best_by)
+  set_tests_properties(cli_train_depth_unknown_best_by PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--best-by: unknown criterion 'shaft' \\(abs_rel or abs_rel\\+shaft\\)")
+  add_test(NAME cli_train_depth_shaft_weight_needs_synth
+           COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --layout video --shaft-weight 1
+                   --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_shaft)
+  set_tests_properties(cli_train_depth_shaft_weight_needs_synth PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--shaft-weight: must be 0 for the video layout: only synth's frames carry part labels")
   add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
   set_tests_properties(cli_help_gives_exit_codes PROPERTIES
                        PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")

@@ -114,6 +114,17 @@ TEST(CliVocabulary, TrainingRefusalsNameTheirFlags) {
       [](auto& o) { o.threads = -1; },
       [](auto& o) { o.smoothness_weight = -1; },
       [](auto& o) { o.supervised_weight = -1; },
+      [](auto& o) { o.shaft_weight = -1; },
+      [](auto& o) {
+        o.layout = TrainingLayout::kVideo;
+        o.calibration = "camera.yaml";
+        o.shaft_weight = 1;
+      },
+      [](auto& o) {
+        o.layout = TrainingLayout::kVideo;
+        o.calibration = "camera.yaml";
+        o.mask_instruments = true;
+      },
       [](auto& o) { o.min_depth = 0; },
       [](auto& o) { o.max_gt_mm = 0; },
       [](auto& o) { o.max_samples = -1; },

@@ -47,6 +47,7 @@ struct TrainDepthArgs {
   train::DepthTrainingOptions options;
   std::string size = "320x256";
   std::string layout = "auto";
+  std::string best_by = "abs_rel";
   bool no_augment = false;
   bool quiet = false, overwrite = false;
   int bench_steps = 0;
@@ -79,6 +80,7 @@ TrainingLayout ResolveLayout(const std::string& layout, const train::DepthTraini
 int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
   a.options.layout = ResolveLayout(a.layout, a.options);
+  a.options.best_by = train::ParseBestBy(a.best_by);
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
   a.options.augment = !a.no_augment;
   a.options.Check();  // before the output folder is made
@@ -175,6 +177,20 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
       ->add_option("--pose-supervised-weight", o.pose_supervised_weight,
                    "weight of an L1 loss on the true camera motion (synth layout: each frame's "
                    "world_from_cam), its translation in the depth's units (0: off)")
+      ->capture_default_str();
+  depth
+      ->add_option("--shaft-weight", o.shaft_weight,
+                   "weight of an L1 loss on how far the map puts the shaft from its tissue "
+                   "(synth layout: its part labels and depth; 0: off)")
+      ->capture_default_str();
+  depth->add_flag("--mask-instruments", o.mask_instruments,
+                  "leave the instruments' pixels (synth's part labels) out of the photometric "
+                  "loss: they move on their own");
+  depth
+      ->add_option("--best-by", a->best_by,
+                   "what keeps OUT/best with ground truth: abs_rel (median-scaled) or "
+                   "abs_rel+shaft (plus |the shaft's bias against the tissue|, where frames have "
+                   "part labels)")
       ->capture_default_str();
   depth
       ->add_option("--min-depth", o.min_depth,

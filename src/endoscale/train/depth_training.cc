@@ -159,9 +159,10 @@ class SequenceLoader {
   cv::Mat map1_, map2_;
 };
 
-// `train_depths` / `train_poses`: the training targets' depths / their three frames' poses too.
+// `train_depths` / `train_poses` / `train_labels`: the training targets' depths / their three
+// frames' poses / the targets' part labels too.
 std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences, bool train_depths,
-                                   bool train_poses) {
+                                   bool train_poses, bool train_labels) {
   std::vector<FramesNeeded> needed(sequences);
   auto with_neighbours = [&](const FrameRef& t, bool poses) {
     for (int k = -1; k <= 1; ++k) {
@@ -172,6 +173,7 @@ std::vector<FramesNeeded> FramesOf(const TrainingSplit& split, size_t sequences,
   for (const FrameRef& t : split.train) {
     with_neighbours(t, train_poses);
     if (train_depths) needed[t.sequence].depths.insert(t.frame);
+    if (train_labels) needed[t.sequence].labels.insert(t.frame);
   }
   for (const FrameRef& v : split.val) {
     needed[v.sequence].images.insert(v.frame);
@@ -274,10 +276,12 @@ struct ColorJitter {
 // augmented images (for the networks); K (B, 4, 4); gt (B, 1, H, W) or undefined; and, for
 // the true-pose term, per sample and pair ((t - 1, t), (t, t + 1)) the true motion
 // cam_later_from_cam_earlier as axis-angle (B, 2, 3) and translation in mm (B, 2, 3), with
-// pose_known (B) false where a frame has no true pose (undefined without the term).
+// pose_known (B) false where a frame has no true pose (undefined without the term); the
+// targets' part labels for the shaft term and the photometric mask (undefined without them).
 struct Batch {
   std::array<at::Tensor, 3> frames, augmented;
   at::Tensor K, gt;
+  at::Tensor labels;  // (B, 1, H, W) uint8 part labels of the targets (zeros: none), or undefined
   at::Tensor true_axis_angle, true_translation_mm, pose_known;
 };
 
@@ -298,11 +302,15 @@ std::optional<std::array<Eigen::Matrix4d, 2>> TrueMotions(const SequenceData& se
                                         MotionBetween(poses.at(frame), poses.at(frame + 1))};
 }
 
+// What a batch carries besides the images.
+struct BatchContents {
+  bool depth = false, pose = false, labels = false;
+};
+
 Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sample>& samples,
-                const std::vector<int>& indices, bool with_depth, bool with_pose,
-                std::mt19937_64* rng) {
+                const std::vector<int>& indices, BatchContents with, std::mt19937_64* rng) {
   std::array<std::vector<at::Tensor>, 3> frames, augmented;
-  std::vector<at::Tensor> Ks, gts;
+  std::vector<at::Tensor> Ks, gts, labels;
   std::vector<at::Tensor> true_axis_angle, true_translation;
   std::vector<uint8_t> pose_known;
   std::uniform_real_distribution<double> unit(0, 1);
@@ -323,7 +331,7 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
     if (flip) K(0, 2) = seq.images.at(sample.frame).cols - 1 - K(0, 2);
     const Eigen::Matrix<float, 4, 4, Eigen::RowMajor> K_row = K;
     Ks.push_back(at::from_blob(const_cast<float*>(K_row.data()), {4, 4}, at::kFloat).clone());
-    if (with_depth) {
+    if (with.depth) {
       // A frame without ground truth gets zeros: the SILog term leaves such images out.
       const cv::Mat& image = seq.images.at(sample.frame);
       const auto it = seq.depths.find(sample.frame);
@@ -333,7 +341,17 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
               : at::from_blob(it->second.data, {1, image.rows, image.cols}, at::kFloat).clone();
       gts.push_back(flip ? gt.flip({2}).contiguous() : gt);
     }
-    if (with_pose) {
+    if (with.labels) {
+      // A frame without labels gets zeros (all tissue): no shaft term, nothing masked.
+      const cv::Mat& image = seq.images.at(sample.frame);
+      const auto it = seq.labels.find(sample.frame);
+      at::Tensor l =
+          it == seq.labels.end()
+              ? at::zeros({1, image.rows, image.cols}, at::kByte)
+              : at::from_blob(it->second.data, {1, image.rows, image.cols}, at::kByte).clone();
+      labels.push_back(flip ? l.flip({2}).contiguous() : l);
+    }
+    if (with.pose) {
       const auto motions = TrueMotions(seq, sample.frame);
       pose_known.push_back(motions.has_value());
       std::vector<float> axis_angle, translation;
@@ -359,8 +377,9 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
     batch.augmented[k] = at::stack(augmented[k]);
   }
   batch.K = at::stack(Ks);
-  if (with_depth) batch.gt = at::stack(gts);
-  if (with_pose) {
+  if (with.depth) batch.gt = at::stack(gts);
+  if (with.labels) batch.labels = at::stack(labels);
+  if (with.pose) {
     batch.true_axis_angle = at::stack(true_axis_angle);
     batch.true_translation_mm = at::stack(true_translation);
     batch.pose_known =
@@ -394,6 +413,7 @@ struct StepLoss {
   at::Tensor total;
   double photometric = 0;  // scale 0's reprojection term
   double pose = 0;         // the true-pose term, unweighted (0 when off or no sample has one)
+  double shaft = 0;        // the shaft-to-tissue term, unweighted (0 when off or no image has one)
 };
 
 // The pose network's output for a pair (earlier, later) of (B, 3, H, W) images: axis-angle and
@@ -459,6 +479,8 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
   StepLoss result;
   at::Tensor total = at::zeros({}, at::kFloat);
   at::Tensor depth0;
+  const at::Tensor instruments_left_out =
+      o.mask_instruments && b.labels.defined() ? b.labels : at::Tensor();
   for (int s = 0; s < kScales; ++s) {
     const at::Tensor disp_full =
         at::upsample_bilinear2d(disparities[s], {H, W}, /*align_corners=*/false);
@@ -469,7 +491,7 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
       warped.push_back(WarpToTarget(b.frames[k == 0 ? 0 : 2], depth, b.K, poses[k]));
     const MinReprojection reprojection =
         MinimumReprojection(b.frames[1], {b.frames[0], b.frames[2]}, warped, 1e-5);
-    const at::Tensor photometric = reprojection.loss.mean();
+    const at::Tensor photometric = PhotometricTerm(reprojection.loss, instruments_left_out);
     if (s == 0) result.photometric = photometric.item<double>();
     const at::Tensor colour_s =
         s == 0 ? b.frames[1]
@@ -482,6 +504,13 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
   if (o.supervised_weight > 0 && b.gt.defined()) {
     const at::Tensor silog = SilogLoss(depth0, b.gt, o.max_gt_mm);
     if (silog.defined()) total = total + o.supervised_weight * silog;
+  }
+  if (o.shaft_weight > 0 && b.gt.defined() && b.labels.defined()) {
+    const at::Tensor shaft = ShaftToTissueLoss(depth0, b.gt, b.labels, o.max_gt_mm);
+    if (shaft.defined()) {
+      total = total + o.shaft_weight * shaft;
+      result.shaft = shaft.item<double>();
+    }
   }
   if (o.pose_supervised_weight > 0 && b.pose_known.defined() && b.gt.defined()) {
     const at::Tensor pose = PoseSupervisionLoss(motions, b, depth0, o.max_gt_mm);
@@ -682,14 +711,14 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
            "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
            "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose,val_shaft_bias,"
-           "val_shaft_frames\n";
+           "val_shaft_frames,train_shaft\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
       << e.val_photometric << "," << e.val_targets << "," << e.learning_rate << "," << e.seconds
       << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
       << "," << e.val_pose_targets << "," << e.train_pose << "," << e.val_shaft_bias << ","
-      << e.val_shaft_frames << "\n";
+      << e.val_shaft_frames << "," << e.train_shaft << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -701,8 +730,8 @@ ModuleList Modules(Monodepth2Model& m) {
           {"pose", m.pose.get()}};
 }
 
-// `best_score`: the best validation score so far, by Score (an Abs Rel, a flow error in px or a
-// photometric error, whichever decides "best" for the run).
+// `best_score`: the best validation score so far, by ValidationScore (an Abs Rel, a flow error in
+// px or a photometric error, whichever decides "best" for the run).
 void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int epoch,
                     double best_score, bool freeze_depth, const fs::path& path) {
   torch::serialize::OutputArchive archive;
@@ -771,19 +800,12 @@ std::vector<at::Tensor> TrainedParameters(Monodepth2Model& model, const DepthTra
   return pose;
 }
 
-// The score "best" is kept by (lower is better): see TrainDepth's contract.
-double Score(const DepthEpochLog& e, bool freeze_depth) {
-  if (freeze_depth && e.val_pose_targets > 0) return e.val_pose_flow_error_px;
-  if (!freeze_depth && e.val_frames > 0) return e.val_abs_rel;
-  if (e.val_targets > 0) return e.val_photometric;
-  return e.epoch == 0 ? std::numeric_limits<double>::infinity() : e.train_loss;
-}
-
 void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
   log << "train depth: epoch " << e.epoch << "/" << epochs;
   if (e.epoch > 0) {
     log << " loss " << e.train_loss << " (photometric " << e.train_photometric;
     if (e.train_pose > 0) log << ", true-pose term " << e.train_pose;
+    if (e.train_shaft > 0) log << ", shaft term " << e.train_shaft;
     log << "),";
   } else {
     log << " (the starting weights):";
@@ -805,6 +827,34 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
 }
 
 }  // namespace
+
+double ValidationScore(const DepthEpochLog& e, const DepthTrainingOptions& o) {
+  if (o.freeze_depth && e.val_pose_targets > 0) return e.val_pose_flow_error_px;
+  if (!o.freeze_depth && e.val_frames > 0) {
+    const bool with_shaft = o.best_by == BestBy::kAbsRelPlusShaftBias && e.val_shaft_frames > 0;
+    return e.val_abs_rel + (with_shaft ? std::abs(e.val_shaft_bias) : 0.0);
+  }
+  if (e.val_targets > 0) return e.val_photometric;
+  return e.epoch == 0 ? std::numeric_limits<double>::infinity() : e.train_loss;
+}
+
+std::string ToString(BestBy best_by) {
+  switch (best_by) {
+    case BestBy::kAbsRel:
+      return "abs_rel";
+    case BestBy::kAbsRelPlusShaftBias:
+      return "abs_rel+shaft";
+  }
+  return "?";
+}
+
+BestBy ParseBestBy(const std::string& name) {
+  for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias}) {
+    if (name == ToString(b)) return b;
+  }
+  throw OptionError("DepthTrainingOptions.best_by",
+                    "unknown criterion '" + name + "' (abs_rel or abs_rel+shaft)");
+}
 
 void DepthTrainingOptions::Check() const {
   CheckTrainingBasics("DepthTrainingOptions", {data_dir, out_dir, epochs, batch, size, 32,
@@ -840,6 +890,16 @@ void DepthTrainingOptions::Check() const {
                           " layout: its ground truth is for validation only (self-supervised "
                           "training, as the paper's)");
   }
+  if (!(shaft_weight >= 0)) throw OptionError("DepthTrainingOptions.shaft_weight", "must be >= 0");
+  if (shaft_weight > 0 && layout != TrainingLayout::kSynth) {
+    throw OptionError("DepthTrainingOptions.shaft_weight",
+                      "must be 0 for the " + ToString(layout) +
+                          " layout: only synth's frames carry part labels and true depth");
+  }
+  if (mask_instruments && layout != TrainingLayout::kSynth) {
+    throw OptionError("DepthTrainingOptions.mask_instruments",
+                      "needs the synth layout: only its frames carry part labels");
+  }
   if (freeze_depth && init_dir.empty() && !resume) {
     throw OptionError("DepthTrainingOptions.freeze_depth",
                       "needs weights to start from: a depth network from random weights would "
@@ -858,11 +918,13 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   at::set_num_threads(ResolveThreadCount(o.threads));
   const bool supervised = o.supervised_weight > 0;
   const bool pose_supervised = o.pose_supervised_weight > 0;
+  const BatchContents contents{supervised || pose_supervised || o.shaft_weight > 0, pose_supervised,
+                               o.shaft_weight > 0 || o.mask_instruments};
   const std::vector<TrainingSequence> listed =
       ListTrainingSequences(o.data_dir, o.layout, o.calibration);
   TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
   const std::vector<FramesNeeded> needed =
-      FramesOf(split, listed.size(), supervised || pose_supervised, pose_supervised);
+      FramesOf(split, listed.size(), contents.depth, contents.pose, contents.labels);
   std::vector<SequenceData> sequences;
   for (size_t i = 0; i < listed.size(); ++i) {
     sequences.push_back(SequenceLoader(listed[i], o.size).Load(needed[i]));
@@ -932,7 +994,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
   auto keep_if_best = [&](const DepthEpochLog& e) {
-    const double score = Score(e, o.freeze_depth);
+    const double score = ValidationScore(e, o);
     if (score >= best_score) return;
     best_score = score;
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
@@ -969,13 +1031,12 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     const std::vector<int> order = ShuffledOrder(samples.size(), rng);
     const auto start = std::chrono::steady_clock::now();
     ProgressBar bar(log, progress_bar, steps_per_epoch);
-    double loss_sum = 0, photometric_sum = 0, pose_sum = 0;
+    double loss_sum = 0, photometric_sum = 0, pose_sum = 0, shaft_sum = 0;
     for (int step = 0; step < steps_per_epoch; ++step) {
       const size_t begin = static_cast<size_t>(step) * o.batch;
       const std::vector<int> idx(order.begin() + begin,
                                  order.begin() + std::min(order.size(), begin + o.batch));
-      const Batch batch = MakeBatch(sequences, samples, idx, supervised || pose_supervised,
-                                    pose_supervised, o.augment ? &rng : nullptr);
+      const Batch batch = MakeBatch(sequences, samples, idx, contents, o.augment ? &rng : nullptr);
       // The auto-masking noise is drawn from the global generator: seeded per step.
       torch::manual_seed(o.seed * 7919 + static_cast<uint64_t>(epoch) * 100003 + step);
       const StepLoss loss = ComputeLoss(model, batch, o);
@@ -990,12 +1051,14 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       loss_sum += value;
       photometric_sum += loss.photometric;
       pose_sum += loss.pose;
+      shaft_sum += loss.shaft;
       bar.Tick(step + 1);
     }
     bar.Done();
     e.train_loss = loss_sum / steps_per_epoch;
     e.train_photometric = photometric_sum / steps_per_epoch;
     e.train_pose = pose_sum / steps_per_epoch;
+    e.train_shaft = shaft_sum / steps_per_epoch;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);

@@ -34,9 +34,18 @@ namespace endoscale::train {
 // translation of cam_later_from_cam_earlier; a_true and t_true (mm) the true motion, mirrored
 // with the images when they are flipped; s = median over the target's ground-truth pixels of
 // depth_0 / gt (not differentiated), the true translation in the depth network's units, which is
-// what the warps need. On rendered frames the sensor noise dominates the photometric error (the
-// neighbours shifted by half a pixel, no geometry, score better than the true depth and poses:
-// bench/photometric_floor.py, docs/results.md), so the photometric loss alone does not teach
+// what the warps need; plus, when shaft_weight > 0 (synth layout only: its part labels), per
+// image whose target has ground truth and at least 50 pixels each of shaft (label 1) and tissue
+// (label 0), each more than 2 px from the other labels,
+//   shaft_weight * | mean_shaft d - mean_tissue d |,  d = ln depth_0 - ln gt,
+// averaged over those images: how far the map puts the shaft from its tissue, which SILog over
+// the whole image barely sees (the shaft is a few % of the pixels) and which the instruments'
+// scale fit passes on to the whole map (ShaftToTissueLogBias, metrics/depth_metrics.h, is the
+// median form of it). With mask_instruments (synth layout only), the target's instrument pixels
+// (any part label > 0) are left out of the photometric term: the instruments move on their own,
+// and the warps assume a rigid scene. On rendered frames the sensor noise dominates the photometric
+// error (the neighbours shifted by half a pixel, no geometry, score better than the true depth and
+// poses: bench/photometric_floor.py, docs/results.md), so the photometric loss alone does not teach
 // the motion there; this term teaches it directly. Networks
 // see colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
 // probability 1/2), the losses the originals; both are flipped horizontally with probability 1/2
@@ -53,6 +62,10 @@ namespace endoscale::train {
 // pixels, so that the test does not depend on the training size. The median, not the mean, so
 // that a tool moving in front of a still camera does not count as camera motion. Each sample's
 // two medians (px) and whether it was kept go to out_dir/motion.csv.
+enum class BestBy { kAbsRel, kAbsRelPlusShaftBias };
+std::string ToString(BestBy best_by);         // "abs_rel", "abs_rel+shaft"
+BestBy ParseBestBy(const std::string& name);  // throws OptionError naming the field
+
 struct DepthTrainingOptions {
   std::string data_dir, out_dir;
   TrainingLayout layout = TrainingLayout::kSynth;
@@ -73,6 +86,12 @@ struct DepthTrainingOptions {
   double smoothness_weight = 1e-3;
   double supervised_weight = 0;       // weight of the SILog term on ground-truth depth (0: off)
   double pose_supervised_weight = 0;  // weight of the true-pose term (0: off; synth only)
+  double shaft_weight = 0;            // weight of the shaft-to-tissue term (0: off; synth only)
+  bool mask_instruments = false;      // instrument pixels out of the photometric term (synth only)
+  // What validation keeps as "best" (with ground truth; see TrainDepth): the median-scaled Abs
+  // Rel, or that plus |val_shaft_bias| where frames have part labels. A scale fitted on the
+  // shaft is off by about the bias, so the metric Abs Rel the pipeline gets is near the sum.
+  BestBy best_by = BestBy::kAbsRel;
   double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
   double max_gt_mm = 150;                   // ground truth counted up to this depth
   int threads = 0;                          // 0: all cores
@@ -89,6 +108,7 @@ struct DepthEpochLog {
   double train_loss = 0;         // mean total loss over the epoch's steps
   double train_photometric = 0;  // mean of the reprojection part alone (scale 0)
   double train_pose = 0;         // mean of the true-pose term, unweighted (0: off)
+  double train_shaft = 0;        // mean of the shaft-to-tissue term, unweighted (0: off)
   // Validation at the training size: depth metrics, median-scaled per frame, over the
   // validation frames with ground truth (val_frames of them); and the held-out photometric
   // error over the validation targets (val_targets of them): per pixel the smaller pe of the two
@@ -135,13 +155,20 @@ struct DepthTrainingResult {
 // out_dir/last (encoder.pth, depth.pth, pose_encoder.pth, pose.pth; float32, loadable by
 // Monodepth2's PyTorch code) and, when validation improved, the same under out_dir/best in
 // float16. Validation decides "best": the depth metrics where validation frames have ground
-// truth, else the held-out photometric error, else the training loss; with freeze_depth, whose
-// depth metrics cannot change, the pose's flow error where targets have true poses, else the
-// held-out photometric error, else the training loss. Progress to `log`.
-// Throws InputError for bad options, a dataset without (moving) samples, unreadable files or
-// init weights that are not Monodepth2's networks.
+// truth (by best_by), else the held-out photometric error, else the training loss; with
+// freeze_depth, whose depth metrics cannot change, the pose's flow error where targets have true
+// poses, else the held-out photometric error, else the training loss. Progress to `log`. Throws
+// InputError for bad options, a dataset without (moving) samples, unreadable files or init weights
+// that are not Monodepth2's networks.
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,
                                bool progress_bar);
+
+// The score an epoch's validation keeps out_dir/best by (lower is better), TrainDepth's rule:
+// without freeze_depth and with validation frames with ground truth, val_abs_rel, plus
+// |val_shaft_bias| under BestBy::kAbsRelPlusShaftBias where frames had part labels; with
+// freeze_depth and targets with true poses, the pose's flow error; else the held-out
+// photometric error; else the training loss (infinite for epoch 0, which has none).
+double ValidationScore(const DepthEpochLog& epoch, const DepthTrainingOptions& options);
 
 // Throughput of the training step alone on random tensors of `size` (no data loading):
 // samples per second over `steps` steps after one warm-up step, with `threads` threads.

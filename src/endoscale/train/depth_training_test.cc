@@ -255,6 +255,67 @@ TEST(TrainDepth, TheSupervisedTermIsLearnt) {
   EXPECT_LT(r.epochs.back().train_loss, 0.8 * r.epochs[1].train_loss) << log.str();
 }
 
+TEST(TrainDepth, TheShaftTermIsLearntAndLogged) {
+  DepthTrainingOptions o = TinyOptions("shaft");
+  o.epochs = 3;
+  o.augment = false;
+  o.shaft_weight = 10;
+  o.learning_rate = 3e-4;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(r.epochs.size(), 4u);
+  ASSERT_GT(r.epochs[1].train_shaft, 0) << "no tiny frame has enough shaft: " << log.str();
+  EXPECT_LT(r.epochs.back().train_shaft, r.epochs[1].train_shaft) << log.str();
+  EXPECT_NE(log.str().find("shaft term"), std::string::npos);
+  std::ifstream csv(fs::path(o.out_dir) / "log.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",train_shaft"), std::string::npos) << header;
+}
+
+TEST(TrainDepth, MaskedInstrumentsAreLeftOutOfThePhotometricLoss) {
+  DepthTrainingOptions o = TinyOptions("unmasked");
+  o.epochs = 1;
+  o.augment = false;
+  o.max_samples = 3;
+  std::ostringstream log;
+  const DepthTrainingResult all = TrainDepth(o, log, false);
+  o.out_dir = TempDir("masked").string();
+  o.mask_instruments = true;
+  const DepthTrainingResult masked = TrainDepth(o, log, false);
+  // The first step's weights are the same (same seed): the loss differs by the pixels left out.
+  EXPECT_NE(all.step_losses.front(), masked.step_losses.front());
+  EXPECT_EQ(all.epochs[0].val_abs_rel, masked.epochs[0].val_abs_rel);  // validation unchanged
+}
+
+TEST(TrainDepth, TheValidationScoreAddsTheShaftBiasWhenAsked) {
+  DepthTrainingOptions o;
+  DepthEpochLog e;
+  e.epoch = 2;
+  e.val_frames = 10;
+  e.val_abs_rel = 0.05;
+  e.val_shaft_frames = 8;
+  e.val_shaft_bias = -0.04;
+  EXPECT_DOUBLE_EQ(ValidationScore(e, o), 0.05);
+  o.best_by = BestBy::kAbsRelPlusShaftBias;
+  EXPECT_DOUBLE_EQ(ValidationScore(e, o), 0.09);
+  e.val_shaft_frames = 0;  // no labels: the Abs Rel alone
+  EXPECT_DOUBLE_EQ(ValidationScore(e, o), 0.05);
+  o.freeze_depth = true;
+  e.val_pose_targets = 3;
+  e.val_pose_flow_error_px = 1.5;
+  EXPECT_DOUBLE_EQ(ValidationScore(e, o), 1.5);
+  for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias})
+    EXPECT_EQ(ParseBestBy(ToString(b)), b);
+  try {
+    ParseBestBy("shaft");
+    ADD_FAILURE() << "accepted";
+  } catch (const OptionError& error) {
+    EXPECT_NE(std::string(error.what()).find("DepthTrainingOptions.best_by"), std::string::npos)
+        << error.what();
+  }
+}
+
 TEST(TrainDepth, ResumeContinuesExactly) {
   DepthTrainingOptions whole = TinyOptions("whole");
   whole.epochs = 2;

@@ -165,4 +165,39 @@ MinReprojection MinimumReprojection(const at::Tensor& target,
   return out;
 }
 
+at::Tensor PhotometricTerm(const at::Tensor& per_pixel_loss, const at::Tensor& labels) {
+  if (!labels.defined()) return per_pixel_loss.mean();
+  ENDOSCALE_CHECK(labels.sizes() == per_pixel_loss.sizes(), "labels and loss differ in shape");
+  const at::Tensor tissue = (labels == 0).to(per_pixel_loss.scalar_type());
+  return (per_pixel_loss * tissue).sum() / tissue.sum().clamp_min(1);
+}
+
+at::Tensor ErodedMask(const at::Tensor& mask, int pixels) {
+  ENDOSCALE_CHECK(pixels >= 0 && mask.dim() >= 2, "bad erosion of a mask");
+  if (pixels == 0) return mask;
+  const auto sizes = mask.sizes();
+  const at::Tensor outside =
+      (~mask).to(at::kFloat).reshape({-1, 1, sizes[sizes.size() - 2], sizes[sizes.size() - 1]});
+  const int64_t window = 2 * pixels + 1;
+  const at::Tensor near_outside =
+      at::max_pool2d(outside, {window, window}, {1, 1}, {pixels, pixels}) > 0;
+  return (~near_outside).reshape(sizes);
+}
+
+at::Tensor ShaftToTissueLoss(const at::Tensor& depth, const at::Tensor& gt,
+                             const at::Tensor& labels, double max_gt, int min_pixels) {
+  std::vector<at::Tensor> per_image;
+  for (int64_t i = 0; i < depth.size(0); ++i) {
+    const at::Tensor valid = (gt[i] > 0) & (gt[i] <= max_gt);
+    const at::Tensor shaft = valid & ErodedMask(labels[i] == 1, 2);
+    const at::Tensor tissue = valid & ErodedMask(labels[i] == 0, 2);
+    if (shaft.sum().item<int64_t>() < min_pixels || tissue.sum().item<int64_t>() < min_pixels)
+      continue;
+    const at::Tensor d = at::log(depth[i]) - at::log(gt[i].clamp_min(1e-6));
+    per_image.push_back((d.masked_select(shaft).mean() - d.masked_select(tissue).mean()).abs());
+  }
+  if (per_image.empty()) return {};
+  return at::stack(per_image).mean();
+}
+
 }  // namespace endoscale::train

@@ -68,4 +68,26 @@ MinReprojection MinimumReprojection(const at::Tensor& target,
                                     const std::vector<at::Tensor>& warped,
                                     double identity_noise = 1e-5);
 
+// The photometric term of a per-pixel loss (B, 1, H, W): its mean over all pixels, or, with
+// part labels (B, 1, H, W, uint8; 0 = tissue), over the tissue pixels of the batch alone (0 when
+// the batch has none). Instruments move on their own and the warps assume a rigid scene, so
+// their pixels would teach the depth network a wrong geometry.
+at::Tensor PhotometricTerm(const at::Tensor& per_pixel_loss, const at::Tensor& labels = {});
+
+// A mask (..., H, W, bool) without its pixels within `pixels` px (a square window) of its
+// outside; outside the image counts as inside.
+at::Tensor ErodedMask(const at::Tensor& mask, int pixels);
+
+// How far a depth map puts the instrument's shaft from its tissue, against the ground truth:
+// per image (depth, gt: (B, 1, H, W), gt in mm, 0 = unknown; labels (B, 1, H, W, uint8), 1 =
+// shaft, 0 = tissue) over the pixels with 0 < gt <= max_gt of each region eroded by 2 px,
+//   | mean_shaft d - mean_tissue d |,  d = ln depth - ln gt,
+// averaged over the images with at least `min_pixels` of each; undefined when none. Blind to the
+// map's scale. The silhouettes' pixels are left out because there the map's depth is smooth and
+// the truth steps: they measure the edge, not the shaft's level (the pipeline's scale samples
+// leave them out too). Means, not medians (ShaftToTissueLogBias, metrics/depth_metrics.h, the
+// validation's figure), so that every counted pixel gets a gradient.
+at::Tensor ShaftToTissueLoss(const at::Tensor& depth, const at::Tensor& gt,
+                             const at::Tensor& labels, double max_gt, int min_pixels = 50);
+
 }  // namespace endoscale::train

@@ -101,5 +101,100 @@ TEST(Losses, GradientThroughWarpAndSmoothnessMatchesPyTorch) {
             1e-4 * reference.abs().max().item<double>() + 1e-9);
 }
 
+// A rendered-like frame (1, 1, 40, 60): tissue on a slanted plane 60-90 mm away, a shaft band
+// (rows 15-24, label 1) at 40-46 mm, and a map proportional to it in other units (x 3.7) with
+// 1 % pixel noise (seeded), as a network's relative map is.
+struct ShaftScene {
+  at::Tensor gt, labels, depth;
+};
+
+ShaftScene MakeShaftScene() {
+  at::manual_seed(7);
+  const at::Tensor x = at::linspace(0, 1, 60).view({1, 1, 1, 60}).expand({1, 1, 40, 60});
+  at::Tensor gt = (60 + 30 * x).clone();
+  at::Tensor labels = at::zeros({1, 1, 40, 60}, at::kByte);
+  labels.narrow(2, 15, 10).fill_(1);
+  gt.narrow(2, 15, 10).copy_(40 + 6 * x.narrow(2, 15, 10));
+  const at::Tensor depth = 3.7 * gt * (1 + 0.01 * at::randn({1, 1, 40, 60}));
+  return {gt, labels, depth};
+}
+
+// The rows of the shaft (15-24) within `rim` rows of its edges, and the tissue rows beside it.
+at::Tensor RimRows(int rim) {
+  at::Tensor rows = at::zeros({1, 1, 40, 60}, at::kBool);
+  for (int r : {15 - rim, 15, 25 - rim, 25}) rows.narrow(2, r, rim).fill_(true);
+  return rows;
+}
+
+TEST(Losses, TheShaftTermOfAProportionalMapIsItsNoise) {
+  const ShaftScene s = MakeShaftScene();
+  const at::Tensor loss = ShaftToTissueLoss(s.depth, s.gt, s.labels, 150);
+  ASSERT_TRUE(loss.defined());
+  EXPECT_LT(loss.item<double>(), 0.003);
+}
+
+TEST(Losses, TheShaftTermIsHowFarTheShaftIsPutOffItsTissue) {
+  const ShaftScene s = MakeShaftScene();
+  for (const double factor : {1.08, 0.9}) {
+    const at::Tensor off = at::where(s.labels == 1, s.depth * factor, s.depth);
+    EXPECT_NEAR(ShaftToTissueLoss(off, s.gt, s.labels, 150).item<double>(),
+                std::abs(std::log(factor)), 0.003)
+        << factor;
+  }
+}
+
+TEST(Losses, TheShaftTermLeavesTheSilhouettesOut) {
+  // The map is wrong only within 2 px of the shaft's edges, on both sides, as a smooth map is
+  // where the truth steps.
+  const ShaftScene s = MakeShaftScene();
+  const at::Tensor blurred_edges = at::where(RimRows(2), s.depth * 1.5, s.depth);
+  EXPECT_LT(ShaftToTissueLoss(blurred_edges, s.gt, s.labels, 150).item<double>(), 0.003);
+  // One more pixel is counted: its error shows.
+  const at::Tensor wider = at::where(RimRows(3), s.depth * 1.5, s.depth);
+  EXPECT_GT(ShaftToTissueLoss(wider, s.gt, s.labels, 150).item<double>(), 0.05);
+}
+
+TEST(Losses, TheShaftTermPullsTheShaftTowardsItsTissue) {
+  const ShaftScene s = MakeShaftScene();
+  const at::Tensor off = at::where(s.labels == 1, s.depth * 1.08, s.depth).requires_grad_(true);
+  ShaftToTissueLoss(off, s.gt, s.labels, 150).backward();
+  const at::Tensor inner_shaft = off.grad().narrow(2, 18, 4),
+                   far_tissue = off.grad().narrow(2, 0, 10);
+  EXPECT_GT(inner_shaft.min().item<double>(), 0);  // the shaft is too far: nearer lowers it
+  EXPECT_LT(far_tissue.max().item<double>(), 0);
+}
+
+TEST(Losses, TheShaftTermNeedsEnoughOfBothRegions) {
+  const ShaftScene s = MakeShaftScene();
+  const at::Tensor no_tool = at::zeros_like(s.labels);
+  EXPECT_FALSE(ShaftToTissueLoss(s.depth, s.gt, no_tool, 150).defined());
+  // 10 rows x 60 columns of shaft, 6 x 60 = 360 of them eroded: under 400 it is too small.
+  EXPECT_TRUE(ShaftToTissueLoss(s.depth, s.gt, s.labels, 150, 360).defined());
+  EXPECT_FALSE(ShaftToTissueLoss(s.depth, s.gt, s.labels, 150, 400).defined());
+  // Ground truth beyond max_gt is not counted: the tissue (60-90 mm) is out at 50 mm.
+  EXPECT_FALSE(ShaftToTissueLoss(s.depth, s.gt, s.labels, 50).defined());
+}
+
+TEST(Losses, ErodedMasksLoseTheirRimButNotAtTheImageBorder) {
+  at::Tensor mask = at::zeros({1, 20, 20}, at::kBool);
+  mask.narrow(1, 5, 10).narrow(2, 5, 10).fill_(true);
+  EXPECT_EQ(ErodedMask(mask, 2).sum().item<int64_t>(), 6 * 6);
+  EXPECT_TRUE(ErodedMask(mask, 0).equal(mask));
+  at::Tensor corner = at::zeros({1, 20, 20}, at::kBool);
+  corner.narrow(1, 0, 10).narrow(2, 0, 10).fill_(true);
+  EXPECT_EQ(ErodedMask(corner, 2).sum().item<int64_t>(), 8 * 8);
+}
+
+TEST(Losses, ThePhotometricTermLeavesTheInstrumentsOut) {
+  at::Tensor per_pixel = at::ones({2, 1, 4, 4});
+  at::Tensor labels = at::zeros({2, 1, 4, 4}, at::kByte);
+  labels[0].narrow(1, 0, 2).fill_(1);  // shaft
+  labels[1].narrow(1, 0, 1).fill_(3);  // jaws
+  per_pixel = at::where(labels > 0, at::full_like(per_pixel, 100), per_pixel);
+  EXPECT_NEAR(PhotometricTerm(per_pixel, labels).item<double>(), 1, 1e-6);
+  EXPECT_NEAR(PhotometricTerm(per_pixel).item<double>(), (12 * 100 + 20) / 32.0, 1e-4);
+  EXPECT_EQ(PhotometricTerm(per_pixel, at::ones_like(labels)).item<double>(), 0);
+}
+
 }  // namespace
 }  // namespace endoscale::train
