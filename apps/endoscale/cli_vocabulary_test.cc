@@ -115,6 +115,8 @@ TEST(CliVocabulary, TrainingRefusalsNameTheirFlags) {
       [](auto& o) { o.smoothness_weight = -1; },
       [](auto& o) { o.supervised_weight = -1; },
       [](auto& o) { o.shaft_weight = -1; },
+      [](auto& o) { o.photometric_weight = -1; },
+      [](auto& o) { o.photometric_weight = 0; },
       [](auto& o) {
         o.layout = TrainingLayout::kVideo;
         o.calibration = "camera.yaml";

@@ -170,6 +170,11 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   depth->add_option("--smoothness", o.smoothness_weight, "edge-aware smoothness weight")
       ->capture_default_str();
   depth
+      ->add_option("--photometric-weight", o.photometric_weight,
+                   "weight of the photometric loss (0: supervised fine-tuning of the depth alone, "
+                   "with --supervised-weight or --shaft-weight)")
+      ->capture_default_str();
+  depth
       ->add_option("--supervised-weight", o.supervised_weight,
                    "weight of a scale-invariant log loss on the ground-truth depth (0: off)")
       ->capture_default_str();

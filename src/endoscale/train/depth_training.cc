@@ -471,10 +471,16 @@ at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, c
 StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTrainingOptions& o) {
   const std::vector<at::Tensor> disparities =
       model.depth->forward(model.encoder->forward(b.augmented[1]));
-  const std::array<MotionParameters, 2> motions = {
-      PredictMotion(model, b.augmented[0], b.augmented[1]),
-      PredictMotion(model, b.augmented[1], b.augmented[2])};
-  const std::array<at::Tensor, 2> poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};
+  // Without the photometric and true-pose terms the pose network has nothing to learn: it is
+  // not run (a supervised fine-tuning of the depth alone).
+  const bool photometric_on = o.photometric_weight > 0;
+  std::array<MotionParameters, 2> motions;
+  std::array<at::Tensor, 2> poses;
+  if (photometric_on || o.pose_supervised_weight > 0) {
+    motions = {PredictMotion(model, b.augmented[0], b.augmented[1]),
+               PredictMotion(model, b.augmented[1], b.augmented[2])};
+    poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};
+  }
   const int64_t H = b.frames[1].size(2), W = b.frames[1].size(3);
   StepLoss result;
   at::Tensor total = at::zeros({}, at::kFloat);
@@ -486,18 +492,21 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
         at::upsample_bilinear2d(disparities[s], {H, W}, /*align_corners=*/false);
     const at::Tensor depth = DepthFromDisparity(disp_full, o);
     if (s == 0) depth0 = depth;
-    std::vector<at::Tensor> warped;
-    for (int k = 0; k < 2; ++k)
-      warped.push_back(WarpToTarget(b.frames[k == 0 ? 0 : 2], depth, b.K, poses[k]));
-    const MinReprojection reprojection =
-        MinimumReprojection(b.frames[1], {b.frames[0], b.frames[2]}, warped, 1e-5);
-    const at::Tensor photometric = PhotometricTerm(reprojection.loss, instruments_left_out);
-    if (s == 0) result.photometric = photometric.item<double>();
+    if (photometric_on) {
+      std::vector<at::Tensor> warped;
+      for (int k = 0; k < 2; ++k)
+        warped.push_back(WarpToTarget(b.frames[k == 0 ? 0 : 2], depth, b.K, poses[k]));
+      const MinReprojection reprojection =
+          MinimumReprojection(b.frames[1], {b.frames[0], b.frames[2]}, warped, 1e-5);
+      const at::Tensor photometric = PhotometricTerm(reprojection.loss, instruments_left_out);
+      if (s == 0) result.photometric = photometric.item<double>();
+      total = total + o.photometric_weight * photometric;
+    }
     const at::Tensor colour_s =
         s == 0 ? b.frames[1]
                : at::adaptive_avg_pool2d(b.frames[1],
                                          {disparities[s].size(2), disparities[s].size(3)});
-    total = total + photometric +
+    total = total +
             o.smoothness_weight / std::pow(2.0, s) * EdgeAwareSmoothness(disparities[s], colour_s);
   }
   total = total / kScales;
@@ -869,6 +878,14 @@ void DepthTrainingOptions::Check() const {
     throw OptionError("DepthTrainingOptions.smoothness_weight", "must be >= 0");
   if (!(supervised_weight >= 0))
     throw OptionError("DepthTrainingOptions.supervised_weight", "must be >= 0");
+  if (!(photometric_weight >= 0))
+    throw OptionError("DepthTrainingOptions.photometric_weight", "must be >= 0");
+  if (photometric_weight == 0 && supervised_weight == 0 && shaft_weight == 0 &&
+      pose_supervised_weight == 0) {
+    throw OptionError("DepthTrainingOptions.photometric_weight",
+                      "is 0 and no supervised term is on: nothing would be learnt beyond "
+                      "smoothness");
+  }
   if (!(min_depth > 0 && max_depth > min_depth))
     throw OptionError("DepthTrainingOptions.min_depth",
                       "and max_depth: need 0 < min_depth < max_depth");

@@ -20,7 +20,8 @@ namespace endoscale::train {
 // (the first pose inverted). Per scale s = 0..3 the disparity is upsampled to the training
 // size, mapped to depth 1 / (1/max_depth + (1/min_depth - 1/max_depth) disp), and the two
 // neighbours are warped into frame t with the intrinsics of the sequence's calibration;
-//   L_s = mean_pixels min(pe(warped_-1), pe(warped_+1), pe(I_-1), pe(I_+1))   (auto-masking)
+//   L_s = photometric_weight * mean_pixels min(pe(warped_-1), pe(warped_+1), pe(I_-1), pe(I_+1))
+//         (auto-masking)
 //       + smoothness_weight / 2^s * EdgeAwareSmoothness(disp_s / mean(disp_s), I_t at s)
 // with pe = 0.85 (1 - SSIM) / 2 + 0.15 L1 (train/losses.h); L = mean_s L_s, plus, when
 // supervised_weight > 0 (synth layout only), supervised_weight * SILog(depth_0, gt) with, per
@@ -84,6 +85,10 @@ struct DepthTrainingOptions {
   double learning_rate = 1e-4;
   int lr_step_epochs = 15;  // multiply the learning rate by 0.1 every this many epochs (0: never)
   double smoothness_weight = 1e-3;
+  // Weight of the photometric (minimum reprojection) term. 0: a supervised fine-tuning of the
+  // depth alone (synth), the pose network neither run nor changed unless the true-pose term is
+  // on; needs a supervised term.
+  double photometric_weight = 1;
   double supervised_weight = 0;       // weight of the SILog term on ground-truth depth (0: off)
   double pose_supervised_weight = 0;  // weight of the true-pose term (0: off; synth only)
   double shaft_weight = 0;            // weight of the shaft-to-tissue term (0: off; synth only)

@@ -388,6 +388,33 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
   EXPECT_GT(r.epochs[0].val_targets, 0);
 }
 
+// Without the photometric term (a supervised fine-tuning on rendered depth) the pose network is
+// not run: its weights come out as they went in, while the depth learns from the SILog term.
+TEST(TrainDepth, ASupervisedFineTuningLeavesThePoseNetworkAlone) {
+  torch::manual_seed(12);
+  Monodepth2Model init;
+  const fs::path init_dir = TempDir("supervised_init");
+  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
+  DepthTrainingOptions o = TinyOptions("supervised_only");
+  o.init_dir = init_dir.string();
+  o.photometric_weight = 0;
+  o.supervised_weight = 1;
+  o.learning_rate = 3e-4;
+  o.augment = false;
+  o.epochs = 3;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(r.epochs.size(), 4u);
+  EXPECT_EQ(r.epochs[1].train_photometric, 0);
+  EXPECT_LT(r.epochs.back().train_loss, r.epochs[1].train_loss) << log.str();
+  Monodepth2Model last;
+  LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
+  ExpectSameWeights(*init.pose_encoder, *last.pose_encoder, "pose encoder");
+  ExpectSameWeights(*init.pose, *last.pose, "pose");
+  EXPECT_FALSE(at::equal(init.depth->named_parameters()["decoder.9.conv.conv.weight"],
+                         last.depth->named_parameters()["decoder.9.conv.conv.weight"]));
+}
+
 // Weights whose pose decoder predicts no motion at all (its last layer zeroed).
 fs::path NoMotionWeights(const std::string& name) {
   torch::manual_seed(13);
