@@ -997,7 +997,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
                                       "as Monodepth2 does from a pretrained ResNet; the pose "
                                       "decoder from random weights)")
         << "\n";
-    if (!result.pose_initialised && !o.freeze_depth) {
+    if (!result.pose_initialised && !o.freeze_depth && o.photometric_weight > 0) {
       // While the pose decoder predicts no motion, the warps do not depend on the depth and
       // only the smoothness term shapes it (docs/results.md: a rendered validation's Abs Rel
       // went from 0.047 to 0.145 in one epoch).
