@@ -38,8 +38,8 @@ namespace endoscale::train {
 // what the warps need; plus, when shaft_weight > 0 (synth layout only: its part labels), per
 // image whose target has ground truth and at least 50 pixels each of shaft (label 1) and tissue
 // (label 0), each more than 2 px from the other labels,
-//   shaft_weight * | mean_shaft d - mean_tissue d |,  d = ln depth_0 - ln gt,
-// averaged over those images: how far the map puts the shaft from its tissue, which SILog over
+//   shaft_weight * | iqm_shaft d - iqm_tissue d |,  d = ln depth_0 - ln gt
+// (iqm: the interquartile mean; ShaftToTissueLoss, train/losses.h), averaged over those images: how far the map puts the shaft from its tissue, which SILog over
 // the whole image barely sees (the shaft is a few % of the pixels) and which the instruments'
 // scale fit passes on to the whole map (ShaftToTissueLogBias, metrics/depth_metrics.h, is the
 // median form of it). With mask_instruments (synth layout only), the target's instrument pixels

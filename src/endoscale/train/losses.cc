@@ -2,6 +2,8 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
+
 #include "endoscale/core/errors.h"
 
 namespace endoscale::train {
@@ -184,6 +186,19 @@ at::Tensor ErodedMask(const at::Tensor& mask, int pixels) {
   return (~near_outside).reshape(sizes);
 }
 
+namespace {
+
+// The mean of the middle half of `values` (1-D): the interquartile mean, robust as a median is
+// and with a gradient to half the values.
+at::Tensor InterquartileMean(const at::Tensor& values) {
+  const int64_t n = values.size(0);
+  const at::Tensor sorted = std::get<0>(values.sort());
+  const int64_t begin = n / 4, end = std::max(begin + 1, n - n / 4);
+  return sorted.slice(0, begin, end).mean();
+}
+
+}  // namespace
+
 at::Tensor ShaftToTissueLoss(const at::Tensor& depth, const at::Tensor& gt,
                              const at::Tensor& labels, double max_gt, int min_pixels) {
   std::vector<at::Tensor> per_image;
@@ -194,7 +209,9 @@ at::Tensor ShaftToTissueLoss(const at::Tensor& depth, const at::Tensor& gt,
     if (shaft.sum().item<int64_t>() < min_pixels || tissue.sum().item<int64_t>() < min_pixels)
       continue;
     const at::Tensor d = at::log(depth[i]) - at::log(gt[i].clamp_min(1e-6));
-    per_image.push_back((d.masked_select(shaft).mean() - d.masked_select(tissue).mean()).abs());
+    per_image.push_back(
+        (InterquartileMean(d.masked_select(shaft)) - InterquartileMean(d.masked_select(tissue)))
+            .abs());
   }
   if (per_image.empty()) return {};
   return at::stack(per_image).mean();

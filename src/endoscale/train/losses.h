@@ -81,12 +81,15 @@ at::Tensor ErodedMask(const at::Tensor& mask, int pixels);
 // How far a depth map puts the instrument's shaft from its tissue, against the ground truth:
 // per image (depth, gt: (B, 1, H, W), gt in mm, 0 = unknown; labels (B, 1, H, W, uint8), 1 =
 // shaft, 0 = tissue) over the pixels with 0 < gt <= max_gt of each region eroded by 2 px,
-//   | mean_shaft d - mean_tissue d |,  d = ln depth - ln gt,
-// averaged over the images with at least `min_pixels` of each; undefined when none. Blind to the
-// map's scale. The silhouettes' pixels are left out because there the map's depth is smooth and
-// the truth steps: they measure the edge, not the shaft's level (the pipeline's scale samples
-// leave them out too). Means, not medians (ShaftToTissueLogBias, metrics/depth_metrics.h, the
-// validation's figure), so that every counted pixel gets a gradient.
+//   | iqm_shaft d - iqm_tissue d |,  d = ln depth - ln gt,
+// iqm the interquartile mean (of the middle half of the values), averaged over the images with
+// at least `min_pixels` of each; undefined when none. Blind to the map's scale. The silhouettes'
+// pixels are left out because there the map's depth is smooth and the truth steps: they measure
+// the edge, not the shaft's level (the pipeline's scale samples leave them out too). Robust as
+// the pipeline's scale fit and the validation's median (ShaftToTissueLogBias,
+// metrics/depth_metrics.h) are: with plain means a fine-tuning lined up the shaft's mean with
+// the tissue's while the medians drifted apart (docs/results.md). Not the median itself, whose
+// gradient reaches one pixel: the middle half's all get one.
 at::Tensor ShaftToTissueLoss(const at::Tensor& depth, const at::Tensor& gt,
                              const at::Tensor& labels, double max_gt, int min_pixels = 50);
 

@@ -158,10 +158,14 @@ TEST(Losses, TheShaftTermPullsTheShaftTowardsItsTissue) {
   const ShaftScene s = MakeShaftScene();
   const at::Tensor off = at::where(s.labels == 1, s.depth * 1.08, s.depth).requires_grad_(true);
   ShaftToTissueLoss(off, s.gt, s.labels, 150).backward();
-  const at::Tensor inner_shaft = off.grad().narrow(2, 18, 4),
-                   far_tissue = off.grad().narrow(2, 0, 10);
-  EXPECT_GT(inner_shaft.min().item<double>(), 0);  // the shaft is too far: nearer lowers it
-  EXPECT_LT(far_tissue.max().item<double>(), 0);
+  // The shaft is too far: nearer lowers the term, farther tissue too. The middle half of each
+  // region's counted pixels (the shaft's rows 17-22, all 360 of them; the tissue's rows 0-12 and
+  // 27-39) gets the gradient, none the wrong way.
+  const at::Tensor shaft = off.grad().narrow(2, 17, 6), tissue = off.grad().narrow(2, 0, 13);
+  EXPECT_GE(shaft.min().item<double>(), 0);
+  EXPECT_LE(tissue.max().item<double>(), 0);
+  EXPECT_EQ((shaft > 0).sum().item<int64_t>(), 180);
+  EXPECT_NEAR((tissue < 0).sum().item<double>() / tissue.numel(), 0.5, 0.06);
 }
 
 TEST(Losses, TheShaftTermNeedsEnoughOfBothRegions) {
