@@ -194,8 +194,8 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   depth
       ->add_option("--best-by", a->best_by,
                    "what keeps OUT/best with ground truth: abs_rel (median-scaled) or "
-                   "abs_rel+shaft (plus |the shaft's bias against the tissue|, where frames have "
-                   "part labels)")
+                   "abs_rel+shaft (plus the frames' mean |shaft bias against the tissue|, where "
+                   "frames have part labels)")
       ->capture_default_str();
   depth
       ->add_option("--min-depth", o.min_depth,

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
@@ -83,21 +84,32 @@ Expected<DepthMetrics> ComputeDepthMetrics(const cv::Mat& pred_mm, const cv::Mat
 
 std::optional<double> ShaftToTissueLogBias(const cv::Mat& pred, const cv::Mat& gt_mm,
                                            const cv::Mat& labels, double max_depth_mm,
-                                           int min_pixels) {
+                                           int min_pixels, int shaft_erode_px) {
   if (pred.type() != CV_32F || gt_mm.type() != CV_32F || labels.type() != CV_8U) {
     throw InputError("shaft bias", "expects CV_32F prediction and ground truth, CV_8U labels");
   }
   if (pred.size() != gt_mm.size() || labels.size() != gt_mm.size()) {
     throw InputError("shaft bias", "prediction, ground truth and labels differ in size");
   }
+  cv::Mat inner_shaft = labels == 1;
+  if (shaft_erode_px > 0) {
+    const int side = 2 * shaft_erode_px + 1;
+    cv::erode(inner_shaft, inner_shaft,
+              cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(side, side)));
+  }
   std::vector<double> shaft, tissue;
   for (int y = 0; y < gt_mm.rows; ++y) {
     const float* p = pred.ptr<float>(y);
     const float* g = gt_mm.ptr<float>(y);
     const uint8_t* l = labels.ptr<uint8_t>(y);
+    const uint8_t* inner = inner_shaft.ptr<uint8_t>(y);
     for (int x = 0; x < gt_mm.cols; ++x) {
-      if (!(g[x] > 0 && g[x] <= max_depth_mm && p[x] > 0) || l[x] > 1) continue;
-      (l[x] == 1 ? shaft : tissue).push_back(static_cast<double>(g[x]) / p[x]);
+      if (!(g[x] > 0 && g[x] <= max_depth_mm && p[x] > 0)) continue;
+      if (inner[x]) {
+        shaft.push_back(static_cast<double>(g[x]) / p[x]);
+      } else if (l[x] == 0) {
+        tissue.push_back(static_cast<double>(g[x]) / p[x]);
+      }
     }
   }
   if (static_cast<int>(shaft.size()) < min_pixels || static_cast<int>(tissue.size()) < min_pixels)

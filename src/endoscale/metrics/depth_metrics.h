@@ -44,14 +44,17 @@ Expected<DepthMetrics> ComputeDepthMetrics(const cv::Mat& pred_mm, const cv::Mat
 
 // How far a relative depth map puts the instrument's shaft from where it puts the tissue. With
 // s = gt / pred per pixel (pixels with 0 < gt <= max_depth_mm and pred > 0, in any units),
-//   bias = ln( median of s over the shaft (label 1) / median of s over the tissue (label 0) ).
-// 0 when the map's shaft agrees with its tissue; a scale fitted on the shaft alone is off the
-// tissue's by the factor exp(bias), so the pipeline's scale factor median(gt) / median(metric)
-// comes out near exp(-bias) (the sign build/bench/scale_sample_bias prints). nullopt when the
-// shaft or the tissue has fewer than min_pixels counted pixels. Throws InputError when the
-// sizes differ or the types are not CV_32F, CV_32F, CV_8U.
+//   bias = ln( median of s over the shaft (label 1) / median of s over the tissue (label 0) ),
+// the shaft eroded by shaft_erode_px (an ellipse, as the pipeline's scale samples are:
+// ShaftSamplingOptions::erode_px, run/metric_depth.h; at the silhouette the map is smooth where
+// the truth steps, and on a thin shaft those pixels would move the median). 0 when the map's
+// shaft agrees with its tissue; a scale fitted on the shaft alone is off the tissue's by the
+// factor exp(bias), so the pipeline's scale factor median(gt) / median(metric) comes out near
+// exp(-bias) (the sign build/bench/scale_sample_bias prints). nullopt when the (eroded) shaft or
+// the tissue has fewer than min_pixels counted pixels. Throws InputError when the sizes differ
+// or the types are not CV_32F, CV_32F, CV_8U.
 std::optional<double> ShaftToTissueLogBias(const cv::Mat& pred, const cv::Mat& gt_mm,
                                            const cv::Mat& labels, double max_depth_mm = 150,
-                                           int min_pixels = 50);
+                                           int min_pixels = 50, int shaft_erode_px = 2);
 
 }  // namespace endoscale

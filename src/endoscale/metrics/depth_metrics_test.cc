@@ -80,6 +80,18 @@ TEST(ShaftToTissueLogBias, IsZeroForAProportionalMapAndTheShaftsFactorOtherwise)
               std::log(1 / 0.95), 1e-6);
 }
 
+TEST(ShaftToTissueLogBias, CountsTheShaftAsThePipelineSamplesIt) {
+  // The map blurs the silhouette: 3 rows on each side of the shaft read the tissue behind it
+  // (the truth steps there, a network's map does not). On this 10-row shaft that is 60 % of its
+  // pixels, and the median takes their value; eroded by 2 px, as the scale fit's samples are,
+  // a third of what is left is blurred and the median holds.
+  const ShaftScene scene;
+  cv::Mat pred = scene.Prediction(1, 1);
+  for (int row : {20, 21, 22, 27, 28, 29}) pred.row(row).setTo(70.f);
+  EXPECT_NEAR(*ShaftToTissueLogBias(pred, scene.gt, scene.labels), 0, 1e-6);
+  EXPECT_LT(*ShaftToTissueLogBias(pred, scene.gt, scene.labels, 150, 50, 0), -0.1);
+}
+
 TEST(ShaftToTissueLogBias, NeedsPixelsOfBothAndMatchingInputs) {
   const ShaftScene scene;
   cv::Mat no_shaft = scene.labels.clone();

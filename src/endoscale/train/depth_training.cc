@@ -687,7 +687,11 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
     log.val_a1 = a1 / frames;
   }
   log.val_shaft_frames = static_cast<int>(shaft_biases.size());
-  if (!shaft_biases.empty()) log.val_shaft_bias = std::exp(Median(shaft_biases)) - 1;
+  if (!shaft_biases.empty()) {
+    log.val_shaft_bias = std::exp(Median(shaft_biases)) - 1;
+    for (double b : shaft_biases) log.val_shaft_abs_bias += std::abs(std::exp(b) - 1);
+    log.val_shaft_abs_bias /= shaft_biases.size();
+  }
   double photometric = 0;
   int targets = 0;
   PoseErrorSum pose_error;
@@ -720,14 +724,14 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
            "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
            "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose,val_shaft_bias,"
-           "val_shaft_frames,train_shaft\n";
+           "val_shaft_frames,train_shaft,val_shaft_abs_bias\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
       << e.val_photometric << "," << e.val_targets << "," << e.learning_rate << "," << e.seconds
       << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
       << "," << e.val_pose_targets << "," << e.train_pose << "," << e.val_shaft_bias << ","
-      << e.val_shaft_frames << "," << e.train_shaft << "\n";
+      << e.val_shaft_frames << "," << e.train_shaft << "," << e.val_shaft_abs_bias << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -829,8 +833,8 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
     log << " pose flow error " << e.val_pose_flow_error_px << " px (true flow "
         << e.val_true_flow_px << " px),";
   if (e.val_shaft_frames > 0)
-    log << " shaft against tissue " << 100 * e.val_shaft_bias << " % over " << e.val_shaft_frames
-        << " frames,";
+    log << " shaft against tissue " << 100 * e.val_shaft_bias << " % (median; mean size "
+        << 100 * e.val_shaft_abs_bias << " %) over " << e.val_shaft_frames << " frames,";
   if (e.epoch > 0) log << " " << e.samples_per_second << " samples/s";
   log << "\n";
 }
@@ -841,7 +845,7 @@ double ValidationScore(const DepthEpochLog& e, const DepthTrainingOptions& o) {
   if (o.freeze_depth && e.val_pose_targets > 0) return e.val_pose_flow_error_px;
   if (!o.freeze_depth && e.val_frames > 0) {
     const bool with_shaft = o.best_by == BestBy::kAbsRelPlusShaftBias && e.val_shaft_frames > 0;
-    return e.val_abs_rel + (with_shaft ? std::abs(e.val_shaft_bias) : 0.0);
+    return e.val_abs_rel + (with_shaft ? e.val_shaft_abs_bias : 0.0);
   }
   if (e.val_targets > 0) return e.val_photometric;
   return e.epoch == 0 ? std::numeric_limits<double>::infinity() : e.train_loss;

@@ -39,18 +39,19 @@ namespace endoscale::train {
 // image whose target has ground truth and at least 50 pixels each of shaft (label 1) and tissue
 // (label 0), each more than 2 px from the other labels,
 //   shaft_weight * | iqm_shaft d - iqm_tissue d |,  d = ln depth_0 - ln gt
-// (iqm: the interquartile mean; ShaftToTissueLoss, train/losses.h), averaged over those images: how far the map puts the shaft from its tissue, which SILog over
-// the whole image barely sees (the shaft is a few % of the pixels) and which the instruments'
-// scale fit passes on to the whole map (ShaftToTissueLogBias, metrics/depth_metrics.h, is the
-// median form of it). With mask_instruments (synth layout only), the target's instrument pixels
-// (any part label > 0) are left out of the photometric term: the instruments move on their own,
-// and the warps assume a rigid scene. On rendered frames the sensor noise dominates the photometric
-// error (the neighbours shifted by half a pixel, no geometry, score better than the true depth and
-// poses: bench/photometric_floor.py, docs/results.md), so the photometric loss alone does not teach
-// the motion there; this term teaches it directly. Networks
-// see colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
-// probability 1/2), the losses the originals; both are flipped horizontally with probability 1/2
-// (cx mirrored). Calibrations with distortion are undistorted to their pinhole K first.
+// (iqm: the interquartile mean; ShaftToTissueLoss, train/losses.h), averaged over those images: how
+// far the map puts the shaft from its tissue, which SILog over the whole image barely sees (the
+// shaft is a few % of the pixels) and which the instruments' scale fit passes on to the whole map
+// (ShaftToTissueLogBias, metrics/depth_metrics.h, is the median form of it). With mask_instruments
+// (synth layout only), the target's instrument pixels (any part label > 0) are left out of the
+// photometric term: the instruments move on their own, and the warps assume a rigid scene. On
+// rendered frames the sensor noise dominates the photometric error (the neighbours shifted by half
+// a pixel, no geometry, score better than the true depth and poses: bench/photometric_floor.py,
+// docs/results.md), so the photometric loss alone does not teach the motion there; this term
+// teaches it directly. Networks see colour-augmented images (brightness, contrast, saturation +-20
+// %, hue +-0.1 turn, with probability 1/2), the losses the originals; both are flipped horizontally
+// with probability 1/2 (cx mirrored). Calibrations with distortion are undistorted to their pinhole
+// K first.
 //
 // Static samples are skipped: a camera that does not move gives the photometric loss nothing
 // to learn depth from (auto-masking then masks the whole image). The test: the median, over
@@ -94,8 +95,8 @@ struct DepthTrainingOptions {
   double shaft_weight = 0;            // weight of the shaft-to-tissue term (0: off; synth only)
   bool mask_instruments = false;      // instrument pixels out of the photometric term (synth only)
   // What validation keeps as "best" (with ground truth; see TrainDepth): the median-scaled Abs
-  // Rel, or that plus |val_shaft_bias| where frames have part labels. A scale fitted on the
-  // shaft is off by about the bias, so the metric Abs Rel the pipeline gets is near the sum.
+  // Rel, or that plus val_shaft_abs_bias where frames have part labels. A frame's scale fitted on
+  // the shaft is off by about its bias, so the metric Abs Rel the pipeline gets is near the sum.
   BestBy best_by = BestBy::kAbsRel;
   double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
   double max_gt_mm = 150;                   // ground truth counted up to this depth
@@ -134,6 +135,10 @@ struct DepthEpochLog {
   // (exp(bias) - 1). The instruments' scale fit inherits it and median scaling cannot see it:
   // a map can have a low val_abs_rel and a shaft off its tissue.
   double val_shaft_bias = 0;
+  // The mean over those frames of |exp(ShaftToTissueLogBias) - 1|: how far, typically, a
+  // frame's shaft-fitted scale is off its tissue's (the median above can be 0 with every frame
+  // off, half one way and half the other).
+  double val_shaft_abs_bias = 0;
   int val_shaft_frames = 0;
   double learning_rate = 0, seconds = 0, samples_per_second = 0;
 };
@@ -170,7 +175,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream
 
 // The score an epoch's validation keeps out_dir/best by (lower is better), TrainDepth's rule:
 // without freeze_depth and with validation frames with ground truth, val_abs_rel, plus
-// |val_shaft_bias| under BestBy::kAbsRelPlusShaftBias where frames had part labels; with
+// val_shaft_abs_bias under BestBy::kAbsRelPlusShaftBias where frames had part labels; with
 // freeze_depth and targets with true poses, the pose's flow error; else the held-out
 // photometric error; else the training loss (infinite for epoch 0, which has none).
 double ValidationScore(const DepthEpochLog& epoch, const DepthTrainingOptions& options);

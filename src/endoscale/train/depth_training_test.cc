@@ -295,7 +295,8 @@ TEST(TrainDepth, TheValidationScoreAddsTheShaftBiasWhenAsked) {
   e.val_frames = 10;
   e.val_abs_rel = 0.05;
   e.val_shaft_frames = 8;
-  e.val_shaft_bias = -0.04;
+  e.val_shaft_bias = 0.001;  // the median: half the frames one way, half the other
+  e.val_shaft_abs_bias = 0.04;
   EXPECT_DOUBLE_EQ(ValidationScore(e, o), 0.05);
   o.best_by = BestBy::kAbsRelPlusShaftBias;
   EXPECT_DOUBLE_EQ(ValidationScore(e, o), 0.09);
@@ -482,6 +483,7 @@ TEST(TrainDepth, ThePoseErrorOfNoMotionIsTheTrueFlow) {
   EXPECT_GT(start.val_shaft_frames, 0) << log.str();
   EXPECT_LE(start.val_shaft_frames, start.val_frames);
   EXPECT_TRUE(std::isfinite(start.val_shaft_bias));
+  EXPECT_GE(start.val_shaft_abs_bias, std::abs(start.val_shaft_bias) * 0.5);
   EXPECT_NE(log.str().find("shaft against tissue"), std::string::npos) << log.str();
   std::ifstream csv(fs::path(o.out_dir) / "log.csv");
   std::string header;
