@@ -302,6 +302,17 @@ std::optional<std::array<Eigen::Matrix4d, 2>> TrueMotions(const SequenceData& se
                                         MotionBetween(poses.at(frame), poses.at(frame + 1))};
 }
 
+// A per-pixel map of `frame` (CV_32F depth or CV_8U labels at `size`) as a (1, H, W) tensor of
+// `type`, flipped horizontally when `flip`; zeros when the frame has none.
+at::Tensor FrameMap(const std::map<int, cv::Mat>& maps, int frame, cv::Size size,
+                    at::ScalarType type, bool flip) {
+  const auto it = maps.find(frame);
+  at::Tensor t = it == maps.end()
+                     ? at::zeros({1, size.height, size.width}, type)
+                     : at::from_blob(it->second.data, {1, size.height, size.width}, type).clone();
+  return flip ? t.flip({2}).contiguous() : t;
+}
+
 // What a batch carries besides the images.
 struct BatchContents {
   bool depth = false, pose = false, labels = false;
@@ -331,26 +342,11 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
     if (flip) K(0, 2) = seq.images.at(sample.frame).cols - 1 - K(0, 2);
     const Eigen::Matrix<float, 4, 4, Eigen::RowMajor> K_row = K;
     Ks.push_back(at::from_blob(const_cast<float*>(K_row.data()), {4, 4}, at::kFloat).clone());
-    if (with.depth) {
-      // A frame without ground truth gets zeros: the SILog term leaves such images out.
-      const cv::Mat& image = seq.images.at(sample.frame);
-      const auto it = seq.depths.find(sample.frame);
-      at::Tensor gt =
-          it == seq.depths.end()
-              ? at::zeros({1, image.rows, image.cols}, at::kFloat)
-              : at::from_blob(it->second.data, {1, image.rows, image.cols}, at::kFloat).clone();
-      gts.push_back(flip ? gt.flip({2}).contiguous() : gt);
-    }
-    if (with.labels) {
-      // A frame without labels gets zeros (all tissue): no shaft term, nothing masked.
-      const cv::Mat& image = seq.images.at(sample.frame);
-      const auto it = seq.labels.find(sample.frame);
-      at::Tensor l =
-          it == seq.labels.end()
-              ? at::zeros({1, image.rows, image.cols}, at::kByte)
-              : at::from_blob(it->second.data, {1, image.rows, image.cols}, at::kByte).clone();
-      labels.push_back(flip ? l.flip({2}).contiguous() : l);
-    }
+    const cv::Size size = seq.images.at(sample.frame).size();
+    // A frame without ground truth gets zeros: the SILog term leaves such images out. Without
+    // labels, zeros too (all tissue): no shaft term, nothing masked.
+    if (with.depth) gts.push_back(FrameMap(seq.depths, sample.frame, size, at::kFloat, flip));
+    if (with.labels) labels.push_back(FrameMap(seq.labels, sample.frame, size, at::kByte, flip));
     if (with.pose) {
       const auto motions = TrueMotions(seq, sample.frame);
       pose_known.push_back(motions.has_value());

@@ -243,12 +243,18 @@ TEST(TrainDepth, AFewStepsReduceThePhotometricLoss) {
   EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "log.csv"));
 }
 
-TEST(TrainDepth, TheSupervisedTermIsLearnt) {
-  DepthTrainingOptions o = TinyOptions("supervised");
-  o.epochs = 4;
+// A tiny run of `epochs` without augmentation at lr 3e-4, to see a supervised term learnt.
+DepthTrainingOptions SupervisedOptions(const std::string& out, int epochs) {
+  DepthTrainingOptions o = TinyOptions(out);
+  o.epochs = epochs;
   o.augment = false;
-  o.supervised_weight = 1;
   o.learning_rate = 3e-4;
+  return o;
+}
+
+TEST(TrainDepth, TheSupervisedTermIsLearnt) {
+  DepthTrainingOptions o = SupervisedOptions("supervised", 4);
+  o.supervised_weight = 1;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
   ASSERT_EQ(r.epochs.size(), 5u);
@@ -256,11 +262,8 @@ TEST(TrainDepth, TheSupervisedTermIsLearnt) {
 }
 
 TEST(TrainDepth, TheShaftTermIsLearntAndLogged) {
-  DepthTrainingOptions o = TinyOptions("shaft");
-  o.epochs = 3;
-  o.augment = false;
+  DepthTrainingOptions o = SupervisedOptions("shaft", 3);
   o.shaft_weight = 10;
-  o.learning_rate = 3e-4;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
   ASSERT_EQ(r.epochs.size(), 4u);
@@ -396,13 +399,10 @@ TEST(TrainDepth, ASupervisedFineTuningLeavesThePoseNetworkAlone) {
   Monodepth2Model init;
   const fs::path init_dir = TempDir("supervised_init");
   SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
-  DepthTrainingOptions o = TinyOptions("supervised_only");
+  DepthTrainingOptions o = SupervisedOptions("supervised_only", 3);
   o.init_dir = init_dir.string();
   o.photometric_weight = 0;
   o.supervised_weight = 1;
-  o.learning_rate = 3e-4;
-  o.augment = false;
-  o.epochs = 3;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
   ASSERT_EQ(r.epochs.size(), 4u);
