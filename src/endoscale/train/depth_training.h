@@ -20,8 +20,8 @@ namespace endoscale::train {
 // (the first pose inverted). Per scale s = 0..3 the disparity is upsampled to the training
 // size, mapped to depth 1 / (1/max_depth + (1/min_depth - 1/max_depth) disp), and the two
 // neighbours are warped into frame t with the intrinsics of the sequence's calibration;
-//   L_s = photometric_weight * mean_pixels min(pe(warped_-1), pe(warped_+1), pe(I_-1), pe(I_+1))
-//         (auto-masking)
+//   L_s = photometric_weight
+//           * mean_pixels min(pe(warped_-1), pe(warped_+1), pe(I_-1), pe(I_+1))  (auto-masking)
 //       + smoothness_weight / 2^s * EdgeAwareSmoothness(disp_s / mean(disp_s), I_t at s)
 // with pe = 0.85 (1 - SSIM) / 2 + 0.15 L1 (train/losses.h); L = mean_s L_s, plus, when
 // supervised_weight > 0 (synth layout only), supervised_weight * SILog(depth_0, gt) with, per
@@ -36,22 +36,22 @@ namespace endoscale::train {
 // with the images when they are flipped; s = median over the target's ground-truth pixels of
 // depth_0 / gt (not differentiated), the true translation in the depth network's units, which is
 // what the warps need; plus, when shaft_weight > 0 (synth layout only: its part labels), per
-// image whose target has ground truth and at least 50 pixels each of shaft (label 1) and tissue
-// (label 0), each more than 2 px from the other labels,
+// image whose target has ground truth and at least 50 pixels each of shaft (label 1) and
+// tissue (label 0), each more than 2 px from the other labels,
 //   shaft_weight * | iqm_shaft d - iqm_tissue d |,  d = ln depth_0 - ln gt
-// (iqm: the interquartile mean; ShaftToTissueLoss, train/losses.h), averaged over those images: how
-// far the map puts the shaft from its tissue, which SILog over the whole image barely sees (the
-// shaft is a few % of the pixels) and which the instruments' scale fit passes on to the whole map
-// (ShaftToTissueLogBias, metrics/depth_metrics.h, is the median form of it). With mask_instruments
-// (synth layout only), the target's instrument pixels (any part label > 0) are left out of the
-// photometric term: the instruments move on their own, and the warps assume a rigid scene. On
-// rendered frames the sensor noise dominates the photometric error (the neighbours shifted by half
-// a pixel, no geometry, score better than the true depth and poses: bench/photometric_floor.py,
-// docs/results.md), so the photometric loss alone does not teach the motion there; this term
-// teaches it directly. Networks see colour-augmented images (brightness, contrast, saturation +-20
-// %, hue +-0.1 turn, with probability 1/2), the losses the originals; both are flipped horizontally
-// with probability 1/2 (cx mirrored). Calibrations with distortion are undistorted to their pinhole
-// K first.
+// (iqm: the interquartile mean; ShaftToTissueLoss, train/losses.h), averaged over those
+// images: how far the map puts the shaft from its tissue, which SILog over the whole image
+// barely sees (the shaft is a few % of the pixels) and which the instruments' scale fit passes
+// on to the whole map (ShaftToTissueLogBias, metrics/depth_metrics.h, is its median form).
+// With mask_instruments (synth layout only), the target's instrument pixels (any part label
+// > 0) are left out of the photometric term: the instruments move on their own, and the warps
+// assume a rigid scene. On rendered frames the sensor noise dominates the photometric error
+// (the neighbours shifted by half a pixel, no geometry, score better than the true depth and
+// poses: bench/photometric_floor.py, docs/results.md), so the photometric loss alone does not
+// teach the motion there; the true-pose term teaches it directly. Networks see
+// colour-augmented images (brightness, contrast, saturation +-20 %, hue +-0.1 turn, with
+// probability 1/2), the losses the originals; both are flipped horizontally with probability
+// 1/2 (cx mirrored). Calibrations with distortion are undistorted to their pinhole K first.
 //
 // Static samples are skipped: a camera that does not move gives the photometric loss nothing
 // to learn depth from (auto-masking then masks the whole image). The test: the median, over
@@ -97,6 +97,7 @@ struct DepthTrainingOptions {
   // What validation keeps as "best" (with ground truth; see TrainDepth): the median-scaled Abs
   // Rel, or that plus val_shaft_abs_bias where frames have part labels. A frame's scale fitted on
   // the shaft is off by about its bias, so the metric Abs Rel the pipeline gets is near the sum.
+  // Keep it on resume: the checkpoint's best score is by the run's rule.
   BestBy best_by = BestBy::kAbsRel;
   double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
   double max_gt_mm = 150;                   // ground truth counted up to this depth
@@ -166,10 +167,10 @@ struct DepthTrainingResult {
 // Monodepth2's PyTorch code) and, when validation improved, the same under out_dir/best in
 // float16. Validation decides "best": the depth metrics where validation frames have ground
 // truth (by best_by), else the held-out photometric error, else the training loss; with
-// freeze_depth, whose depth metrics cannot change, the pose's flow error where targets have true
-// poses, else the held-out photometric error, else the training loss. Progress to `log`. Throws
-// InputError for bad options, a dataset without (moving) samples, unreadable files or init weights
-// that are not Monodepth2's networks.
+// freeze_depth, whose depth metrics cannot change, the pose's flow error where targets have
+// true poses, else the held-out photometric error, else the training loss (ValidationScore).
+// Progress to `log`. Throws InputError for bad options, a dataset without (moving) samples,
+// unreadable files or init weights that are not Monodepth2's networks.
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,
                                bool progress_bar);
 
