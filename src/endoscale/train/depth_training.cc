@@ -896,23 +896,19 @@ void DepthTrainingOptions::Check() const {
     throw OptionError("DepthTrainingOptions.min_flow_percent", "must be in [0, 100)");
   if (!(pose_supervised_weight >= 0))
     throw OptionError("DepthTrainingOptions.pose_supervised_weight", "must be >= 0");
-  if (pose_supervised_weight > 0 && layout != TrainingLayout::kSynth) {
-    throw OptionError("DepthTrainingOptions.pose_supervised_weight",
-                      "must be 0 for the " + ToString(layout) +
-                          " layout: only synth's frames carry true camera poses");
-  }
-  if (supervised_weight > 0 && layout != TrainingLayout::kSynth) {
-    throw OptionError("DepthTrainingOptions.supervised_weight",
-                      "must be 0 for the " + ToString(layout) +
-                          " layout: its ground truth is for validation only (self-supervised "
-                          "training, as the paper's)");
-  }
   if (!(shaft_weight >= 0)) throw OptionError("DepthTrainingOptions.shaft_weight", "must be >= 0");
-  if (shaft_weight > 0 && layout != TrainingLayout::kSynth) {
-    throw OptionError("DepthTrainingOptions.shaft_weight",
-                      "must be 0 for the " + ToString(layout) +
-                          " layout: only synth's frames carry part labels and true depth");
-  }
+  // The terms that need what only rendered frames carry.
+  auto synth_only = [&](const char* field, double weight, const char* why) {
+    if (weight > 0 && layout != TrainingLayout::kSynth) {
+      throw OptionError(std::string("DepthTrainingOptions.") + field,
+                        "must be 0 for the " + ToString(layout) + " layout: " + why);
+    }
+  };
+  synth_only("pose_supervised_weight", pose_supervised_weight,
+             "only synth's frames carry true camera poses");
+  synth_only("supervised_weight", supervised_weight,
+             "its ground truth is for validation only (self-supervised training, as the paper's)");
+  synth_only("shaft_weight", shaft_weight, "only synth's frames carry part labels and true depth");
   if (mask_instruments && layout != TrainingLayout::kSynth) {
     throw OptionError("DepthTrainingOptions.mask_instruments",
                       "needs the synth layout: only its frames carry part labels");
@@ -933,10 +929,11 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
                                bool progress_bar) {
   o.Check();
   at::set_num_threads(ResolveThreadCount(o.threads));
-  const bool supervised = o.supervised_weight > 0;
-  const bool pose_supervised = o.pose_supervised_weight > 0;
-  const BatchContents contents{supervised || pose_supervised || o.shaft_weight > 0, pose_supervised,
-                               o.shaft_weight > 0 || o.mask_instruments};
+  // Every supervised term needs the targets' depth; the true-pose term their poses; the shaft
+  // term and the photometric mask their labels.
+  const BatchContents contents{
+      o.supervised_weight > 0 || o.pose_supervised_weight > 0 || o.shaft_weight > 0,
+      o.pose_supervised_weight > 0, o.shaft_weight > 0 || o.mask_instruments};
   const std::vector<TrainingSequence> listed =
       ListTrainingSequences(o.data_dir, o.layout, o.calibration);
   TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
