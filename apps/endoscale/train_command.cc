@@ -167,6 +167,11 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
       ->add_option("--lr-step", o.lr_step_epochs,
                    "multiply the learning rate by 0.1 every N epochs (0: never)")
       ->capture_default_str();
+  depth
+      ->add_option("--warmup-steps", o.warmup_steps,
+                   "raise the learning rate linearly over the first N steps (0: off; for "
+                   "fine-tuning with --init)")
+      ->capture_default_str();
   depth->add_option("--smoothness", o.smoothness_weight, "edge-aware smoothness weight")
       ->capture_default_str();
   depth

@@ -874,6 +874,7 @@ void DepthTrainingOptions::Check() const {
                                                        std::to_string(size.width) + "x" +
                                                        std::to_string(size.height));
   }
+  if (warmup_steps < 0) throw OptionError("DepthTrainingOptions.warmup_steps", "must be >= 0");
   if (!(smoothness_weight >= 0))
     throw OptionError("DepthTrainingOptions.smoothness_weight", "must be >= 0");
   if (!(supervised_weight >= 0))
@@ -1038,9 +1039,6 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   for (int epoch = first_epoch; epoch <= o.epochs; ++epoch) {
     DepthEpochLog e;
     e.epoch = epoch;
-    e.learning_rate = o.learning_rate *
-                      (o.lr_step_epochs > 0 ? std::pow(0.1, (epoch - 1) / o.lr_step_epochs) : 1.0);
-    SetAdamLearningRate(optimizer, e.learning_rate);
     std::mt19937_64 rng = EpochGenerator(o.seed, epoch);
     const std::vector<int> order = ShuffledOrder(samples.size(), rng);
     const auto start = std::chrono::steady_clock::now();
@@ -1051,6 +1049,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       const std::vector<int> idx(order.begin() + begin,
                                  order.begin() + std::min(order.size(), begin + o.batch));
       const Batch batch = MakeBatch(sequences, samples, idx, contents, o.augment ? &rng : nullptr);
+      e.learning_rate =
+          ScheduledLearningRate(o, epoch, static_cast<int64_t>(epoch - 1) * steps_per_epoch + step);
+      SetAdamLearningRate(optimizer, e.learning_rate);
       // The auto-masking noise is drawn from the global generator: seeded per step.
       torch::manual_seed(o.seed * 7919 + static_cast<uint64_t>(epoch) * 100003 + step);
       const StepLoss loss = ComputeLoss(model, batch, o);
@@ -1088,6 +1089,17 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     result.epochs.push_back(e);
   }
   return result;
+}
+
+double ScheduledLearningRate(const DepthTrainingOptions& options, int epoch, int64_t step) {
+  ENDOSCALE_CHECK(epoch >= 1 && step >= 0,
+                  "ScheduledLearningRate: epoch " << epoch << " step " << step);
+  const double stepped =
+      options.lr_step_epochs > 0 ? std::pow(0.1, (epoch - 1) / options.lr_step_epochs) : 1.0;
+  const double warm = options.warmup_steps > 0
+                          ? std::min(1.0, static_cast<double>(step + 1) / options.warmup_steps)
+                          : 1.0;
+  return options.learning_rate * stepped * warm;
 }
 
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads) {

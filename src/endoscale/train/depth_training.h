@@ -85,6 +85,12 @@ struct DepthTrainingOptions {
   cv::Size size{320, 256};  // training size, sides multiples of 32
   double learning_rate = 1e-4;
   int lr_step_epochs = 15;  // multiply the learning rate by 0.1 every this many epochs (0: never)
+  // Linear warm-up: step k (0-based, counted over the whole run, so a resume continues it)
+  // trains at learning_rate * (k + 1) / warmup_steps until k + 1 = warmup_steps. For
+  // fine-tuning: Adam's first steps move every weight by about the full rate whatever its
+  // gradient (m / sqrt(v) = sign(g) at step 1), which knocks a trained model off its optimum
+  // (docs/results.md, "Warm-up for fine-tuning"). 0: off.
+  int warmup_steps = 0;
   double smoothness_weight = 1e-3;
   // Weight of the photometric (minimum reprojection) term. 0: a supervised fine-tuning of the
   // depth alone (synth), the pose network neither run nor changed unless the true-pose term is
@@ -141,7 +147,8 @@ struct DepthEpochLog {
   // off, half one way and half the other).
   double val_shaft_abs_bias = 0;
   int val_shaft_frames = 0;
-  double learning_rate = 0, seconds = 0, samples_per_second = 0;
+  double learning_rate = 0;  // the rate of the epoch's last step (ScheduledLearningRate)
+  double seconds = 0, samples_per_second = 0;
 };
 
 struct DepthTrainingResult {
@@ -180,6 +187,11 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream
 // freeze_depth and targets with true poses, the pose's flow error; else the held-out
 // photometric error; else the training loss (infinite for epoch 0, which has none).
 double ValidationScore(const DepthEpochLog& epoch, const DepthTrainingOptions& options);
+
+// The learning rate of the run's step `step` (0-based, over the whole run) in `epoch` (1-based):
+// learning_rate, times 0.1 per lr_step_epochs completed epochs, times the warm-up's
+// min(1, (step + 1) / warmup_steps).
+double ScheduledLearningRate(const DepthTrainingOptions& options, int epoch, int64_t step);
 
 // Throughput of the training step alone on random tensors of `size` (no data loading):
 // samples per second over `steps` steps after one warm-up step, with `threads` threads.

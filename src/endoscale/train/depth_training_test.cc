@@ -320,13 +320,33 @@ TEST(TrainDepth, TheValidationScoreAddsTheShaftBiasWhenAsked) {
   }
 }
 
+TEST(TrainDepth, TheLearningRateWarmsUpOverTheRunAndThenSteps) {
+  DepthTrainingOptions o;
+  o.learning_rate = 1e-4;
+  o.lr_step_epochs = 3;
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 1, 0), 1e-4);  // no warm-up: the full rate at once
+  o.warmup_steps = 4;
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 1, 0), 0.25e-4);
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 1, 2), 0.75e-4);
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 1, 3), 1e-4);
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 2, 1000), 1e-4);
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 4, 1000), 1e-5);  // stepped after 3 epochs
+  // A warm-up longer than the first epoch goes on into the next, by the run's step count.
+  o.warmup_steps = 100;
+  EXPECT_DOUBLE_EQ(ScheduledLearningRate(o, 2, 49), 0.5e-4);
+}
+
+// With a warm-up that spans the epoch boundary, so that the resumed epoch must pick up the
+// warm-up where the first left it.
 TEST(TrainDepth, ResumeContinuesExactly) {
   DepthTrainingOptions whole = TinyOptions("whole");
   whole.epochs = 2;
+  whole.warmup_steps = 1000;
   std::ostringstream log;
   const DepthTrainingResult uninterrupted = TrainDepth(whole, log, false);
 
   DepthTrainingOptions part = TinyOptions("part");
+  part.warmup_steps = whole.warmup_steps;
   part.epochs = 1;
   const DepthTrainingResult first = TrainDepth(part, log, false);
   part.epochs = 2;
@@ -338,6 +358,10 @@ TEST(TrainDepth, ResumeContinuesExactly) {
   ASSERT_EQ(resumed.size(), uninterrupted.step_losses.size());
   for (size_t i = 0; i < resumed.size(); ++i)
     EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
+  const int64_t steps = static_cast<int64_t>(resumed.size());
+  EXPECT_DOUBLE_EQ(second.epochs[0].learning_rate, ScheduledLearningRate(part, 2, steps - 1));
+  EXPECT_DOUBLE_EQ(second.epochs[0].learning_rate,
+                   part.learning_rate * static_cast<double>(steps) / part.warmup_steps);
 }
 
 // The parameters and buffers of two modules, compared exactly.
