@@ -78,6 +78,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.learning_rate", "--lr", {"train"}},
       {"DepthTrainingOptions.lr_step_epochs", "--lr-step", {"train"}},
       {"DepthTrainingOptions.warmup_steps", "--warmup-steps", {"train"}},
+      {"DepthTrainingOptions.pose_learning_rate", "--pose-lr", {"train"}},
       {"DepthTrainingOptions.smoothness_weight", "--smoothness", {"train"}},
       {"DepthTrainingOptions.supervised_weight", "--supervised-weight", {"train"}},
       {"DepthTrainingOptions.pose_supervised_weight", "--pose-supervised-weight", {"train"}},

@@ -112,6 +112,7 @@ TEST(CliVocabulary, TrainingRefusalsNameTheirFlags) {
       [](auto& o) { o.learning_rate = 0; },
       [](auto& o) { o.lr_step_epochs = -1; },
       [](auto& o) { o.warmup_steps = -1; },
+      [](auto& o) { o.pose_learning_rate = -1; },
       [](auto& o) { o.threads = -1; },
       [](auto& o) { o.smoothness_weight = -1; },
       [](auto& o) { o.supervised_weight = -1; },

@@ -168,6 +168,11 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
                    "multiply the learning rate by 0.1 every N epochs (0: never)")
       ->capture_default_str();
   depth
+      ->add_option("--pose-lr", o.pose_learning_rate,
+                   "the pose networks' learning rate (0: --lr), e.g. a higher one than the "
+                   "depth's when fine-tuning")
+      ->capture_default_str();
+  depth
       ->add_option("--warmup-steps", o.warmup_steps,
                    "raise the learning rate linearly over the first N steps (0: off; for "
                    "fine-tuning with --init)")

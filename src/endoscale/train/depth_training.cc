@@ -720,14 +720,15 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
            "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
            "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose,val_shaft_bias,"
-           "val_shaft_frames,train_shaft,val_shaft_abs_bias\n";
+           "val_shaft_frames,train_shaft,val_shaft_abs_bias,pose_learning_rate\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
       << e.val_photometric << "," << e.val_targets << "," << e.learning_rate << "," << e.seconds
       << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
       << "," << e.val_pose_targets << "," << e.train_pose << "," << e.val_shaft_bias << ","
-      << e.val_shaft_frames << "," << e.train_shaft << "," << e.val_shaft_abs_bias << "\n";
+      << e.val_shaft_frames << "," << e.train_shaft << "," << e.val_shaft_abs_bias << ","
+      << e.pose_learning_rate << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -756,6 +757,8 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
   archive.write("best_score", torch::tensor({best_score}, torch::kFloat64));
   // What the optimiser's parameter groups depend on: a resume must train the same networks.
   archive.write("freeze_depth", torch::tensor({static_cast<int64_t>(freeze_depth)}));
+  archive.write("parameter_groups",
+                torch::tensor({static_cast<int64_t>(optimizer.param_groups().size())}));
   archive.save_to(path.string() + ".tmp");
   fs::rename(path.string() + ".tmp", path);
 }
@@ -774,6 +777,18 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
                                         (was_frozen ? "frozen" : "trained") +
                                         ": resume it the same way (freeze_depth " +
                                         (was_frozen ? "on" : "off") + ")");
+  }
+  at::Tensor groups;  // checkpoints written before the key had one group
+  const int64_t saved_groups =
+      archive.try_read("parameter_groups", groups) ? groups.item<int64_t>() : 1;
+  const auto wanted_groups = static_cast<int64_t>(optimizer.param_groups().size());
+  if (saved_groups != wanted_groups) {
+    throw InputError(path.string(),
+                     "was trained with " +
+                         std::string(saved_groups == 2 ? "a pose learning rate of its own"
+                                                       : "one learning rate for every network") +
+                         ": resume it the same way (pose_learning_rate " +
+                         (saved_groups == 2 ? "set, and not equal to learning_rate" : "0") + ")");
   }
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::InputArchive sub;
@@ -798,15 +813,55 @@ void SetTraining(Monodepth2Model& model, const DepthTrainingOptions& o) {
   }
 }
 
-std::vector<at::Tensor> TrainedParameters(Monodepth2Model& model, const DepthTrainingOptions& o) {
-  if (!o.freeze_depth) return model.Parameters();
-  for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(model.encoder.get()),
-                               static_cast<torch::nn::Module*>(model.depth.get())}) {
-    for (at::Tensor& p : m->parameters()) p.set_requires_grad(false);
-  }
+// Whether the pose networks train at a rate of their own (a second parameter group).
+bool SeparatePoseRate(const DepthTrainingOptions& o) {
+  return !o.freeze_depth && o.pose_learning_rate > 0 && o.pose_learning_rate != o.learning_rate;
+}
+
+torch::optim::OptimizerParamGroup Group(std::vector<at::Tensor> parameters, double learning_rate) {
+  return torch::optim::OptimizerParamGroup(
+      std::move(parameters), std::make_unique<torch::optim::AdamOptions>(learning_rate));
+}
+
+// The optimiser's parameter groups: every network in one (the layout of the checkpoints
+// written before pose_learning_rate), the pose networks alone with the depth frozen, or the
+// depth networks and the pose networks in two, at their own rates.
+std::vector<torch::optim::OptimizerParamGroup> TrainedParameters(Monodepth2Model& model,
+                                                                 const DepthTrainingOptions& o) {
   std::vector<at::Tensor> pose = model.pose_encoder->parameters();
   for (const at::Tensor& p : model.pose->parameters()) pose.push_back(p);
-  return pose;
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  if (o.freeze_depth) {
+    for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(model.encoder.get()),
+                                 static_cast<torch::nn::Module*>(model.depth.get())}) {
+      for (at::Tensor& p : m->parameters()) p.set_requires_grad(false);
+    }
+    groups.push_back(Group(pose, ScheduledPoseLearningRate(o, 1, 0)));
+  } else if (SeparatePoseRate(o)) {
+    std::vector<at::Tensor> depth = model.encoder->parameters();
+    for (const at::Tensor& p : model.depth->parameters()) depth.push_back(p);
+    groups.push_back(Group(depth, ScheduledLearningRate(o, 1, 0)));
+    groups.push_back(Group(pose, ScheduledPoseLearningRate(o, 1, 0)));
+  } else {
+    groups.push_back(Group(model.Parameters(), ScheduledLearningRate(o, 1, 0)));
+  }
+  return groups;
+}
+
+// Sets each of TrainedParameters' groups to its rate at the run's step `step`; returns the
+// depth's and the pose's.
+std::pair<double, double> SetScheduledRates(torch::optim::Adam& optimizer,
+                                            const DepthTrainingOptions& o, int epoch,
+                                            int64_t step) {
+  const double depth_rate = ScheduledLearningRate(o, epoch, step);
+  const double pose_rate = ScheduledPoseLearningRate(o, epoch, step);
+  auto& groups = optimizer.param_groups();
+  for (size_t g = 0; g < groups.size(); ++g) {
+    const bool pose_group = o.freeze_depth || g == 1;
+    static_cast<torch::optim::AdamOptions&>(groups[g].options())
+        .lr(pose_group ? pose_rate : depth_rate);
+  }
+  return {depth_rate, pose_rate};
 }
 
 void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
@@ -875,6 +930,8 @@ void DepthTrainingOptions::Check() const {
                                                        std::to_string(size.height));
   }
   if (warmup_steps < 0) throw OptionError("DepthTrainingOptions.warmup_steps", "must be >= 0");
+  if (!(pose_learning_rate >= 0))
+    throw OptionError("DepthTrainingOptions.pose_learning_rate", "must be >= 0 (0: learning_rate)");
   if (!(smoothness_weight >= 0))
     throw OptionError("DepthTrainingOptions.smoothness_weight", "must be >= 0");
   if (!(supervised_weight >= 0))
@@ -1006,6 +1063,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   }
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));
+  ENDOSCALE_CHECK(optimizer.param_groups().size() == (SeparatePoseRate(o) ? 2u : 1u),
+                  "train depth: " << optimizer.param_groups().size() << " parameter groups");
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
   auto keep_if_best = [&](const DepthEpochLog& e) {
@@ -1049,9 +1108,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       const std::vector<int> idx(order.begin() + begin,
                                  order.begin() + std::min(order.size(), begin + o.batch));
       const Batch batch = MakeBatch(sequences, samples, idx, contents, o.augment ? &rng : nullptr);
-      e.learning_rate =
-          ScheduledLearningRate(o, epoch, static_cast<int64_t>(epoch - 1) * steps_per_epoch + step);
-      SetAdamLearningRate(optimizer, e.learning_rate);
+      std::tie(e.learning_rate, e.pose_learning_rate) = SetScheduledRates(
+          optimizer, o, epoch, static_cast<int64_t>(epoch - 1) * steps_per_epoch + step);
       // The auto-masking noise is drawn from the global generator: seeded per step.
       torch::manual_seed(o.seed * 7919 + static_cast<uint64_t>(epoch) * 100003 + step);
       const StepLoss loss = ComputeLoss(model, batch, o);
@@ -1100,6 +1158,12 @@ double ScheduledLearningRate(const DepthTrainingOptions& options, int epoch, int
                           ? std::min(1.0, static_cast<double>(step + 1) / options.warmup_steps)
                           : 1.0;
   return options.learning_rate * stepped * warm;
+}
+
+double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch, int64_t step) {
+  const double pose_rate =
+      options.pose_learning_rate > 0 ? options.pose_learning_rate : options.learning_rate;
+  return ScheduledLearningRate(options, epoch, step) * pose_rate / options.learning_rate;
 }
 
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads) {

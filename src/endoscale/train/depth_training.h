@@ -91,6 +91,10 @@ struct DepthTrainingOptions {
   // gradient (m / sqrt(v) = sign(g) at step 1), which knocks a trained model off its optimum
   // (docs/results.md, "Warm-up for fine-tuning"). 0: off.
   int warmup_steps = 0;
+  // The pose networks' own learning rate (scheduled as learning_rate is), for fine-tuning: a
+  // trained depth network wants a small rate (1e-5; 1e-4 degrades it, docs/results.md), at which
+  // a pose decoder that starts from random weights learns nothing. 0: learning_rate.
+  double pose_learning_rate = 0;
   double smoothness_weight = 1e-3;
   // Weight of the photometric (minimum reprojection) term. 0: a supervised fine-tuning of the
   // depth alone (synth), the pose network neither run nor changed unless the true-pose term is
@@ -147,7 +151,8 @@ struct DepthEpochLog {
   // off, half one way and half the other).
   double val_shaft_abs_bias = 0;
   int val_shaft_frames = 0;
-  double learning_rate = 0;  // the rate of the epoch's last step (ScheduledLearningRate)
+  // The rates of the epoch's last step (ScheduledLearningRate): the depth networks', the pose's.
+  double learning_rate = 0, pose_learning_rate = 0;
   double seconds = 0, samples_per_second = 0;
 };
 
@@ -192,6 +197,8 @@ double ValidationScore(const DepthEpochLog& epoch, const DepthTrainingOptions& o
 // learning_rate, times 0.1 per lr_step_epochs completed epochs, times the warm-up's
 // min(1, (step + 1) / warmup_steps).
 double ScheduledLearningRate(const DepthTrainingOptions& options, int epoch, int64_t step);
+// The same for the pose networks: pose_learning_rate (or learning_rate) on the same schedule.
+double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch, int64_t step);
 
 // Throughput of the training step alone on random tensors of `size` (no data loading):
 // samples per second over `steps` steps after one warm-up step, with `threads` threads.

@@ -440,6 +440,51 @@ TEST(TrainDepth, ASupervisedFineTuningLeavesThePoseNetworkAlone) {
                          last.depth->named_parameters()["decoder.9.conv.conv.weight"]));
 }
 
+// The largest change of any parameter between two modules.
+double LargestChange(const torch::nn::Module& a, const torch::nn::Module& b) {
+  double largest = 0;
+  const auto pb = b.named_parameters();
+  for (const auto& p : a.named_parameters())
+    largest = std::max(largest, (p.value() - pb[p.key()]).abs().max().item<double>());
+  return largest;
+}
+
+// With a pose rate of its own, the pose networks learn while the depth networks, at a rate a
+// billion times smaller, stay where they started; a resume must keep the two rates apart.
+TEST(TrainDepth, ThePoseNetworksLearnAtTheirOwnRate) {
+  torch::manual_seed(14);
+  Monodepth2Model init;
+  const fs::path init_dir = TempDir("pose_rate_init");
+  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
+  DepthTrainingOptions o = TinyOptions("pose_rate");
+  o.init_dir = init_dir.string();
+  o.epochs = 1;
+  o.learning_rate = 1e-12;
+  o.pose_learning_rate = 1e-3;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(r.epochs.size(), 2u);
+  EXPECT_DOUBLE_EQ(r.epochs[1].learning_rate, 1e-12);
+  EXPECT_DOUBLE_EQ(r.epochs[1].pose_learning_rate, 1e-3);
+  Monodepth2Model last;
+  LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
+  EXPECT_LT(LargestChange(*init.encoder, *last.encoder), 1e-9);
+  EXPECT_LT(LargestChange(*init.depth, *last.depth), 1e-9);
+  EXPECT_GT(LargestChange(*init.pose_encoder, *last.pose_encoder), 1e-4);
+  EXPECT_GT(LargestChange(*init.pose, *last.pose), 1e-4);
+
+  o.pose_learning_rate = 0;  // one rate for all: another optimiser layout
+  o.epochs = 2;
+  o.resume = true;
+  try {
+    TrainDepth(o, log, false);
+    ADD_FAILURE() << "resumed with one learning rate";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("pose_learning_rate"), std::string::npos)
+        << error.what();
+  }
+}
+
 // Weights whose pose decoder predicts no motion at all (its last layer zeroed).
 fs::path NoMotionWeights(const std::string& name) {
   torch::manual_seed(13);
