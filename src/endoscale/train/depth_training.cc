@@ -1095,6 +1095,15 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   }
   SetTraining(model, o);
   const int steps_per_epoch = static_cast<int>((samples.size() + o.batch - 1) / o.batch);
+  if (!o.init_dir.empty() && !o.resume && !o.freeze_depth && o.learning_rate > 2e-5 &&
+      o.warmup_steps == 0) {
+    // Measured on the shipped model (docs/results.md, "Fine-tuning rates and the pose network").
+    log << "train depth: warning: fine-tuning the depth at --lr " << o.learning_rate
+        << " with no warm-up: a trained depth network loses accuracy in the first steps at "
+           "rates above 1e-5; use --lr 1e-5 (with --pose-lr 1e-4 for a new pose network) or "
+           "--warmup-steps "
+        << steps_per_epoch << " (one epoch)\n";
+  }
   for (int epoch = first_epoch; epoch <= o.epochs; ++epoch) {
     DepthEpochLog e;
     e.epoch = epoch;

@@ -463,6 +463,7 @@ TEST(TrainDepth, ThePoseNetworksLearnAtTheirOwnRate) {
   o.pose_learning_rate = 1e-3;
   std::ostringstream log;
   const DepthTrainingResult r = TrainDepth(o, log, false);
+  EXPECT_EQ(log.str().find("with no warm-up"), std::string::npos) << "a small rate needs none";
   ASSERT_EQ(r.epochs.size(), 2u);
   EXPECT_DOUBLE_EQ(r.epochs[1].learning_rate, 1e-12);
   EXPECT_DOUBLE_EQ(r.epochs[1].pose_learning_rate, 1e-3);
@@ -655,6 +656,8 @@ TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
   std::ostringstream log;
   EXPECT_FALSE(TrainDepth(o, log, false).pose_initialised);
   EXPECT_NE(log.str().find("the pose encoder from the depth encoder"), std::string::npos);
+  // Monodepth2's rate from scratch, 1e-4, with no warm-up: the rate warning, naming the epoch.
+  EXPECT_NE(log.str().find("--warmup-steps 3 (one epoch)"), std::string::npos) << log.str();
 }
 
 // TinyOptions on `data` in the video layout, with `sequence`'s calibration and no held-out tail.
