@@ -162,7 +162,10 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   depth->add_option("--batch", o.batch, "samples per step, >= 1")->capture_default_str();
   depth->add_option("--size", a->size, "training size WxH (multiples of 32, at least 64x64)")
       ->capture_default_str();
-  depth->add_option("--lr", o.learning_rate, "Adam's learning rate, > 0")->capture_default_str();
+  depth
+      ->add_option("--lr", o.learning_rate,
+                   "Adam's learning rate (with --pose-lr, the depth networks'), > 0")
+      ->capture_default_str();
   depth
       ->add_option("--lr-step", o.lr_step_epochs,
                    "multiply the learning rate by 0.1 every N epochs (0: never)")

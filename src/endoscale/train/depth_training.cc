@@ -1095,7 +1095,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   }
   SetTraining(model, o);
   const int steps_per_epoch = static_cast<int>((samples.size() + o.batch - 1) / o.batch);
-  if (!o.init_dir.empty() && !o.resume && !o.freeze_depth && o.learning_rate > 2e-5 &&
+  if (!o.init_dir.empty() && !o.resume && !o.freeze_depth && o.learning_rate > 1e-5 &&
       o.warmup_steps == 0) {
     // Measured on the shipped model (docs/results.md, "Fine-tuning rates and the pose network").
     log << "train depth: warning: fine-tuning the depth at --lr " << o.learning_rate

@@ -89,7 +89,7 @@ struct DepthTrainingOptions {
   // trains at learning_rate * (k + 1) / warmup_steps until k + 1 = warmup_steps. For
   // fine-tuning: Adam's first steps move every weight by about the full rate whatever its
   // gradient (m / sqrt(v) = sign(g) at step 1), which knocks a trained model off its optimum
-  // (docs/results.md, "Warm-up for fine-tuning"). 0: off.
+  // (docs/results.md, "Fine-tuning rates and the pose network"). 0: off.
   int warmup_steps = 0;
   // The pose networks' own learning rate (scheduled as learning_rate is), for fine-tuning: a
   // trained depth network wants a small rate (1e-5; 1e-4 degrades it, docs/results.md), at which
