@@ -3,6 +3,8 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 #include <torch/nn/module.h>
+#include <torch/optim/adam.h>
+#include <torch/serialize/archive.h>
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
@@ -362,6 +364,52 @@ TEST(TrainDepth, ResumeContinuesExactly) {
   EXPECT_DOUBLE_EQ(second.epochs[0].learning_rate, ScheduledLearningRate(part, 2, steps - 1));
   EXPECT_DOUBLE_EQ(second.epochs[0].learning_rate,
                    part.learning_rate * static_cast<double>(steps) / part.warmup_steps);
+}
+
+// A checkpoint in the layout written before the best score had its name and before the
+// optimiser's groups were recorded (best_abs_rel; no freeze_depth, no parameter_groups) resumes,
+// as one parameter group; resumed with a pose rate of its own, it is refused by name.
+TEST(TrainDepth, ACheckpointOfTheEarlierLayoutResumes) {
+  DepthTrainingOptions o = TinyOptions("old_checkpoint");
+  o.epochs = 1;
+  std::ostringstream log;
+  TrainDepth(o, log, false);
+  Monodepth2Model model;
+  LoadMonodepth2(model, (fs::path(o.out_dir) / "last").string());
+  torch::optim::Adam optimizer(model.Parameters(), torch::optim::AdamOptions(o.learning_rate));
+  torch::serialize::OutputArchive archive;
+  const std::vector<std::pair<std::string, torch::nn::Module*>> modules = {
+      {"encoder", model.encoder.get()},
+      {"depth", model.depth.get()},
+      {"pose_encoder", model.pose_encoder.get()},
+      {"pose", model.pose.get()}};
+  for (const auto& [name, module] : modules) {
+    torch::serialize::OutputArchive sub;
+    module->save(sub);
+    archive.write(name, sub);
+  }
+  torch::serialize::OutputArchive optimizer_archive;
+  optimizer.save(optimizer_archive);
+  archive.write("optimizer", optimizer_archive);
+  archive.write("epoch", torch::tensor({int64_t{1}}));
+  archive.write("best_abs_rel", torch::tensor({0.5}, torch::kFloat64));
+  archive.save_to((fs::path(o.out_dir) / "checkpoint.pt").string());
+
+  o.resume = true;
+  o.epochs = 2;
+  o.pose_learning_rate = 1e-3;  // two groups: not the checkpoint's one
+  try {
+    TrainDepth(o, log, false);
+    ADD_FAILURE() << "resumed one group as two";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("pose_learning_rate"), std::string::npos)
+        << error.what();
+  }
+  o.pose_learning_rate = 0;
+  const DepthTrainingResult resumed = TrainDepth(o, log, false);
+  ASSERT_EQ(resumed.epochs.size(), 1u);
+  EXPECT_EQ(resumed.epochs[0].epoch, 2);
+  EXPECT_TRUE(std::isfinite(resumed.epochs[0].train_loss));
 }
 
 // The parameters and buffers of two modules, compared exactly.
