@@ -823,23 +823,26 @@ torch::optim::OptimizerParamGroup Group(std::vector<at::Tensor> parameters, doub
       std::move(parameters), std::make_unique<torch::optim::AdamOptions>(learning_rate));
 }
 
+// The parameters of an encoder and its decoder, in that order.
+std::vector<at::Tensor> ParametersOf(const torch::nn::Module& encoder,
+                                     const torch::nn::Module& decoder) {
+  std::vector<at::Tensor> all = encoder.parameters();
+  for (const at::Tensor& p : decoder.parameters()) all.push_back(p);
+  return all;
+}
+
 // The optimiser's parameter groups: every network in one (the layout of the checkpoints
 // written before pose_learning_rate), the pose networks alone with the depth frozen, or the
 // depth networks and the pose networks in two, at their own rates.
 std::vector<torch::optim::OptimizerParamGroup> TrainedParameters(Monodepth2Model& model,
                                                                  const DepthTrainingOptions& o) {
-  std::vector<at::Tensor> pose = model.pose_encoder->parameters();
-  for (const at::Tensor& p : model.pose->parameters()) pose.push_back(p);
+  const std::vector<at::Tensor> pose = ParametersOf(*model.pose_encoder, *model.pose);
+  const std::vector<at::Tensor> depth = ParametersOf(*model.encoder, *model.depth);
   std::vector<torch::optim::OptimizerParamGroup> groups;
   if (o.freeze_depth) {
-    for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(model.encoder.get()),
-                                 static_cast<torch::nn::Module*>(model.depth.get())}) {
-      for (at::Tensor& p : m->parameters()) p.set_requires_grad(false);
-    }
+    for (at::Tensor p : depth) p.set_requires_grad(false);
     groups.push_back(Group(pose, ScheduledPoseLearningRate(o, 1, 0)));
   } else if (SeparatePoseRate(o)) {
-    std::vector<at::Tensor> depth = model.encoder->parameters();
-    for (const at::Tensor& p : model.depth->parameters()) depth.push_back(p);
     groups.push_back(Group(depth, ScheduledLearningRate(o, 1, 0)));
     groups.push_back(Group(pose, ScheduledPoseLearningRate(o, 1, 0)));
   } else {
