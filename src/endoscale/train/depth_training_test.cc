@@ -38,6 +38,17 @@ fs::path TempDir(const std::string& name) {
   return d;
 }
 
+// Runs `call`, which must throw an `Error` whose message contains `expected`.
+template <typename Error = InputError, typename Call>
+void ExpectErrorNaming(Call&& call, const std::string& expected) {
+  try {
+    call();
+    ADD_FAILURE() << "no error; expected one naming " << expected;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+  }
+}
+
 void SaveNpy(const fs::path& path, const at::Tensor& t) {
   const at::Tensor c = t.detach().to(at::kFloat).contiguous();
   WriteNpy(path.string(), c.sizes().vec(), c.data_ptr<float>());
@@ -197,13 +208,7 @@ TEST(Monodepth2Model, LoadingTheWrongFileNamesTheParameter) {
   const fs::path dir = TempDir("wrong");
   SaveMonodepth2(m, dir.string(), 96, 64, false);
   fs::copy_file(dir / "depth.pth", dir / "encoder.pth", fs::copy_options::overwrite_existing);
-  try {
-    LoadMonodepth2(m, dir.string());
-    FAIL() << "expected an InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("encoder.conv1.weight is missing"), std::string::npos)
-        << e.what();
-  }
+  ExpectErrorNaming([&] { LoadMonodepth2(m, dir.string()); }, "encoder.conv1.weight is missing");
 }
 
 // A tiny rendered dataset (5 sequences of 5 frames: 3 train, 1 val, 1 test), made once per
@@ -313,13 +318,7 @@ TEST(TrainDepth, TheValidationScoreAddsTheShaftBiasWhenAsked) {
   EXPECT_DOUBLE_EQ(ValidationScore(e, o), 1.5);
   for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias})
     EXPECT_EQ(ParseBestBy(ToString(b)), b);
-  try {
-    ParseBestBy("shaft");
-    ADD_FAILURE() << "accepted";
-  } catch (const OptionError& error) {
-    EXPECT_NE(std::string(error.what()).find("DepthTrainingOptions.best_by"), std::string::npos)
-        << error.what();
-  }
+  ExpectErrorNaming<OptionError>([&] { ParseBestBy("shaft"); }, "DepthTrainingOptions.best_by");
 }
 
 TEST(TrainDepth, TheLearningRateWarmsUpOverTheRunAndThenSteps) {
@@ -398,13 +397,7 @@ TEST(TrainDepth, ACheckpointOfTheEarlierLayoutResumes) {
   o.resume = true;
   o.epochs = 2;
   o.pose_learning_rate = 1e-3;  // two groups: not the checkpoint's one
-  try {
-    TrainDepth(o, log, false);
-    ADD_FAILURE() << "resumed one group as two";
-  } catch (const InputError& error) {
-    EXPECT_NE(std::string(error.what()).find("pose_learning_rate"), std::string::npos)
-        << error.what();
-  }
+  ExpectErrorNaming([&] { TrainDepth(o, log, false); }, "pose_learning_rate");
   o.pose_learning_rate = 0;
   const DepthTrainingResult resumed = TrainDepth(o, log, false);
   ASSERT_EQ(resumed.epochs.size(), 1u);
@@ -421,15 +414,26 @@ void ExpectSameWeights(const torch::nn::Module& a, const torch::nn::Module& b,
   for (const auto& p : ba) EXPECT_TRUE(at::equal(p.value(), bb[p.key()])) << what << " " << p.key();
 }
 
+// A model of random weights drawn after torch::manual_seed(seed), saved in float32 Monodepth2
+// files under the temporary folder `name`: what a fine-tuning test starts from (--init) and
+// compares its weights with.
+struct SavedWeights {
+  Monodepth2Model model;
+  fs::path dir;
+};
+SavedWeights SeededWeights(uint64_t seed, const std::string& name) {
+  torch::manual_seed(seed);
+  SavedWeights saved{Monodepth2Model(), TempDir(name)};
+  SaveMonodepth2(saved.model, saved.dir.string(), 96, 64, /*half=*/false);
+  return saved;
+}
+
 // Fine-tuning starts from the given Monodepth2 files: with the depth networks frozen, the
 // weights written after an epoch are the init's, bit for bit, while the pose network moved.
 TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
-  torch::manual_seed(11);
-  Monodepth2Model init;
-  const fs::path init_dir = TempDir("init_weights");
-  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
+  const SavedWeights init = SeededWeights(11, "init_weights");
   DepthTrainingOptions o = TinyOptions("init");
-  o.init_dir = init_dir.string();
+  o.init_dir = init.dir.string();
   o.freeze_depth = true;
   o.epochs = 1;
   std::ostringstream log;
@@ -437,26 +441,20 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
   EXPECT_TRUE(r.pose_initialised);
   Monodepth2Model last;
   LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
-  ExpectSameWeights(*init.encoder, *last.encoder, "encoder");
-  ExpectSameWeights(*init.depth, *last.depth, "depth");
-  EXPECT_FALSE(at::equal(init.pose->named_parameters()["net.3.weight"],
+  ExpectSameWeights(*init.model.encoder, *last.encoder, "encoder");
+  ExpectSameWeights(*init.model.depth, *last.depth, "depth");
+  EXPECT_FALSE(at::equal(init.model.pose->named_parameters()["net.3.weight"],
                          last.pose->named_parameters()["net.3.weight"]));
   // Its checkpoint resumes only as it was trained: the optimiser holds the pose network alone.
   DepthTrainingOptions resumed = o;
   resumed.epochs = 2;
   resumed.resume = true;
   resumed.freeze_depth = false;
-  try {
-    TrainDepth(resumed, log, false);
-    FAIL() << "expected an InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("was trained with the depth networks frozen"),
-              std::string::npos)
-        << e.what();
-  }
+  ExpectErrorNaming([&] { TrainDepth(resumed, log, false); },
+                    "was trained with the depth networks frozen");
   // Epoch 0 is the init's validation: the same as a run that starts from it unfrozen.
   DepthTrainingOptions unfrozen = TinyOptions("init_unfrozen");
-  unfrozen.init_dir = init_dir.string();
+  unfrozen.init_dir = init.dir.string();
   unfrozen.epochs = 1;
   const DepthTrainingResult u = TrainDepth(unfrozen, log, false);
   EXPECT_DOUBLE_EQ(u.epochs[0].val_abs_rel, r.epochs[0].val_abs_rel);
@@ -467,12 +465,9 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
 // Without the photometric term (a supervised fine-tuning on rendered depth) the pose network is
 // not run: its weights come out as they went in, while the depth learns from the SILog term.
 TEST(TrainDepth, ASupervisedFineTuningLeavesThePoseNetworkAlone) {
-  torch::manual_seed(12);
-  Monodepth2Model init;
-  const fs::path init_dir = TempDir("supervised_init");
-  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
+  const SavedWeights init = SeededWeights(12, "supervised_init");
   DepthTrainingOptions o = SupervisedOptions("supervised_only", 3);
-  o.init_dir = init_dir.string();
+  o.init_dir = init.dir.string();
   o.photometric_weight = 0;
   o.supervised_weight = 1;
   std::ostringstream log;
@@ -482,9 +477,9 @@ TEST(TrainDepth, ASupervisedFineTuningLeavesThePoseNetworkAlone) {
   EXPECT_LT(r.epochs.back().train_loss, r.epochs[1].train_loss) << log.str();
   Monodepth2Model last;
   LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
-  ExpectSameWeights(*init.pose_encoder, *last.pose_encoder, "pose encoder");
-  ExpectSameWeights(*init.pose, *last.pose, "pose");
-  EXPECT_FALSE(at::equal(init.depth->named_parameters()["decoder.9.conv.conv.weight"],
+  ExpectSameWeights(*init.model.pose_encoder, *last.pose_encoder, "pose encoder");
+  ExpectSameWeights(*init.model.pose, *last.pose, "pose");
+  EXPECT_FALSE(at::equal(init.model.depth->named_parameters()["decoder.9.conv.conv.weight"],
                          last.depth->named_parameters()["decoder.9.conv.conv.weight"]));
 }
 
@@ -500,12 +495,9 @@ double LargestChange(const torch::nn::Module& a, const torch::nn::Module& b) {
 // With a pose rate of its own, the pose networks learn while the depth networks, at a rate a
 // billion times smaller, stay where they started; a resume must keep the two rates apart.
 TEST(TrainDepth, ThePoseNetworksLearnAtTheirOwnRate) {
-  torch::manual_seed(14);
-  Monodepth2Model init;
-  const fs::path init_dir = TempDir("pose_rate_init");
-  SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/false);
+  const SavedWeights init = SeededWeights(14, "pose_rate_init");
   DepthTrainingOptions o = TinyOptions("pose_rate");
-  o.init_dir = init_dir.string();
+  o.init_dir = init.dir.string();
   o.epochs = 1;
   o.learning_rate = 1e-12;
   o.pose_learning_rate = 1e-3;
@@ -517,21 +509,15 @@ TEST(TrainDepth, ThePoseNetworksLearnAtTheirOwnRate) {
   EXPECT_DOUBLE_EQ(r.epochs[1].pose_learning_rate, 1e-3);
   Monodepth2Model last;
   LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
-  EXPECT_LT(LargestChange(*init.encoder, *last.encoder), 1e-9);
-  EXPECT_LT(LargestChange(*init.depth, *last.depth), 1e-9);
-  EXPECT_GT(LargestChange(*init.pose_encoder, *last.pose_encoder), 1e-4);
-  EXPECT_GT(LargestChange(*init.pose, *last.pose), 1e-4);
+  EXPECT_LT(LargestChange(*init.model.encoder, *last.encoder), 1e-9);
+  EXPECT_LT(LargestChange(*init.model.depth, *last.depth), 1e-9);
+  EXPECT_GT(LargestChange(*init.model.pose_encoder, *last.pose_encoder), 1e-4);
+  EXPECT_GT(LargestChange(*init.model.pose, *last.pose), 1e-4);
 
   o.pose_learning_rate = 0;  // one rate for all: another optimiser layout
   o.epochs = 2;
   o.resume = true;
-  try {
-    TrainDepth(o, log, false);
-    ADD_FAILURE() << "resumed with one learning rate";
-  } catch (const InputError& error) {
-    EXPECT_NE(std::string(error.what()).find("pose_learning_rate"), std::string::npos)
-        << error.what();
-  }
+  ExpectErrorNaming([&] { TrainDepth(o, log, false); }, "pose_learning_rate");
 }
 
 // Weights whose pose decoder predicts no motion at all (its last layer zeroed).
@@ -690,12 +676,8 @@ TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
   SaveMonodepth2(init, init_dir.string(), 96, 64, /*half=*/true);
   fs::remove(init_dir / "pose.pth");
   Monodepth2Model m;
-  try {
-    LoadMonodepth2(m, init_dir.string(), PoseFiles::kIfPresent);
-    FAIL() << "expected an InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("pose.pth: is missing"), std::string::npos) << e.what();
-  }
+  ExpectErrorNaming([&] { LoadMonodepth2(m, init_dir.string(), PoseFiles::kIfPresent); },
+                    "pose.pth: is missing");
   fs::remove(init_dir / "pose_encoder.pth");
   EXPECT_FALSE(LoadMonodepth2(m, init_dir.string(), PoseFiles::kIfPresent));
   DepthTrainingOptions o = TinyOptions("depth_only_run");
@@ -748,12 +730,7 @@ TEST(TrainDepth, StaticSamplesAreSkippedByTheirOpticalFlow) {
                   fs::copy_options::overwrite_existing);
   }
   o.out_dir = TempDir("static_refused").string();
-  try {
-    TrainDepth(o, log, false);
-    FAIL() << "expected an InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("4 of them static"), std::string::npos) << e.what();
-  }
+  ExpectErrorNaming([&] { TrainDepth(o, log, false); }, "4 of them static");
 }
 
 // A video whose container declares more frames than it holds (cut short): what needs the missing
