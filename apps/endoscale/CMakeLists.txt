@@ -170,6 +170,25 @@ b=n.load('${unet}/scores_linknet34_parts.npy'); d=abs(a-b).max()/(b.max()-b.min(
                    --camera ${CMAKE_CURRENT_SOURCE_DIR}/testdata/camera_320x256.yaml)
   set_tests_properties(cli_pose_albunet_instruments PROPERTIES FIXTURES_REQUIRED ternaus
                        PASS_REGULAR_EXPRESSION "\"status\": \"(ok|degenerate|no_tool)\"")
+  # `segment --precision` follows the depth network's rule: auto under a oneDNN cap below bf16
+  # runs in fp32, and a named bf16 there is refused with the reason (it used to be taken as is
+  # and fail inside oneDNN).
+  add_test(NAME cli_segment_auto_under_an_isa_cap
+           COMMAND endoscale segment --input ${unet}/image.png --segmenter linknet34
+                   --weights ${unet}/linknet34_parts_legacy.pt --precision auto
+                   --output ${unet}/capped_mask.png)
+  set_tests_properties(cli_segment_auto_under_an_isa_cap PROPERTIES FIXTURES_REQUIRED ternaus
+                       ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2"
+                       PASS_REGULAR_EXPRESSION "instrument pixels in")
+  if(endoscale_cpu_flags MATCHES "avx512_bf16|amx_bf16")
+    add_test(NAME cli_segment_bf16_under_an_isa_cap
+             COMMAND endoscale segment --input ${unet}/image.png --segmenter linknet34
+                     --weights ${unet}/linknet34_parts_legacy.pt --precision bf16
+                     --output ${unet}/capped_bf16_mask.png)
+    set_tests_properties(cli_segment_bf16_under_an_isa_cap PROPERTIES
+                         FIXTURES_REQUIRED ternaus ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2"
+                         PASS_REGULAR_EXPRESSION "--precision: bf16: ONEDNN_MAX_CPU_ISA=AVX2 holds oneDNN below the bf16 instructions this CPU has")
+  endif()
   add_test(NAME cli_segment_color_rejects_scores
            COMMAND endoscale segment --input ${unet}/image.png --output x.png --scores s.npy)
   set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED ternaus

@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/timing.h"
+#include "endoscale/depth/relative_depth.h"
 #include "endoscale/io/files.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/io/output_folder.h"
@@ -22,7 +23,11 @@ struct SegmentArgs {
 
 int RunSegment(SegmentArgs& a) {
   a.segmenter.head = ParseSegmentationHead(a.head);
-  a.segmenter.bfloat16 = a.precision == "bf16";
+  // The depth network's rule (ParseInferencePrecision): auto takes bf16 where this CPU runs it
+  // natively, and a named bf16 under a oneDNN ISA cap is refused with the reason instead of
+  // failing inside oneDNN. (CLI11 has already refused int8: the segmenters have no int8 path.)
+  a.segmenter.bfloat16 = ParseInferencePrecision(a.precision, "--precision", a.segmenter.device) ==
+                         InferencePrecision::kBFloat16;
   if (!a.scores.empty() && a.segmenter.name == "color") {
     throw InputError("--scores",
                      "the colour segmenter has no scores (use a network: --segmenter unet11, "
@@ -71,8 +76,9 @@ Command SegmentCommand() {
                        "logit (binary) or log-softmax");
         sub.add_option("--threads", a->segmenter.threads, "threads, 0 = all cores");
         sub.add_option("--precision", a->precision,
-                       "the network's precision: fp32, or bf16 (CPUs with AVX512-BF16 or AMX)")
-            ->check(CLI::IsMember({"fp32", "bf16"}))
+                       "the network's precision: fp32, bf16 (fast on CPUs with AVX512-BF16 or "
+                       "AMX), or auto (bf16 on such a CPU, else fp32)")
+            ->check(CLI::IsMember({"auto", "fp32", "bf16"}))
             ->capture_default_str();
         sub.add_option("--device", a->segmenter.device, "cpu, cuda, cuda:N");
         return [a] { return RunSegment(*a); };
