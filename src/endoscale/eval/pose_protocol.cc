@@ -9,6 +9,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/core/statistics.h"
 #include "endoscale/core/timing.h"
+#include "endoscale/io/files.h"
 #include "endoscale/io/video_codec.h"
 #include "endoscale/synth/endoscope_renderer.h"
 
@@ -151,7 +152,9 @@ std::vector<RenderedFrame> RenderThroughCodec(const EndoscopeRenderer& renderer,
   } else if (o.codec == FrameCodec::kH264) {
     std::vector<cv::Mat> images;
     for (const RenderedFrame& frame : frames) images.push_back(frame.image);
-    ThroughH264(images, (std::filesystem::temp_directory_path() / (work_name + ".mp4")).string());
+    // A scratch file of this call's own: runs of the protocol at once (two seeds side by side)
+    // shared one name, removed each other's video and aborted.
+    ThroughH264(images, UniqueTemporaryPath(work_name, ".mp4"));
     for (size_t i = 0; i < frames.size(); ++i) frames[i].image = images[i];
   }
   return frames;

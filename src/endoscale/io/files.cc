@@ -1,6 +1,9 @@
 #include "endoscale/io/files.h"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <cerrno>
 #include <cstdint>
@@ -101,6 +104,13 @@ void WriteFileAtomic(const std::string& path, const std::string& content) {
     errno = 0;
     fail("cannot rename the temporary file: " + ec.message());
   }
+}
+
+std::string UniqueTemporaryPath(const std::string& stem, const std::string& extension) {
+  static std::atomic<uint64_t> calls{0};
+  const std::string name = stem + "_" + std::to_string(static_cast<long>(::getpid())) + "_" +
+                           std::to_string(calls.fetch_add(1)) + extension;
+  return (std::filesystem::temp_directory_path() / name).string();
 }
 
 bool HasImageExtension(const std::string& path) {

@@ -16,6 +16,12 @@ cv::Mat ReadImageFile(const std::string& path, int flags);
 // file behind.
 void WriteFileAtomic(const std::string& path, const std::string& content);
 
+// A path in the system's temporary folder that no other process, and no other call in this one,
+// is given: <temp>/<stem>_<process id>_<n><extension> with n counted per process. For scratch
+// files that a tool writes and removes (an H.264 round trip), so that two runs at once do not
+// write or remove each other's. Creates nothing; the caller removes what it writes.
+std::string UniqueTemporaryPath(const std::string& stem, const std::string& extension);
+
 // Whether a file name has an image extension this project reads as a frame (png, jpg, jpeg,
 // bmp, tif, tiff; any case).
 bool HasImageExtension(const std::string& path);

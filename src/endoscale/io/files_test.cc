@@ -1,13 +1,17 @@
 #include "endoscale/io/files.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <string>
+#include <thread>
 #include <utility>
+#include <vector>
 
 #include "endoscale/core/errors.h"
 
@@ -66,6 +70,28 @@ std::string LeBytes(uint32_t v, int n) {
   std::string s;
   for (int i = 0; i < n; ++i) s.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
   return s;
+}
+
+TEST(Files, TemporaryPathsAreUniqueAcrossThreadsAndNameTheProcess) {
+  // Four threads at once, as runs of a protocol side by side: every path is its own.
+  std::vector<std::vector<std::string>> per_thread(4);
+  std::vector<std::thread> threads;
+  for (auto& paths : per_thread) {
+    threads.emplace_back([&paths] {
+      for (int i = 0; i < 250; ++i)
+        paths.push_back(UniqueTemporaryPath("endoscale_scratch", ".mp4"));
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  std::set<std::string> all;
+  for (const auto& paths : per_thread) all.insert(paths.begin(), paths.end());
+  EXPECT_EQ(all.size(), 1000u);
+  const std::filesystem::path one(*all.begin());
+  EXPECT_EQ(one.parent_path(), (std::filesystem::temp_directory_path() / "x").parent_path());
+  EXPECT_EQ(one.extension(), ".mp4");
+  // Another process (another pid) gets other names for the same stem.
+  EXPECT_NE(one.filename().string().find("_" + std::to_string(::getpid()) + "_"), std::string::npos)
+      << one;
 }
 
 TEST(Files, ImageHeadersClaimingTenBillionPixelsAreRefused) {
