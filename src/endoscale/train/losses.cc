@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 
 #include <algorithm>
+#include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
 
@@ -180,9 +181,16 @@ at::Tensor ErodedMask(const at::Tensor& mask, int pixels) {
   const auto sizes = mask.sizes();
   const at::Tensor outside =
       (~mask).to(at::kFloat).reshape({-1, 1, sizes[sizes.size() - 2], sizes[sizes.size() - 1]});
-  const int64_t window = 2 * pixels + 1;
-  const at::Tensor near_outside =
-      at::max_pool2d(outside, {window, window}, {1, 1}, {pixels, pixels}) > 0;
+  // OpenCV's elliptical element, the one the pipeline's samples and the validation's shaft
+  // bias are eroded with (metrics/depth_metrics.cc): a pixel goes when the element, centred on
+  // it, reaches the outside. Zero padding: outside the image counts as inside, as cv::erode's
+  // default border does.
+  const int window = 2 * pixels + 1;
+  cv::Mat element;
+  cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(window, window)).convertTo(element, CV_32F);
+  const at::Tensor kernel =
+      at::from_blob(element.ptr<float>(), {1, 1, window, window}, at::kFloat).clone();
+  const at::Tensor near_outside = at::conv2d(outside, kernel, {}, 1, pixels) > 0.5;
   return (~near_outside).reshape(sizes);
 }
 

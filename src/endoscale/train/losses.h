@@ -74,8 +74,9 @@ MinReprojection MinimumReprojection(const at::Tensor& target,
 // their pixels would teach the depth network a wrong geometry.
 at::Tensor PhotometricTerm(const at::Tensor& per_pixel_loss, const at::Tensor& labels = {});
 
-// A mask (..., H, W, bool) without its pixels within `pixels` px (a square window) of its
-// outside; outside the image counts as inside.
+// A mask (..., H, W, bool) eroded by `pixels` px as cv::erode does with OpenCV's elliptical
+// element of side 2 pixels + 1 (the pipeline's and the validation's erosion); outside the image
+// counts as inside.
 at::Tensor ErodedMask(const at::Tensor& mask, int pixels);
 
 // How far a depth map puts the instrument's shaft from its tissue, against the ground truth:

@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
 #include <string>
 
 #include "endoscale/io/npy.h"
@@ -187,6 +188,28 @@ TEST(Losses, ErodedMasksLoseTheirRimButNotAtTheImageBorder) {
   at::Tensor corner = at::zeros({1, 20, 20}, at::kBool);
   corner.narrow(1, 0, 10).narrow(2, 0, 10).fill_(true);
   EXPECT_EQ(ErodedMask(corner, 2).sum().item<int64_t>(), 8 * 8);
+}
+
+TEST(Losses, ErodedMasksAreOpenCvsEllipticalErosion) {
+  // Seeded blobs (discs and a bar, some cut by the border) eroded here and by cv::erode with the
+  // element the pipeline and the validation use: the same pixels.
+  cv::Mat blobs = cv::Mat::zeros(48, 64, CV_8U);
+  cv::RNG rng(15);
+  for (int i = 0; i < 6; ++i) {
+    cv::circle(blobs, {rng.uniform(0, 64), rng.uniform(0, 48)}, rng.uniform(3, 12), 255, -1);
+  }
+  cv::line(blobs, {0, 40}, {63, 30}, 255, 5);
+  const at::Tensor mask = at::from_blob(blobs.data, {1, 48, 64}, at::kByte).clone().gt(0);
+  for (int pixels : {1, 2, 4}) {
+    SCOPED_TRACE(pixels);
+    cv::Mat expected;
+    cv::erode(blobs, expected,
+              cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * pixels + 1, 2 * pixels + 1}));
+    const at::Tensor eroded = ErodedMask(mask, pixels).to(at::kByte).contiguous();
+    const cv::Mat got(48, 64, CV_8U, eroded.data_ptr<uint8_t>());
+    EXPECT_EQ(cv::countNonZero(got != (expected > 0) / 255), 0);
+    EXPECT_GT(cv::countNonZero(expected), 0);
+  }
 }
 
 TEST(Losses, ThePhotometricTermLeavesTheInstrumentsOut) {
