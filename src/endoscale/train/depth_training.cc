@@ -831,22 +831,42 @@ std::vector<at::Tensor> ParametersOf(const torch::nn::Module& encoder,
   return all;
 }
 
-// The optimiser's parameter groups: every network in one (the layout of the checkpoints
-// written before pose_learning_rate), the pose networks alone with the depth frozen, or the
-// depth networks and the pose networks in two, at their own rates.
+// Which schedule an optimiser parameter group follows: ScheduledLearningRate or
+// ScheduledPoseLearningRate.
+enum class GroupRate { kDepth, kPose };
+
+// The optimiser's parameter groups, in order, by the rate each follows: every network in one at
+// the depth's rate (the layout of the checkpoints written before pose_learning_rate), the pose
+// networks alone with the depth frozen, or the depth networks and the pose networks in two, at
+// their own rates. The one statement of the layout: TrainedParameters builds the groups from
+// it, SetScheduledRates sets their rates by it.
+std::vector<GroupRate> GroupLayout(const DepthTrainingOptions& o) {
+  if (o.freeze_depth) return {GroupRate::kPose};
+  if (SeparatePoseRate(o)) return {GroupRate::kDepth, GroupRate::kPose};
+  return {GroupRate::kDepth};
+}
+
+double GroupLearningRate(GroupRate rate, const DepthTrainingOptions& o, int epoch, int64_t step) {
+  return rate == GroupRate::kPose ? ScheduledPoseLearningRate(o, epoch, step)
+                                  : ScheduledLearningRate(o, epoch, step);
+}
+
+// The groups of GroupLayout, at the rates of the run's first step. With the depth frozen its
+// parameters stop taking gradients.
 std::vector<torch::optim::OptimizerParamGroup> TrainedParameters(Monodepth2Model& model,
                                                                  const DepthTrainingOptions& o) {
-  const std::vector<at::Tensor> pose = ParametersOf(*model.pose_encoder, *model.pose);
-  const std::vector<at::Tensor> depth = ParametersOf(*model.encoder, *model.depth);
-  std::vector<torch::optim::OptimizerParamGroup> groups;
+  const std::vector<GroupRate> layout = GroupLayout(o);
   if (o.freeze_depth) {
-    for (at::Tensor p : depth) p.set_requires_grad(false);
-    groups.push_back(Group(pose, ScheduledPoseLearningRate(o, 1, 0)));
-  } else if (SeparatePoseRate(o)) {
-    groups.push_back(Group(depth, ScheduledLearningRate(o, 1, 0)));
-    groups.push_back(Group(pose, ScheduledPoseLearningRate(o, 1, 0)));
-  } else {
-    groups.push_back(Group(model.Parameters(), ScheduledLearningRate(o, 1, 0)));
+    for (at::Tensor p : ParametersOf(*model.encoder, *model.depth)) p.set_requires_grad(false);
+  }
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  for (const GroupRate rate : layout) {
+    // One group alone holds every network that trains; two split depth from pose.
+    std::vector<at::Tensor> parameters =
+        rate == GroupRate::kPose ? ParametersOf(*model.pose_encoder, *model.pose)
+        : layout.size() == 1     ? model.Parameters()
+                                 : ParametersOf(*model.encoder, *model.depth);
+    groups.push_back(Group(std::move(parameters), GroupLearningRate(rate, o, 1, 0)));
   }
   return groups;
 }
@@ -856,15 +876,14 @@ std::vector<torch::optim::OptimizerParamGroup> TrainedParameters(Monodepth2Model
 std::pair<double, double> SetScheduledRates(torch::optim::Adam& optimizer,
                                             const DepthTrainingOptions& o, int epoch,
                                             int64_t step) {
-  const double depth_rate = ScheduledLearningRate(o, epoch, step);
-  const double pose_rate = ScheduledPoseLearningRate(o, epoch, step);
+  const std::vector<GroupRate> layout = GroupLayout(o);
   auto& groups = optimizer.param_groups();
+  ENDOSCALE_CHECK(groups.size() == layout.size(), "the optimiser's groups are not GroupLayout's");
   for (size_t g = 0; g < groups.size(); ++g) {
-    const bool pose_group = o.freeze_depth || g == 1;
     static_cast<torch::optim::AdamOptions&>(groups[g].options())
-        .lr(pose_group ? pose_rate : depth_rate);
+        .lr(GroupLearningRate(layout[g], o, epoch, step));
   }
-  return {depth_rate, pose_rate};
+  return {ScheduledLearningRate(o, epoch, step), ScheduledPoseLearningRate(o, epoch, step)};
 }
 
 void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
@@ -1066,7 +1085,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   }
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));
-  ENDOSCALE_CHECK(optimizer.param_groups().size() == (SeparatePoseRate(o) ? 2u : 1u),
+  ENDOSCALE_CHECK(optimizer.param_groups().size() == GroupLayout(o).size(),
                   "train depth: " << optimizer.param_groups().size() << " parameter groups");
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
