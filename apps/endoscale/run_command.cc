@@ -139,8 +139,9 @@ Command RunCommand() {
             ->check(CLI::NonNegativeNumber)
             ->capture_default_str();
         sub.add_flag("--no-field-stop", a->no_field_stop,
-                     "do not look for the lens's field stop (else pixels outside it, found on "
-                     "the first frame, get no depth)");
+                     "take the view as full-frame: do not look for the lens's field stop (else "
+                     "pixels outside it, found on the first frame, get no depth, and the "
+                     "segmenter and the pose leave out those outside each frame's)");
         sub.add_flag("--refine-edges", o.refine_edges_on_image,
                      "refine the shaft edges on the image gradient (always, for segmented masks)");
         sub.add_option("--start", o.start, "first frame index (>= 0)")->capture_default_str();

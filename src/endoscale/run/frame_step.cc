@@ -64,12 +64,22 @@ SegmenterOptions FrameSegmenterOptions(const RunOptions& options) {
   SegmenterOptions s = options.segmenter;
   if (s.name == "lite" && options.model.precision == InferencePrecision::kBFloat16)
     s.bfloat16 = true;
+  s.field_stop = options.field_stop;
   return s;
+}
+
+FrameScaleOptions FrameScaleOptionsOf(const RunOptions& options) {
+  FrameScaleOptions frame = options.frame;
+  frame.pose.field_stop = options.field_stop;
+  return frame;
 }
 
 FrameStep::FrameStep(const RunOptions& options, const Camera& camera, const std::string& weights,
                      std::string settings_json)
-    : options_(options), camera_(camera), settings_json_(std::move(settings_json)) {
+    : options_(options),
+      frame_options_(FrameScaleOptionsOf(options)),
+      camera_(camera),
+      settings_json_(std::move(settings_json)) {
   if (options.mask.empty()) segmenter_ = MakeSegmenter(FrameSegmenterOptions(options));
   if (options.relative_depth.empty()) model_ = LoadRelativeDepthModel(weights, options.model);
 }
@@ -130,11 +140,11 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
   // its scene, and carried to the fused map through the scene (TransferScaleToMap). Not under
   // the affine model: an affine-invariant network's two passes may differ by a shift too,
   // which a ratio does not carry (results/: metric Abs Rel 0.130 -> 0.154 when it was).
-  if (options_.frame.fit.model != ScaleModel::kScale) scale_reference = cv::Mat();
+  if (frame_options_.fit.model != ScaleModel::kScale) scale_reference = cv::Mat();
   FrameScale frame_scale = SolveFrameScale(
       mask, refine_edges ? image : cv::Mat(),
       scale_reference.empty() ? out.relative : scale_reference,
-      is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_, options_.frame);
+      is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_, frame_options_);
   if (frame_scale.fit && !scale_reference.empty()) {
     frame_scale.fit = TransferScaleToMap(*frame_scale.fit, scale_reference, out.relative, mask);
     if (!frame_scale.fit) {

@@ -42,8 +42,12 @@ struct FrameGivenInputs {
 };
 
 // The segmenter a run makes from `options`: its segmenter options, with the lite U-Net in bf16
-// when the depth network runs in bf16 (so `--precision fp32` keeps the whole run reproducible).
+// when the depth network runs in bf16 (so `--precision fp32` keeps the whole run reproducible),
+// and the run's field stop options (RunOptions.field_stop: one field stop for the whole run).
 SegmenterOptions FrameSegmenterOptions(const RunOptions& options);
+// The per-frame pose and scale options of a run: options.frame, with the run's field stop
+// options for the pose's (what the silhouette fill counts as seen).
+FrameScaleOptions FrameScaleOptionsOf(const RunOptions& options);
 
 class FrameStep {
  public:
@@ -69,6 +73,7 @@ class FrameStep {
 
  private:
   const RunOptions& options_;
+  const FrameScaleOptions frame_options_;  // FrameScaleOptionsOf(options_)
   const Camera& camera_;
   std::string settings_json_;
   std::unique_ptr<Segmenter> segmenter_;

@@ -40,7 +40,9 @@ struct RunOptions {
   FrameScaleOptions frame;
   ScaleTrackerOptions tracker;
   bool refine_edges_on_image = false;  // always on when the masks come from the segmenter
-  // The lens's field stop, detected once on the first frame: pixels outside it get no depth.
+  // The lens's field stop, detected once on the first frame: pixels outside it get no depth. The
+  // run's one set of field stop options: the segmenter and the pose take them too, for the field
+  // stop they find on each frame (their own field_stop options are replaced: FrameStep).
   FieldStopOptions field_stop;
   int start = 0, end = -1, every = 1;  // frame selection: indices [start, end), every n-th
   // A folder's subfolders too (run/frame_source.h): outputs mirror them, and the scale filter

@@ -17,6 +17,7 @@
 #include "endoscale/core/errors.h"
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/run/frame_pipeline.h"
+#include "endoscale/run/frame_step.h"
 #include "endoscale/run/metric_depth.h"
 #include "endoscale/synth/analytic_scene.h"
 
@@ -572,6 +573,24 @@ TEST(RunPipeline, PixelsOutsideTheFieldStopGetNoDepth) {
   RunPipeline(off, log);
   cv::Mat all = cv::imread((seq.dir / "off" / "0000.depth.tiff").string(), cv::IMREAD_UNCHANGED);
   EXPECT_GT(cv::countNonZero(all.setTo(0, outside == 0) > 0), 1000);
+}
+
+// One field stop for the whole run: `--no-field-stop` (and any other field stop option) reaches
+// the segmenter and the pose, whatever their own options said. Before, a run told that its view
+// is full-frame still had its segmenter drop the labels, and its pose the silhouette pixels,
+// outside a field stop they found on their own.
+TEST(RunPipeline, TheRunsFieldStopIsTheSegmentersAndThePoses) {
+  RunOptions o;
+  o.segmenter.name = "lite";
+  o.field_stop.enabled = false;
+  o.field_stop.dark_level = 40;
+  const SegmenterOptions segmenter = FrameSegmenterOptions(o);
+  const FrameScaleOptions frame = FrameScaleOptionsOf(o);
+  for (const FieldStopOptions* f : {&segmenter.field_stop, &frame.pose.field_stop}) {
+    EXPECT_FALSE(f->enabled);
+    EXPECT_EQ(f->dark_level, 40);
+  }
+  EXPECT_EQ(segmenter.name, "lite");
 }
 
 // --recursive: a folder of sequence folders; outputs mirror them, and the scale filter starts

@@ -50,6 +50,7 @@ void SegmenterOptions::Check() const {
                       "the " + name + " segmenter needs its checkpoint");
   }
   if (threads < 0) throw OptionError("SegmenterOptions.threads", "must be >= 0");
+  field_stop.Check();
 }
 
 namespace {
@@ -73,13 +74,26 @@ at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size) {
       .contiguous();
 }
 
+// Nothing outside the lens's view is seen, let alone an instrument: `labels` (of `bgr`'s size)
+// set to 0 outside the field stop found on `bgr`, where one is found.
+void UnlabelOutsideFieldStop(const cv::Mat& bgr, const FieldStopOptions& options, cv::Mat& labels) {
+  const FieldStop field_stop = DetectFieldStop(bgr, options);
+  if (field_stop.found) labels.setTo(0, field_stop.inside == 0);
+}
+
 class ColorSegmenter final : public Segmenter {
  public:
+  explicit ColorSegmenter(const SegmenterOptions& o) { options_.field_stop = o.field_stop; }
   Segmentation Segment(const cv::Mat& bgr) const override {
     CheckBgr(bgr);
-    return {SegmentInstrumentsByColor(bgr), SegmentationHead::kBinary, cv::Mat()};
+    // Its own rule for the field stop (color_segmenter.h): the dark frame and the vignetting
+    // along it go, a dark region at the border of a full-frame view may stay a black shaft.
+    return {SegmentInstrumentsByColor(bgr, options_), SegmentationHead::kBinary, cv::Mat()};
   }
   std::string Describe() const override { return "colour segmenter (no weights)"; }
+
+ private:
+  ColorSegmenterOptions options_;
 };
 
 int HeadClasses(SegmentationHead head) {
@@ -132,6 +146,7 @@ class TernausSegmenter final : public Segmenter {
       labels = cv::Mat(size, CV_8U, arg.data_ptr<uint8_t>()).clone();
     }
     if (size != bgr.size()) cv::resize(labels, labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
+    UnlabelOutsideFieldStop(bgr, options_.field_stop, labels);
     seg.labels = labels;
     return seg;
   }
@@ -182,11 +197,9 @@ class LiteUnetSegmenter final : public Segmenter {
     const at::Tensor arg = out.argmax(0).to(at::kByte).contiguous();
     cv::Mat labels = cv::Mat(size, CV_8U, arg.data_ptr<uint8_t>()).clone();
     cv::resize(labels, seg.labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
-    // Nothing outside the lens's view is seen, let alone an instrument: the network, trained on
-    // rendered views, takes a recording's uniform dark bars for black shafts. The colour
-    // segmenter applies the same rule (field_stop.h).
-    const FieldStop field_stop = DetectFieldStop(bgr);
-    if (field_stop.found) seg.labels.setTo(0, field_stop.inside == 0);
+    // The network, trained on rendered views, takes a recording's uniform dark bars for black
+    // shafts.
+    UnlabelOutsideFieldStop(bgr, options_.field_stop, seg.labels);
     return seg;
   }
   std::string Describe() const override { return "lite U-Net from " + options_.weights; }
@@ -201,7 +214,7 @@ class LiteUnetSegmenter final : public Segmenter {
 std::unique_ptr<Segmenter> MakeSegmenter(const SegmenterOptions& requested) {
   requested.Check();
   KeepFreedMemoryForReuse();  // each frame's buffers would page-fault again (threads.h)
-  if (requested.name == "color") return std::make_unique<ColorSegmenter>();
+  if (requested.name == "color") return std::make_unique<ColorSegmenter>(requested);
   SegmenterOptions options = requested;
   if (options.name == "lite" && options.weights.empty()) {
     options.weights = ShippedSegmenterWeights();

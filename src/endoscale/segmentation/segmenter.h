@@ -3,13 +3,15 @@
 // Instrument segmentation behind one interface, chosen by name: "color" (no weights: a
 // colour-space classifier), "unet11", "unet16", "albunet", "linknet34" (the EndoVis 2017
 // winners' networks in LibTorch, from their checkpoints: ternaus_networks.h) or "lite" (the
-// project's small U-Net, lite_unet.h, trained by `endoscale train seg`). The colour and lite
-// segmenters label nothing outside the image's field stop (perception/field_stop.h).
+// project's small U-Net, lite_unet.h, trained by `endoscale train seg`). Every segmenter labels
+// nothing outside the image's field stop (perception/field_stop.h), found with its options.
 // Light header: no LibTorch include.
 
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
+
+#include "endoscale/perception/field_stop.h"
 
 namespace endoscale {
 
@@ -51,6 +53,12 @@ struct SegmenterOptions {
   // when its depth network runs in bf16: the lite U-Net's IoUs are those of fp32 to the third
   // decimal (docs/results.md); for unet11 .. linknet34 it is `segment --precision bf16` only.
   bool bfloat16 = false;
+  // What every segmenter takes for the lens's field stop, found on each image: nothing outside
+  // it is labelled (the lite U-Net, trained on rendered views, takes a recording's uniform dark
+  // bars for black shafts; the colour segmenter takes the dark frame's vignetting for tools).
+  // enabled = false: the view is full-frame and every pixel is segmented. run sets it to its own
+  // (RunOptions.field_stop, `--no-field-stop`).
+  FieldStopOptions field_stop;
   void Check() const;  // throws InputError naming the option
 };
 

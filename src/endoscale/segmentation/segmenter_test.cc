@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <tuple>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/io/npy.h"
@@ -82,6 +84,41 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"linknet34", "linknet34_binary_zip", "linknet34_binary", "binary", 1}),
     [](const auto& info) { return info.param.file; });
 
+// The fixture image between uniform dark side bars, as EndoVis 2017's 1920x1080 frames are.
+cv::Mat Letterboxed(const cv::Mat& image, int bar) {
+  cv::Mat padded;
+  cv::copyMakeBorder(image, padded, 0, 0, bar, bar, cv::BORDER_CONSTANT, cv::Scalar::all(15));
+  return padded;
+}
+
+// The EndoVis networks follow the field stop rule as the lite U-Net and the colour segmenter
+// do: nothing in the bars is labelled; with the rule off (a full-frame view) the network's own
+// labels stay, bars included. (The fixtures' random weights label the uniform bars as they
+// label everything, so the bars hold labels without the rule.)
+TEST(Segmenter, TheEndoVisNetworksLabelNothingOutsideTheFieldStop) {
+  const cv::Mat image = Letterboxed(cv::imread(Fixture("image.png"), cv::IMREAD_COLOR), 96);
+  ASSERT_EQ(image.size(), cv::Size(512, 256));
+  const cv::Rect left(0, 0, 94, 256), right(418, 0, 94, 256);
+  for (const auto& [name, file, head] :
+       {std::tuple<const char*, const char*, const char*>{"unet16", "unet16_binary_zip", "binary"},
+        {"albunet", "albunet_parts_zip", "parts"},
+        {"linknet34", "linknet34_parts_zip", "parts"}}) {
+    SCOPED_TRACE(name);
+    SegmenterOptions options;
+    options.name = name;
+    options.head = ParseSegmentationHead(head);
+    options.weights = Fixture(std::string(file) + ".pt");
+    const cv::Mat labels = MakeSegmenter(options)->Segment(image).labels;
+    EXPECT_EQ(cv::countNonZero(labels(left)) + cv::countNonZero(labels(right)), 0);
+    options.field_stop.enabled = false;
+    const cv::Mat full_frame = MakeSegmenter(options)->Segment(image).labels;
+    EXPECT_GT(cv::countNonZero(full_frame(left)) + cv::countNonZero(full_frame(right)), 100);
+    // Inside the image circle the rule changes nothing.
+    const cv::Rect inside(96, 0, 320, 256);
+    EXPECT_EQ(cv::countNonZero(labels(inside) != full_frame(inside)), 0);
+  }
+}
+
 TEST(Segmenter, HeadMismatchAndBadOptionsAreInputErrors) {
   SegmenterOptions options;
   options.name = "unet11";
@@ -146,15 +183,22 @@ TEST(LiteSegmenter, NothingOutsideTheFieldStopIsAnInstrument) {
   const std::string dir = ::testing::TempDir() + "/endoscale_lite_letterbox";
   WriteSmallSynthDataset(dir, 1, 2, 320, 256, 2);
   const auto lite = MakeSegmenter(o);
+  o.field_stop.enabled = false;
+  const auto full_frame_lite = MakeSegmenter(o);
   for (const char* frame : {"/seq_000/000000.png", "/seq_000/000001.png"}) {
     const cv::Mat image = cv::imread(dir + frame, cv::IMREAD_COLOR);
     ASSERT_FALSE(image.empty()) << frame;
-    cv::Mat padded;
-    cv::copyMakeBorder(image, padded, 0, 0, 160, 160, cv::BORDER_CONSTANT, cv::Scalar::all(15));
+    const cv::Mat padded = Letterboxed(image, 160);
     const cv::Mat labels = lite->Segment(padded).labels;
     EXPECT_EQ(cv::countNonZero(labels(cv::Rect(0, 0, 158, 256))), 0) << frame;
     EXPECT_EQ(cv::countNonZero(labels(cv::Rect(482, 0, 158, 256))), 0) << frame;
     EXPECT_GT(cv::countNonZero(labels(cv::Rect(160, 0, 320, 256))), 100) << frame;
+    // Told the view is full-frame (run --no-field-stop), it keeps what the network labels.
+    const cv::Mat full_frame = full_frame_lite->Segment(padded).labels;
+    EXPECT_GT(cv::countNonZero(full_frame(cv::Rect(0, 0, 158, 256))) +
+                  cv::countNonZero(full_frame(cv::Rect(482, 0, 158, 256))),
+              100)
+        << frame;
   }
 }
 
