@@ -8,7 +8,10 @@
 // labels) are binned by their distance to the shaft's silhouette (px), by the cosine between
 // the surface normal and the viewing ray, by their distance behind the tip along the axis (mm),
 // and by brightness (specular highlights), and the median bias and its spread are printed per
-// bin, with the per-frame median over the whole shaft.
+// bin, with the per-frame median over the whole shaft. Last, whether a frame's bias could be
+// told from the map itself: its correlation, over the frames, with the map's own shaft-to-tissue
+// log depth ratio (median log(1/D) over the shaft >= 2 px inside, less the same over the
+// tissue), and how well that ratio follows the true one.
 //
 //   build/bench/scale_sample_bias DATASET [--split test] [--weights DIR] [--max-frames N]
 //                                 [--fuse-size WxH|none]   (default 480x384)
@@ -53,6 +56,26 @@ struct Binning {
     }
   }
 };
+
+double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
+  const double n = static_cast<double>(a.size());
+  double ma = 0, mb = 0;
+  for (size_t i = 0; i < a.size(); ++i) ma += a[i] / n, mb += b[i] / n;
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    sab += (a[i] - ma) * (b[i] - mb);
+    saa += (a[i] - ma) * (a[i] - ma);
+    sbb += (b[i] - mb) * (b[i] - mb);
+  }
+  return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0;
+}
+
+double StandardDeviation(const std::vector<double>& a) {
+  double m = 0, s = 0;
+  for (double x : a) m += x / static_cast<double>(a.size());
+  for (double x : a) s += (x - m) * (x - m) / static_cast<double>(a.size());
+  return std::sqrt(s);
+}
 
 Binning MakeBinning(const std::string& name, const std::vector<double>& edges, const char* unit) {
   Binning b{name, {}};
@@ -134,6 +157,9 @@ int main(int argc, char** argv) {
       {">= 2 px inside, below 200 grey, >= 5 mm behind the tip", 2, 200, 5, {}},
       {">= 4 px inside", 4, 256, -1e9, {}},
   };
+  // Per frame with a default-rule bias: that bias, the map's shaft-to-tissue log depth ratio and
+  // the true one.
+  std::vector<double> frame_bias, map_ratio, true_ratio;
   int frames = 0;
   for (const std::string& sequence : ReadSplit(data, split)) {
     const fs::path dir = fs::path(data) / sequence;
@@ -151,17 +177,22 @@ int main(int argc, char** argv) {
       const FrameTruthRecord truth = ReadFrameTruthRecord((dir / (stem + ".json")).string());
       const cv::Mat disparity = EstimateRelativeDepth(*model, image, depth_options).values;
 
-      std::vector<double> tissue;
+      std::vector<double> tissue, tissue_map_log, tissue_true_log;
       for (int v = 0; v < depth.rows; v += 2) {
         for (int u = 0; u < depth.cols; u += 2) {
           const float z = depth.at<float>(v, u), d = disparity.at<float>(v, u);
-          if (labels.at<uint8_t>(v, u) == 0 && z > 0 && d > 0) tissue.push_back(std::log(d * z));
+          if (labels.at<uint8_t>(v, u) == 0 && z > 0 && d > 0) {
+            tissue.push_back(std::log(d * z));
+            tissue_map_log.push_back(-std::log(d));
+            tissue_true_log.push_back(std::log(z));
+          }
         }
       }
       if (tissue.size() < 100) continue;
       const double reference = Median(tissue);
       ++frames;
       std::vector<std::vector<double>> rule_bias(rules.size());
+      std::vector<double> shaft_map_log, shaft_true_log;  // the default rule's pixels
       for (const TrueInstrumentRecord& instrument : truth.instruments) {
         const int id = instrument.id.value_or(0);
         const Eigen::Vector3d& tip_cam = instrument.tip_mm;
@@ -197,11 +228,20 @@ int main(int argc, char** argv) {
                 rule_bias[r].push_back(bias);
               }
             }
+            if (dist_px >= 2) {
+              shaft_map_log.push_back(-std::log(d));
+              shaft_true_log.push_back(std::log(z));
+            }
           }
         }
       }
       for (size_t r = 0; r < rules.size(); ++r) {
         if (rule_bias[r].size() >= 20) rules[r].frame_bias.push_back(Median(rule_bias[r]));
+      }
+      if (rule_bias[1].size() >= 20) {
+        frame_bias.push_back(Median(rule_bias[1]));
+        map_ratio.push_back(Median(shaft_map_log) - Median(tissue_map_log));
+        true_ratio.push_back(Median(shaft_true_log) - Median(tissue_true_log));
       }
     }
   }
@@ -226,6 +266,17 @@ int main(int argc, char** argv) {
     std::printf("| %s | %zu | %+.2f | %.2f | %.2f |\n", r.name, r.frame_bias.size(),
                 100 * (std::exp(Median(r.frame_bias)) - 1), 100 * Median(abs_b),
                 100 * Quantile(abs_b, 0.9));
+  }
+  if (frame_bias.size() >= 3) {
+    std::vector<double> error;
+    for (size_t i = 0; i < map_ratio.size(); ++i) error.push_back(map_ratio[i] - true_ratio[i]);
+    std::printf(
+        "\nCan the map tell its own bias? Over %zu frames (>= 2 px inside): the frame's bias "
+        "against the map's shaft-to-tissue log depth ratio, correlation %+.3f; the map's ratio "
+        "against the true one, correlation %+.3f (standard deviations: true %.3f, map %.3f, "
+        "their difference %.3f)\n",
+        frame_bias.size(), Correlation(frame_bias, map_ratio), Correlation(map_ratio, true_ratio),
+        StandardDeviation(true_ratio), StandardDeviation(map_ratio), StandardDeviation(error));
   }
   return 0;
 }
