@@ -1077,10 +1077,14 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     if (!result.pose_initialised && !o.freeze_depth && o.photometric_weight > 0) {
       // While the pose decoder predicts no motion, the warps do not depend on the depth and
       // only the smoothness term shapes it (docs/results.md: a rendered validation's Abs Rel
-      // went from 0.047 to 0.145 in one epoch).
-      log << "train depth: warning: the pose network is untrained, so the depth network will "
-             "adapt to wrong motion; train the pose network first with the depth frozen "
-             "(--freeze-depth), then both from that run's weights (--init OUT/last)\n";
+      // went from 0.047 to 0.145 in one epoch at lr 1e-4). Nor does a few hundred samples'
+      // photometric loss teach it the motion, with the depth frozen or not ("Adapting to a new
+      // look": 3 epochs of --freeze-depth left its flow error where it was); at the low rates
+      // the depth held or improved.
+      log << "train depth: warning: the pose network is untrained and will not learn the "
+             "motion from a few hundred samples, so the depth network adapts to wrong motion; "
+             "keep the rates low (--lr 1e-5 --pose-lr 1e-4) and the epochs few, or start from "
+             "weights with a trained pose network (pose_encoder.pth, pose.pth)\n";
     }
   }
   torch::optim::Adam optimizer(TrainedParameters(model, o),

@@ -686,6 +686,11 @@ TEST(TrainDepth, DepthOnlyWeightsStartThePoseNetworkFromRandomWeights) {
   std::ostringstream log;
   EXPECT_FALSE(TrainDepth(o, log, false).pose_initialised);
   EXPECT_NE(log.str().find("the pose encoder from the depth encoder"), std::string::npos);
+  // The untrained pose's warning gives the advice that was measured to hold.
+  EXPECT_NE(log.str().find("the pose network is untrained and will not learn the motion"),
+            std::string::npos)
+      << log.str();
+  EXPECT_NE(log.str().find("(--lr 1e-5 --pose-lr 1e-4)"), std::string::npos) << log.str();
   // Monodepth2's rate from scratch, 1e-4, with no warm-up: the rate warning, naming the epoch.
   EXPECT_NE(log.str().find("--warmup-steps 3 (one epoch)"), std::string::npos) << log.str();
 }
