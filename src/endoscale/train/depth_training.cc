@@ -1117,6 +1117,16 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       log << "train depth: held-out photometric error with the neighbours not warped: "
           << result.val_photometric_unwarped << "\n";
     }
+    if (!o.init_dir.empty() && !o.freeze_depth && result.val_frames == 0 &&
+        result.val_targets > 0) {
+      // docs/results.md, "Adapting to a new look without ground truth": the held-out
+      // photometric error kept falling after the depth had begun to drift, so the epoch it
+      // keeps was worse on held-out depth than a short run's last.
+      log << "train depth: note: without ground truth, best/ keeps the epoch of the lowest "
+             "held-out photometric error, which kept falling in rendered fine-tunings after "
+             "the depth had begun to drift; for a fine-tuning prefer a short run (--epochs 3) "
+             "and its last/\n";
+    }
     result.epochs.push_back(start);
   }
   SetTraining(model, o);

@@ -762,6 +762,40 @@ TEST(TrainDepth, AVideoCutShortLeavesOutWhatNeedsItsMissingFrames) {
   EXPECT_LT(r.train_samples, 8);  // targets 1..8 declared
 }
 
+// A fine-tuning on video (no ground truth) says what its best/ is chosen by, and which weights
+// to prefer; with ground truth in the validation it does not.
+TEST(TrainDepth, AFineTuningWithoutGroundTruthSaysWhatItsBestIs) {
+  const fs::path seq = fs::path(TinyDataset()) / "seq_002";
+  const fs::path data = TempDir("no_truth_data");
+  fs::create_directories(data / "clip");
+  const std::vector<int> source = {0, 1, 2, 3, 4, 3, 2, 1, 0};  // the camera there and back
+  for (size_t i = 0; i < source.size(); ++i) {
+    fs::copy_file(seq / (FrameStem(source[i]) + ".png"), data / "clip" / (FrameStem(i) + ".png"));
+  }
+  const SavedWeights init = SeededWeights(13, "no_truth_init");
+  DepthTrainingOptions o = VideoLayoutOptions("no_truth_run", data, seq);
+  o.split.val_fraction = 0.34;  // the last 3 frames: one validation target
+  o.min_flow_percent = 0;
+  o.init_dir = init.dir.string();
+  o.learning_rate = 1e-5;
+  o.epochs = 1;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_GT(r.val_targets, 0);
+  EXPECT_EQ(r.val_frames, 0);
+  EXPECT_NE(log.str().find("without ground truth, best/ keeps the epoch of the lowest held-out "
+                           "photometric error"),
+            std::string::npos)
+      << log.str();
+  DepthTrainingOptions with_truth = TinyOptions("truth_run");
+  with_truth.init_dir = init.dir.string();
+  with_truth.learning_rate = 1e-5;
+  with_truth.epochs = 1;
+  std::ostringstream truth_log;
+  TrainDepth(with_truth, truth_log, false);
+  EXPECT_EQ(truth_log.str().find("without ground truth"), std::string::npos) << truth_log.str();
+}
+
 // Each real layout's frames reach the training: SCARED's video (left halves), Hamlyn's
 // rectified folder. Self-supervised only: their ground truth is refused for supervision.
 TEST(TrainDepth, TrainsOnEachRealLayout) {
