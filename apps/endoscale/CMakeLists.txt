@@ -189,6 +189,19 @@ b=n.load('${unet}/scores_linknet34_parts.npy'); d=abs(a-b).max()/(b.max()-b.min(
                          FIXTURES_REQUIRED ternaus ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2"
                          PASS_REGULAR_EXPRESSION "--precision: bf16: ONEDNN_MAX_CPU_ISA=AVX2 holds oneDNN below the bf16 instructions this CPU has")
   endif()
+  # `segment --no-field-stop`: a letterboxed view taken as full-frame keeps the network's labels
+  # in the bars; by default nothing there is labelled.
+  add_test(NAME cli_segment_no_field_stop
+           COMMAND sh -c "${ENDOSCALE_PYTHON3} -c \"import cv2; i=cv2.imread('${unet}/image.png'); \
+cv2.imwrite('${unet}/letterboxed.png', cv2.copyMakeBorder(i, 0, 0, 96, 96, cv2.BORDER_CONSTANT, value=(15, 15, 15)))\" && \
+                          $<TARGET_FILE:endoscale> segment --input ${unet}/letterboxed.png --segmenter linknet34 \
+                            --weights ${unet}/linknet34_parts_legacy.pt --output ${unet}/bars_default.png && \
+                          $<TARGET_FILE:endoscale> segment --input ${unet}/letterboxed.png --segmenter linknet34 \
+                            --weights ${unet}/linknet34_parts_legacy.pt --no-field-stop --output ${unet}/bars_full.png && \
+                          ${ENDOSCALE_PYTHON3} -c \"import cv2; n=lambda f: int((cv2.imread(f, 0)[:, list(range(94)) + list(range(418, 512))] > 0).sum()); \
+print('labelled in the bars:', n('${unet}/bars_default.png'), n('${unet}/bars_full.png'))\"")
+  set_tests_properties(cli_segment_no_field_stop PROPERTIES FIXTURES_REQUIRED ternaus
+                       PASS_REGULAR_EXPRESSION "labelled in the bars: 0 [1-9][0-9][0-9]")
   add_test(NAME cli_segment_color_rejects_scores
            COMMAND endoscale segment --input ${unet}/image.png --output x.png --scores s.npy)
   set_tests_properties(cli_segment_color_rejects_scores PROPERTIES FIXTURES_REQUIRED ternaus

@@ -26,11 +26,13 @@ struct PoseArgs {
   double radius_mm = 4.5;
   SegmenterOptions segmenter;
   std::string head = "parts";
+  bool no_field_stop = false;
 };
 
 int RunPose(const PoseArgs& args) {
   InstrumentPoseOptions options;
   options.radius_mm = args.radius_mm;
+  options.field_stop.enabled = !args.no_field_stop;
   options.Check();
   if (args.mask_path.empty() && args.image_path.empty()) {
     throw InputError("--mask", "give --mask, or --image to segment the frame first");
@@ -46,6 +48,7 @@ int RunPose(const PoseArgs& args) {
     // image (its boundary is biased by the shading where tool meets tissue).
     SegmenterOptions segmenter = args.segmenter;
     segmenter.head = ParseSegmentationHead(args.head);
+    segmenter.field_stop = options.field_stop;
     mask = PoseMask(MakeSegmenter(segmenter)->Segment(image));
   } else {
     mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
@@ -104,6 +107,10 @@ Command PoseCommand() {
                        "types: taken as tool / not tool)")
             ->check(CLI::IsMember({"binary", "parts", "instruments"}))
             ->capture_default_str();
+        sub.add_flag("--no-field-stop", args->no_field_stop,
+                     "take the view as full-frame: do not look for the lens's field stop (else "
+                     "the segmenter labels nothing outside it and the silhouette check counts "
+                     "only what the lens sees), as run --no-field-stop");
         return [args] { return RunPose(*args); };
       }};
 }

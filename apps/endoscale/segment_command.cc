@@ -18,11 +18,13 @@ namespace {
 struct SegmentArgs {
   std::string input, output, scores;
   std::string head = "parts", precision = "fp32";
+  bool no_field_stop = false;
   SegmenterOptions segmenter;
 };
 
 int RunSegment(SegmentArgs& a) {
   a.segmenter.head = ParseSegmentationHead(a.head);
+  a.segmenter.field_stop.enabled = !a.no_field_stop;
   // The depth network's rule (ParseInferencePrecision): auto takes bf16 where this CPU runs it
   // natively, and a named bf16 under a oneDNN ISA cap is refused with the reason instead of
   // failing inside oneDNN. (CLI11 has already refused int8: the segmenters have no int8 path.)
@@ -81,6 +83,9 @@ Command SegmentCommand() {
             ->check(CLI::IsMember({"auto", "fp32", "bf16"}))
             ->capture_default_str();
         sub.add_option("--device", a->segmenter.device, "cpu, cuda, cuda:N");
+        sub.add_flag("--no-field-stop", a->no_field_stop,
+                     "take the view as full-frame: do not look for the lens's field stop (else "
+                     "nothing outside it is labelled), as run --no-field-stop");
         return [a] { return RunSegment(*a); };
       }};
 }
