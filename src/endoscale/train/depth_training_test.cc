@@ -706,17 +706,26 @@ DepthTrainingOptions VideoLayoutOptions(const std::string& out, const fs::path& 
   return o;
 }
 
+// The tiny dataset's seq_002 (its calibration: TinySequence()) as a folder of frames in the
+// video layout: <name>/clip/NNNNNN.png, frame i being seq_002's frame source[i].
+fs::path TinySequence() { return fs::path(TinyDataset()) / "seq_002"; }
+fs::path FrameFolderOf(const std::string& name, const std::vector<int>& source) {
+  const fs::path data = TempDir(name);
+  fs::create_directories(data / "clip");
+  for (size_t i = 0; i < source.size(); ++i) {
+    fs::copy_file(TinySequence() / (FrameStem(source[i]) + ".png"),
+                  data / "clip" / (FrameStem(i) + ".png"));
+  }
+  return data;
+}
+
 // A folder of frames (the video layout) in which the camera stops: the samples whose two
 // neighbours are the same image are skipped, and a sequence that never moves is refused.
 TEST(TrainDepth, StaticSamplesAreSkippedByTheirOpticalFlow) {
-  const fs::path seq = fs::path(TinyDataset()) / "seq_002";
-  const fs::path data = TempDir("static_data");
-  fs::create_directories(data / "clip");
+  const fs::path seq = TinySequence();
   // Frames A A A B C D: targets 1 (A | A A) static; 2 (A | A B), 3, 4 moving.
   const std::vector<int> source = {0, 0, 0, 1, 2, 3};
-  for (size_t i = 0; i < source.size(); ++i) {
-    fs::copy_file(seq / (FrameStem(source[i]) + ".png"), data / "clip" / (FrameStem(i) + ".png"));
-  }
+  const fs::path data = FrameFolderOf("static_data", source);
   DepthTrainingOptions o = VideoLayoutOptions("static_run", data, seq);
   o.epochs = 1;
   std::ostringstream log;
@@ -765,15 +774,10 @@ TEST(TrainDepth, AVideoCutShortLeavesOutWhatNeedsItsMissingFrames) {
 // A fine-tuning on video (no ground truth) says what its best/ is chosen by, and which weights
 // to prefer; with ground truth in the validation it does not.
 TEST(TrainDepth, AFineTuningWithoutGroundTruthSaysWhatItsBestIs) {
-  const fs::path seq = fs::path(TinyDataset()) / "seq_002";
-  const fs::path data = TempDir("no_truth_data");
-  fs::create_directories(data / "clip");
-  const std::vector<int> source = {0, 1, 2, 3, 4, 3, 2, 1, 0};  // the camera there and back
-  for (size_t i = 0; i < source.size(); ++i) {
-    fs::copy_file(seq / (FrameStem(source[i]) + ".png"), data / "clip" / (FrameStem(i) + ".png"));
-  }
+  // The camera there and back.
+  const fs::path data = FrameFolderOf("no_truth_data", {0, 1, 2, 3, 4, 3, 2, 1, 0});
   const SavedWeights init = SeededWeights(13, "no_truth_init");
-  DepthTrainingOptions o = VideoLayoutOptions("no_truth_run", data, seq);
+  DepthTrainingOptions o = VideoLayoutOptions("no_truth_run", data, TinySequence());
   o.split.val_fraction = 0.34;  // the last 3 frames: one validation target
   o.min_flow_percent = 0;
   o.init_dir = init.dir.string();
