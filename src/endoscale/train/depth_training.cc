@@ -1087,10 +1087,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
              "weights with a trained pose network (pose_encoder.pth, pose.pth)\n";
     }
   }
+  // SetScheduledRates checks the groups against GroupLayout at every step.
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));
-  ENDOSCALE_CHECK(optimizer.param_groups().size() == GroupLayout(o).size(),
-                  "train depth: " << optimizer.param_groups().size() << " parameter groups");
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
   auto keep_if_best = [&](const DepthEpochLog& e) {
