@@ -43,13 +43,16 @@ int RunPose(const PoseArgs& args) {
   // The mask's and the image's sizes and content are checked by EstimateInstrumentPoses; its
   // messages get the file's name.
   cv::Mat mask;
+  cv::Mat field_stop;  // the segmenter's, which the pose takes rather than look again
   if (args.mask_path.empty()) {
     // No mask: segment the image first; the edges of a predicted mask are then refined on the
     // image (its boundary is biased by the shading where tool meets tissue).
     SegmenterOptions segmenter = args.segmenter;
     segmenter.head = ParseSegmentationHead(args.head);
     segmenter.field_stop = options.field_stop;
-    mask = PoseMask(MakeSegmenter(segmenter)->Segment(image));
+    const Segmentation segmentation = MakeSegmenter(segmenter)->Segment(image);
+    mask = PoseMask(segmentation);
+    field_stop = segmentation.field_stop;
   } else {
     mask = ReadImageFile(args.mask_path, cv::IMREAD_UNCHANGED);
   }
@@ -58,7 +61,7 @@ int RunPose(const PoseArgs& args) {
   const std::string frame_file = args.mask_path.empty() ? args.image_path : args.mask_path;
   PoseEstimate estimate;
   try {
-    estimate = EstimateInstrumentPoses(mask, camera, image, options);
+    estimate = EstimateInstrumentPoses(mask, camera, image, options, field_stop);
   } catch (const OptionError&) {
     throw;
   } catch (const InputError& e) {

@@ -304,7 +304,8 @@ InstrumentPose EstimateInstrumentPose(const InstrumentMask& instrument, const Ca
 }
 
 PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
-                                     const cv::Mat& image, const InstrumentPoseOptions& options) {
+                                     const cv::Mat& image, const InstrumentPoseOptions& options,
+                                     const cv::Mat& field_stop) {
   options.Check();
   const cv::Size expected(camera.width(), camera.height());
   // The image first: a mask segmented from it has its size.
@@ -317,6 +318,12 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
   };
   if (!image.empty()) size_problem(image, "image");
   size_problem(mask, "mask");
+  if (!field_stop.empty()) {
+    size_problem(field_stop, "field stop");
+    if (field_stop.type() != CV_8UC1) {
+      throw InputError("field stop", "must be CV_8U (255 where the scene is seen)");
+    }
+  }
   cv::Mat gray;
   if (!image.empty()) {
     cv::Mat gray8;
@@ -342,8 +349,9 @@ PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
   }
   const cv::Mat tool_mask = labels.labels > 0;
   // What the lens sees: the whole image, or the inside of its field stop.
-  const cv::Mat seen =
-      image.channels() == 3 ? DetectFieldStop(image, options.field_stop).inside : cv::Mat();
+  const cv::Mat seen = !field_stop.empty()     ? field_stop
+                       : image.channels() == 3 ? DetectFieldStop(image, options.field_stop).inside
+                                               : cv::Mat();
   for (size_t i = 0; i < instruments.size(); ++i) {
     InstrumentPose pose = EstimateInstrumentPose(instruments[i], camera, gray, options);
     pose.id = static_cast<int>(i);

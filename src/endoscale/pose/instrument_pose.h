@@ -180,10 +180,16 @@ struct PoseEstimate {
 // straight part ends at a change of radius and the tip stays at the edges' end.
 // Frame status: "no_tool" if the mask has no instrument, "degenerate" if none could be
 // solved, "ok" otherwise (individual instruments may still be degenerate, with a reason).
-// Throws InputError when the mask or image size differs from the calibration's.
+// What the lens sees, where a solved cylinder's silhouette is checked against the mask
+// (min_silhouette_fill): `field_stop` (CV_8U, 255 seen) when given, as the segmenter of `image`
+// found it (Segmentation::field_stop), so that it is not looked for twice; otherwise the field
+// stop found on a BGR `image` with options.field_stop, or the whole image.
+// Throws InputError when the mask, image or field stop size differs from the calibration's, or
+// the field stop is not CV_8U.
 PoseEstimate EstimateInstrumentPoses(const cv::Mat& mask, const Camera& camera,
                                      const cv::Mat& image = cv::Mat(),
-                                     const InstrumentPoseOptions& options = {});
+                                     const InstrumentPoseOptions& options = {},
+                                     const cv::Mat& field_stop = cv::Mat());
 
 // The pixels that show the shafts of the solved instruments (status ok), as a CV_8U 255 / 0
 // image of the camera's size: with part labels, the shaft label's pixels; with a binary mask,

@@ -564,6 +564,39 @@ TEST(SilhouetteFill, PixelsOutsideTheFieldStopDoNotCount) {
   EXPECT_GT(*seen_only, 0.95);
 }
 
+// The field stop a segmenter found (Segmentation::field_stop) is the one the pose checks the
+// silhouette in, without an image to look for it on; a misfit one is the caller's error.
+TEST(SilhouetteFill, AGivenFieldStopIsWhatTheLensSees) {
+  const AnalyticScene scene = RandomAnalyticScene({}, 1000003ULL);
+  const cv::Mat labels = Render(scene).labels;
+  cv::Mat seen = cv::Mat::zeros(labels.size(), CV_8U);
+  cv::circle(seen, cv::Point(labels.cols / 2, labels.rows / 2), labels.rows / 3, cv::Scalar(255),
+             cv::FILLED);
+  cv::Mat labels_seen;
+  labels.copyTo(labels_seen, seen);
+  const PoseEstimate full_frame = EstimateInstrumentPoses(labels_seen, scene.camera);
+  const PoseEstimate given =
+      EstimateInstrumentPoses(labels_seen, scene.camera, cv::Mat(), {}, seen);
+  ASSERT_FALSE(full_frame.instruments.empty());
+  ASSERT_FALSE(given.instruments.empty());
+  const InstrumentPose &a = full_frame.instruments.front(), &b = given.instruments.front();
+  ASSERT_TRUE(a.silhouette_fill && b.silhouette_fill);
+  EXPECT_LT(*a.silhouette_fill, 0.8);
+  EXPECT_EQ(a.status, Status::kDegenerate);
+  EXPECT_GT(*b.silhouette_fill, 0.95);
+  EXPECT_EQ(b.status, Status::kOk) << b.reason;
+  try {
+    EstimateInstrumentPoses(labels_seen, scene.camera, cv::Mat(), {}, seen(cv::Rect(0, 0, 8, 8)));
+    ADD_FAILURE() << "a field stop of another size";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("field stop"), std::string::npos) << e.what();
+  }
+  cv::Mat as_float;
+  seen.convertTo(as_float, CV_32F);
+  EXPECT_THROW(EstimateInstrumentPoses(labels_seen, scene.camera, cv::Mat(), {}, as_float),
+               InputError);
+}
+
 }  // namespace
 }  // namespace endoscale
 

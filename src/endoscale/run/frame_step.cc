@@ -96,6 +96,7 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
   if (!size_problem.empty()) throw InputError(size_problem);
   auto t = Clock::now();
   cv::Mat mask;
+  cv::Mat field_stop;  // the segmenter's, which the pose takes rather than look again
   bool segmented = false;
   if (!given.mask.empty()) {
     CheckGivenMap(given.mask, CV_8UC1, "mask", image.size(), where);
@@ -104,7 +105,9 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
   } else if (segmenter_) {
     ms["read"] = MsSince(t);
     t = Clock::now();
-    mask = PoseMask(segmenter_->Segment(image));
+    const Segmentation segmentation = segmenter_->Segment(image);
+    mask = PoseMask(segmentation);
+    field_stop = segmentation.field_stop;
     ms["segmentation"] = MsSince(t);
     segmented = true;
   } else {
@@ -141,10 +144,11 @@ void FrameStep::Compute(const std::string& stem, const cv::Mat& image, const std
   // the affine model: an affine-invariant network's two passes may differ by a shift too,
   // which a ratio does not carry (results/: metric Abs Rel 0.130 -> 0.154 when it was).
   if (frame_options_.fit.model != ScaleModel::kScale) scale_reference = cv::Mat();
-  FrameScale frame_scale = SolveFrameScale(
-      mask, refine_edges ? image : cv::Mat(),
-      scale_reference.empty() ? out.relative : scale_reference,
-      is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_, frame_options_);
+  FrameScale frame_scale =
+      SolveFrameScale(mask, refine_edges ? image : cv::Mat(),
+                      scale_reference.empty() ? out.relative : scale_reference,
+                      is_disparity ? DepthSpace::kInverseDepth : DepthSpace::kDepth, camera_,
+                      frame_options_, field_stop);
   if (frame_scale.fit && !scale_reference.empty()) {
     frame_scale.fit = TransferScaleToMap(*frame_scale.fit, scale_reference, out.relative, mask);
     if (!frame_scale.fit) {

@@ -143,11 +143,11 @@ std::string ImplausibleScaleReason(const ScaleFit& fit, const cv::Mat& relative,
 
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
                            DepthSpace relative_space, const Camera& camera,
-                           const FrameScaleOptions& options) {
+                           const FrameScaleOptions& options, const cv::Mat& field_stop) {
   options.Check();
   CheckRelativeMap(relative, camera);  // on every frame, whether or not it has a tool
   FrameScale out;
-  out.poses = EstimateInstrumentPoses(mask, camera, image, options.pose);
+  out.poses = EstimateInstrumentPoses(mask, camera, image, options.pose, field_stop);
   if (out.poses.status != Status::kOk) {
     out.failure = out.poses.reason;
     return out;

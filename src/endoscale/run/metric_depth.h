@@ -137,11 +137,13 @@ struct FrameScale {
 // and fits the scale (options.fit.model) in `relative_space`: kInverseDepth for a
 // disparity-like map, kDepth for a depth-like one. Expected failures (no tool, degenerate or
 // inconsistent poses, too few samples, a non-positive eta, an uncertain or implausible scale)
-// leave `fit` empty with a reason. Throws InputError for sizes that
-// differ from the calibration's.
+// leave `fit` empty with a reason. `field_stop`: what the lens sees, as the segmenter of
+// `image` found it (EstimateInstrumentPoses). Throws InputError for sizes that differ from the
+// calibration's.
 FrameScale SolveFrameScale(const cv::Mat& mask, const cv::Mat& image, const cv::Mat& relative,
                            DepthSpace relative_space, const Camera& camera,
-                           const FrameScaleOptions& options = {});
+                           const FrameScaleOptions& options = {},
+                           const cv::Mat& field_stop = cv::Mat());
 
 struct ScaleTrackerOptions {
   // A scalar Kalman filter of x = log(eta), whose process noise is set by a time constant: a

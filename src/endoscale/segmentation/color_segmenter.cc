@@ -180,6 +180,12 @@ void FillHolesAndDropSmall(cv::Mat& mask, int min_area) {
 }  // namespace
 
 cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOptions& options) {
+  FieldStop field_stop;
+  return SegmentInstrumentsByColor(bgr, options, field_stop);
+}
+
+cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOptions& options,
+                                  FieldStop& field_stop) {
   options.Check();
   if (bgr.empty() || bgr.type() != CV_8UC3) {
     throw InputError("image", "the colour segmenter needs an 8-bit BGR image");
@@ -200,7 +206,7 @@ cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOption
       4);
   // With a field stop, the dark frame and the vignetting along it are not instruments; without
   // one (a full-frame view) a dark region at the border may be a black shaft entering.
-  const FieldStop field_stop = DetectFieldStop(bgr, options.field_stop);
+  field_stop = DetectFieldStop(bgr, options.field_stop);
   if (field_stop.found) tool.setTo(0, DarkBorder(dark_mask));
 
   const double scale = bgr.cols / 640.0;

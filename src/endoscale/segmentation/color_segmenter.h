@@ -42,4 +42,8 @@ struct ColorSegmenterOptions {
 // InputError for an empty or non-BGR image.
 cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOptions& options = {});
 
+// The same, and the field stop it found on `bgr` with options.field_stop in `field_stop`.
+cv::Mat SegmentInstrumentsByColor(const cv::Mat& bgr, const ColorSegmenterOptions& options,
+                                  FieldStop& field_stop);
+
 }  // namespace endoscale

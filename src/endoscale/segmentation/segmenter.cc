@@ -75,10 +75,13 @@ at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size) {
 }
 
 // Nothing outside the lens's view is seen, let alone an instrument: `labels` (of `bgr`'s size)
-// set to 0 outside the field stop found on `bgr`, where one is found.
-void UnlabelOutsideFieldStop(const cv::Mat& bgr, const FieldStopOptions& options, cv::Mat& labels) {
+// set to 0 outside the field stop found on `bgr`, where one is found. Returns what is seen
+// (Segmentation::field_stop).
+cv::Mat UnlabelOutsideFieldStop(const cv::Mat& bgr, const FieldStopOptions& options,
+                                cv::Mat& labels) {
   const FieldStop field_stop = DetectFieldStop(bgr, options);
   if (field_stop.found) labels.setTo(0, field_stop.inside == 0);
+  return field_stop.inside;
 }
 
 class ColorSegmenter final : public Segmenter {
@@ -88,7 +91,11 @@ class ColorSegmenter final : public Segmenter {
     CheckBgr(bgr);
     // Its own rule for the field stop (color_segmenter.h): the dark frame and the vignetting
     // along it go, a dark region at the border of a full-frame view may stay a black shaft.
-    return {SegmentInstrumentsByColor(bgr, options_), SegmentationHead::kBinary, cv::Mat()};
+    FieldStop field_stop;
+    Segmentation seg;
+    seg.labels = SegmentInstrumentsByColor(bgr, options_, field_stop);
+    seg.field_stop = field_stop.inside;
+    return seg;
   }
   std::string Describe() const override { return "colour segmenter (no weights)"; }
 
@@ -146,7 +153,7 @@ class TernausSegmenter final : public Segmenter {
       labels = cv::Mat(size, CV_8U, arg.data_ptr<uint8_t>()).clone();
     }
     if (size != bgr.size()) cv::resize(labels, labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
-    UnlabelOutsideFieldStop(bgr, options_.field_stop, labels);
+    seg.field_stop = UnlabelOutsideFieldStop(bgr, options_.field_stop, labels);
     seg.labels = labels;
     return seg;
   }
@@ -199,7 +206,7 @@ class LiteUnetSegmenter final : public Segmenter {
     cv::resize(labels, seg.labels, bgr.size(), 0, 0, cv::INTER_NEAREST);
     // The network, trained on rendered views, takes a recording's uniform dark bars for black
     // shafts.
-    UnlabelOutsideFieldStop(bgr, options_.field_stop, seg.labels);
+    seg.field_stop = UnlabelOutsideFieldStop(bgr, options_.field_stop, seg.labels);
     return seg;
   }
   std::string Describe() const override { return "lite U-Net from " + options_.weights; }

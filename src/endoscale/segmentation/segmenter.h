@@ -27,6 +27,10 @@ struct Segmentation {
   // The network's raw output at its input size, classes x H x W float32 (log-softmax for
   // parts / instruments, the logit for binary); empty for the colour segmenter.
   cv::Mat scores;
+  // CV_8U at the input's size: 255 where the segmenter took the scene to be seen, the inside of
+  // the field stop it found with SegmenterOptions.field_stop (FieldStop::inside: every pixel
+  // when none was found or the option is disabled). The pose takes it instead of looking again.
+  cv::Mat field_stop;
 };
 
 // The mask the pose takes (docs/DESIGN.md's labels): part labels as they are, and tool / not tool

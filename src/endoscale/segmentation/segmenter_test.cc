@@ -108,15 +108,37 @@ TEST(Segmenter, TheEndoVisNetworksLabelNothingOutsideTheFieldStop) {
     options.name = name;
     options.head = ParseSegmentationHead(head);
     options.weights = Fixture(std::string(file) + ".pt");
-    const cv::Mat labels = MakeSegmenter(options)->Segment(image).labels;
+    const Segmentation seg = MakeSegmenter(options)->Segment(image);
+    const cv::Mat& labels = seg.labels;
     EXPECT_EQ(cv::countNonZero(labels(left)) + cv::countNonZero(labels(right)), 0);
+    // The field stop it used comes with the labels, for the pose to take.
+    ASSERT_EQ(seg.field_stop.size(), image.size());
+    EXPECT_EQ(cv::countNonZero(seg.field_stop != DetectFieldStop(image).inside), 0);
+    EXPECT_EQ(cv::countNonZero(seg.field_stop(left)) + cv::countNonZero(seg.field_stop(right)), 0);
     options.field_stop.enabled = false;
-    const cv::Mat full_frame = MakeSegmenter(options)->Segment(image).labels;
+    const Segmentation full_frame_seg = MakeSegmenter(options)->Segment(image);
+    const cv::Mat& full_frame = full_frame_seg.labels;
+    EXPECT_EQ(cv::countNonZero(full_frame_seg.field_stop), static_cast<int>(image.total()));
     EXPECT_GT(cv::countNonZero(full_frame(left)) + cv::countNonZero(full_frame(right)), 100);
     // Inside the image circle the rule changes nothing.
     const cv::Rect inside(96, 0, 320, 256);
     EXPECT_EQ(cv::countNonZero(labels(inside) != full_frame(inside)), 0);
   }
+}
+
+// The colour segmenter has its own field-stop rule (color_segmenter.h), and gives the field
+// stop it found with its labels too: the bars of a letterboxed frame are not seen.
+TEST(Segmenter, TheColourSegmenterGivesTheFieldStopItFound) {
+  const cv::Mat image = Letterboxed(cv::imread(Fixture("image.png"), cv::IMREAD_COLOR), 96);
+  SegmenterOptions options;
+  const Segmentation seg = MakeSegmenter(options)->Segment(image);
+  ASSERT_EQ(seg.field_stop.size(), image.size());
+  EXPECT_EQ(cv::countNonZero(seg.field_stop != DetectFieldStop(image).inside), 0);
+  EXPECT_EQ(cv::countNonZero(seg.field_stop(cv::Rect(0, 0, 94, 256))), 0);
+  EXPECT_GT(cv::countNonZero(seg.field_stop(cv::Rect(96, 0, 320, 256))), 0.95 * 320 * 256);
+  options.field_stop.enabled = false;
+  EXPECT_EQ(cv::countNonZero(MakeSegmenter(options)->Segment(image).field_stop),
+            static_cast<int>(image.total()));
 }
 
 TEST(Segmenter, HeadMismatchAndBadOptionsAreInputErrors) {
@@ -189,7 +211,9 @@ TEST(LiteSegmenter, NothingOutsideTheFieldStopIsAnInstrument) {
     const cv::Mat image = cv::imread(dir + frame, cv::IMREAD_COLOR);
     ASSERT_FALSE(image.empty()) << frame;
     const cv::Mat padded = Letterboxed(image, 160);
-    const cv::Mat labels = lite->Segment(padded).labels;
+    const Segmentation seg = lite->Segment(padded);
+    const cv::Mat& labels = seg.labels;
+    EXPECT_EQ(cv::countNonZero(seg.field_stop != DetectFieldStop(padded).inside), 0) << frame;
     EXPECT_EQ(cv::countNonZero(labels(cv::Rect(0, 0, 158, 256))), 0) << frame;
     EXPECT_EQ(cv::countNonZero(labels(cv::Rect(482, 0, 158, 256))), 0) << frame;
     EXPECT_GT(cv::countNonZero(labels(cv::Rect(160, 0, 320, 256))), 100) << frame;
