@@ -71,6 +71,26 @@ if(ENDOSCALE_BUILD_TESTS)
                           echo rc=$?")
   set_tests_properties(cli_pose_mask_of_another_size PROPERTIES PASS_REGULAR_EXPRESSION
                        "000000.mask.png: mask: is 192x160, the calibration 1280x1024: give a calibration for this size.*rc=2")
+  # `pose --no-field-stop`: a rendered frame with dark side bars painted over it (mask cleared
+  # there too). By default the bars are outside the field stop, so the cylinder's image running
+  # into them is no evidence against the pose; taken as full-frame, the first shaft's silhouette
+  # is mostly on no tool pixels and is refused. (Seed 11's scene: that shaft crosses a bar.)
+  set(pose_bars ${PROJECT_BINARY_DIR}/apps/endoscale/pose_bars)
+  add_test(NAME cli_pose_no_field_stop
+           COMMAND sh -c "rm -rf ${pose_bars} && \
+                          $<TARGET_FILE:endoscale> synth --out ${pose_bars} --sequences 1 --frames 1 \
+                            --size 320x256 --seed 11 --distortion none --quiet && \
+                          cd ${pose_bars}/seq_000 && \
+                          ${ENDOSCALE_PYTHON3} -c \"import cv2; i=cv2.imread('000000.png'); m=cv2.imread('000000.mask.png', 0); \
+i[:, :64]=10; i[:, -64:]=10; m[:, :64]=0; m[:, -64:]=0; cv2.imwrite('bars.png', i); cv2.imwrite('bars.mask.png', m)\" && \
+                          $<TARGET_FILE:endoscale> pose --mask bars.mask.png --image bars.png \
+                            --camera camera.yaml --json default.json 2>/dev/null && \
+                          $<TARGET_FILE:endoscale> pose --mask bars.mask.png --image bars.png \
+                            --camera camera.yaml --no-field-stop --json full.json 2>/dev/null && \
+                          ${ENDOSCALE_PYTHON3} -c \"import json; s=lambda f: ' '.join(i['status'] for i in json.load(open(f))['instruments']); \
+print('field stop:', s('default.json'), '/ full-frame:', s('full.json'))\"")
+  set_tests_properties(cli_pose_no_field_stop PROPERTIES PASS_REGULAR_EXPRESSION
+                       "field stop: ok degenerate / full-frame: degenerate degenerate")
   add_test(NAME cli_pose_bad_radius
            COMMAND endoscale pose --mask missing.png --radius-mm -1
                    --camera ${PROJECT_SOURCE_DIR}/src/endoscale/core/testdata/opencv_camera.yaml)
