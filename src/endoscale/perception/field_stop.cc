@@ -20,6 +20,11 @@ void FieldStopOptions::Check() const {
   }
 }
 
+bool operator==(const FieldStopOptions& a, const FieldStopOptions& b) {
+  return a.enabled == b.enabled && a.dark_level == b.dark_level &&
+         a.min_outside_fraction == b.min_outside_fraction && a.min_convexity == b.min_convexity;
+}
+
 FieldStop DetectFieldStop(const cv::Mat& bgr, const FieldStopOptions& options) {
   options.Check();
   if (bgr.empty() || bgr.type() != CV_8UC3) throw InputError("image", "must be 8-bit BGR");

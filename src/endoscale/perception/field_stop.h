@@ -19,6 +19,9 @@ struct FieldStopOptions {
   void Check() const;  // throws InputError naming the field
 };
 
+bool operator==(const FieldStopOptions& a, const FieldStopOptions& b);
+inline bool operator!=(const FieldStopOptions& a, const FieldStopOptions& b) { return !(a == b); }
+
 struct FieldStop {
   bool found = false;
   cv::Mat inside;  // CV_8U, 255 where the scene is seen (every pixel when !found)

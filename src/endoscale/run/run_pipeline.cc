@@ -45,6 +45,17 @@ void RunOptions::Check() const {
 void RunOptions::CheckProcessing() const {
   if (mask.empty()) segmenter.Check();
   field_stop.Check();
+  // The run's field stop options replace the segmenter's and the pose's (FrameStep): their own,
+  // set apart from the defaults and from field_stop, would be ignored without a word.
+  const auto replaced = [this](const FieldStopOptions& own, const char* name) {
+    if (own != FieldStopOptions{} && own != field_stop) {
+      throw OptionError(name,
+                        "is replaced by RunOptions.field_stop in a run (one field stop for "
+                        "the segmenter, the pose and the depth): set that instead");
+    }
+  };
+  replaced(segmenter.field_stop, "RunOptions.segmenter.field_stop");
+  replaced(frame.pose.field_stop, "RunOptions.frame.pose.field_stop");
   if (relative_depth.empty() && weights.empty() && ShippedDepthWeights().empty()) {
     throw OptionError("RunOptions.weights",
                       "no depth model: the shipped one (models/monodepth2_synth) was not found; "

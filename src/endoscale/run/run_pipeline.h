@@ -42,7 +42,8 @@ struct RunOptions {
   bool refine_edges_on_image = false;  // always on when the masks come from the segmenter
   // The lens's field stop, detected once on the first frame: pixels outside it get no depth. The
   // run's one set of field stop options: the segmenter and the pose take them too, for the field
-  // stop they find on each frame (their own field_stop options are replaced: FrameStep).
+  // stop they find on each frame (their own field_stop options are replaced: FrameStep; Check
+  // refuses theirs when set apart from the defaults and from this).
   FieldStopOptions field_stop;
   int start = 0, end = -1, every = 1;  // frame selection: indices [start, end), every n-th
   // A folder's subfolders too (run/frame_source.h): outputs mirror them, and the scale filter

@@ -591,6 +591,25 @@ TEST(RunPipeline, TheRunsFieldStopIsTheSegmentersAndThePoses) {
     EXPECT_EQ(f->dark_level, 40);
   }
   EXPECT_EQ(segmenter.name, "lite");
+  // Theirs set apart from the run's would be ignored: refused, naming the option to set.
+  o.input = "frames";
+  o.camera_path = "camera.yaml";
+  o.output_dir = "out";
+  o.relative_depth = "relative";
+  EXPECT_NO_THROW(o.Check());
+  o.segmenter.field_stop.dark_level = 30;
+  try {
+    o.Check();
+    ADD_FAILURE() << "a segmenter field stop the run replaces";
+  } catch (const OptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("RunOptions.segmenter.field_stop"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("set that instead"), std::string::npos) << e.what();
+  }
+  o.segmenter.field_stop = o.field_stop;  // the same as the run's: nothing is lost
+  EXPECT_NO_THROW(o.Check());
+  o.frame.pose.field_stop.min_convexity = 0.9;
+  EXPECT_THROW(o.Check(), OptionError);
 }
 
 // --recursive: a folder of sequence folders; outputs mirror them, and the scale filter starts
