@@ -15,6 +15,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/nearest_name.h"
 #include "endoscale/datasets/layout_files.h"
 #include "endoscale/datasets/synth_layout.h"
 #include "endoscale/io/files.h"
@@ -285,6 +286,22 @@ std::string ScaredReleaseName(const std::string& name) {
   return out;
 }
 
+// Why a split file's sequence name is not in the data, with the name it was likely meant to be
+// (a video's name without its extension, a typo) and the names there are (the first few).
+std::string UnknownSequenceMessage(const std::string& name,
+                                   const std::vector<TrainingSequence>& sequences) {
+  std::vector<std::string> names;
+  for (const TrainingSequence& s : sequences) names.push_back(s.name);
+  std::string message = "no sequence '" + name + "' in the data";
+  const std::string nearest = NearestName(name, names);
+  if (!nearest.empty()) message += "; did you mean '" + nearest + "'?";
+  const size_t shown = std::min<size_t>(names.size(), 4);
+  message += " (" + std::to_string(names.size()) + " sequence" + (names.size() == 1 ? "" : "s");
+  for (size_t i = 0; i < shown; ++i) message += (i ? ", " : ": ") + names[i];
+  if (names.size() > shown) message += ", ...";
+  return message + ")";
+}
+
 std::vector<FrameRef> TargetsOfSplitFile(const std::string& path, TrainingLayout layout,
                                          const std::vector<TrainingSequence>& sequences,
                                          bool need_neighbours) {
@@ -299,7 +316,7 @@ std::vector<FrameRef> TargetsOfSplitFile(const std::string& path, TrainingLayout
     auto it = index.find(l.sequence);
     if (it == index.end() && layout == TrainingLayout::kScared)
       it = index.find(ScaredReleaseName(l.sequence));
-    if (it == index.end()) throw InputError(where, "no sequence '" + l.sequence + "' in the data");
+    if (it == index.end()) throw InputError(where, UnknownSequenceMessage(l.sequence, sequences));
     const int frame = layout == TrainingLayout::kScared ? l.frame - 1 : l.frame;
     const int frames = sequences[it->second].frames;
     const int first = need_neighbours ? 1 : 0, last = need_neighbours ? frames - 2 : frames - 1;

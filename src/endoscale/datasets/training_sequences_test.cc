@@ -176,6 +176,17 @@ TEST(TrainingSequences, ScaredVideoIsTheLeftHalfWithItsCalibrationAndPoints) {
               SplitTrainingFrames(root.string(), TrainingLayout::kScared, sequences, o);
             }).find("train_files.txt:1: no sequence 'dataset9/keyframe1'"),
             std::string::npos);
+  // The message gives the data's sequences, and the one a name was likely meant to be.
+  EXPECT_NE(ErrorOf([&] {
+              SplitTrainingFrames(root.string(), TrainingLayout::kScared, sequences, o);
+            }).find("sequences: " + sequences[0].name),
+            std::string::npos);
+  std::ofstream(split_file) << sequences[0].name.substr(0, sequences[0].name.size() - 1)
+                            << " 2 l\n";
+  EXPECT_NE(ErrorOf([&] {
+              SplitTrainingFrames(root.string(), TrainingLayout::kScared, sequences, o);
+            }).find("did you mean '" + sequences[0].name + "'?"),
+            std::string::npos);
   std::ofstream(split_file) << "dataset1/keyframe1 two l\n";
   EXPECT_NE(ErrorOf([&] {
               SplitTrainingFrames(root.string(), TrainingLayout::kScared, sequences, o);
