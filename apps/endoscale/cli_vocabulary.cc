@@ -86,6 +86,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.photometric_weight", "--photometric-weight", {"train"}},
       {"DepthTrainingOptions.mask_instruments", "--mask-instruments", {"train"}},
       {"DepthTrainingOptions.best_by", "--best-by", {"train"}},
+      {"DepthTrainingOptions.batch_norm", "--batch-norm", {"train"}},
       {"DepthTrainingOptions.min_depth", "--min-depth", {"train"}},
       {"DepthTrainingOptions.max_gt_mm", "--max-gt", {"train"}},
       {"DepthTrainingOptions.threads", "--threads", {"train"}},

@@ -48,6 +48,7 @@ struct TrainDepthArgs {
   std::string size = "320x256";
   std::string layout = "auto";
   std::string best_by = "abs_rel";
+  std::string batch_norm = "auto";
   bool no_augment = false;
   bool quiet = false, overwrite = false;
   int bench_steps = 0;
@@ -81,6 +82,7 @@ int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
   a.options.layout = ResolveLayout(a.layout, a.options);
   a.options.best_by = train::ParseBestBy(a.best_by);
+  a.options.batch_norm = train::ParseBatchNormMode(a.batch_norm);
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
   a.options.augment = !a.no_augment;
   a.options.Check();  // before the output folder is made
@@ -148,6 +150,12 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
       "models/monodepth2_synth");
   depth->add_flag("--freeze-depth", o.freeze_depth,
                   "train the pose network only (needs --init): a control for fine-tuning");
+  depth
+      ->add_option("--batch-norm", a->batch_norm,
+                   "auto, train or frozen: whether the depth encoder's batch norm statistics "
+                   "follow the training batches (train) or stay the starting weights' (frozen, "
+                   "which keeps a fine-tuned model's accuracy); auto: frozen with --init")
+      ->capture_default_str();
   depth
       ->add_option("--min-flow", o.min_flow_percent,
                    "skip samples whose median optical flow to both neighbours is below this % of "

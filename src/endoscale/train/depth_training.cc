@@ -743,7 +743,8 @@ ModuleList Modules(Monodepth2Model& m) {
 // `best_score`: the best validation score so far, by ValidationScore (an Abs Rel, a flow error in
 // px or a photometric error, whichever decides "best" for the run).
 void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int epoch,
-                    double best_score, bool freeze_depth, const fs::path& path) {
+                    double best_score, bool freeze_depth, bool frozen_batch_norm,
+                    const fs::path& path) {
   torch::serialize::OutputArchive archive;
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::OutputArchive sub;
@@ -757,6 +758,7 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
   archive.write("best_score", torch::tensor({best_score}, torch::kFloat64));
   // What the optimiser's parameter groups depend on: a resume must train the same networks.
   archive.write("freeze_depth", torch::tensor({static_cast<int64_t>(freeze_depth)}));
+  archive.write("frozen_batch_norm", torch::tensor({static_cast<int64_t>(frozen_batch_norm)}));
   archive.write("parameter_groups",
                 torch::tensor({static_cast<int64_t>(optimizer.param_groups().size())}));
   archive.save_to(path.string() + ".tmp");
@@ -766,7 +768,8 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
 // Returns the epoch the checkpoint ends and its best validation score (checkpoints written
 // before the key was named for what it holds call it best_abs_rel).
 std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer,
-                                              bool freeze_depth, const fs::path& path) {
+                                              bool freeze_depth, bool frozen_batch_norm,
+                                              const fs::path& path) {
   if (!fs::exists(path)) throw InputError(path.string(), "nothing to resume from");
   torch::serialize::InputArchive archive;
   archive.load_from(path.string());
@@ -777,6 +780,15 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
                                         (was_frozen ? "frozen" : "trained") +
                                         ": resume it the same way (freeze_depth " +
                                         (was_frozen ? "on" : "off") + ")");
+  }
+  at::Tensor bn;  // checkpoints written before the key trained their batch norm
+  const bool was_bn_frozen = archive.try_read("frozen_batch_norm", bn) && bn.item<int64_t>() != 0;
+  if (was_bn_frozen != frozen_batch_norm) {
+    throw InputError(path.string(), std::string("was trained with its batch norm statistics ") +
+                                        (was_bn_frozen ? "frozen" : "trained") +
+                                        ": resume it the same way (batch_norm " +
+                                        (was_bn_frozen ? "frozen" : "train") +
+                                        ", or the same init_dir with auto)");
   }
   at::Tensor groups;  // checkpoints written before the key had one group
   const int64_t saved_groups =
@@ -804,13 +816,36 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
   return {static_cast<int>(epoch.item<int64_t>()), best.item<double>()};
 }
 
-// The networks in training mode, the depth networks' batch norm kept fixed when frozen.
-void SetTraining(Monodepth2Model& model, const DepthTrainingOptions& o) {
+// Whether the run's batch norm layers keep their running statistics (BatchNormMode).
+bool FrozenBatchNorm(const DepthTrainingOptions& o) {
+  switch (o.batch_norm) {
+    case BatchNormMode::kTrain:
+      return false;
+    case BatchNormMode::kFrozen:
+      return true;
+    case BatchNormMode::kAuto:
+      return !o.init_dir.empty();
+  }
+  return false;
+}
+
+// Every batch norm layer under `module` in inference mode: normalised by, and keeping, its
+// running statistics.
+void FreezeBatchNorm(torch::nn::Module& module) {
+  for (const std::shared_ptr<torch::nn::Module>& m : module.modules(/*include_self=*/true)) {
+    if (dynamic_cast<torch::nn::BatchNorm2dImpl*>(m.get()) != nullptr) m->train(false);
+  }
+}
+
+// The networks in training mode; the depth networks wholly fixed when frozen, the depth
+// encoder's batch norm statistics fixed when frozen_batch_norm (BatchNormMode).
+void SetTraining(Monodepth2Model& model, const DepthTrainingOptions& o, bool frozen_batch_norm) {
   model.Train(true);
   if (o.freeze_depth) {
     model.encoder->train(false);
     model.depth->train(false);
   }
+  if (frozen_batch_norm) FreezeBatchNorm(*model.encoder);
 }
 
 // Whether the pose networks train at a rate of their own (a second parameter group).
@@ -932,6 +967,26 @@ std::string ToString(BestBy best_by) {
       return "abs_rel+shaft";
   }
   return "?";
+}
+
+std::string ToString(BatchNormMode mode) {
+  switch (mode) {
+    case BatchNormMode::kAuto:
+      return "auto";
+    case BatchNormMode::kTrain:
+      return "train";
+    case BatchNormMode::kFrozen:
+      return "frozen";
+  }
+  return "?";
+}
+
+BatchNormMode ParseBatchNormMode(const std::string& name) {
+  for (BatchNormMode m : {BatchNormMode::kAuto, BatchNormMode::kTrain, BatchNormMode::kFrozen}) {
+    if (name == ToString(m)) return m;
+  }
+  throw OptionError("DepthTrainingOptions.batch_norm",
+                    "unknown mode '" + name + "' (auto, train or frozen)");
 }
 
 BestBy ParseBestBy(const std::string& name) {
@@ -1087,11 +1142,17 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
              "weights with a trained pose network (pose_encoder.pth, pose.pth)\n";
     }
   }
+  log << "train depth: the depth encoder's batch norm statistics "
+      << (FrozenBatchNorm(o) ? "frozen at the starting weights' (--batch-norm train to update "
+                               "them)"
+                             : "updated from the training batches")
+      << "\n";
   // SetScheduledRates checks the groups against GroupLayout at every step.
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
+  const bool frozen_batch_norm = FrozenBatchNorm(o);
   auto keep_if_best = [&](const DepthEpochLog& e) {
     const double score = ValidationScore(e, o);
     if (score >= best_score) return;
@@ -1099,7 +1160,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
   };
   if (o.resume) {
-    const auto [epoch, best] = LoadTrainingCheckpoint(model, optimizer, o.freeze_depth, checkpoint);
+    const auto [epoch, best] =
+        LoadTrainingCheckpoint(model, optimizer, o.freeze_depth, frozen_batch_norm, checkpoint);
     first_epoch = epoch + 1;
     best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
@@ -1128,7 +1190,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     }
     result.epochs.push_back(start);
   }
-  SetTraining(model, o);
+  SetTraining(model, o, frozen_batch_norm);
   const int steps_per_epoch = static_cast<int>((samples.size() + o.batch - 1) / o.batch);
   if (!o.init_dir.empty() && !o.resume && !o.freeze_depth && o.learning_rate > 1e-5 &&
       o.warmup_steps == 0) {
@@ -1179,13 +1241,14 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);
-    SetTraining(model, o);
+    SetTraining(model, o, frozen_batch_norm);
     result.val_frames = e.val_frames;
     result.val_targets = e.val_targets;
     keep_if_best(e);
     SaveMonodepth2(model, (fs::path(o.out_dir) / "last").string(), o.size.width, o.size.height,
                    /*half=*/false);
-    SaveCheckpoint(model, optimizer, epoch, best_score, o.freeze_depth, checkpoint);
+    SaveCheckpoint(model, optimizer, epoch, best_score, o.freeze_depth, frozen_batch_norm,
+                   checkpoint);
     AppendCsv(csv, e);
     LogEpoch(log, e, o.epochs);
     result.epochs.push_back(e);

@@ -68,6 +68,23 @@ enum class BestBy { kAbsRel, kAbsRelPlusShaftBias };
 std::string ToString(BestBy best_by);         // "abs_rel", "abs_rel+shaft"
 BestBy ParseBestBy(const std::string& name);  // throws OptionError naming the field
 
+// What the depth encoder's batch norm layers do while training (the depth decoder has none).
+//   kTrain: as PyTorch's train(): a batch is normalised by its own statistics, and the running
+//           statistics the layer keeps for inference move towards them (momentum 0.1), as
+//           Monodepth2 trains from scratch.
+//   kFrozen: every batch is normalised by the running statistics the weights came with, which
+//           stay as they were (the layers' scale and shift still learn). For fine-tuning: at a
+//           batch of 8 the running statistics follow the new data within an epoch, whatever the
+//           learning rate, and that alone costs a trained model its accuracy (docs/results.md,
+//           "Batch norm in fine-tuning": 0.058 -> 0.059 Abs Rel at a rate of 1e-12 on its own
+//           training data, 0.071 on other scenes).
+//   kAuto: kFrozen when starting from weights (init_dir, or a resume of such a run), else kTrain.
+// The pose encoder's batch norm always trains: held at its statistics, the pose network learnt
+// worse (docs/results.md, "Fine-tuning rates and the pose network").
+enum class BatchNormMode { kAuto, kTrain, kFrozen };
+std::string ToString(BatchNormMode mode);                   // "auto", "train", "frozen"
+BatchNormMode ParseBatchNormMode(const std::string& name);  // throws OptionError naming the field
+
 struct DepthTrainingOptions {
   std::string data_dir, out_dir;
   TrainingLayout layout = TrainingLayout::kSynth;
@@ -78,7 +95,8 @@ struct DepthTrainingOptions {
   // from the depth encoder: InitialisePoseEncoderFromDepthEncoder; the pose decoder from random
   // weights). Empty: random weights. Ignored on resume (the checkpoint has them).
   std::string init_dir;
-  bool freeze_depth = false;      // train the pose network only (depth encoder and decoder fixed)
+  bool freeze_depth = false;  // train the pose network only (depth encoder and decoder fixed)
+  BatchNormMode batch_norm = BatchNormMode::kAuto;
   double min_flow_percent = 0.2;  // the motion test's threshold, % of the training width (0: off)
   int epochs = 20;
   int batch = 8;

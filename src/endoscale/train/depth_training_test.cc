@@ -462,6 +462,51 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
   EXPECT_GT(r.epochs[0].val_targets, 0);
 }
 
+// A fine-tuning (init_dir) keeps the batch norm statistics it started from unless asked to
+// train them: a step in train mode moves every running mean, a frozen one moves none, and a
+// resume must freeze them as the run did.
+TEST(TrainDepth, AFineTuningKeepsItsBatchNormStatisticsUnlessAskedToTrainThem) {
+  const SavedWeights init = SeededWeights(15, "bn_init");
+  const std::string running_mean = "encoder.layer1.0.bn1.running_mean";
+  DepthTrainingOptions o = SupervisedOptions("bn_frozen", 1);
+  o.init_dir = init.dir.string();
+  o.photometric_weight = 0;
+  o.supervised_weight = 1;
+  o.learning_rate = 1e-12;  // the weights all but still: what moves is the statistics
+  ASSERT_EQ(o.batch_norm, BatchNormMode::kAuto);
+  std::ostringstream log;
+  TrainDepth(o, log, false);
+  EXPECT_NE(log.str().find("batch norm statistics frozen"), std::string::npos) << log.str();
+  Monodepth2Model frozen;
+  LoadMonodepth2(frozen, (fs::path(o.out_dir) / "last").string());
+  const auto init_buffers = init.model.encoder->named_buffers();
+  for (const auto& b : frozen.encoder->named_buffers()) {
+    if (b.key().find("running_") == std::string::npos) continue;
+    EXPECT_TRUE(at::equal(b.value(), init_buffers[b.key()])) << b.key();
+  }
+  DepthTrainingOptions trained = o;
+  trained.out_dir = TempDir("bn_trained").string();
+  trained.batch_norm = BatchNormMode::kTrain;
+  TrainDepth(trained, log, false);
+  Monodepth2Model moved;
+  LoadMonodepth2(moved, (fs::path(trained.out_dir) / "last").string());
+  EXPECT_GT((moved.encoder->named_buffers()[running_mean] - init_buffers[running_mean])
+                .abs()
+                .max()
+                .item<double>(),
+            1e-4);
+  DepthTrainingOptions resumed = trained;
+  resumed.epochs = 2;
+  resumed.resume = true;
+  resumed.batch_norm = BatchNormMode::kAuto;  // frozen with init_dir: not how it was trained
+  ExpectErrorNaming([&] { TrainDepth(resumed, log, false); },
+                    "was trained with its batch norm statistics trained");
+  for (BatchNormMode m : {BatchNormMode::kAuto, BatchNormMode::kTrain, BatchNormMode::kFrozen})
+    EXPECT_EQ(ParseBatchNormMode(ToString(m)), m);
+  ExpectErrorNaming<OptionError>([&] { ParseBatchNormMode("fixed"); },
+                                 "DepthTrainingOptions.batch_norm");
+}
+
 // Without the photometric term (a supervised fine-tuning on rendered depth) the pose network is
 // not run: its weights come out as they went in, while the depth learns from the SILog term.
 TEST(TrainDepth, ASupervisedFineTuningLeavesThePoseNetworkAlone) {
