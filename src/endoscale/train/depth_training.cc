@@ -766,10 +766,11 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
 }
 
 // Returns the epoch the checkpoint ends and its best validation score (checkpoints written
-// before the key was named for what it holds call it best_abs_rel).
+// before the key was named for what it holds call it best_abs_rel). `frozen_batch_norm` comes
+// back as the checkpoint's when `batch_norm` is kAuto; a mode given otherwise is refused.
 std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer,
-                                              bool freeze_depth, bool frozen_batch_norm,
-                                              const fs::path& path) {
+                                              bool freeze_depth, BatchNormMode batch_norm,
+                                              bool& frozen_batch_norm, const fs::path& path) {
   if (!fs::exists(path)) throw InputError(path.string(), "nothing to resume from");
   torch::serialize::InputArchive archive;
   archive.load_from(path.string());
@@ -783,12 +784,12 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
   }
   at::Tensor bn;  // checkpoints written before the key trained their batch norm
   const bool was_bn_frozen = archive.try_read("frozen_batch_norm", bn) && bn.item<int64_t>() != 0;
+  if (batch_norm == BatchNormMode::kAuto) frozen_batch_norm = was_bn_frozen;
   if (was_bn_frozen != frozen_batch_norm) {
     throw InputError(path.string(), std::string("was trained with its batch norm statistics ") +
                                         (was_bn_frozen ? "frozen" : "trained") +
                                         ": resume it the same way (batch_norm " +
-                                        (was_bn_frozen ? "frozen" : "train") +
-                                        ", or the same init_dir with auto)");
+                                        (was_bn_frozen ? "frozen" : "train") + ", or auto)");
   }
   at::Tensor groups;  // checkpoints written before the key had one group
   const int64_t saved_groups =
@@ -1142,17 +1143,12 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
              "weights with a trained pose network (pose_encoder.pth, pose.pth)\n";
     }
   }
-  log << "train depth: the depth encoder's batch norm statistics "
-      << (FrozenBatchNorm(o) ? "frozen at the starting weights' (--batch-norm train to update "
-                               "them)"
-                             : "updated from the training batches")
-      << "\n";
   // SetScheduledRates checks the groups against GroupLayout at every step.
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));
   int first_epoch = 1;
   double best_score = std::numeric_limits<double>::infinity();
-  const bool frozen_batch_norm = FrozenBatchNorm(o);
+  bool frozen_batch_norm = FrozenBatchNorm(o);  // on resume with auto: the checkpoint's
   auto keep_if_best = [&](const DepthEpochLog& e) {
     const double score = ValidationScore(e, o);
     if (score >= best_score) return;
@@ -1160,12 +1156,17 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
   };
   if (o.resume) {
-    const auto [epoch, best] =
-        LoadTrainingCheckpoint(model, optimizer, o.freeze_depth, frozen_batch_norm, checkpoint);
+    const auto [epoch, best] = LoadTrainingCheckpoint(model, optimizer, o.freeze_depth,
+                                                      o.batch_norm, frozen_batch_norm, checkpoint);
     first_epoch = epoch + 1;
     best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
-  } else {
+  }
+  log << "train depth: the depth encoder's batch norm statistics "
+      << (frozen_batch_norm ? "frozen at the starting weights' (--batch-norm train to update them)"
+                            : "updated from the training batches")
+      << "\n";
+  if (!o.resume) {
     if (fs::exists(csv)) fs::remove(csv);
     DepthEpochLog start;  // epoch 0: the starting weights, the "before" of a fine-tuning
     Validate(model, sequences, split.val, val_targets, o, start);

@@ -78,7 +78,8 @@ BestBy ParseBestBy(const std::string& name);  // throws OptionError naming the f
 //           learning rate, and that alone costs a trained model its accuracy (docs/results.md,
 //           "Batch norm in fine-tuning": 0.058 -> 0.059 Abs Rel at a rate of 1e-12 on its own
 //           training data, 0.071 on other scenes).
-//   kAuto: kFrozen when starting from weights (init_dir, or a resume of such a run), else kTrain.
+//   kAuto: kFrozen when starting from weights (init_dir), else kTrain; on resume, the checkpoint's
+//          mode (a mode given otherwise is refused, naming the checkpoint).
 // The pose encoder's batch norm always trains: held at its statistics, the pose network learnt
 // worse (docs/results.md, "Fine-tuning rates and the pose network").
 enum class BatchNormMode { kAuto, kTrain, kFrozen };

@@ -464,7 +464,7 @@ TEST(TrainDepth, InitStartsFromMonodepth2WeightsAndFreezeKeepsTheirDepth) {
 
 // A fine-tuning (init_dir) keeps the batch norm statistics it started from unless asked to
 // train them: a step in train mode moves every running mean, a frozen one moves none, and a
-// resume must freeze them as the run did.
+// resume treats them as the run did (auto) or is refused (the other mode).
 TEST(TrainDepth, AFineTuningKeepsItsBatchNormStatisticsUnlessAskedToTrainThem) {
   const SavedWeights init = SeededWeights(15, "bn_init");
   const std::string running_mean = "encoder.layer1.0.bn1.running_mean";
@@ -498,9 +498,14 @@ TEST(TrainDepth, AFineTuningKeepsItsBatchNormStatisticsUnlessAskedToTrainThem) {
   DepthTrainingOptions resumed = trained;
   resumed.epochs = 2;
   resumed.resume = true;
-  resumed.batch_norm = BatchNormMode::kAuto;  // frozen with init_dir: not how it was trained
+  resumed.batch_norm = BatchNormMode::kFrozen;  // not how it was trained
   ExpectErrorNaming([&] { TrainDepth(resumed, log, false); },
                     "was trained with its batch norm statistics trained");
+  resumed.batch_norm = BatchNormMode::kAuto;  // frozen with init_dir, but auto follows the run
+  std::ostringstream resumed_log;
+  TrainDepth(resumed, resumed_log, false);
+  EXPECT_NE(resumed_log.str().find("batch norm statistics updated"), std::string::npos)
+      << resumed_log.str();
   for (BatchNormMode m : {BatchNormMode::kAuto, BatchNormMode::kTrain, BatchNormMode::kFrozen})
     EXPECT_EQ(ParseBatchNormMode(ToString(m)), m);
   ExpectErrorNaming<OptionError>([&] { ParseBatchNormMode("fixed"); },
