@@ -1161,12 +1161,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     first_epoch = epoch + 1;
     best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
-  }
-  log << "train depth: the depth encoder's batch norm statistics "
-      << (frozen_batch_norm ? "frozen at the starting weights' (--batch-norm train to update them)"
-                            : "updated from the training batches")
-      << "\n";
-  if (!o.resume) {
+  } else {
     if (fs::exists(csv)) fs::remove(csv);
     DepthEpochLog start;  // epoch 0: the starting weights, the "before" of a fine-tuning
     Validate(model, sequences, split.val, val_targets, o, start);
@@ -1191,6 +1186,10 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     }
     result.epochs.push_back(start);
   }
+  log << "train depth: the depth encoder's batch norm statistics "
+      << (frozen_batch_norm ? "frozen at the starting weights' (--batch-norm train to update them)"
+                            : "updated from the training batches")
+      << "\n";
   SetTraining(model, o, frozen_batch_norm);
   const int steps_per_epoch = static_cast<int>((samples.size() + o.batch - 1) / o.batch);
   if (!o.init_dir.empty() && !o.resume && !o.freeze_depth && o.learning_rate > 1e-5 &&
