@@ -25,6 +25,7 @@
 #include "endoscale/io/npy.h"
 #include "endoscale/synth/synth_dataset.h"
 #include "endoscale/train/monodepth2_model.h"
+#include "endoscale/train/scratch_dir_for_tests.h"
 
 namespace endoscale::train {
 namespace {
@@ -32,10 +33,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("endoscale_depth_training_test_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  return testing::ScratchDir("endoscale_depth_training_test_" + name);
 }
 
 // Runs `call`, which must throw an `Error` whose message contains `expected`.

@@ -10,20 +10,22 @@
 #include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
+#include "endoscale/train/scratch_dir_for_tests.h"
 
 namespace endoscale::train {
 namespace {
 
 namespace fs = std::filesystem;
 
+using testing::ScratchDir;
+
 // A tiny rendered dataset, made once per test process: CTest runs the tests of this file as
 // separate processes, perhaps at the same time, so each gets its own folder.
 const std::string& TinyDataset() {
   // Fewer than 3 sequences: no val split, validation on the training frames.
   static const std::string dir = WriteSmallSynthDataset(
-      (fs::temp_directory_path() /
-       ("endoscale_seg_training_test_data_" +
-        std::string(::testing::UnitTest::GetInstance()->current_test_info()->name())))
+      ScratchDir("endoscale_seg_training_test_data_" +
+                 std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()))
           .string(),
       /*sequences=*/2, /*frames=*/3, 96, 80, /*instruments=*/2, /*distortion=*/true);
   return dir;
@@ -32,7 +34,7 @@ const std::string& TinyDataset() {
 SegTrainingOptions TinyOptions(const std::string& out) {
   SegTrainingOptions o;
   o.data_dir = TinyDataset();
-  o.out_dir = (fs::temp_directory_path() / out).string();
+  o.out_dir = ScratchDir(out).string();
   o.size = cv::Size(96, 80);
   o.batch = 2;
   o.learning_rate = 3e-3;
@@ -102,7 +104,7 @@ TEST(TrainSegmenter, HeavyAugmentationResumesExactly) {
   EXPECT_NE(plain.epochs[0].train_loss, uninterrupted.epochs[0].train_loss);
 
   SegTrainingOptions split = whole;
-  split.out_dir = (fs::temp_directory_path() / "endoscale_seg_training_heavy_split").string();
+  split.out_dir = ScratchDir("endoscale_seg_training_heavy_split").string();
   fs::remove_all(split.out_dir);
   split.epochs = 1;
   TrainSegmenter(split, log, false);

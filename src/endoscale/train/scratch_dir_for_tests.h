@@ -1,0 +1,35 @@
+#pragma once
+
+// Scratch folders for this folder's tests (depth_training_test, seg_training_test). Test-only.
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+#include <system_error>
+#include <vector>
+
+namespace endoscale::train::testing {
+
+// <temp>/<name>_<process id>, made empty, and removed when the test process ends. The process id
+// is in the name because the test binaries of two checkouts run at once (CI beside a developer's
+// build) and must not write into, or remove, each other's folders; the removal at exit because
+// a training test's folder holds checkpoints (tens of MB), and the names are no longer reused.
+inline std::filesystem::path ScratchDir(const std::string& name) {
+  struct RemovedAtExit {
+    std::vector<std::filesystem::path> dirs;
+    ~RemovedAtExit() {
+      std::error_code ignored;
+      for (const std::filesystem::path& d : dirs) std::filesystem::remove_all(d, ignored);
+    }
+  };
+  static RemovedAtExit made;
+  const std::filesystem::path d = std::filesystem::temp_directory_path() /
+                                  (name + "_" + std::to_string(static_cast<long>(::getpid())));
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  made.dirs.push_back(d);
+  return d;
+}
+
+}  // namespace endoscale::train::testing
