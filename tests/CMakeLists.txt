@@ -44,3 +44,11 @@ add_test(NAME run_disk_full
                  $<TARGET_FILE:endoscale> ${CMAKE_CURRENT_BINARY_DIR}/faults_disk_full)
 set_tests_properties(run_killed_and_resumed run_disk_full PROPERTIES TIMEOUT 600
                      SKIP_RETURN_CODE 77)
+
+# scripts/paired_depth_difference.py (two models' depth compared frame by frame) on folders with
+# known errors.
+add_test(NAME paired_depth_difference
+         COMMAND ${ENDOSCALE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/paired_depth_difference_test.py
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/paired_depth_difference)
+set_tests_properties(paired_depth_difference PROPERTIES
+                     PASS_REGULAR_EXPRESSION "paired-depth-difference ok")
