@@ -57,6 +57,23 @@ if(ENDOSCALE_BUILD_TESTS)
                    --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_shaft)
   set_tests_properties(cli_train_depth_shaft_weight_needs_synth PROPERTIES
                        PASS_REGULAR_EXPRESSION "--shaft-weight: must be 0 for the video layout: only synth's frames carry part labels")
+  # train seg-adapt: the shipped lite U-Net's statistics re-estimated on a folder of frames
+  # (synth's masks and depth beside them skipped); the weights it writes segment; an existing
+  # output is refused.
+  set(seg_adapt ${PROJECT_BINARY_DIR}/apps/endoscale/seg_adapt)
+  add_test(NAME cli_train_seg_adapt
+           COMMAND sh -c "rm -rf ${seg_adapt} && \
+                          $<TARGET_FILE:endoscale> synth --out ${seg_adapt}/data --sequences 1 \
+                            --frames 4 --size 320x256 --look surgical --quiet && \
+                          $<TARGET_FILE:endoscale> train seg-adapt --input ${seg_adapt}/data/seq_000 \
+                            --out ${seg_adapt}/adapted.pt --threads 1 && \
+                          $<TARGET_FILE:endoscale> segment --input ${seg_adapt}/data/seq_000/000000.png \
+                            --segmenter lite --weights ${seg_adapt}/adapted.pt \
+                            --output ${seg_adapt}/mask.png && test -s ${seg_adapt}/mask.png && \
+                          $<TARGET_FILE:endoscale> train seg-adapt --input ${seg_adapt}/data/seq_000 \
+                            --out ${seg_adapt}/adapted.pt; echo rc=$?")
+  set_tests_properties(cli_train_seg_adapt PROPERTIES PASS_REGULAR_EXPRESSION
+                       "on 4 frames of [^;]*seq_000; wrote [^ ]*adapted.pt.*adapted.pt: exists \\(give --overwrite to replace it\\).*rc=2")
   add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
   set_tests_properties(cli_help_gives_exit_codes PROPERTIES
                        PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")

@@ -1,7 +1,9 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <iostream>
+#include <vector>
 
 #include "cli_vocabulary.h"
 #include "commands.h"
@@ -10,6 +12,8 @@
 #include "endoscale/datasets/training_sequences.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/io/output_folder.h"
+#include "endoscale/run/frame_source.h"
+#include "endoscale/segmentation/segmenter.h"
 #include "endoscale/train/depth_training.h"
 #include "endoscale/train/seg_training.h"
 
@@ -41,6 +45,76 @@ int RunTrainSeg(TrainSegArgs& a) {
             << ", " << last.samples_per_second << " samples/s; best weights " << r.weights
             << ", log " << a.options.out_dir << "/log.csv\n";
   return 0;
+}
+
+struct SegAdaptArgs {
+  FrameSelection frames;
+  std::string init;  // empty: the shipped lite U-Net
+  std::string out;
+  int max_frames = 200, batch = 8, threads = 0;
+  bool overwrite = false;
+};
+
+int RunSegAdapt(const SegAdaptArgs& a) {
+  namespace fs = std::filesystem;
+  if (a.max_frames < 1) throw InputError("--max-frames", "must be >= 1");
+  if (a.batch < 1) throw InputError("--batch", "must be >= 1");
+  if (a.frames.every < 1) throw InputError("--every", "must be >= 1");
+  const std::string init = a.init.empty() ? ShippedSegmenterWeights() : a.init;
+  if (init.empty()) {
+    throw InputError("--init",
+                     "not given, and no shipped lite U-Net found (models/lite_unet_parts.pt)");
+  }
+  if (!fs::exists(init)) throw InputError(init, "segmenter weights not found");
+  if (fs::exists(a.out) && !a.overwrite) {
+    throw InputError(a.out, "exists (give --overwrite to replace it)");
+  }
+  if (fs::exists(a.out) && fs::equivalent(a.out, init)) {
+    throw InputError("--out", "is the --init file; write the adapted weights to another file");
+  }
+  FrameSource source(a.frames);
+  std::vector<cv::Mat> frames;
+  std::string stem, error, where;
+  cv::Mat image;
+  int unreadable = 0;
+  while (static_cast<int>(frames.size()) < a.max_frames && source.Next(stem, image, error, where)) {
+    if (image.empty()) {
+      std::cerr << "train seg-adapt: skipped " << where << ": " << error << "\n";
+      ++unreadable;
+      continue;
+    }
+    frames.push_back(image.clone());
+  }
+  train::AdaptSegmenterStatistics(init, frames, a.out, a.batch, a.threads);
+  std::cout << "train seg-adapt: re-estimated the batch norm statistics of " << init << " on "
+            << frames.size() << " frames of " << a.frames.input;
+  if (unreadable > 0) std::cout << " (" << unreadable << " unreadable, skipped)";
+  std::cout << "; wrote " << a.out << " (use it with --segmenter lite --seg-weights " << a.out
+            << ")\n";
+  return 0;
+}
+
+// Adds `train seg-adapt`; `run` runs it once parsed.
+CLI::App* AddSegAdapt(CLI::App& train, std::function<int()>& run) {
+  CLI::App* adapt = train.add_subcommand(
+      "seg-adapt",
+      "adapt the lite U-Net to your endoscope's frames without labels: re-estimate its batch norm "
+      "statistics on them (AdaBN), keeping its learnt weights");
+  auto a = std::make_shared<SegAdaptArgs>();
+  adapt->add_option("--input", a->frames.input, "an image, a folder of images, or a video")
+      ->required();
+  adapt->add_option(
+      "--init", a->init,
+      "the lite U-Net weights to adapt (default: the shipped models/lite_unet_parts.pt)");
+  adapt->add_option("--out", a->out, "the adapted weights (a .pt file)")->required();
+  adapt->add_option("--every", a->frames.every, "every N-th frame")->capture_default_str();
+  adapt->add_option("--max-frames", a->max_frames, "at most N frames, >= 1")->capture_default_str();
+  adapt->add_option("--batch", a->batch, "frames per batch of statistics, >= 1")
+      ->capture_default_str();
+  adapt->add_option("--threads", a->threads, "0 = all cores")->capture_default_str();
+  adapt->add_flag("--overwrite", a->overwrite, "replace an existing --out file");
+  run = [a] { return RunSegAdapt(*a); };
+  return adapt;
 }
 
 struct TrainDepthArgs {
@@ -245,6 +319,7 @@ Command TrainCommand() {
   return {
       "train",
       "train the project's models (train seg: the lite U-Net segmenter, on a synthetic dataset; "
+      "train seg-adapt: the lite U-Net adapted to your frames without labels; "
       "train depth: Monodepth2, on synthetic or real data, from scratch or fine-tuned)",
       [](CLI::App& sub) -> std::function<int()> {
         sub.require_subcommand(1);
@@ -281,8 +356,13 @@ Command TrainCommand() {
                         "crops, blur, saturation, noise, JPEG artefacts)")
             ->capture_default_str();
         seg->add_flag("--quiet", a->quiet, "no progress bar");
+        std::function<int()> run_adapt;
+        CLI::App* adapt = AddSegAdapt(sub, run_adapt);
         const std::function<int()> run_depth = AddTrainDepth(sub);
-        return [a, seg, run_depth] { return seg->parsed() ? RunTrainSeg(*a) : run_depth(); };
+        return [a, seg, adapt, run_adapt, run_depth] {
+          if (seg->parsed()) return RunTrainSeg(*a);
+          return adapt->parsed() ? run_adapt() : run_depth();
+        };
       }};
 }
 

@@ -14,6 +14,7 @@ if(ENDOSCALE_BUILD_TESTS)
 endif()
 endoscale_test(NAME segmentation_segmenter_test SRCS segmenter_test.cc
                DEPS endoscale::segmentation endoscale::io endoscale::synth opencv_imgcodecs
+                    opencv_imgproc
                FIXTURE ternaus
                DEFINITIONS ENDOSCALE_TERNAUS_FIXTURES="${CMAKE_CURRENT_BINARY_DIR}/ternaus_fixtures")
 endoscale_test(NAME segmentation_color_segmenter_test SRCS color_segmenter_test.cc

@@ -5,7 +5,9 @@
 #include <torch/nn/modules/pooling.h>
 #include <torch/serialize.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
 
@@ -78,6 +80,53 @@ at::Tensor NormalizeImageNet(const at::Tensor& rgb01) {
   const at::Tensor mean = at::tensor({0.485f, 0.456f, 0.406f}, rgb01.options()).view({1, 3, 1, 1});
   const at::Tensor std = at::tensor({0.229f, 0.224f, 0.225f}, rgb01.options()).view({1, 3, 1, 1});
   return (rgb01 - mean) / std;
+}
+
+at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size) {
+  cv::Mat resized = bgr;
+  if (size != bgr.size()) cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
+  cv::Mat rgb;
+  cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
+  rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+  // contiguous() copies out of rgb's buffer, which dies here.
+  return at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
+      .permute({0, 3, 1, 2})
+      .contiguous();
+}
+
+void AdaptBatchNormStatistics(LiteUnet& net, const std::vector<cv::Mat>& images_bgr, int batch) {
+  TORCH_CHECK(batch >= 1, "AdaptBatchNormStatistics: batch must be >= 1");
+  if (images_bgr.empty()) {
+    throw InputError("frames", "no frame to re-estimate the batch norm statistics on");
+  }
+  for (size_t i = 0; i < images_bgr.size(); ++i) {
+    if (images_bgr[i].empty() || images_bgr[i].type() != CV_8UC3) {
+      throw InputError("frame " + std::to_string(i), "not an 8-bit BGR image");
+    }
+  }
+  std::vector<torch::nn::BatchNorm2dImpl*> layers;
+  for (const auto& m : net->modules(/*include_self=*/false)) {
+    if (auto* bn = dynamic_cast<torch::nn::BatchNorm2dImpl*>(m.get())) layers.push_back(bn);
+  }
+  TORCH_CHECK(!layers.empty(), "AdaptBatchNormStatistics: the network has no batch norm layer");
+  std::vector<c10::optional<double>> momenta;
+  for (torch::nn::BatchNorm2dImpl* bn : layers) {
+    momenta.push_back(bn->options.momentum());
+    bn->reset_running_stats();
+    bn->options.momentum(c10::nullopt);  // cumulative average over the batches
+  }
+  const cv::Size size = net->input_size();
+  torch::NoGradGuard no_grad;
+  net->train();  // batch norm normalises with, and accumulates, each batch's statistics
+  for (size_t start = 0; start < images_bgr.size(); start += batch) {
+    std::vector<at::Tensor> xs;
+    for (size_t i = start; i < std::min(images_bgr.size(), start + batch); ++i) {
+      xs.push_back(RgbTensor(images_bgr[i], size));
+    }
+    net->forward(NormalizeImageNet(at::cat(xs)));
+  }
+  for (size_t i = 0; i < layers.size(); ++i) layers[i]->options.momentum(momenta[i]);
+  net->eval();
 }
 
 void SaveLiteUnet(LiteUnet& net, const std::string& path, bool half) {

@@ -61,19 +61,6 @@ void CheckBgr(const cv::Mat& bgr) {
   }
 }
 
-// The BGR image resized to `size` as an RGB tensor (1, 3, H, W) in [0, 1].
-at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size) {
-  cv::Mat resized = bgr;
-  if (size != bgr.size()) cv::resize(bgr, resized, size, 0, 0, cv::INTER_AREA);
-  cv::Mat rgb;
-  cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
-  rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
-  // contiguous() copies out of rgb's buffer, which dies here.
-  return at::from_blob(rgb.ptr<float>(), {1, size.height, size.width, 3}, at::kFloat)
-      .permute({0, 3, 1, 2})
-      .contiguous();
-}
-
 // Nothing outside the lens's view is seen, let alone an instrument: `labels` (of `bgr`'s size)
 // set to 0 outside the field stop found on `bgr`, where one is found. Returns what is seen
 // (Segmentation::field_stop).

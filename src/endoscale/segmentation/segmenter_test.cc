@@ -1,16 +1,19 @@
 #include "endoscale/segmentation/segmenter.h"
 
 #include <gtest/gtest.h>
+#include <torch/utils.h>
 
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <tuple>
 
 #include "endoscale/core/errors.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/segmentation/color_segmenter.h"
+#include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/synth/analytic_scene.h"
 #include "endoscale/synth/synth_dataset.h"
 
@@ -223,6 +226,94 @@ TEST(LiteSegmenter, NothingOutsideTheFieldStopIsAnInstrument) {
                   cv::countNonZero(full_frame(cv::Rect(482, 0, 158, 256))),
               100)
         << frame;
+  }
+}
+
+std::vector<cv::Mat> RandomFrames(int count, int offset, uint64_t seed) {
+  cv::RNG rng(seed);
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < count; ++i) {
+    cv::Mat f(48, 64, CV_8UC3);
+    rng.fill(f, cv::RNG::UNIFORM, offset, offset + 100);
+    frames.push_back(f);
+  }
+  return frames;
+}
+
+std::vector<torch::nn::BatchNorm2dImpl*> BatchNormLayers(LiteUnet& net) {
+  std::vector<torch::nn::BatchNorm2dImpl*> layers;
+  for (const auto& m : net->modules(false)) {
+    if (auto* bn = dynamic_cast<torch::nn::BatchNorm2dImpl*>(m.get())) layers.push_back(bn);
+  }
+  return layers;
+}
+
+// AdaBN: the statistics become the frames' own (for the first layer, computed here from its
+// convolution: the average over the batches of each batch's channel mean and unbiased
+// variance), whatever they were before; the learnt weights do not move.
+TEST(LiteUnet, AdaptedBatchNormStatisticsAreTheFramesOwnAndTheWeightsStay) {
+  torch::manual_seed(7);
+  LiteUnet net(4);
+  net->set_input_size(cv::Size(64, 48));
+  net->eval();
+  std::vector<at::Tensor> before;
+  for (const at::Tensor& p : net->parameters()) before.push_back(p.detach().clone());
+  const std::vector<cv::Mat> frames = RandomFrames(5, 120, 11);
+  AdaptBatchNormStatistics(net, frames, /*batch=*/2);  // batches of 2, 2 and 1 frames
+  EXPECT_FALSE(net->is_training());
+  const std::vector<at::Tensor> after = net->parameters();
+  ASSERT_EQ(after.size(), before.size());
+  for (size_t i = 0; i < before.size(); ++i) EXPECT_TRUE(at::equal(before[i], after[i])) << i;
+
+  at::Tensor first_conv;
+  for (const auto& p : net->named_parameters()) {
+    if (p.key() == "enc1.0.weight") first_conv = p.value().detach();
+  }
+  ASSERT_TRUE(first_conv.defined());
+  at::Tensor mean = at::zeros({first_conv.size(0)}), var = at::zeros({first_conv.size(0)});
+  const std::vector<std::vector<int>> batches = {{0, 1}, {2, 3}, {4}};
+  for (const std::vector<int>& b : batches) {
+    std::vector<at::Tensor> xs;
+    for (int i : b) xs.push_back(RgbTensor(frames[i], cv::Size(64, 48)));
+    const at::Tensor y = at::conv2d(NormalizeImageNet(at::cat(xs)), first_conv, {}, 1, 1);
+    mean += y.mean({0, 2, 3}) / 3.0;
+    var += y.var({0, 2, 3}, /*unbiased=*/true) / 3.0;
+  }
+  torch::nn::BatchNorm2dImpl* first = BatchNormLayers(net).front();
+  EXPECT_LT((first->running_mean - mean).abs().max().item<double>(), 1e-4);
+  EXPECT_LT((first->running_var - var).abs().max().item<double>(), 1e-4 * var.max().item<double>());
+  EXPECT_EQ(first->options.momentum(), c10::optional<double>(0.1));  // restored
+
+  // Adapted to other frames first, then to these: the same statistics (they are reset, not
+  // accumulated).
+  torch::manual_seed(7);
+  LiteUnet other(4);
+  other->set_input_size(cv::Size(64, 48));
+  AdaptBatchNormStatistics(other, RandomFrames(3, 10, 12), 2);
+  AdaptBatchNormStatistics(other, frames, 2);
+  const std::vector<at::Tensor> a = net->buffers(), b = other->buffers();
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_LT((a[i].to(at::kDouble) - b[i].to(at::kDouble)).abs().max().item<double>(), 1e-5) << i;
+  }
+}
+
+TEST(LiteUnet, AdaptingBatchNormStatisticsNamesBadFrames) {
+  LiteUnet net(4);
+  net->set_input_size(cv::Size(64, 48));
+  try {
+    AdaptBatchNormStatistics(net, {});
+    FAIL() << "no frames accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no frame"), std::string::npos) << e.what();
+  }
+  std::vector<cv::Mat> frames = RandomFrames(2, 0, 3);
+  cv::cvtColor(frames[1], frames[1], cv::COLOR_BGR2GRAY);
+  try {
+    AdaptBatchNormStatistics(net, frames);
+    FAIL() << "a grey frame accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("frame 1"), std::string::npos) << e.what();
   }
 }
 

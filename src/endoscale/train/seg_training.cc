@@ -315,4 +315,13 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
   return result;
 }
 
+void AdaptSegmenterStatistics(const std::string& init_weights,
+                              const std::vector<cv::Mat>& frames_bgr,
+                              const std::string& out_weights, int batch, int threads) {
+  at::set_num_threads(ResolveThreadCount(threads));
+  LiteUnet net = LoadLiteUnet(init_weights);
+  AdaptBatchNormStatistics(net, frames_bgr, batch);
+  SaveLiteUnet(net, out_weights, /*half=*/true);
+}
+
 }  // namespace endoscale::train
