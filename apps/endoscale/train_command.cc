@@ -3,7 +3,6 @@
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
-#include <vector>
 
 #include "cli_vocabulary.h"
 #include "commands.h"
@@ -73,21 +72,23 @@ int RunSegAdapt(const SegAdaptArgs& a) {
     throw InputError("--out", "is the --init file; write the adapted weights to another file");
   }
   FrameSource source(a.frames);
-  std::vector<cv::Mat> frames;
-  std::string stem, error, where;
-  cv::Mat image;
-  int unreadable = 0;
-  while (static_cast<int>(frames.size()) < a.max_frames && source.Next(stem, image, error, where)) {
-    if (image.empty()) {
+  int given = 0, unreadable = 0;
+  // The selected frames up to --max-frames, those that cannot be read skipped and named.
+  auto next_frame = [&](cv::Mat& image) {
+    std::string stem, error, where;
+    while (given < a.max_frames && source.Next(stem, image, error, where)) {
+      if (!image.empty()) {
+        ++given;
+        return true;
+      }
       std::cerr << "train seg-adapt: skipped " << where << ": " << error << "\n";
       ++unreadable;
-      continue;
     }
-    frames.push_back(image.clone());
-  }
-  train::AdaptSegmenterStatistics(init, frames, a.out, a.batch, a.threads);
+    return false;
+  };
+  const int frames = train::AdaptSegmenterStatistics(init, next_frame, a.out, a.batch, a.threads);
   std::cout << "train seg-adapt: re-estimated the batch norm statistics of " << init << " on "
-            << frames.size() << " frames of " << a.frames.input;
+            << frames << " frames of " << a.frames.input;
   if (unreadable > 0) std::cout << " (" << unreadable << " unreadable, skipped)";
   std::cout << "; wrote " << a.out << " (use it with --segmenter lite --seg-weights " << a.out
             << ")\n";

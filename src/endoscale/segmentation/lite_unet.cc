@@ -5,7 +5,6 @@
 #include <torch/nn/modules/pooling.h>
 #include <torch/serialize.h>
 
-#include <algorithm>
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
 
@@ -94,20 +93,37 @@ at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size) {
       .contiguous();
 }
 
-void AdaptBatchNormStatistics(LiteUnet& net, const std::vector<cv::Mat>& images_bgr, int batch) {
-  TORCH_CHECK(batch >= 1, "AdaptBatchNormStatistics: batch must be >= 1");
-  if (images_bgr.empty()) {
-    throw InputError("frames", "no frame to re-estimate the batch norm statistics on");
-  }
-  for (size_t i = 0; i < images_bgr.size(); ++i) {
-    if (images_bgr[i].empty() || images_bgr[i].type() != CV_8UC3) {
-      throw InputError("frame " + std::to_string(i), "not an 8-bit BGR image");
-    }
-  }
+std::vector<torch::nn::BatchNorm2dImpl*> BatchNormLayers(torch::nn::Module& module) {
   std::vector<torch::nn::BatchNorm2dImpl*> layers;
-  for (const auto& m : net->modules(/*include_self=*/false)) {
+  for (const auto& m : module.modules(/*include_self=*/false)) {
     if (auto* bn = dynamic_cast<torch::nn::BatchNorm2dImpl*>(m.get())) layers.push_back(bn);
   }
+  return layers;
+}
+
+int AdaptBatchNormStatistics(LiteUnet& net, const std::function<bool(cv::Mat&)>& next_frame,
+                             int batch) {
+  TORCH_CHECK(batch >= 1, "AdaptBatchNormStatistics: batch must be >= 1");
+  const cv::Size size = net->input_size();
+  int frames = 0;
+  std::vector<at::Tensor> xs;
+  // The next batch's frames as network input; false when there is none left.
+  auto read_batch = [&] {
+    xs.clear();
+    cv::Mat image;
+    while (static_cast<int>(xs.size()) < batch && next_frame(image)) {
+      if (image.empty() || image.type() != CV_8UC3) {
+        throw InputError("frame " + std::to_string(frames), "not an 8-bit BGR image");
+      }
+      xs.push_back(RgbTensor(image, size));
+      ++frames;
+    }
+    return !xs.empty();
+  };
+  if (!read_batch()) {
+    throw InputError("frames", "no frame to re-estimate the batch norm statistics on");
+  }
+  const std::vector<torch::nn::BatchNorm2dImpl*> layers = BatchNormLayers(*net);
   TORCH_CHECK(!layers.empty(), "AdaptBatchNormStatistics: the network has no batch norm layer");
   std::vector<c10::optional<double>> momenta;
   for (torch::nn::BatchNorm2dImpl* bn : layers) {
@@ -115,18 +131,14 @@ void AdaptBatchNormStatistics(LiteUnet& net, const std::vector<cv::Mat>& images_
     bn->reset_running_stats();
     bn->options.momentum(c10::nullopt);  // cumulative average over the batches
   }
-  const cv::Size size = net->input_size();
   torch::NoGradGuard no_grad;
   net->train();  // batch norm normalises with, and accumulates, each batch's statistics
-  for (size_t start = 0; start < images_bgr.size(); start += batch) {
-    std::vector<at::Tensor> xs;
-    for (size_t i = start; i < std::min(images_bgr.size(), start + batch); ++i) {
-      xs.push_back(RgbTensor(images_bgr[i], size));
-    }
+  do {
     net->forward(NormalizeImageNet(at::cat(xs)));
-  }
+  } while (read_batch());
   for (size_t i = 0; i < layers.size(); ++i) layers[i]->options.momentum(momenta[i]);
   net->eval();
+  return frames;
 }
 
 void SaveLiteUnet(LiteUnet& net, const std::string& path, bool half) {

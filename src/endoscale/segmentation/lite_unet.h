@@ -16,6 +16,7 @@
 #include <torch/nn/modules/container/sequential.h>
 #include <torch/nn/modules/conv.h>
 
+#include <functional>
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
 #include <string>
@@ -48,16 +49,23 @@ at::Tensor NormalizeImageNet(const at::Tensor& rgb01);
 // what the segmenters feed their networks.
 at::Tensor RgbTensor(const cv::Mat& bgr, cv::Size size);
 
-// Re-estimates the running mean and variance of every batch norm layer of `net` on `images_bgr`
-// (8-bit BGR, any size: each is resized to the network's input size as the segmenter resizes
-// it), without labels: AdaBN (Li et al., "Adaptive Batch Normalization for practical domain
-// adaptation", 2018). The learnt weights are untouched; only the statistics the layers
-// normalise with at inference move from the training frames' to these frames'. Each layer's
-// statistics become the average over batches of `batch` frames (the last one may be smaller) of
-// that batch's statistics, as PyTorch's cumulative average (momentum None) makes them.
-// Leaves `net` in eval mode. Throws InputError when there is no image or one is not 8-bit
-// BGR; `batch` must be >= 1 (a check).
-void AdaptBatchNormStatistics(LiteUnet& net, const std::vector<cv::Mat>& images_bgr, int batch = 8);
+// Every batch norm layer below `module` (itself excluded), in the module's order.
+std::vector<torch::nn::BatchNorm2dImpl*> BatchNormLayers(torch::nn::Module& module);
+
+// Re-estimates the running mean and variance of every batch norm layer of `net` on the frames
+// `next_frame(image)` gives, one at a time, until it returns false (8-bit BGR, any size: each is
+// resized to the network's input size as the segmenter resizes it), without labels: AdaBN (Li
+// et al., "Adaptive Batch Normalization for practical domain adaptation", 2018). The learnt
+// weights are untouched; only the statistics the layers normalise with at inference move from
+// the training frames' to these frames'. Each layer's statistics become the average over
+// batches of `batch` frames (the last one may be smaller) of that batch's statistics, as
+// PyTorch's cumulative average (momentum None) makes them. The frames are read a batch at a
+// time, so a long video costs one batch of memory. Returns the number of frames; leaves `net`
+// in eval mode. Throws InputError when there is no frame (the statistics untouched) or one is
+// not 8-bit BGR ("frame N"; after the first batch the statistics are then partly re-estimated);
+// `batch` must be >= 1 (a check).
+int AdaptBatchNormStatistics(LiteUnet& net, const std::function<bool(cv::Mat&)>& next_frame,
+                             int batch = 8);
 
 // Saves the parameters and buffers (as float16 when `half`, halving the file) with LibTorch's
 // archive format; the class count is stored with them. Throws InputError if unwritable.

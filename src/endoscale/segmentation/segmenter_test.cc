@@ -4,6 +4,8 @@
 #include <torch/utils.h>
 
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -240,12 +242,14 @@ std::vector<cv::Mat> RandomFrames(int count, int offset, uint64_t seed) {
   return frames;
 }
 
-std::vector<torch::nn::BatchNorm2dImpl*> BatchNormLayers(LiteUnet& net) {
-  std::vector<torch::nn::BatchNorm2dImpl*> layers;
-  for (const auto& m : net->modules(false)) {
-    if (auto* bn = dynamic_cast<torch::nn::BatchNorm2dImpl*>(m.get())) layers.push_back(bn);
-  }
-  return layers;
+// The frames of `frames`, one at a time, as AdaptBatchNormStatistics reads them.
+std::function<bool(cv::Mat&)> FramesOf(const std::vector<cv::Mat>& frames) {
+  auto next = std::make_shared<size_t>(0);
+  return [&frames, next](cv::Mat& image) {
+    if (*next == frames.size()) return false;
+    image = frames[(*next)++];
+    return true;
+  };
 }
 
 // AdaBN: the statistics become the frames' own (for the first layer, computed here from its
@@ -259,7 +263,8 @@ TEST(LiteUnet, AdaptedBatchNormStatisticsAreTheFramesOwnAndTheWeightsStay) {
   std::vector<at::Tensor> before;
   for (const at::Tensor& p : net->parameters()) before.push_back(p.detach().clone());
   const std::vector<cv::Mat> frames = RandomFrames(5, 120, 11);
-  AdaptBatchNormStatistics(net, frames, /*batch=*/2);  // batches of 2, 2 and 1 frames
+  // Batches of 2, 2 and 1 frames.
+  EXPECT_EQ(AdaptBatchNormStatistics(net, FramesOf(frames), /*batch=*/2), 5);
   EXPECT_FALSE(net->is_training());
   const std::vector<at::Tensor> after = net->parameters();
   ASSERT_EQ(after.size(), before.size());
@@ -279,7 +284,7 @@ TEST(LiteUnet, AdaptedBatchNormStatisticsAreTheFramesOwnAndTheWeightsStay) {
     mean += y.mean({0, 2, 3}) / 3.0;
     var += y.var({0, 2, 3}, /*unbiased=*/true) / 3.0;
   }
-  torch::nn::BatchNorm2dImpl* first = BatchNormLayers(net).front();
+  torch::nn::BatchNorm2dImpl* first = BatchNormLayers(*net).front();
   EXPECT_LT((first->running_mean - mean).abs().max().item<double>(), 1e-4);
   EXPECT_LT((first->running_var - var).abs().max().item<double>(), 1e-4 * var.max().item<double>());
   EXPECT_EQ(first->options.momentum(), c10::optional<double>(0.1));  // restored
@@ -289,8 +294,9 @@ TEST(LiteUnet, AdaptedBatchNormStatisticsAreTheFramesOwnAndTheWeightsStay) {
   torch::manual_seed(7);
   LiteUnet other(4);
   other->set_input_size(cv::Size(64, 48));
-  AdaptBatchNormStatistics(other, RandomFrames(3, 10, 12), 2);
-  AdaptBatchNormStatistics(other, frames, 2);
+  const std::vector<cv::Mat> others = RandomFrames(3, 10, 12);
+  AdaptBatchNormStatistics(other, FramesOf(others), 2);
+  AdaptBatchNormStatistics(other, FramesOf(frames), 2);
   const std::vector<at::Tensor> a = net->buffers(), b = other->buffers();
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) {
@@ -301,16 +307,19 @@ TEST(LiteUnet, AdaptedBatchNormStatisticsAreTheFramesOwnAndTheWeightsStay) {
 TEST(LiteUnet, AdaptingBatchNormStatisticsNamesBadFrames) {
   LiteUnet net(4);
   net->set_input_size(cv::Size(64, 48));
+  const at::Tensor mean_before = BatchNormLayers(*net).front()->running_mean.clone();
+  const std::vector<cv::Mat> none;
   try {
-    AdaptBatchNormStatistics(net, {});
+    AdaptBatchNormStatistics(net, FramesOf(none));
     FAIL() << "no frames accepted";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("no frame"), std::string::npos) << e.what();
   }
+  EXPECT_TRUE(at::equal(BatchNormLayers(*net).front()->running_mean, mean_before));
   std::vector<cv::Mat> frames = RandomFrames(2, 0, 3);
   cv::cvtColor(frames[1], frames[1], cv::COLOR_BGR2GRAY);
   try {
-    AdaptBatchNormStatistics(net, frames);
+    AdaptBatchNormStatistics(net, FramesOf(frames));
     FAIL() << "a grey frame accepted";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("frame 1"), std::string::npos) << e.what();

@@ -315,13 +315,14 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
   return result;
 }
 
-void AdaptSegmenterStatistics(const std::string& init_weights,
-                              const std::vector<cv::Mat>& frames_bgr,
-                              const std::string& out_weights, int batch, int threads) {
+int AdaptSegmenterStatistics(const std::string& init_weights,
+                             const std::function<bool(cv::Mat&)>& next_frame,
+                             const std::string& out_weights, int batch, int threads) {
   at::set_num_threads(ResolveThreadCount(threads));
   LiteUnet net = LoadLiteUnet(init_weights);
-  AdaptBatchNormStatistics(net, frames_bgr, batch);
+  const int frames = AdaptBatchNormStatistics(net, next_frame, batch);
   SaveLiteUnet(net, out_weights, /*half=*/true);
+  return frames;
 }
 
 }  // namespace endoscale::train

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
 #include <ostream>
@@ -67,14 +68,15 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& options, std::ostream
                                  bool progress_bar);
 
 // Adapts the lite U-Net in `init_weights` to another look without labels: its batch norm
-// statistics are re-estimated on `frames_bgr` (8-bit BGR, any size; AdaBN, see
-// segmentation/lite_unet.h's AdaptBatchNormStatistics) in batches of `batch`, its learnt weights
-// kept, and the result is saved to `out_weights` (float16, as train seg saves). For a user's
-// endoscope: a few hundred of its frames. Throws InputError naming the file for unreadable
-// weights or an unwritable output, and for no frame or a frame that is not 8-bit BGR; `batch`
-// must be >= 1 (a check).
-void AdaptSegmenterStatistics(const std::string& init_weights,
-                              const std::vector<cv::Mat>& frames_bgr,
-                              const std::string& out_weights, int batch = 8, int threads = 0);
+// statistics are re-estimated on the frames `next_frame(image)` gives until it returns false
+// (8-bit BGR, any size; AdaBN, see segmentation/lite_unet.h's AdaptBatchNormStatistics, which
+// holds one batch of `batch` frames at a time), its learnt weights kept, and the result is saved
+// to `out_weights` (float16, as train seg saves). For a user's endoscope: a few hundred of its
+// frames. Returns the number of frames. Throws InputError naming the file for unreadable weights
+// or an unwritable output, and for no frame or a frame that is not 8-bit BGR; `batch` must be
+// >= 1 (a check).
+int AdaptSegmenterStatistics(const std::string& init_weights,
+                             const std::function<bool(cv::Mat&)>& next_frame,
+                             const std::string& out_weights, int batch = 8, int threads = 0);
 
 }  // namespace endoscale::train
