@@ -74,6 +74,24 @@ if(ENDOSCALE_BUILD_TESTS)
                             --out ${seg_adapt}/adapted.pt; echo rc=$?")
   set_tests_properties(cli_train_seg_adapt PROPERTIES PASS_REGULAR_EXPRESSION
                        "on 4 frames of [^;]*seq_000; wrote [^ ]*adapted.pt.*adapted.pt: exists \\(give --overwrite to replace it\\).*rc=2")
+  # train depth-blend: the shipped model blended (here with itself) is a depth-only model that
+  # `train depth --epochs 0` scores by validation; a weight outside [0, 1] is refused by name.
+  set(depth_blend ${PROJECT_BINARY_DIR}/apps/endoscale/depth_blend)
+  set(shipped_depth ${PROJECT_SOURCE_DIR}/models/monodepth2_synth)
+  add_test(NAME cli_train_depth_blend
+           COMMAND sh -c "rm -rf ${depth_blend} && \
+                          $<TARGET_FILE:endoscale> synth --out ${depth_blend}/data --sequences 3 \
+                            --frames 4 --size 320x256 --quiet && \
+                          $<TARGET_FILE:endoscale> train depth-blend --from ${shipped_depth} \
+                            --to ${shipped_depth} --weight 0.25 --out ${depth_blend}/blend && \
+                          test ! -e ${depth_blend}/blend/pose.pth && \
+                          $<TARGET_FILE:endoscale> train depth --data ${depth_blend}/data \
+                            --init ${depth_blend}/blend --epochs 0 --out ${depth_blend}/val \
+                            --threads 1 --quiet && test ! -e ${depth_blend}/val/best && \
+                          $<TARGET_FILE:endoscale> train depth-blend --from ${shipped_depth} \
+                            --to ${shipped_depth} --weight 2 --out ${depth_blend}/bad; echo rc=$?")
+  set_tests_properties(cli_train_depth_blend PROPERTIES PASS_REGULAR_EXPRESSION
+                       "wrote [^ ]*blend: 0.75 x [^ ]*monodepth2_synth \\+ 0.25 x [^ ]*monodepth2_synth, depth networks only[^;]*training size 320x256.*validated [^ ]*blend \\(--epochs 0: no training\\): val Abs Rel [0-9.e-]+ \\(median-scaled\\) over [0-9]+ frames, shaft against tissue [0-9.e-]+ % \\(mean size\\)[^;]*score [0-9.e-]+ \\(by --best-by abs_rel.*--weight: must be in \\[0, 1\\] \\(0: --from, 1: --to\\), got 2[^0-9.]*rc=2")
   add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
   set_tests_properties(cli_help_gives_exit_codes PROPERTIES
                        PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")

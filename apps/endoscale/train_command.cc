@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 
 #include "cli_vocabulary.h"
 #include "commands.h"
@@ -118,6 +119,50 @@ CLI::App* AddSegAdapt(CLI::App& train, std::function<int()>& run) {
   return adapt;
 }
 
+struct DepthBlendArgs {
+  std::string from, to, out;
+  double weight = 0.5;
+  bool float16 = false, overwrite = false;
+};
+
+int RunDepthBlend(const DepthBlendArgs& a) {
+  if (!(a.weight >= 0 && a.weight <= 1)) {
+    std::ostringstream got;
+    got << a.weight;
+    throw InputError("--weight", "must be in [0, 1] (0: --from, 1: --to), got " + got.str());
+  }
+  PrepareOutputFolder(a.out, "train depth-blend", {a.from, a.to}, a.overwrite);
+  const train::Monodepth2Blend b = train::BlendMonodepth2(a.from, a.to, a.weight, a.out, a.float16);
+  std::cout << "train depth-blend: wrote " << a.out << ": " << 1 - a.weight << " x " << a.from
+            << " + " << a.weight << " x " << a.to << ", "
+            << (b.pose_blended ? "depth and pose networks"
+                               : "depth networks only (not both folders have the pose network)")
+            << ", " << (a.float16 ? "float16" : "float32") << ", training size " << b.width << "x"
+            << b.height << "; score it with `endoscale train depth --data VAL --init " << a.out
+            << " --epochs 0 --out DIR` or `endoscale eval --weights " << a.out << "`\n";
+  return 0;
+}
+
+// Adds `train depth-blend`; `run` runs it once parsed.
+CLI::App* AddDepthBlend(CLI::App& train, std::function<int()>& run) {
+  CLI::App* blend = train.add_subcommand(
+      "depth-blend",
+      "interpolate two Monodepth2 models' weights (WiSE-FT): a fine-tuned model and the one it "
+      "started from, to keep what each is good at");
+  auto a = std::make_shared<DepthBlendArgs>();
+  blend->add_option("--from", a->from, "the weights at --weight 0 (the fine-tuning's start)")
+      ->required();
+  blend->add_option("--to", a->to, "the weights at --weight 1 (the fine-tuned model)")->required();
+  blend->add_option("--weight", a->weight, "(1 - w) FROM + w TO, 0 <= w <= 1")
+      ->capture_default_str();
+  blend->add_option("--out", a->out, "the folder for the blended Monodepth2 files")->required();
+  blend->add_flag("--float16", a->float16, "store float16 weights (as models/ ships them)");
+  blend->add_flag("--overwrite", a->overwrite,
+                  "write into a non-empty folder that train depth-blend did not write");
+  run = [a] { return RunDepthBlend(*a); };
+  return blend;
+}
+
 struct TrainDepthArgs {
   train::DepthTrainingOptions options;
   std::string size = "320x256";
@@ -153,6 +198,31 @@ TrainingLayout ResolveLayout(const std::string& layout, const train::DepthTraini
   return TrainingLayout::kSynth;
 }
 
+// `train depth --epochs 0`: the starting weights' validation and the score best/ would be
+// chosen by, to compare weights (a blend's, another training's) by the one rule.
+int PrintValidationOnly(const train::DepthTrainingOptions& o, const train::DepthTrainingResult& r) {
+  const train::DepthEpochLog& start = r.epochs.front();
+  std::cout << "train depth: validated " << o.init_dir << " (--epochs 0: no training): ";
+  if (r.val_frames > 0) {
+    std::cout << "val Abs Rel " << start.val_abs_rel << " (median-scaled) over " << r.val_frames
+              << " frames";
+    if (start.val_shaft_frames > 0) {
+      std::cout << ", shaft against tissue " << 100 * start.val_shaft_abs_bias
+                << " % (mean size) over " << start.val_shaft_frames << " frames";
+    }
+    std::cout << ", ";
+  }
+  if (r.val_targets > 0) {
+    std::cout << "held-out photometric " << start.val_photometric << " ("
+              << r.val_photometric_unwarped << " not warped) over " << r.val_targets
+              << " targets, ";
+  }
+  std::cout << "score " << train::ValidationScore(start, o) << " (by --best-by "
+            << train::ToString(o.best_by) << ", lower is better); log " << o.out_dir
+            << "/log.csv\n";
+  return 0;
+}
+
 int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
   a.options.layout = ResolveLayout(a.layout, a.options);
@@ -168,6 +238,7 @@ int RunTrainDepth(TrainDepthArgs& a) {
     std::cout << "train depth: nothing to do (already at epoch " << a.options.epochs << ")\n";
     return 0;
   }
+  if (a.options.epochs == 0) return PrintValidationOnly(a.options, r);
   const train::DepthEpochLog& last = r.epochs.back();
   std::cout << "train depth: " << r.train_samples << " training samples (" << r.static_train_samples
             << " static skipped), " << r.val_frames << " validation frames with depth, "
@@ -240,7 +311,9 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
                   "write into a non-empty folder that train depth did not write");
   depth->add_option("--out", o.out_dir, "output directory (checkpoint, log.csv, best/)")
       ->required();
-  depth->add_option("--epochs", o.epochs, "passes over the training split, >= 1")
+  depth
+      ->add_option("--epochs", o.epochs,
+                   "passes over the training split; 0: only validate the --init weights")
       ->capture_default_str();
   depth->add_option("--batch", o.batch, "samples per step, >= 1")->capture_default_str();
   depth->add_option("--size", a->size, "training size WxH (multiples of 32, at least 64x64)")
@@ -321,7 +394,8 @@ Command TrainCommand() {
       "train",
       "train the project's models (train seg: the lite U-Net segmenter, on a synthetic dataset; "
       "train seg-adapt: the lite U-Net adapted to your frames without labels; "
-      "train depth: Monodepth2, on synthetic or real data, from scratch or fine-tuned)",
+      "train depth: Monodepth2, on synthetic or real data, from scratch or fine-tuned; "
+      "train depth-blend: a fine-tuned Monodepth2 blended with its start)",
       [](CLI::App& sub) -> std::function<int()> {
         sub.require_subcommand(1);
         CLI::App* seg = sub.add_subcommand("seg", "train the lite U-Net for the parts labels");
@@ -357,11 +431,13 @@ Command TrainCommand() {
                         "crops, blur, saturation, noise, JPEG artefacts)")
             ->capture_default_str();
         seg->add_flag("--quiet", a->quiet, "no progress bar");
-        std::function<int()> run_adapt;
+        std::function<int()> run_adapt, run_blend;
         CLI::App* adapt = AddSegAdapt(sub, run_adapt);
+        CLI::App* blend = AddDepthBlend(sub, run_blend);
         const std::function<int()> run_depth = AddTrainDepth(sub);
-        return [a, seg, adapt, run_adapt, run_depth] {
+        return [a, seg, adapt, run_adapt, blend, run_blend, run_depth] {
           if (seg->parsed()) return RunTrainSeg(*a);
+          if (blend->parsed()) return run_blend();
           return adapt->parsed() ? run_adapt() : run_depth();
         };
       }};

@@ -23,8 +23,11 @@
 #include <optional>
 #include <random>
 #include <set>
+#include <sstream>
 #include <tuple>
+#include <utility>
 
+#include "endoscale/checkpoint/checkpoint.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
@@ -948,6 +951,31 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
   log << "\n";
 }
 
+// The training size an encoder.pth records ("width", "height"; 0 where it has none).
+std::pair<int, int> RecordedTrainingSize(const fs::path& encoder_file) {
+  const StateDict state = ExtractStateDict(LoadCheckpoint(encoder_file.string()));
+  const auto extra = [&](const std::string& key) {
+    const auto it = state.extras.find(key);
+    return it != state.extras.end() && it->second.kind == PickleValue::Kind::kInt
+               ? static_cast<int>(it->second.i)
+               : 0;
+  };
+  return {extra("width"), extra("height")};
+}
+
+// to = (1 - weight) from + weight to, tensor by tensor (parameters and buffers, same names:
+// both modules are of one class); integer buffers keep `to`'s.
+void BlendInto(torch::nn::Module& to, const torch::nn::Module& from, double weight) {
+  torch::NoGradGuard no_grad;
+  auto from_params = from.named_parameters();
+  auto from_buffers = from.named_buffers();
+  const auto blend = [&](at::Tensor& target, const at::Tensor& source) {
+    if (target.is_floating_point()) target.copy_((1 - weight) * source + weight * target);
+  };
+  for (auto& p : to.named_parameters()) blend(p.value(), from_params[p.key()]);
+  for (auto& b : to.named_buffers()) blend(b.value(), from_buffers[b.key()]);
+}
+
 }  // namespace
 
 double ValidationScore(const DepthEpochLog& e, const DepthTrainingOptions& o) {
@@ -1000,7 +1028,12 @@ BestBy ParseBestBy(const std::string& name) {
 
 void DepthTrainingOptions::Check() const {
   CheckTrainingBasics("DepthTrainingOptions", {data_dir, out_dir, epochs, batch, size, 32,
-                                               learning_rate, lr_step_epochs, threads});
+                                               learning_rate, lr_step_epochs, threads,
+                                               /*min_epochs=*/0});
+  if (epochs == 0 && (init_dir.empty() || resume)) {
+    throw OptionError("DepthTrainingOptions.epochs",
+                      "0 validates the starting weights only: it needs init_dir and no resume");
+  }
   if (size.width < 64 || size.height < 64) {
     // At 1/32 the decoder's reflection padding needs 2 pixels a side.
     throw OptionError("DepthTrainingOptions.size", "must be at least 64x64, got " +
@@ -1130,7 +1163,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
                                       "as Monodepth2 does from a pretrained ResNet; the pose "
                                       "decoder from random weights)")
         << "\n";
-    if (!result.pose_initialised && !o.freeze_depth && o.photometric_weight > 0) {
+    if (!result.pose_initialised && !o.freeze_depth && o.photometric_weight > 0 && o.epochs > 0) {
       // While the pose decoder predicts no motion, the warps do not depend on the depth and
       // only the smoothness term shapes it (docs/results.md: a rendered validation's Abs Rel
       // went from 0.047 to 0.145 in one epoch at lr 1e-4). Nor does a few hundred samples'
@@ -1167,7 +1200,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     Validate(model, sequences, split.val, val_targets, o, start);
     result.val_frames = start.val_frames;
     result.val_targets = start.val_targets;
-    keep_if_best(start);
+    if (o.epochs > 0) keep_if_best(start);
     AppendCsv(csv, start);
     LogEpoch(log, start, o.epochs);
     if (val_targets.size() > 0) {
@@ -1185,6 +1218,10 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
              "and its last/\n";
     }
     result.epochs.push_back(start);
+  }
+  if (o.epochs == 0) {
+    result.best_weights.clear();
+    return result;
   }
   log << "train depth: the depth encoder's batch norm statistics "
       << (frozen_batch_norm ? "frozen at the starting weights' (--batch-norm train to update them)"
@@ -1303,6 +1340,41 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return steps * batch / seconds;
+}
+
+Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& to_dir,
+                                double weight, const std::string& out_dir, bool half) {
+  if (!(weight >= 0 && weight <= 1)) {
+    std::ostringstream got;
+    got << weight;
+    throw InputError(
+        "weight", "must be in [0, 1] (0: " + from_dir + ", 1: " + to_dir + "), got " + got.str());
+  }
+  Monodepth2Model from, to;
+  const bool from_pose = LoadMonodepth2(from, from_dir, PoseFiles::kIfPresent);
+  const bool to_pose = LoadMonodepth2(to, to_dir, PoseFiles::kIfPresent);
+  const auto size = RecordedTrainingSize(fs::path(to_dir) / "encoder.pth");
+  const auto from_size = RecordedTrainingSize(fs::path(from_dir) / "encoder.pth");
+  if (size != from_size) {
+    const auto text = [](std::pair<int, int> s) {
+      return std::to_string(s.first) + "x" + std::to_string(s.second);
+    };
+    throw InputError(to_dir, "records the training size " + text(size) + ", " + from_dir +
+                                 " records " + text(from_size) +
+                                 ": blend models trained at one size");
+  }
+  Monodepth2Blend result;
+  result.pose_blended = from_pose && to_pose;
+  result.width = size.first;
+  result.height = size.second;
+  BlendInto(*to.encoder, *from.encoder, weight);
+  BlendInto(*to.depth, *from.depth, weight);
+  if (result.pose_blended) {
+    BlendInto(*to.pose_encoder, *from.pose_encoder, weight);
+    BlendInto(*to.pose, *from.pose, weight);
+  }
+  SaveMonodepth2(to, out_dir, result.width, result.height, half, result.pose_blended);
+  return result;
 }
 
 }  // namespace endoscale::train

@@ -99,6 +99,9 @@ struct DepthTrainingOptions {
   bool freeze_depth = false;  // train the pose network only (depth encoder and decoder fixed)
   BatchNormMode batch_norm = BatchNormMode::kAuto;
   double min_flow_percent = 0.2;  // the motion test's threshold, % of the training width (0: off)
+  // Passes over the training samples. 0: validate the starting weights (init_dir) and stop:
+  // log.csv gets their epoch-0 row and nothing else is written (how a blend's weight is chosen,
+  // BlendMonodepth2).
   int epochs = 20;
   int batch = 8;
   cv::Size size{320, 256};  // training size, sides multiples of 32
@@ -177,10 +180,10 @@ struct DepthEpochLog {
 
 struct DepthTrainingResult {
   // This run's epochs (after a resume: the new ones); a fresh run's first row is epoch 0, the
-  // starting weights' validation (the "before" of a fine-tuning).
+  // starting weights' validation (the "before" of a fine-tuning), and with epochs = 0 its only.
   std::vector<DepthEpochLog> epochs;
   std::vector<double> step_losses;  // every step's loss, in order (this run's)
-  std::string best_weights;         // out_dir/best: the best validation epoch, float16
+  std::string best_weights;         // out_dir/best: the best validation epoch, float16 ("" at 0)
   int train_samples = 0, val_frames = 0, val_targets = 0;
   int static_train_samples = 0, static_val_targets = 0;  // skipped by the motion test
   // The validation targets' photometric error with the neighbours not warped at all (per pixel
@@ -222,5 +225,27 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
 // Throughput of the training step alone on random tensors of `size` (no data loading):
 // samples per second over `steps` steps after one warm-up step, with `threads` threads.
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads);
+
+// What BlendMonodepth2 wrote.
+struct Monodepth2Blend {
+  bool pose_blended = false;  // both folders had the pose network; else depth networks only
+  int width = 0, height = 0;  // the training size both encoder.pth files record (0: none)
+};
+
+// The weight-space interpolation of two Monodepth2 models (WiSE-FT: Wortsman et al., "Robust
+// fine-tuning of zero-shot models", CVPR 2022): every floating-point parameter and buffer, the
+// batch norm running statistics included,
+//   theta = (1 - weight) theta_from + weight theta_to,   0 <= weight <= 1
+// (in float32: weight 0 gives `from` exactly, 1 gives `to`); integer buffers
+// (num_batches_tracked) are `to`'s. Meant for a fine-tuning: `from` the weights it started
+// from, `to` its result. The two lie in one basin of the loss, and points between them can beat
+// both on the union of what each was trained for (docs/results.md, "Blending the fine-tuned
+// model with its start"); choose the weight by validation. The depth networks always, the pose
+// networks only when both folders have them. Writes Monodepth2's files to out_dir
+// (SaveMonodepth2), float16 when `half`. Throws InputError for a weight outside [0, 1] (naming
+// "weight"), a folder or file that is missing or not Monodepth2's networks (naming it, as
+// LoadMonodepth2 does), or two models that record different training sizes (naming both).
+Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& to_dir,
+                                double weight, const std::string& out_dir, bool half);
 
 }  // namespace endoscale::train

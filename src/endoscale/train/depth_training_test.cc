@@ -898,5 +898,150 @@ TEST(TrainDepth, BadOptionsNameTheOption) {
   EXPECT_THROW(TrainDepth(o, log, false), InputError);  // nothing to resume from
 }
 
+// Every floating-point parameter and buffer of the four networks (the batch norm running
+// statistics given values of their own, so that they are blended too) and, separately, the
+// integer buffers, by network and name.
+std::map<std::string, at::Tensor> AllTensors(const Monodepth2Model& m) {
+  std::map<std::string, at::Tensor> all;
+  const std::vector<std::pair<std::string, const torch::nn::Module*>> networks = {
+      {"encoder", m.encoder.get()},
+      {"depth", m.depth.get()},
+      {"pose_encoder", m.pose_encoder.get()},
+      {"pose", m.pose.get()}};
+  for (const auto& [network, module] : networks) {
+    for (const auto& p : module->named_parameters()) all[network + "/" + p.key()] = p.value();
+    for (const auto& b : module->named_buffers()) all[network + "/" + b.key()] = b.value();
+  }
+  return all;
+}
+
+// A model with random weights and running statistics, and `batches` in num_batches_tracked.
+void RandomiseBuffers(Monodepth2Model& m, int64_t batches) {
+  torch::NoGradGuard no_grad;
+  for (auto& [name, t] : AllTensors(m)) {
+    if (name.find("running_") == std::string::npos) {
+      if (!t.is_floating_point()) t.fill_(batches);
+      continue;
+    }
+    t.copy_(at::rand_like(t) + 0.5);  // a positive variance as well as a mean
+  }
+}
+
+TEST(BlendMonodepth2, IsTheInterpolationOfEveryTensorAndEndsAtEachModel) {
+  torch::manual_seed(11);
+  Monodepth2Model a, b;
+  RandomiseBuffers(a, 3);
+  RandomiseBuffers(b, 7);
+  const fs::path dir_a = TempDir("blend_a"), dir_b = TempDir("blend_b");
+  SaveMonodepth2(a, dir_a.string(), 96, 64, /*half=*/false);
+  SaveMonodepth2(b, dir_b.string(), 96, 64, /*half=*/false);
+  const std::map<std::string, at::Tensor> ta = AllTensors(a), tb = AllTensors(b);
+  fs::path quarter;
+  for (const double weight : {0.0, 0.25, 1.0}) {
+    const fs::path out = TempDir("blend_out_" + std::to_string(weight));
+    if (weight == 0.25) quarter = out;
+    const Monodepth2Blend r =
+        BlendMonodepth2(dir_a.string(), dir_b.string(), weight, out.string(), /*half=*/false);
+    EXPECT_TRUE(r.pose_blended);
+    EXPECT_EQ(r.width, 96);
+    EXPECT_EQ(r.height, 64);
+    Monodepth2Model c;
+    ASSERT_TRUE(LoadMonodepth2(c, out.string()));
+    int floating = 0;
+    for (const auto& [name, got] : AllTensors(c)) {
+      const at::Tensor &from = ta.at(name), &to = tb.at(name);
+      if (!got.is_floating_point()) {
+        EXPECT_TRUE(at::equal(got, to)) << name << " is not --to's";
+        continue;
+      }
+      ++floating;
+      if (weight == 0 || weight == 1) {
+        EXPECT_TRUE(at::equal(got, weight == 0 ? from : to)) << name << " at " << weight;
+        continue;
+      }
+      const at::Tensor expected = 0.75 * from + 0.25 * to;
+      EXPECT_LT((got - expected).abs().max().item<double>(),
+                1e-6 * (1 + expected.abs().max().item<double>()))
+          << name;
+      if (!at::allclose(from, to)) {  // batch norm's weights start at 1, its biases at 0
+        EXPECT_FALSE(at::allclose(got, to)) << name << " was not blended";
+      }
+    }
+    EXPECT_GT(floating, 200);
+  }
+  RelativeDepthOptions options;
+  options.threads = 1;
+  const Monodepth2Network net = Monodepth2Network::FromDirectory(quarter.string(), options);
+  EXPECT_EQ(net.trained_width(), 96);  // the training size is carried over
+}
+
+// The shipped model has no pose network: its blend is depth-only, and no pose file of an
+// earlier write is left beside it (it would load with depth networks it does not belong to).
+TEST(BlendMonodepth2, ADepthOnlyModelGivesADepthOnlyBlend) {
+  torch::manual_seed(12);
+  Monodepth2Model a, b;
+  const fs::path dir_a = TempDir("blend_depth_only"), dir_b = TempDir("blend_with_pose"),
+                 out = TempDir("blend_depth_only_out");
+  SaveMonodepth2(a, dir_a.string(), 96, 64, /*half=*/true, /*with_pose=*/false);
+  EXPECT_FALSE(fs::exists(dir_a / "pose.pth"));
+  SaveMonodepth2(b, dir_b.string(), 96, 64, /*half=*/true);
+  BlendMonodepth2(dir_b.string(), dir_b.string(), 0.5, out.string(), /*half=*/true);
+  ASSERT_TRUE(fs::exists(out / "pose.pth"));
+  const Monodepth2Blend r =
+      BlendMonodepth2(dir_a.string(), dir_b.string(), 0.5, out.string(), /*half=*/true);
+  EXPECT_FALSE(r.pose_blended);
+  EXPECT_TRUE(fs::exists(out / "encoder.pth") && fs::exists(out / "depth.pth"));
+  EXPECT_FALSE(fs::exists(out / "pose.pth") || fs::exists(out / "pose_encoder.pth"));
+  Monodepth2Model c;
+  EXPECT_FALSE(LoadMonodepth2(c, out.string(), PoseFiles::kIfPresent));
+}
+
+TEST(BlendMonodepth2, RefusesWhatCannotBeBlended) {
+  Monodepth2Model m;
+  const fs::path small = TempDir("blend_small"), large = TempDir("blend_large"),
+                 out = TempDir("blend_refused");
+  SaveMonodepth2(m, small.string(), 96, 64, /*half=*/true);
+  SaveMonodepth2(m, large.string(), 320, 256, /*half=*/true);
+  for (const double weight : {-0.1, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    ExpectErrorNaming([&] { BlendMonodepth2(small, small, weight, out, false); }, "weight");
+  }
+  ExpectErrorNaming([&] { BlendMonodepth2(small, large, 0.5, out, false); },
+                    "records the training size 320x256, " + small.string() + " records 96x64");
+  ExpectErrorNaming([&] { BlendMonodepth2(small, (small / "none").string(), 0.5, out, false); },
+                    "weights folder not found");
+  EXPECT_FALSE(fs::exists(out / "encoder.pth"));
+}
+
+// --epochs 0 scores the starting weights by the validation a training would, and writes
+// nothing but the log: how a blend's weight is chosen.
+TEST(TrainDepth, ZeroEpochsValidatesTheStartingWeightsOnly) {
+  torch::manual_seed(13);
+  Monodepth2Model m;
+  const fs::path init = TempDir("validate_init");
+  SaveMonodepth2(m, init.string(), 96, 64, /*half=*/true, /*with_pose=*/false);
+  DepthTrainingOptions trained = TinyOptions("validate_trained");
+  trained.init_dir = init.string();
+  trained.epochs = 1;
+  std::ostringstream log;
+  const DepthTrainingResult one = TrainDepth(trained, log, false);
+  DepthTrainingOptions o = TinyOptions("validate_only");
+  o.init_dir = init.string();
+  o.epochs = 0;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(r.epochs.size(), 1u);
+  EXPECT_EQ(r.epochs[0].epoch, 0);
+  ASSERT_GT(r.val_frames, 0);
+  EXPECT_EQ(r.epochs[0].val_abs_rel, one.epochs[0].val_abs_rel);
+  EXPECT_EQ(r.epochs[0].val_photometric, one.epochs[0].val_photometric);
+  EXPECT_NE(one.epochs[1].val_abs_rel, one.epochs[0].val_abs_rel);  // the training did train
+  EXPECT_TRUE(r.best_weights.empty());
+  EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "log.csv"));
+  for (const char* written : {"best", "last", "checkpoint.pt"}) {
+    EXPECT_FALSE(fs::exists(fs::path(o.out_dir) / written)) << written;
+  }
+  o.init_dir.clear();
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.epochs");
+}
+
 }  // namespace
 }  // namespace endoscale::train

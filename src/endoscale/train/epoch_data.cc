@@ -43,7 +43,7 @@ void CheckTrainingBasics(const std::string& options, const TrainingBasics& b) {
   };
   if (b.data_dir.empty()) bad("data_dir", "a dataset directory is required");
   if (b.out_dir.empty()) bad("out_dir", "an output directory is required");
-  if (b.epochs < 1) bad("epochs", "must be >= 1");
+  if (b.epochs < b.min_epochs) bad("epochs", "must be >= " + std::to_string(b.min_epochs));
   if (b.batch < 1) bad("batch", "must be >= 1");
   const int m = b.size_multiple;
   if (b.size.width < m || b.size.height < m || b.size.width % m || b.size.height % m) {

@@ -37,6 +37,7 @@ struct TrainingBasics {
   int size_multiple;
   double learning_rate;
   int lr_step_epochs, threads;
+  int min_epochs = 1;  // 0 where a run may only validate its starting weights
 };
 void CheckTrainingBasics(const std::string& options, const TrainingBasics& basics);
 

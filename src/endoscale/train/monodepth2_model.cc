@@ -213,7 +213,7 @@ void Monodepth2Model::Train(bool on) {
 }
 
 void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, int width,
-                    int height, bool half) {
+                    int height, bool half, bool with_pose) {
   std::error_code error;
   fs::create_directories(directory, error);
   if (error) throw InputError(directory, "cannot create the directory: " + error.message());
@@ -223,6 +223,12 @@ void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, 
   encoder.insert("use_stereo", false);
   WriteDict(encoder, fs::path(directory) / "encoder.pth");
   WriteDict(StateDictOf(*model.depth, half), fs::path(directory) / "depth.pth");
+  if (!with_pose) {
+    // No pose files of an earlier write may stay beside depth networks they do not belong to.
+    fs::remove(fs::path(directory) / "pose_encoder.pth");
+    fs::remove(fs::path(directory) / "pose.pth");
+    return;
+  }
   WriteDict(StateDictOf(*model.pose_encoder, half), fs::path(directory) / "pose_encoder.pth");
   WriteDict(StateDictOf(*model.pose, half), fs::path(directory) / "pose.pth");
 }

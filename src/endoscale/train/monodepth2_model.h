@@ -106,9 +106,10 @@ struct Monodepth2Model {
 // PyTorch's torch.load and load_state_dict accept and this project's checkpoint reader reads):
 // directory/encoder.pth (with "height", "width" and "use_stereo" = False), depth.pth,
 // pose_encoder.pth, pose.pth. Floating-point tensors are stored as float16 when `half`.
+// Without `with_pose`, the depth networks' two files only (a depth-only model, as shipped).
 // Throws InputError naming the file if it cannot be written.
 void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, int width,
-                    int height, bool half);
+                    int height, bool half, bool with_pose = true);
 
 // Initialises the pose encoder from the depth encoder as Monodepth2 initialises its pose
 // encoder from a pretrained single-image ResNet (resnet_multiimage_input): every parameter and
