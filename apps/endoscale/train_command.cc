@@ -135,8 +135,12 @@ int RunDepthBlend(const DepthBlendArgs& a) {
   const train::Monodepth2Blend b = train::BlendMonodepth2(a.from, a.to, a.weight, a.out, a.float16);
   std::cout << "train depth-blend: wrote " << a.out << ": " << 1 - a.weight << " x " << a.from
             << " + " << a.weight << " x " << a.to << ", "
-            << (b.pose_blended ? "depth and pose networks"
-                               : "depth networks only (not both folders have the pose network)")
+            << (b.pose == train::BlendedPose::kInterpolated ? "depth and pose networks"
+                : b.pose == train::BlendedPose::kToOnly
+                    ? "depth networks, and --to's pose networks (--from has none)"
+                : b.pose == train::BlendedPose::kFromOnly
+                    ? "depth networks, and --from's pose networks (--to has none)"
+                    : "depth networks only (neither folder has a pose network)")
             << ", " << (a.float16 ? "float16" : "float32") << ", training size " << b.width << "x"
             << b.height << "; score it with `endoscale train depth --data VAL --init " << a.out
             << " --epochs 0 --out DIR` or `endoscale eval --weights " << a.out << "`\n";

@@ -1342,6 +1342,21 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
   return steps * batch / seconds;
 }
 
+std::string ToString(BlendedPose pose) {
+  switch (pose) {
+    case BlendedPose::kInterpolated:
+      return "interpolated";
+    case BlendedPose::kToOnly:
+      return "to's";
+    case BlendedPose::kFromOnly:
+      return "from's";
+    case BlendedPose::kNone:
+      return "none";
+  }
+  ENDOSCALE_CHECK(false, "BlendedPose " << static_cast<int>(pose));
+  return "";
+}
+
 Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& to_dir,
                                 double weight, const std::string& out_dir, bool half) {
   if (!(weight >= 0 && weight <= 1)) {
@@ -1364,16 +1379,23 @@ Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& 
                                  ": blend models trained at one size");
   }
   Monodepth2Blend result;
-  result.pose_blended = from_pose && to_pose;
+  result.pose = from_pose && to_pose ? BlendedPose::kInterpolated
+                : to_pose            ? BlendedPose::kToOnly
+                : from_pose          ? BlendedPose::kFromOnly
+                                     : BlendedPose::kNone;
   result.width = size.first;
   result.height = size.second;
   BlendInto(*to.encoder, *from.encoder, weight);
   BlendInto(*to.depth, *from.depth, weight);
-  if (result.pose_blended) {
+  if (result.pose == BlendedPose::kInterpolated) {
     BlendInto(*to.pose_encoder, *from.pose_encoder, weight);
     BlendInto(*to.pose, *from.pose, weight);
+  } else if (result.pose == BlendedPose::kFromOnly) {
+    BlendInto(*to.pose_encoder, *from.pose_encoder, 0);
+    BlendInto(*to.pose, *from.pose, 0);
   }
-  SaveMonodepth2(to, out_dir, result.width, result.height, half, result.pose_blended);
+  SaveMonodepth2(to, out_dir, result.width, result.height, half,
+                 /*with_pose=*/result.pose != BlendedPose::kNone);
   return result;
 }
 

@@ -227,8 +227,17 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads);
 
 // What BlendMonodepth2 wrote.
+// Where the blend's pose networks came from.
+enum class BlendedPose {
+  kInterpolated,  // both folders had them: blended as the depth networks are
+  kToOnly,        // only `to` had them (a fine-tuning of a depth-only model): copied from it
+  kFromOnly,      // only `from` had them: copied from it
+  kNone,          // neither: the blend is depth-only too
+};
+std::string ToString(BlendedPose pose);  // "interpolated", "to's", "from's", "none"
+
 struct Monodepth2Blend {
-  bool pose_blended = false;  // both folders had the pose network; else depth networks only
+  BlendedPose pose = BlendedPose::kNone;
   int width = 0, height = 0;  // the training size both encoder.pth files record (0: none)
 };
 
@@ -240,11 +249,14 @@ struct Monodepth2Blend {
 // (num_batches_tracked) are `to`'s. Meant for a fine-tuning: `from` the weights it started
 // from, `to` its result. The two lie in one basin of the loss, and points between them can beat
 // both on the union of what each was trained for (docs/results.md, "Blending the fine-tuned
-// model with its start"); choose the weight by validation. The depth networks always, the pose
-// networks only when both folders have them. Writes Monodepth2's files to out_dir
-// (SaveMonodepth2), float16 when `half`. Throws InputError for a weight outside [0, 1] (naming
-// "weight"), a folder or file that is missing or not Monodepth2's networks (naming it, as
-// LoadMonodepth2 does), or two models that record different training sizes (naming both).
+// model with its start"); choose the weight by validation. The depth networks always; the pose
+// networks (which predict the motion from the images alone, whatever the depth network) blended
+// when both folders have them, else copied from the one that has them (BlendedPose), so that a
+// blend of a depth-only model with its fine-tuning keeps the pose network the fine-tuning
+// trained: what its held-out photometric error and a further fine-tuning need. Writes Monodepth2's
+// files to out_dir (SaveMonodepth2), float16 when `half`. Throws InputError for a weight outside
+// [0, 1] (naming "weight"), a folder or file that is missing or not Monodepth2's networks (naming
+// it, as LoadMonodepth2 does), or two models that record different training sizes (naming both).
 Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& to_dir,
                                 double weight, const std::string& out_dir, bool half);
 

@@ -16,6 +16,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <sstream>
+#include <tuple>
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
@@ -942,7 +943,7 @@ TEST(BlendMonodepth2, IsTheInterpolationOfEveryTensorAndEndsAtEachModel) {
     if (weight == 0.25) quarter = out;
     const Monodepth2Blend r =
         BlendMonodepth2(dir_a.string(), dir_b.string(), weight, out.string(), /*half=*/false);
-    EXPECT_TRUE(r.pose_blended);
+    EXPECT_EQ(r.pose, BlendedPose::kInterpolated);
     EXPECT_EQ(r.width, 96);
     EXPECT_EQ(r.height, 64);
     Monodepth2Model c;
@@ -975,21 +976,30 @@ TEST(BlendMonodepth2, IsTheInterpolationOfEveryTensorAndEndsAtEachModel) {
   EXPECT_EQ(net.trained_width(), 96);  // the training size is carried over
 }
 
-// The shipped model has no pose network: its blend is depth-only, and no pose file of an
-// earlier write is left beside it (it would load with depth networks it does not belong to).
-TEST(BlendMonodepth2, ADepthOnlyModelGivesADepthOnlyBlend) {
+// The shipped model has no pose network. Blended with its own fine-tuning, the blend keeps the
+// pose network that fine-tuning trained (whichever side has it); two depth-only models give a
+// depth-only blend, with no pose file of an earlier write left beside it (it would load with
+// depth networks it does not belong to).
+TEST(BlendMonodepth2, APoseNetworkOnOneSideIsCopiedAndNoneOnEitherLeavesNone) {
   torch::manual_seed(12);
-  Monodepth2Model a, b;
+  Monodepth2Model depth_only, with_pose;
   const fs::path dir_a = TempDir("blend_depth_only"), dir_b = TempDir("blend_with_pose"),
                  out = TempDir("blend_depth_only_out");
-  SaveMonodepth2(a, dir_a.string(), 96, 64, /*half=*/true, /*with_pose=*/false);
-  EXPECT_FALSE(fs::exists(dir_a / "pose.pth"));
-  SaveMonodepth2(b, dir_b.string(), 96, 64, /*half=*/true);
-  BlendMonodepth2(dir_b.string(), dir_b.string(), 0.5, out.string(), /*half=*/true);
-  ASSERT_TRUE(fs::exists(out / "pose.pth"));
-  const Monodepth2Blend r =
-      BlendMonodepth2(dir_a.string(), dir_b.string(), 0.5, out.string(), /*half=*/true);
-  EXPECT_FALSE(r.pose_blended);
+  SaveMonodepth2(depth_only, dir_a.string(), 96, 64, /*half=*/false, /*with_pose=*/false);
+  EXPECT_FALSE(fs::exists(dir_a / "pose.pth") || fs::exists(dir_a / "pose_encoder.pth"));
+  SaveMonodepth2(with_pose, dir_b.string(), 96, 64, /*half=*/false);
+  const std::map<std::string, at::Tensor> expected = AllTensors(with_pose);
+  for (const auto& [from, to, pose] : std::vector<std::tuple<fs::path, fs::path, BlendedPose>>{
+           {dir_a, dir_b, BlendedPose::kToOnly}, {dir_b, dir_a, BlendedPose::kFromOnly}}) {
+    EXPECT_EQ(BlendMonodepth2(from, to, 0.5, out, /*half=*/false).pose, pose) << ToString(pose);
+    Monodepth2Model c;
+    ASSERT_TRUE(LoadMonodepth2(c, out.string()));
+    for (const auto& [name, got] : AllTensors(c)) {
+      if (name.rfind("pose", 0) == 0) EXPECT_TRUE(at::equal(got, expected.at(name))) << name;
+    }
+  }
+  const Monodepth2Blend r = BlendMonodepth2(dir_a, dir_a, 0.5, out, /*half=*/true);
+  EXPECT_EQ(r.pose, BlendedPose::kNone);
   EXPECT_TRUE(fs::exists(out / "encoder.pth") && fs::exists(out / "depth.pth"));
   EXPECT_FALSE(fs::exists(out / "pose.pth") || fs::exists(out / "pose_encoder.pth"));
   Monodepth2Model c;
