@@ -9,6 +9,7 @@
 #include <string>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 
 namespace endoscale {
 namespace {
@@ -55,7 +56,7 @@ TEST(LoadCamera, RosEquidistantIsFisheye) {
 TEST(LoadCamera, SaveThenLoadRoundTrips) {
   const Camera original = LoadCamera(Fixture("opencv_camera.yaml"));
   const std::string path =
-      (std::filesystem::temp_directory_path() / "endoscale_calibration_roundtrip.yaml").string();
+      testing::ScratchFile("endoscale_calibration_roundtrip", "camera.yaml").string();
   SaveCamera(original, path);
   ExpectScaredLeft(LoadCamera(path));
   std::filesystem::remove(path);

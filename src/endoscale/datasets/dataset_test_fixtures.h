@@ -13,6 +13,8 @@
 #include <opencv2/videoio.hpp>
 #include <string>
 
+#include "endoscale/core/scratch_dir_for_tests.h"
+
 namespace endoscale::dataset_fixtures {
 
 namespace fs = std::filesystem;
@@ -24,10 +26,7 @@ inline constexpr double kFx = 60, kFy = 58, kCx = 31.5, kCy = 23.5;
 inline fs::path Fresh(const std::string& name) {
   const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
   const std::string test = std::string(info->test_suite_name()) + "_" + info->name();
-  const fs::path d = fs::temp_directory_path() / ("endoscale_dataset_readers_" + test + "_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  return ::endoscale::testing::ScratchDir("endoscale_dataset_readers_" + test + "_" + name);
 }
 
 inline cv::Mat TestImage(int seed) {

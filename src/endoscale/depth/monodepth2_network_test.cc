@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 #include "endoscale/depth/depth_estimator.h"
 #include "endoscale/depth/int8_calibration.h"
 #include "endoscale/depth/relative_depth.h"
@@ -143,9 +144,7 @@ TEST(RelativeDepthModel, BFloat16StaysCloseToFloat32) {
 // A copy of the fixture's weights in a fresh folder: int8 calibration writes beside them.
 std::string CopyOfWeights(const std::string& name) {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / ("endoscale_int8_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = ::endoscale::testing::ScratchDir("endoscale_int8_" + name);
   for (const char* f : {"encoder.pth", "depth.pth"}) {
     fs::copy_file(FixtureDir() + "/zip/" + f, dir / f);
   }

@@ -10,6 +10,7 @@
 
 #include "endoscale/core/errors.h"
 #include "endoscale/core/machine.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 #include "endoscale/core/threads.h"
 #include "endoscale/eval/report.h"
 #include "endoscale/segmentation/segmenter.h"
@@ -22,11 +23,7 @@ namespace fs = std::filesystem;
 
 fs::path Fresh(const std::string& name) {
   const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  const fs::path d =
-      fs::temp_directory_path() / ("endoscale_dataset_benchmark_" + test + "_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  return ::endoscale::testing::ScratchDir("endoscale_dataset_benchmark_" + test + "_" + name);
 }
 
 int CountLines(const fs::path& p) {

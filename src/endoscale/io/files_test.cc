@@ -14,13 +14,13 @@
 #include <vector>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 
 namespace endoscale {
 namespace {
 
 TEST(Files, AtomicWritesLeaveNoTemporaryAndRoundTripFloatTiff) {
-  const auto dir = std::filesystem::temp_directory_path() / "endoscale_io_test";
-  std::filesystem::create_directories(dir);
+  const auto dir = testing::ScratchDir("endoscale_io_test");
   const std::string path = (dir / "d.tiff").string();
   cv::Mat depth(4, 5, CV_32F, cv::Scalar(42.25f));
   WriteImageAtomic(path, depth);
@@ -35,8 +35,7 @@ TEST(Files, AtomicWritesLeaveNoTemporaryAndRoundTripFloatTiff) {
 }
 
 TEST(Files, DigestsChangeWithContentAndNamesAndAreStable) {
-  const auto dir = std::filesystem::temp_directory_path() / "endoscale_digest_test";
-  std::filesystem::remove_all(dir);
+  const auto dir = testing::ScratchDir("endoscale_digest_test");
   std::filesystem::create_directories(dir / "model");
   std::ofstream(dir / "model" / "a.pth") << "weights";
   std::ofstream(dir / "model" / "b.pth") << "more";

@@ -7,6 +7,7 @@
 #include <functional>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 
 namespace endoscale {
 namespace {
@@ -14,9 +15,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path Fresh(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("endoscale_output_folder_" + name);
-  fs::remove_all(dir);
-  return dir;
+  return testing::AbsentScratchDir("endoscale_output_folder_" + name);
 }
 
 void Touch(const fs::path& p, const std::string& content = "x") { std::ofstream(p) << content; }

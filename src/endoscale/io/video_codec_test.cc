@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 
 namespace endoscale {
 namespace {
@@ -33,7 +34,7 @@ TEST(ThroughH264, GivesEveryFrameBackChangedButClose) {
   const std::vector<cv::Mat> original = MovingScene(8);
   std::vector<cv::Mat> frames = original;
   const std::string scratch =
-      (std::filesystem::temp_directory_path() / "endoscale_video_codec_test.mp4").string();
+      testing::ScratchFile("endoscale_video_codec_test", "frames.mp4").string();
   ThroughH264(frames, scratch);
   ASSERT_EQ(frames.size(), original.size());
   for (size_t i = 0; i < frames.size(); ++i) {

@@ -10,6 +10,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 
 namespace endoscale {
 namespace {
@@ -22,8 +23,7 @@ nlohmann::json ReadJson(const fs::path& path) {
 }
 
 TEST(WriteSynthDataset, WritesTheLayoutTheOtherCommandsRead) {
-  const fs::path out = fs::temp_directory_path() / "endoscale_synth_dataset_test";
-  fs::remove_all(out);
+  const fs::path out = testing::AbsentScratchDir("endoscale_synth_dataset_test");
   SynthDatasetOptions o;
   o.out_dir = out.string();
   o.sequences = 3;
@@ -97,13 +97,11 @@ TEST(WriteSynthDataset, H264ChangesTheImagesAndNotTheTruth) {
   o.frames = 4;
   o.sequence.width = 160;
   o.sequence.height = 128;
-  o.out_dir = (fs::temp_directory_path() / "endoscale_synth_dataset_plain").string();
-  fs::remove_all(o.out_dir);
+  o.out_dir = testing::AbsentScratchDir("endoscale_synth_dataset_plain").string();
   WriteSynthDataset(o);
   const fs::path plain = o.out_dir;
   o.h264 = true;
-  o.out_dir = (fs::temp_directory_path() / "endoscale_synth_dataset_h264").string();
-  fs::remove_all(o.out_dir);
+  o.out_dir = testing::AbsentScratchDir("endoscale_synth_dataset_h264").string();
   WriteSynthDataset(o);
   const fs::path coded = o.out_dir;
   for (const char* stem : {"seq_000/000000", "seq_000/000003"}) {

@@ -20,13 +20,13 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 #include "endoscale/datasets/dataset_test_fixtures.h"
 #include "endoscale/datasets/synth_layout.h"
 #include "endoscale/depth/monodepth2_network.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/synth/synth_dataset.h"
 #include "endoscale/train/monodepth2_model.h"
-#include "endoscale/train/scratch_dir_for_tests.h"
 
 namespace endoscale::train {
 namespace {

@@ -7,10 +7,10 @@
 #include <sstream>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/core/scratch_dir_for_tests.h"
 #include "endoscale/segmentation/lite_unet.h"
 #include "endoscale/segmentation/segmenter.h"
 #include "endoscale/synth/synth_dataset.h"
-#include "endoscale/train/scratch_dir_for_tests.h"
 
 namespace endoscale::train {
 namespace {
