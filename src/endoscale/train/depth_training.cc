@@ -1390,7 +1390,7 @@ Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& 
   if (result.pose == BlendedPose::kInterpolated) {
     BlendInto(*to.pose_encoder, *from.pose_encoder, weight);
     BlendInto(*to.pose, *from.pose, weight);
-  } else if (result.pose == BlendedPose::kFromOnly) {
+  } else if (result.pose == BlendedPose::kFromOnly) {  // weight 0: from's values, copied
     BlendInto(*to.pose_encoder, *from.pose_encoder, 0);
     BlendInto(*to.pose, *from.pose, 0);
   }
