@@ -56,6 +56,8 @@ def main():
     parser.add_argument("run_b")
     parser.add_argument("--resamples", type=int, default=10000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--per-sequence", action="store_true",
+                        help="also each sequence's mean difference (what the interval resamples)")
     args = parser.parse_args()
 
     folder_a, folder_b = depth_folder(args.run_a), depth_folder(args.run_b)
@@ -91,6 +93,12 @@ def main():
         low, high = np.percentile(resampled, [2.5, 97.5])
         print(f"{label:14s} A {a.mean():.4f}  B {b.mean():.4f}  B - A {diff.mean():+.4f}  "
               f"[{low:+.4f}, {high:+.4f}]  B better on {np.mean(diff < -TIE) * 100:.0f} % of frames")
+    if args.per_sequence:
+        for s in names:
+            rows = rows_of[s]
+            median, metric = (errors[rows, col + 2] - errors[rows, col] for col in (0, 1))
+            print(f"  {s} ({len(rows)} frames): B - A median-scaled {median.mean():+.4f}, "
+                  f"metric {metric.mean():+.4f}")
 
 
 if __name__ == "__main__":

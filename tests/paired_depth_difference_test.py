@@ -3,7 +3,8 @@
 every frame (median-scaled error 0, metric 0.05); run B is exact on three sequences and 10 %
 too far on the fourth (metric 0 or 0.1). So B - A is -0.05 on 9 frames and +0.05 on 3: mean
 -0.025, B better on 75 % of the frames, and an interval over sequences within [-0.05, +0.05]
-that holds the mean. A frame that only one run has is left out; no shared frame exits 2.
+that holds the mean; --per-sequence gives each sequence's mean. A frame that only one run has
+is left out; no shared frame exits 2.
   paired_depth_difference_test.py SOURCE_DIR WORK_DIR
 """
 import os
@@ -49,6 +50,14 @@ mean_a, mean_b, diff, low, high, better = rows["metric"]
 assert (mean_a, mean_b, diff, better) == (0.05, 0.025, -0.025, 75), rows["metric"]
 assert -0.05 <= low <= diff <= high <= 0.05, rows["metric"]
 assert rows["median-scaled"][:3] == [0, 0, 0] and rows["median-scaled"][5] == 0, rows["median-scaled"]
+
+# Per sequence: -0.05 on the three exact ones, +0.05 on the fourth (metric); 0 median-scaled.
+per = subprocess.run([sys.executable, script, data, a, b, "--resamples", "10", "--per-sequence"],
+                     capture_output=True, text=True, check=True).stdout
+for s in range(4):
+    m = re.search(rf"seq_{s:03d} \(3 frames\): B - A median-scaled {number}, metric {number}", per)
+    assert m, (s, per)
+    assert abs(float(m.group(1))) == 0 and float(m.group(2)) == (0.05 if s == 3 else -0.05), per
 
 empty = os.path.join(work, "empty")
 os.makedirs(empty)
