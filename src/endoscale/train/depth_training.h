@@ -226,7 +226,6 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
 // samples per second over `steps` steps after one warm-up step, with `threads` threads.
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads);
 
-// What BlendMonodepth2 wrote.
 // Where the blend's pose networks came from.
 enum class BlendedPose {
   kInterpolated,  // both folders had them: blended as the depth networks are
@@ -236,6 +235,7 @@ enum class BlendedPose {
 };
 std::string ToString(BlendedPose pose);  // "interpolated", "to's", "from's", "none"
 
+// What BlendMonodepth2 wrote.
 struct Monodepth2Blend {
   BlendedPose pose = BlendedPose::kNone;
   int width = 0, height = 0;  // the training size both encoder.pth files record (0: none)
@@ -247,16 +247,19 @@ struct Monodepth2Blend {
 //   theta = (1 - weight) theta_from + weight theta_to,   0 <= weight <= 1
 // (in float32: weight 0 gives `from` exactly, 1 gives `to`); integer buffers
 // (num_batches_tracked) are `to`'s. Meant for a fine-tuning: `from` the weights it started
-// from, `to` its result. The two lie in one basin of the loss, and points between them can beat
-// both on the union of what each was trained for (docs/results.md, "Blending the fine-tuned
-// model with its start"); choose the weight by validation. The depth networks always; the pose
-// networks (which predict the motion from the images alone, whatever the depth network) blended
-// when both folders have them, else copied from the one that has them (BlendedPose), so that a
-// blend of a depth-only model with its fine-tuning keeps the pose network the fine-tuning
-// trained: what its held-out photometric error and a further fine-tuning need. Writes Monodepth2's
-// files to out_dir (SaveMonodepth2), float16 when `half`. Throws InputError for a weight outside
-// [0, 1] (naming "weight"), a folder or file that is missing or not Monodepth2's networks (naming
-// it, as LoadMonodepth2 does), or two models that record different training sizes (naming both).
+// from, `to` its result, which typically lie in one basin of the loss, so that points between
+// them can beat both; choose the weight by validation (for the shipped model and its start, the
+// validation's choice was better by validation and not on the pipeline's figures:
+// docs/results.md, "Blending the fine-tuned model with its start"). The depth networks always;
+// the pose networks (which predict the motion from the images alone) blended when both folders
+// have them, else copied from the one that has them (BlendedPose), so that a blend of a
+// depth-only model with its fine-tuning keeps the pose network that fine-tuning trained, for a
+// further fine-tuning. Its translations are in the fine-tuned depth's scale, not the blend's, so
+// a held-out photometric error of such a blend is the pose's as much as the depth's. Writes
+// Monodepth2's files to out_dir (SaveMonodepth2), float16 when `half`. Throws InputError for a
+// weight outside [0, 1] (naming "weight"), a folder or file that is missing or not Monodepth2's
+// networks (naming it, as LoadMonodepth2 does), or two models that record different training
+// sizes (naming both).
 Monodepth2Blend BlendMonodepth2(const std::string& from_dir, const std::string& to_dir,
                                 double weight, const std::string& out_dir, bool half);
 
