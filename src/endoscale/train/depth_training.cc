@@ -1106,6 +1106,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   const std::vector<TrainingSequence> listed =
       ListTrainingSequences(o.data_dir, o.layout, o.calibration);
   TrainingSplit split = SplitTrainingFrames(o.data_dir, o.layout, listed, o.split);
+  if (o.epochs == 0) split.train.clear();  // validation only: no training frame is read
   const std::vector<FramesNeeded> needed =
       FramesOf(split, listed.size(), contents.depth, contents.pose, contents.labels);
   std::vector<SequenceData> sequences;
@@ -1139,7 +1140,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       << " static skipped: median flow below " << min_flow_px << " px), " << split.val.size()
       << " validation frames, " << val_targets.size() << " validation targets ("
       << result.static_val_targets << " static skipped)\n";
-  if (samples.empty()) {
+  if (samples.empty() && o.epochs > 0) {
     throw InputError(o.data_dir, "no training samples: " + std::to_string(split.train.size()) +
                                      " targets with both neighbours, " +
                                      std::to_string(result.static_train_samples) +

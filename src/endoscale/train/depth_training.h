@@ -100,7 +100,8 @@ struct DepthTrainingOptions {
   BatchNormMode batch_norm = BatchNormMode::kAuto;
   double min_flow_percent = 0.2;  // the motion test's threshold, % of the training width (0: off)
   // Passes over the training samples. 0: validate the starting weights (init_dir) and stop:
-  // log.csv gets their epoch-0 row and nothing else is written (how a blend's weight is chosen,
+  // the training frames are not read, log.csv gets their epoch-0 row and motion.csv the
+  // validation targets' motion, nothing else is written (how a blend's weight is chosen,
   // BlendMonodepth2).
   int epochs = 20;
   int batch = 8;

@@ -1040,6 +1040,8 @@ TEST(TrainDepth, ZeroEpochsValidatesTheStartingWeightsOnly) {
   const DepthTrainingResult r = TrainDepth(o, log, false);
   ASSERT_EQ(r.epochs.size(), 1u);
   EXPECT_EQ(r.epochs[0].epoch, 0);
+  EXPECT_EQ(r.train_samples, 0);  // the training frames are not read
+  EXPECT_GT(one.train_samples, 0);
   ASSERT_GT(r.val_frames, 0);
   EXPECT_EQ(r.epochs[0].val_abs_rel, one.epochs[0].val_abs_rel);
   EXPECT_EQ(r.epochs[0].val_photometric, one.epochs[0].val_photometric);
