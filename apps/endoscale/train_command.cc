@@ -206,11 +206,6 @@ TrainingLayout ResolveLayout(const std::string& layout, const train::DepthTraini
 // chosen by, to compare weights (a blend's, another training's) by the one rule.
 int PrintValidationOnly(const train::DepthTrainingOptions& o, const train::DepthTrainingResult& r) {
   const train::DepthEpochLog& start = r.epochs.front();
-  if (r.val_frames == 0 && r.val_targets == 0) {
-    throw InputError(o.data_dir,
-                     "has no validation frames with depth and no validation targets "
-                     "with both neighbours: --epochs 0 has nothing to score");
-  }
   std::cout << "train depth: validated " << o.init_dir << " (--epochs 0: no training): ";
   if (r.val_frames > 0) {
     std::cout << "val Abs Rel " << start.val_abs_rel << " (median-scaled) over " << r.val_frames

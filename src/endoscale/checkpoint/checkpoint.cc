@@ -19,6 +19,13 @@
 
 namespace endoscale {
 
+int ExtraInt(const StateDict& state, const std::string& key) {
+  const auto it = state.extras.find(key);
+  return it != state.extras.end() && it->second.kind == PickleValue::Kind::kInt
+             ? static_cast<int>(it->second.i)
+             : 0;
+}
+
 std::string ShapeString(at::IntArrayRef shape) {
   std::string s = "[";
   for (size_t d = 0; d < shape.size(); ++d) s += (d ? ", " : "") + std::to_string(shape[d]);

@@ -50,6 +50,10 @@ struct StateDictOptions {
 // is not a dict with string keys, or holds no tensor.
 StateDict ExtractStateDict(const Checkpoint& checkpoint, const StateDictOptions& options = {});
 
+// The integer a state dict keeps under `key` beside its tensors (Monodepth2's encoder.pth:
+// "height", "width"); 0 where it has none or that entry is not an integer.
+int ExtraInt(const StateDict& state, const std::string& key);
+
 // "[512, 256, 4, 4]": a shape as error messages give it.
 std::string ShapeString(at::IntArrayRef shape);
 

@@ -42,13 +42,6 @@ Monodepth2Network::ConvBn LoadConvBn(const StateDict& s, const monodepth2::ConvB
   return fold ? Fold(std::move(layer)) : layer;
 }
 
-int ExtraInt(const StateDict& s, const std::string& key) {
-  const auto it = s.extras.find(key);
-  return it != s.extras.end() && it->second.kind == PickleValue::Kind::kInt
-             ? static_cast<int>(it->second.i)
-             : 0;
-}
-
 // One pixel of reflection padding, by concatenating the mirrored rows and columns: exact, and
 // in LibTorch 1.13 2-3 times faster than reflection_pad2d on NCHW tensors (much more on
 // channels-last ones), which also has no CPU kernel for bf16.

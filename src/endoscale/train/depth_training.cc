@@ -954,13 +954,7 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
 // The training size an encoder.pth records ("width", "height"; 0 where it has none).
 std::pair<int, int> RecordedTrainingSize(const fs::path& encoder_file) {
   const StateDict state = ExtractStateDict(LoadCheckpoint(encoder_file.string()));
-  const auto extra = [&](const std::string& key) {
-    const auto it = state.extras.find(key);
-    return it != state.extras.end() && it->second.kind == PickleValue::Kind::kInt
-               ? static_cast<int>(it->second.i)
-               : 0;
-  };
-  return {extra("width"), extra("height")};
+  return {ExtraInt(state, "width"), ExtraInt(state, "height")};
 }
 
 // to = (1 - weight) from + weight to, tensor by tensor (parameters and buffers, same names:
@@ -1221,6 +1215,11 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     result.epochs.push_back(start);
   }
   if (o.epochs == 0) {
+    if (result.val_frames == 0 && result.val_targets == 0) {
+      throw InputError(o.data_dir,
+                       "has no validation frames with depth and no validation targets with both "
+                       "neighbours: with epochs 0 there is nothing to score");
+    }
     result.best_weights.clear();
     return result;
   }

@@ -204,7 +204,8 @@ struct DepthTrainingResult {
 // truth (by best_by), else the held-out photometric error, else the training loss; with
 // freeze_depth, whose depth metrics cannot change, the pose's flow error where targets have
 // true poses, else the held-out photometric error, else the training loss (ValidationScore).
-// Progress to `log`. Throws InputError for bad options, a dataset without (moving) samples,
+// Progress to `log`. Throws InputError for bad options, a dataset without (moving) samples
+// (with epochs = 0: without validation frames with depth or validation targets),
 // unreadable files or init weights that are not Monodepth2's networks.
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream& log,
                                bool progress_bar);

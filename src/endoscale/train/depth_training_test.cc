@@ -1051,6 +1051,15 @@ TEST(TrainDepth, ZeroEpochsValidatesTheStartingWeightsOnly) {
   for (const char* written : {"best", "last", "checkpoint.pt"}) {
     EXPECT_FALSE(fs::exists(fs::path(o.out_dir) / written)) << written;
   }
+  // Nothing to validate (Hamlyn frames, none held out): refused, naming the dataset.
+  DepthTrainingOptions none = o;
+  none.data_dir = dataset_fixtures::MakeHamlyn("image01", "depth01", false).string();
+  none.layout = TrainingLayout::kHamlyn;
+  none.size = cv::Size(64, 64);
+  none.split.val_fraction = 0;
+  none.min_flow_percent = 0;
+  ExpectErrorNaming([&] { TrainDepth(none, log, false); },
+                    "with epochs 0 there is nothing to score");
   o.init_dir.clear();
   ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.epochs");
 }
