@@ -3,22 +3,33 @@
 // bench/train_depth_bench.py, which times the same step in python3-torch in the same run.
 //
 //   train_depth_bench [--width 320 --height 256] [--batch 4] [--steps 3] [--threads 0]
+//                     [--device cpu|cuda|cuda:N]
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <string>
 
+#include "endoscale/core/errors.h"
 #include "endoscale/train/depth_training.h"
 
 int main(int argc, char** argv) {
   CLI::App app("Monodepth2 training-step throughput");
   int width = 320, height = 256, batch = 4, steps = 3, threads = 0;
+  std::string device = "cpu";
   app.add_option("--width", width)->capture_default_str();
   app.add_option("--height", height)->capture_default_str();
   app.add_option("--batch", batch)->capture_default_str();
   app.add_option("--steps", steps)->capture_default_str();
   app.add_option("--threads", threads, "0 = all cores")->capture_default_str();
+  app.add_option("--device", device, "cpu, cuda, cuda:N (a CUDA build of LibTorch)")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
-  const double rate = endoscale::train::MeasureDepthTrainingThroughput(cv::Size(width, height),
-                                                                       batch, steps, threads);
-  std::printf("samples_per_second %.4f\n", rate);
+  try {
+    const double rate = endoscale::train::MeasureDepthTrainingThroughput(
+        cv::Size(width, height), batch, steps, threads, device);
+    std::printf("samples_per_second %.4f\n", rate);
+  } catch (const endoscale::InputError& e) {
+    std::fprintf(stderr, "train_depth_bench: %s\n", e.what());
+    return 2;
+  }
   return 0;
 }

@@ -57,6 +57,18 @@ if(ENDOSCALE_BUILD_TESTS)
                    --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_shaft)
   set_tests_properties(cli_train_depth_shaft_weight_needs_synth PROPERTIES
                        PASS_REGULAR_EXPRESSION "--shaft-weight: must be 0 for the video layout: only synth's frames carry part labels")
+  # Training's device is checked as inference's is, by its flag's name.
+  add_test(NAME cli_train_depth_unknown_device
+           COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --layout video --calibration c.yaml --device toaster
+                   --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_device)
+  set_tests_properties(cli_train_depth_unknown_device PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--device: 'toaster' is not a device \\(cpu, cuda, cuda:N\\)")
+  add_test(NAME cli_train_seg_unsupported_device
+           COMMAND endoscale train seg --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --device mps --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_seg_device)
+  set_tests_properties(cli_train_seg_unsupported_device PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--device: 'mps': only cpu and cuda devices are supported")
   # train seg-adapt: the shipped lite U-Net's statistics re-estimated on a folder of frames
   # (synth's masks and depth beside them skipped); the weights it writes segment; an existing
   # output is refused.

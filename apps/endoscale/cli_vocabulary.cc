@@ -90,6 +90,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.min_depth", "--min-depth", {"train"}},
       {"DepthTrainingOptions.max_gt_mm", "--max-gt", {"train"}},
       {"DepthTrainingOptions.threads", "--threads", {"train"}},
+      {"DepthTrainingOptions.device", "--device", {"train"}},
       {"DepthTrainingOptions.max_samples", "--max-samples", {"train"}},
       {"DepthTrainingOptions.min_flow_percent", "--min-flow", {"train"}},
       {"DepthTrainingOptions.freeze_depth", "--freeze-depth", {"train"}},
@@ -107,6 +108,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"SegTrainingOptions.lr_step_epochs", "--lr-step", {"train"}},
       {"SegTrainingOptions.max_frames", "--max-frames", {"train"}},
       {"SegTrainingOptions.threads", "--threads", {"train"}},
+      {"SegTrainingOptions.device", "--device", {"train"}},
   };
   return table;
 }

@@ -378,6 +378,8 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
   depth->add_option("--max-gt", o.max_gt_mm, "ground truth counted up to this depth, mm")
       ->capture_default_str();
   depth->add_option("--threads", o.threads, "0 = all cores")->capture_default_str();
+  depth->add_option("--device", o.device, "cpu, cuda, cuda:N (a CUDA build of LibTorch)")
+      ->capture_default_str();
   depth->add_option("--seed", o.seed, "initial weights and sample order (same seed, same run)")
       ->capture_default_str();
   depth
@@ -421,6 +423,8 @@ Command TrainCommand() {
                         "halve the learning rate every N epochs (0: never)")
             ->capture_default_str();
         seg->add_option("--threads", o.threads, "0 = all cores")->capture_default_str();
+        seg->add_option("--device", o.device, "cpu, cuda, cuda:N (a CUDA build of LibTorch)")
+            ->capture_default_str();
         seg->add_option("--seed", o.seed, "initial weights and sample order (same seed, same run)")
             ->capture_default_str();
         seg->add_option("--max-frames", o.max_frames,

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "endoscale/checkpoint/device.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/machine.h"
 #include "endoscale/core/threads.h"
@@ -25,17 +26,7 @@ namespace endoscale {
 void RelativeDepthOptions::Check() const {
   if (threads < 0)
     throw OptionError("RelativeDepthOptions.threads", "must be >= 0 (0 = all cores)");
-  at::Device parsed(at::kCPU);
-  try {
-    parsed = at::Device(device);
-  } catch (const c10::Error&) {
-    throw OptionError("RelativeDepthOptions.device",
-                      "'" + device + "' is not a device (cpu, cuda, cuda:N)");
-  }
-  if (parsed.is_cuda() && !at::hasCUDA()) {
-    throw OptionError("RelativeDepthOptions.device",
-                      "'" + device + "' requested but this LibTorch has no CUDA");
-  }
+  CheckDevice("RelativeDepthOptions.device", device);
 }
 
 namespace {

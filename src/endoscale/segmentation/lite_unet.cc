@@ -143,14 +143,15 @@ int AdaptBatchNormStatistics(LiteUnet& net, const std::function<bool(cv::Mat&)>&
 
 void SaveLiteUnet(LiteUnet& net, const std::string& path, bool half) {
   torch::serialize::OutputArchive archive;
+  // CPU tensors whatever device trained them: the file loads on any machine.
   for (const auto& p : net->named_parameters()) {
-    archive.write(p.key(), half ? p.value().detach().to(at::kHalf) : p.value().detach(),
-                  /*is_buffer=*/true);
+    const at::Tensor value = p.value().detach().to(at::kCPU);
+    archive.write(p.key(), half ? value.to(at::kHalf) : value, /*is_buffer=*/true);
   }
   for (const auto& b : net->named_buffers()) {
-    const bool floating = at::isFloatingType(b.value().scalar_type());
-    archive.write(b.key(), half && floating ? b.value().to(at::kHalf) : b.value(),
-                  /*is_buffer=*/true);
+    const at::Tensor value = b.value().to(at::kCPU);
+    const bool floating = at::isFloatingType(value.scalar_type());
+    archive.write(b.key(), half && floating ? value.to(at::kHalf) : value, /*is_buffer=*/true);
   }
   try {
     archive.save_to(path);

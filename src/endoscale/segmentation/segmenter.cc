@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
 
+#include "endoscale/checkpoint/device.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/models.h"
 #include "endoscale/core/threads.h"
@@ -50,6 +51,7 @@ void SegmenterOptions::Check() const {
                       "the " + name + " segmenter needs its checkpoint");
   }
   if (threads < 0) throw OptionError("SegmenterOptions.threads", "must be >= 0");
+  CheckDevice("SegmenterOptions.device", device);
   field_stop.Check();
 }
 

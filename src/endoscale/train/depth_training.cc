@@ -1,6 +1,7 @@
 #include "endoscale/train/depth_training.h"
 
 #include <ATen/ATen.h>
+#include <torch/cuda.h>
 #include <torch/optim/adam.h>
 #include <torch/serialize.h>
 
@@ -28,6 +29,7 @@
 #include <utility>
 
 #include "endoscale/checkpoint/checkpoint.h"
+#include "endoscale/checkpoint/device.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
@@ -387,6 +389,21 @@ Batch MakeBatch(const std::vector<SequenceData>& sequences, const std::vector<Sa
   return batch;
 }
 
+// The batch on `device` (MakeBatch builds it on the CPU; on the CPU this copies nothing).
+Batch OnDevice(Batch b, const at::Device& device) {
+  const auto move = [&](at::Tensor& t) {
+    if (t.defined()) t = t.to(device);
+  };
+  for (int k = 0; k < 3; ++k) {
+    move(b.frames[k]);
+    move(b.augmented[k]);
+  }
+  for (at::Tensor* t :
+       {&b.K, &b.gt, &b.labels, &b.true_axis_angle, &b.true_translation_mm, &b.pose_known})
+    move(*t);
+  return b;
+}
+
 at::Tensor DepthFromDisparity(const at::Tensor& disp, const DepthTrainingOptions& o) {
   const double min_disp = 1 / o.max_depth, max_disp = 1 / o.min_depth;
   return 1 / (min_disp + (max_disp - min_disp) * disp);
@@ -451,10 +468,11 @@ std::vector<std::optional<double>> UnitsPerMm(const at::Tensor& depth, const at:
 at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, const Batch& b,
                                const at::Tensor& depth0, double max_gt) {
   const std::vector<std::optional<double>> scales = UnitsPerMm(depth0.detach(), b.gt, max_gt);
+  const at::Tensor pose_known = b.pose_known.to(at::kCPU);  // read once, not once a sample
   std::vector<at::Tensor> per_sample;
   for (int64_t i = 0; i < depth0.size(0); ++i) {
-    if (!b.pose_known[i].item<bool>() || !scales[i]) continue;
-    at::Tensor error = at::zeros({}, at::kFloat);
+    if (!pose_known[i].item<bool>() || !scales[i]) continue;
+    at::Tensor error = at::zeros({}, depth0.options());
     for (int k = 0; k < 2; ++k) {
       const at::Tensor a = motions[k].axis_angle[i].view({3});
       const at::Tensor t = motions[k].translation[i].view({3});
@@ -482,7 +500,7 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
   }
   const int64_t H = b.frames[1].size(2), W = b.frames[1].size(3);
   StepLoss result;
-  at::Tensor total = at::zeros({}, at::kFloat);
+  at::Tensor total = at::zeros({}, b.frames[1].options());
   at::Tensor depth0;
   const at::Tensor instruments_left_out =
       o.mask_instruments && b.labels.defined() ? b.labels : at::Tensor();
@@ -571,7 +589,7 @@ double UnwarpedError(const std::vector<SequenceData>& sequences,
 
 // A (1, 4, 4) float transform as Eigen's.
 Eigen::Matrix4d EigenTransform(const at::Tensor& transform) {
-  const at::Tensor t = transform.reshape({4, 4}).to(at::kDouble).contiguous();
+  const at::Tensor t = transform.reshape({4, 4}).to(at::kCPU, at::kDouble).contiguous();
   return Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(t.data_ptr<double>());
 }
 
@@ -625,7 +643,7 @@ void AddPoseFlowError(const SequenceData& seq, int frame, const at::Tensor& dept
   if (!motions || gt == seq.depths.end()) return;
   const at::Tensor gt_tensor =
       at::from_blob(gt->second.data, {1, 1, gt->second.rows, gt->second.cols}, at::kFloat);
-  const std::optional<double> units_per_mm = UnitsPerMm(depth, gt_tensor, max_gt)[0];
+  const std::optional<double> units_per_mm = UnitsPerMm(depth.to(at::kCPU), gt_tensor, max_gt)[0];
   if (!units_per_mm || !(*units_per_mm > 0)) return;
   FlowError mean;
   for (int k = 0; k < 2; ++k) {
@@ -649,6 +667,7 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
               const DepthTrainingOptions& o, DepthEpochLog& log) {
   model.Train(false);
   torch::NoGradGuard no_grad;
+  const at::Device device(o.device);
   auto depth_of = [&](const at::Tensor& x) {
     return DepthFromDisparity(model.depth->forward(model.encoder->forward(x))[0], o);
   };
@@ -663,7 +682,8 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
     const SequenceData& seq = sequences[v.sequence];
     const auto gt = seq.depths.find(v.frame);
     if (gt == seq.depths.end()) continue;
-    const at::Tensor depth = depth_of(BatchOfOne(seq.images.at(v.frame))).squeeze().contiguous();
+    const at::Tensor depth =
+        depth_of(BatchOfOne(seq.images.at(v.frame)).to(device)).squeeze().to(at::kCPU).contiguous();
     const cv::Mat pred(static_cast<int>(depth.size(0)), static_cast<int>(depth.size(1)), CV_32F,
                        depth.data_ptr<float>());
     const Expected<DepthMetrics> m = ComputeDepthMetrics(pred, gt->second, metric_options);
@@ -697,11 +717,12 @@ void Validate(Monodepth2Model& model, const std::vector<SequenceData>& sequences
   for (const Sample& t : val_targets) {
     if (o.max_val_frames > 0 && targets >= o.max_val_frames) break;
     const SequenceData& seq = sequences[t.sequence];
-    const std::array<at::Tensor, 3> f = FramesOfTarget(seq, t.frame);
+    std::array<at::Tensor, 3> f = FramesOfTarget(seq, t.frame);
+    for (at::Tensor& frame : f) frame = frame.to(device);
     const at::Tensor depth = depth_of(f[1]);
     const std::array<at::Tensor, 2> poses = {SourcePose(PredictMotion(model, f[0], f[1]), 0),
                                              SourcePose(PredictMotion(model, f[1], f[2]), 2)};
-    photometric += TwoNeighbourError(f, depth, poses, KOf(seq));
+    photometric += TwoNeighbourError(f, depth, poses, KOf(seq).to(device));
     ++targets;
     AddPoseFlowError(seq, t.frame, depth, poses, o.max_gt_mm, pose_error);
   }
@@ -773,10 +794,13 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
 // back as the checkpoint's when `batch_norm` is kAuto; a mode given otherwise is refused.
 std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer,
                                               bool freeze_depth, BatchNormMode batch_norm,
-                                              bool& frozen_batch_norm, const fs::path& path) {
+                                              bool& frozen_batch_norm, const fs::path& path,
+                                              const at::Device& device) {
   if (!fs::exists(path)) throw InputError(path.string(), "nothing to resume from");
   torch::serialize::InputArchive archive;
-  archive.load_from(path.string());
+  // Onto the networks' device, whichever wrote it: the optimiser's moments must be where its
+  // parameters are.
+  archive.load_from(path.string(), device);
   at::Tensor frozen;
   const bool was_frozen = archive.try_read("freeze_depth", frozen) && frozen.item<int64_t>() != 0;
   if (was_frozen != freeze_depth) {
@@ -1034,6 +1058,7 @@ void DepthTrainingOptions::Check() const {
                                                        std::to_string(size.width) + "x" +
                                                        std::to_string(size.height));
   }
+  CheckDevice("DepthTrainingOptions.device", device);
   if (warmup_steps < 0) throw OptionError("DepthTrainingOptions.warmup_steps", "must be >= 0");
   if (!(pose_learning_rate >= 0))
     throw OptionError("DepthTrainingOptions.pose_learning_rate", "must be >= 0 (0: learning_rate)");
@@ -1148,7 +1173,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   result.best_weights = (fs::path(o.out_dir) / "best").string();
 
   torch::manual_seed(o.seed);
-  Monodepth2Model model;
+  Monodepth2Model model;  // drawn on the CPU: the same starting weights on every device
+  const at::Device device(o.device);
+  model.To(device);
   if (!o.init_dir.empty() && !o.resume) {
     result.pose_initialised = LoadMonodepth2(model, o.init_dir, PoseFiles::kIfPresent);
     if (!result.pose_initialised) InitialisePoseEncoderFromDepthEncoder(model);
@@ -1184,8 +1211,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
   };
   if (o.resume) {
-    const auto [epoch, best] = LoadTrainingCheckpoint(model, optimizer, o.freeze_depth,
-                                                      o.batch_norm, frozen_batch_norm, checkpoint);
+    const auto [epoch, best] = LoadTrainingCheckpoint(
+        model, optimizer, o.freeze_depth, o.batch_norm, frozen_batch_norm, checkpoint, device);
     first_epoch = epoch + 1;
     best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
@@ -1250,7 +1277,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       const size_t begin = static_cast<size_t>(step) * o.batch;
       const std::vector<int> idx(order.begin() + begin,
                                  order.begin() + std::min(order.size(), begin + o.batch));
-      const Batch batch = MakeBatch(sequences, samples, idx, contents, o.augment ? &rng : nullptr);
+      const Batch batch = OnDevice(
+          MakeBatch(sequences, samples, idx, contents, o.augment ? &rng : nullptr), device);
       std::tie(e.learning_rate, e.pose_learning_rate) = SetScheduledRates(
           optimizer, o, epoch, static_cast<int64_t>(epoch - 1) * steps_per_epoch + step);
       // The auto-masking noise is drawn from the global generator: seeded per step.
@@ -1310,12 +1338,16 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
   return ScheduledLearningRate(options, epoch, step) * pose_rate / options.learning_rate;
 }
 
-double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads) {
+double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
+                                      const std::string& device_name) {
+  CheckDevice("device", device_name);
+  const at::Device device(device_name);
   at::set_num_threads(ResolveThreadCount(threads));
   torch::manual_seed(1);
   DepthTrainingOptions o;
   o.size = size;
   Monodepth2Model model;
+  model.To(device);
   model.Train(true);
   torch::optim::Adam optimizer(model.Parameters(), torch::optim::AdamOptions(o.learning_rate));
   Batch b;
@@ -1328,6 +1360,10 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
   b.K.select(1, 1).select(1, 1).fill_(0.8 * size.width);
   b.K.select(1, 0).select(1, 2).fill_(size.width / 2.0);
   b.K.select(1, 1).select(1, 2).fill_(size.height / 2.0);
+  b = OnDevice(std::move(b), device);
+  const auto finish = [&] {  // CUDA kernels run asynchronously: time them to their end
+    if (device.is_cuda()) torch::cuda::synchronize(device.has_index() ? device.index() : -1);
+  };
   auto step = [&] {
     const StepLoss loss = ComputeLoss(model, b, o);
     optimizer.zero_grad();
@@ -1335,8 +1371,10 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
     optimizer.step();
   };
   step();  // warm-up
+  finish();
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < steps; ++i) step();
+  finish();
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return steps * batch / seconds;

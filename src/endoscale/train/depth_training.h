@@ -135,6 +135,12 @@ struct DepthTrainingOptions {
   double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
   double max_gt_mm = 150;                   // ground truth counted up to this depth
   int threads = 0;                          // 0: all cores
+  // Where the networks train and validate: "cpu", "cuda", "cuda:N" (with a CUDA build of
+  // LibTorch, CheckDevice). Frames are read, augmented and batched on the CPU, then moved.
+  // last/ and best/ hold CPU tensors; checkpoint.pt is read onto the run's device whatever
+  // device wrote it, so a run resumes on either. The auto-masking noise is drawn from the
+  // device's generator: a CUDA run does not repeat a CPU run's steps bit for bit.
+  std::string device = "cpu";
   uint64_t seed = 1;
   int max_samples = 0;     // 0: every training sample; else the first N (quick runs)
   int max_val_frames = 0;  // 0: every validation frame
@@ -225,8 +231,10 @@ double ScheduledLearningRate(const DepthTrainingOptions& options, int epoch, int
 double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch, int64_t step);
 
 // Throughput of the training step alone on random tensors of `size` (no data loading):
-// samples per second over `steps` steps after one warm-up step, with `threads` threads.
-double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads);
+// samples per second over `steps` steps after one warm-up step, with `threads` threads, on
+// `device` (CheckDevice's names; a CUDA step is timed to its end, synchronised).
+double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
+                                      const std::string& device = "cpu");
 
 // Where the blend's pose networks came from.
 enum class BlendedPose {

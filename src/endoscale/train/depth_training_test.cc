@@ -892,6 +892,12 @@ TEST(TrainDepth, BadOptionsNameTheOption) {
   o.min_depth = 0;
   EXPECT_THROW(o.Check(), InputError);
   o.min_depth = 0.1;
+  o.device = "toaster";
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.device");
+  o.device = "cuda:99";  // no machine has 100 GPUs; a CPU-only LibTorch has none
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.device");
+  o.device = "cpu";
+  EXPECT_NO_THROW(o.Check());
   o.resume = true;
   o.out_dir = TempDir("nothing").string();
   o.data_dir = TinyDataset();
@@ -995,7 +1001,9 @@ TEST(BlendMonodepth2, APoseNetworkOnOneSideIsCopiedAndNoneOnEitherLeavesNone) {
     Monodepth2Model c;
     ASSERT_TRUE(LoadMonodepth2(c, out.string()));
     for (const auto& [name, got] : AllTensors(c)) {
-      if (name.rfind("pose", 0) == 0) EXPECT_TRUE(at::equal(got, expected.at(name))) << name;
+      if (name.rfind("pose", 0) == 0) {
+        EXPECT_TRUE(at::equal(got, expected.at(name))) << name;
+      }
     }
   }
   const Monodepth2Blend r = BlendMonodepth2(dir_a, dir_a, 0.5, out, /*half=*/true);

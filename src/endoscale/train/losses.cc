@@ -188,8 +188,9 @@ at::Tensor ErodedMask(const at::Tensor& mask, int pixels) {
   const int window = 2 * pixels + 1;
   cv::Mat element;
   cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(window, window)).convertTo(element, CV_32F);
-  const at::Tensor kernel =
-      at::from_blob(element.ptr<float>(), {1, 1, window, window}, at::kFloat).clone();
+  const at::Tensor kernel = at::from_blob(element.ptr<float>(), {1, 1, window, window}, at::kFloat)
+                                .clone()
+                                .to(mask.device());
   const at::Tensor near_outside = at::conv2d(outside, kernel, {}, 1, pixels) > 0.5;
   return (~near_outside).reshape(sizes);
 }

@@ -212,6 +212,13 @@ void Monodepth2Model::Train(bool on) {
   pose->train(on);
 }
 
+void Monodepth2Model::To(const c10::Device& device) {
+  encoder->to(device);
+  depth->to(device);
+  pose_encoder->to(device);
+  pose->to(device);
+}
+
 void SaveMonodepth2(const Monodepth2Model& model, const std::string& directory, int width,
                     int height, bool half, bool with_pose) {
   std::error_code error;

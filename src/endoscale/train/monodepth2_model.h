@@ -13,6 +13,7 @@
 // (depth/monodepth2_network.h) reads the first two files by. LibTorch header: include only
 // where the networks are trained.
 
+#include <c10/core/Device.h>
 #include <torch/nn/module.h>
 #include <torch/nn/modules/batchnorm.h>
 #include <torch/nn/modules/container/modulelist.h>
@@ -100,6 +101,10 @@ struct Monodepth2Model {
 
   std::vector<at::Tensor> Parameters() const;
   void Train(bool on);
+  // Every parameter and buffer of the four networks to `device` (DepthTrainingOptions.device).
+  // The tensors stay the same objects (their data moves), so Parameters() taken before still
+  // name them; loading (LoadMonodepth2) copies into them wherever they are.
+  void To(const c10::Device& device);
 };
 
 // Writes the four state dicts as Monodepth2 does (torch.save's zip format, plain dicts, which

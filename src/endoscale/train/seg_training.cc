@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "endoscale/checkpoint/device.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/progress.h"
 #include "endoscale/core/threads.h"
@@ -153,7 +154,7 @@ at::Tensor ClassWeights(const Frames& frames) {
 }
 
 void Validate(LiteUnet& net, const Frames& frames, const at::Tensor& weights, int batch,
-              SegEpochLog& log) {
+              const at::Device& device, SegEpochLog& log) {
   net->eval();
   torch::NoGradGuard no_grad;
   std::array<double, kClasses> intersection{}, uni{};
@@ -162,7 +163,8 @@ void Validate(LiteUnet& net, const Frames& frames, const at::Tensor& weights, in
     std::vector<int> idx;
     for (size_t i = start; i < std::min(frames.images.size(), start + batch); ++i)
       idx.push_back(static_cast<int>(i));
-    auto [x, y] = MakeBatch(frames, idx, nullptr);
+    auto [x_cpu, y_cpu] = MakeBatch(frames, idx, nullptr);
+    const at::Tensor x = x_cpu.to(device), y = y_cpu.to(device);
     const at::Tensor logits = net->forward(x);
     namespace F = torch::nn::functional;
     loss +=
@@ -208,6 +210,7 @@ void SegTrainingOptions::Check() const {
   CheckTrainingBasics("SegTrainingOptions", {data_dir, out_dir, epochs, batch, size, 16,
                                              learning_rate, lr_step_epochs, threads});
   if (max_frames < 0) throw OptionError("SegTrainingOptions.max_frames", "must be >= 0");
+  CheckDevice("SegTrainingOptions.device", device);
 }
 
 SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
@@ -239,13 +242,15 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
     log << "train seg: starting from " << o.init_weights << "\n";
   }
   net->set_input_size(o.size);
+  const at::Device device(o.device);
+  net->to(device);
   torch::optim::Adam optimizer(net->parameters(), torch::optim::AdamOptions(o.learning_rate));
   int first_epoch = 1;
   double best_miou = -1;
   if (o.resume) {
     if (!fs::exists(checkpoint)) throw InputError(checkpoint.string(), "nothing to resume from");
     torch::serialize::InputArchive archive;
-    archive.load_from(checkpoint.string());
+    archive.load_from(checkpoint.string(), device);  // whichever device wrote it
     torch::serialize::InputArchive model_archive, optimizer_archive;
     archive.read("model", model_archive);
     archive.read("optimizer", optimizer_archive);
@@ -260,7 +265,7 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
   } else if (fs::exists(csv)) {
     fs::remove(csv);
   }
-  const at::Tensor weights = ClassWeights(train);
+  const at::Tensor weights = ClassWeights(train).to(device);
   net->train();
   for (int epoch = first_epoch; epoch <= o.epochs; ++epoch) {
     const double lr = o.learning_rate *
@@ -275,7 +280,8 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
     for (size_t b = 0; b < order.size(); b += o.batch) {
       const std::vector<int> idx(order.begin() + b,
                                  order.begin() + std::min(order.size(), b + o.batch));
-      auto [x, y] = MakeBatch(train, idx, &rng, o.augmentation);
+      auto [x_cpu, y_cpu] = MakeBatch(train, idx, &rng, o.augmentation);
+      const at::Tensor x = x_cpu.to(device), y = y_cpu.to(device);
       namespace F = torch::nn::functional;
       const at::Tensor loss =
           F::cross_entropy(net->forward(x), y, F::CrossEntropyFuncOptions().weight(weights));
@@ -291,7 +297,7 @@ SegTrainingResult TrainSegmenter(const SegTrainingOptions& o, std::ostream& log,
     e.train_loss = loss_sum / steps;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = order.size() / e.seconds;
-    Validate(net, val, weights, o.batch, e);
+    Validate(net, val, weights, o.batch, device, e);
     if (e.val_miou > best_miou) {
       best_miou = e.val_miou;
       SaveLiteUnet(net, result.weights, /*half=*/true);

@@ -33,6 +33,10 @@ struct SegTrainingOptions {
   double learning_rate = 1e-3;
   int lr_step_epochs = 0;  // halve the learning rate every this many epochs (0: never)
   int threads = 0;         // 0: all cores
+  // Where the network trains and validates: "cpu", "cuda", "cuda:N" (CheckDevice); images are
+  // augmented on the CPU. The weights file holds CPU tensors; checkpoint.pt is read onto the
+  // run's device whichever wrote it.
+  std::string device = "cpu";
   uint64_t seed = 1;
   int max_frames = 0;   // 0: every training frame; else the first N (quick runs)
   bool resume = false;  // continue from out_dir/checkpoint.pt
