@@ -165,13 +165,13 @@ class LiteUnetSegmenter final : public Segmenter {
       throw InputError(o.weights, "the lite segmenter has a 4-class parts head only (" +
                                       std::to_string(network_->classes()) + " classes here)");
     }
-    // In bf16 the floating-point tensors only (Module::to would make the stored input size
-    // and batch counts bf16 as well); channels-last weights and inputs: oneDNN's preferred
-    // layout for its convolutions.
+    // On the device; in bf16 the floating-point tensors only (Module::to would make the stored
+    // input size and batch counts bf16 as well); channels-last weights and inputs: oneDNN's
+    // preferred layout for its convolutions.
     std::vector<at::Tensor> tensors = network_->parameters();
     for (const at::Tensor& b : network_->buffers()) tensors.push_back(b);
     for (at::Tensor& t : tensors) {
-      at::Tensor data = t.data();
+      at::Tensor data = t.data().to(at::Device(o.device));
       if (o.bfloat16 && data.is_floating_point()) data = data.to(at::kBFloat16);
       if (data.dim() == 4) data = data.contiguous(at::MemoryFormat::ChannelsLast);
       t.set_data(data);
@@ -182,10 +182,10 @@ class LiteUnetSegmenter final : public Segmenter {
     CheckBgr(bgr);
     const cv::Size size = network_->input_size();
     c10::InferenceMode guard;
-    at::Tensor x = NormalizeImageNet(RgbTensor(bgr, size));
+    at::Tensor x = NormalizeImageNet(RgbTensor(bgr, size).to(at::Device(options_.device)));
     if (options_.bfloat16) x = x.to(at::kBFloat16);
     x = x.contiguous(at::MemoryFormat::ChannelsLast);
-    const at::Tensor out = at::log_softmax(network_->forward(x).to(at::kFloat), 1)[0];
+    const at::Tensor out = at::log_softmax(network_->forward(x).to(at::kCPU, at::kFloat), 1)[0];
     Segmentation seg;
     seg.head = SegmentationHead::kParts;
     const at::Tensor hwc = out.permute({1, 2, 0}).contiguous();

@@ -425,12 +425,16 @@ at::Tensor SilogLoss(const at::Tensor& depth, const at::Tensor& gt, double max_g
   return at::stack(per_image).mean();
 }
 
+// The loss and, detached, its parts for the log. Tensors on the training device, read (Value)
+// after the step: reading one is a wait for the device, and the step needs no part's value.
 struct StepLoss {
   at::Tensor total;
-  double photometric = 0;  // scale 0's reprojection term
-  double pose = 0;         // the true-pose term, unweighted (0 when off or no sample has one)
-  double shaft = 0;        // the shaft-to-tissue term, unweighted (0 when off or no image has one)
+  at::Tensor photometric;  // scale 0's reprojection term (undefined when off)
+  at::Tensor pose;         // the true-pose term, unweighted (undefined: off or no sample has one)
+  at::Tensor shaft;        // the shaft-to-tissue term, unweighted (undefined: off or no image)
 };
+
+double Value(const at::Tensor& part) { return part.defined() ? part.item<double>() : 0.0; }
 
 // The pose network's output for a pair (earlier, later) of (B, 3, H, W) images: axis-angle and
 // translation (B, 1, 3) of cam_later_from_cam_earlier.
@@ -516,7 +520,7 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
       const MinReprojection reprojection =
           MinimumReprojection(b.frames[1], {b.frames[0], b.frames[2]}, warped, 1e-5);
       const at::Tensor photometric = PhotometricTerm(reprojection.loss, instruments_left_out);
-      if (s == 0) result.photometric = photometric.item<double>();
+      if (s == 0) result.photometric = photometric.detach();
       total = total + o.photometric_weight * photometric;
     }
     const at::Tensor colour_s =
@@ -535,14 +539,14 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
     const at::Tensor shaft = ShaftToTissueLoss(depth0, b.gt, b.labels, o.max_gt_mm);
     if (shaft.defined()) {
       total = total + o.shaft_weight * shaft;
-      result.shaft = shaft.item<double>();
+      result.shaft = shaft.detach();
     }
   }
   if (o.pose_supervised_weight > 0 && b.pose_known.defined() && b.gt.defined()) {
     const at::Tensor pose = PoseSupervisionLoss(motions, b, depth0, o.max_gt_mm);
     if (pose.defined()) {
       total = total + o.pose_supervised_weight * pose;
-      result.pose = pose.item<double>();
+      result.pose = pose.detach();
     }
   }
   result.total = total;
@@ -1293,9 +1297,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
                                                                         << step);
       result.step_losses.push_back(value);
       loss_sum += value;
-      photometric_sum += loss.photometric;
-      pose_sum += loss.pose;
-      shaft_sum += loss.shaft;
+      photometric_sum += Value(loss.photometric);
+      pose_sum += Value(loss.pose);
+      shaft_sum += Value(loss.shaft);
       bar.Tick(step + 1);
     }
     bar.Done();
@@ -1338,6 +1342,25 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
   return ScheduledLearningRate(options, epoch, step) * pose_rate / options.learning_rate;
 }
 
+namespace {
+
+// Random frames of `size` with a pinhole K of focal 0.8 width, centred, on the CPU.
+Batch RandomBatch(cv::Size size, int batch) {
+  Batch b;
+  for (int k = 0; k < 3; ++k) {
+    b.frames[k] = at::rand({batch, 3, size.height, size.width});
+    b.augmented[k] = b.frames[k];
+  }
+  b.K = at::eye(4).unsqueeze(0).repeat({batch, 1, 1});
+  b.K.select(1, 0).select(1, 0).fill_(0.8 * size.width);
+  b.K.select(1, 1).select(1, 1).fill_(0.8 * size.width);
+  b.K.select(1, 0).select(1, 2).fill_(size.width / 2.0);
+  b.K.select(1, 1).select(1, 2).fill_(size.height / 2.0);
+  return b;
+}
+
+}  // namespace
+
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
                                       const std::string& device_name) {
   CheckDevice("device", device_name);
@@ -1350,17 +1373,7 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
   model.To(device);
   model.Train(true);
   torch::optim::Adam optimizer(model.Parameters(), torch::optim::AdamOptions(o.learning_rate));
-  Batch b;
-  for (int k = 0; k < 3; ++k) {
-    b.frames[k] = at::rand({batch, 3, size.height, size.width});
-    b.augmented[k] = b.frames[k];
-  }
-  b.K = at::eye(4).unsqueeze(0).repeat({batch, 1, 1});
-  b.K.select(1, 0).select(1, 0).fill_(0.8 * size.width);
-  b.K.select(1, 1).select(1, 1).fill_(0.8 * size.width);
-  b.K.select(1, 0).select(1, 2).fill_(size.width / 2.0);
-  b.K.select(1, 1).select(1, 2).fill_(size.height / 2.0);
-  b = OnDevice(std::move(b), device);
+  const Batch b = OnDevice(RandomBatch(size, batch), device);
   const auto finish = [&] {  // CUDA kernels run asynchronously: time them to their end
     if (device.is_cuda()) torch::cuda::synchronize(device.has_index() ? device.index() : -1);
   };
