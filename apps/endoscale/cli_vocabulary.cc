@@ -91,6 +91,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.max_gt_mm", "--max-gt", {"train"}},
       {"DepthTrainingOptions.threads", "--threads", {"train"}},
       {"DepthTrainingOptions.device", "--device", {"train"}},
+      {"DepthTrainingOptions.precision", "--precision", {"train"}},
       {"DepthTrainingOptions.max_samples", "--max-samples", {"train"}},
       {"DepthTrainingOptions.min_flow_percent", "--min-flow", {"train"}},
       {"DepthTrainingOptions.freeze_depth", "--freeze-depth", {"train"}},

@@ -173,6 +173,7 @@ struct TrainDepthArgs {
   std::string layout = "auto";
   std::string best_by = "abs_rel";
   std::string batch_norm = "auto";
+  std::string precision = "fp32";
   bool no_augment = false;
   bool quiet = false, overwrite = false;
   int bench_steps = 0;
@@ -232,6 +233,7 @@ int RunTrainDepth(TrainDepthArgs& a) {
   a.options.layout = ResolveLayout(a.layout, a.options);
   a.options.best_by = train::ParseBestBy(a.best_by);
   a.options.batch_norm = train::ParseBatchNormMode(a.batch_norm);
+  a.options.precision = train::ParseTrainingPrecision(a.precision, a.options.device);
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
   a.options.augment = !a.no_augment;
   a.options.Check();  // before the output folder is made
@@ -379,6 +381,11 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
       ->capture_default_str();
   depth->add_option("--threads", o.threads, "0 = all cores")->capture_default_str();
   depth->add_option("--device", o.device, "cpu, cuda, cuda:N (a CUDA build of LibTorch)")
+      ->capture_default_str();
+  depth
+      ->add_option("--precision", a->precision,
+                   "the networks' forward passes: fp32, bf16 (autocast; weights, losses and "
+                   "validation stay fp32) or auto (bf16 on a CPU with bf16 instructions)")
       ->capture_default_str();
   depth->add_option("--seed", o.seed, "initial weights and sample order (same seed, same run)")
       ->capture_default_str();

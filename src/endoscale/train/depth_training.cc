@@ -1,6 +1,7 @@
 #include "endoscale/train/depth_training.h"
 
 #include <ATen/ATen.h>
+#include <ATen/autocast_mode.h>
 #include <torch/cuda.h>
 #include <torch/optim/adam.h>
 #include <torch/serialize.h>
@@ -35,6 +36,7 @@
 #include "endoscale/core/progress.h"
 #include "endoscale/core/statistics.h"
 #include "endoscale/core/threads.h"
+#include "endoscale/depth/relative_depth.h"
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/train/epoch_data.h"
 #include "endoscale/train/losses.h"
@@ -427,6 +429,44 @@ at::Tensor SilogLoss(const at::Tensor& depth, const at::Tensor& gt, double max_g
 
 // The loss and, detached, its parts for the log. Tensors on the training device, read (Value)
 // after the step: reading one is a wait for the device, and the step needs no part's value.
+// LibTorch's autocast to bf16 on `device`'s type while it lives, when `precision` asks for it
+// (TrainingPrecision::kBFloat16), as torch.autocast(device_type, torch.bfloat16) does: the
+// state it found is restored, and the bf16 copies of the weights it cached are dropped on the
+// outermost exit. Around the networks' forward passes only.
+class NetworkAutocast {
+ public:
+  NetworkAutocast(TrainingPrecision precision, const at::Device& device)
+      : on_(precision == TrainingPrecision::kBFloat16), cuda_(device.is_cuda()) {
+    if (!on_) return;
+    was_enabled_ = cuda_ ? at::autocast::is_enabled() : at::autocast::is_cpu_enabled();
+    was_type_ =
+        cuda_ ? at::autocast::get_autocast_gpu_dtype() : at::autocast::get_autocast_cpu_dtype();
+    Set(true, at::kBFloat16);
+    at::autocast::increment_nesting();
+  }
+  ~NetworkAutocast() {
+    if (!on_) return;
+    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
+    Set(was_enabled_, was_type_);
+  }
+  NetworkAutocast(const NetworkAutocast&) = delete;
+  NetworkAutocast& operator=(const NetworkAutocast&) = delete;
+
+ private:
+  void Set(bool enabled, at::ScalarType type) const {
+    if (cuda_) {
+      at::autocast::set_autocast_gpu_dtype(type);
+      at::autocast::set_enabled(enabled);
+    } else {
+      at::autocast::set_autocast_cpu_dtype(type);
+      at::autocast::set_cpu_enabled(enabled);
+    }
+  }
+  bool on_, cuda_;
+  bool was_enabled_ = false;
+  at::ScalarType was_type_ = at::kBFloat16;
+};
+
 struct StepLoss {
   at::Tensor total;
   at::Tensor photometric;  // scale 0's reprojection term (undefined when off)
@@ -442,7 +482,9 @@ MotionParameters PredictMotion(Monodepth2Model& model, const at::Tensor& earlier
                                const at::Tensor& later) {
   const PoseOutput pose =
       model.pose->forward(model.pose_encoder->forward(at::cat({earlier, later}, 1)));
-  return {pose.axis_angle.select(1, 0), pose.translation.select(1, 0)};
+  // fp32 whatever the networks ran in (NetworkAutocast): the transforms and warps need it.
+  return {pose.axis_angle.select(1, 0).to(at::kFloat),
+          pose.translation.select(1, 0).to(at::kFloat)};
 }
 
 // Source k's pose (0: t - 1, 2: t + 1) relative to the target, cam_source_from_cam_target, from
@@ -490,17 +532,24 @@ at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, c
 }
 
 StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTrainingOptions& o) {
-  const std::vector<at::Tensor> disparities =
-      model.depth->forward(model.encoder->forward(b.augmented[1]));
+  std::vector<at::Tensor> disparities;
+  {
+    const NetworkAutocast autocast(o.precision, b.frames[1].device());
+    disparities = model.depth->forward(model.encoder->forward(b.augmented[1]));
+  }
+  for (at::Tensor& d : disparities) d = d.to(at::kFloat);  // the losses in fp32
   // Without the photometric and true-pose terms the pose network has nothing to learn: it is
   // not run (a supervised fine-tuning of the depth alone).
   const bool photometric_on = o.photometric_weight > 0;
   std::array<MotionParameters, 2> motions;
   std::array<at::Tensor, 2> poses;
   if (photometric_on || o.pose_supervised_weight > 0) {
-    motions = {PredictMotion(model, b.augmented[0], b.augmented[1]),
-               PredictMotion(model, b.augmented[1], b.augmented[2])};
-    poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};
+    {
+      const NetworkAutocast autocast(o.precision, b.frames[1].device());
+      motions = {PredictMotion(model, b.augmented[0], b.augmented[1]),
+                 PredictMotion(model, b.augmented[1], b.augmented[2])};
+    }
+    poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};  // fp32: no autocast
   }
   const int64_t H = b.frames[1].size(2), W = b.frames[1].size(3);
   StepLoss result;
@@ -1020,6 +1069,30 @@ std::string ToString(BestBy best_by) {
   return "?";
 }
 
+std::string ToString(TrainingPrecision precision) {
+  switch (precision) {
+    case TrainingPrecision::kFloat32:
+      return "fp32";
+    case TrainingPrecision::kBFloat16:
+      return "bf16";
+  }
+  return "?";
+}
+
+TrainingPrecision ParseTrainingPrecision(const std::string& name, const std::string& device) {
+  const bool cpu = device == "cpu";
+  if (name == "fp32") return TrainingPrecision::kFloat32;
+  if (name == "bf16") {
+    const std::string refusal = cpu ? Bfloat16Refusal() : std::string();
+    if (!refusal.empty()) throw OptionError("DepthTrainingOptions.precision", "bf16: " + refusal);
+    return TrainingPrecision::kBFloat16;
+  }
+  if (name == "auto") {
+    return cpu && CpuHasFastBfloat16() ? TrainingPrecision::kBFloat16 : TrainingPrecision::kFloat32;
+  }
+  throw OptionError("DepthTrainingOptions.precision", "'" + name + "' is not fp32, bf16 or auto");
+}
+
 std::string ToString(BatchNormMode mode) {
   switch (mode) {
     case BatchNormMode::kAuto:
@@ -1063,6 +1136,8 @@ void DepthTrainingOptions::Check() const {
                                                        std::to_string(size.height));
   }
   CheckDevice("DepthTrainingOptions.device", device);
+  if (precision == TrainingPrecision::kBFloat16 && device == "cpu" && !Bfloat16Refusal().empty())
+    throw OptionError("DepthTrainingOptions.precision", "bf16: " + Bfloat16Refusal());
   if (warmup_steps < 0) throw OptionError("DepthTrainingOptions.warmup_steps", "must be >= 0");
   if (!(pose_learning_rate >= 0))
     throw OptionError("DepthTrainingOptions.pose_learning_rate", "must be >= 0 (0: learning_rate)");
@@ -1121,6 +1196,10 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
                                bool progress_bar) {
   o.Check();
   at::set_num_threads(ResolveThreadCount(o.threads));
+  // A step frees and allocates hundreds of MB of tensors; returned to the kernel, each would
+  // page-fault in again on the next step (core/threads.h; measured in docs/results.md, "Training
+  // in bf16, and memory kept").
+  KeepFreedMemoryForReuse();
   // Every supervised term needs the targets' depth; the true-pose term their poses; the shaft
   // term and the photometric mask their labels.
   const BatchContents contents{
@@ -1254,6 +1333,15 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     result.best_weights.clear();
     return result;
   }
+  log << "train depth: training on " << o.device << " in " << ToString(o.precision)
+      << (o.precision == TrainingPrecision::kBFloat16
+              ? " (the networks' forward passes; weights, losses and validation in fp32)"
+              : "")
+      << "\n";
+  if (o.precision == TrainingPrecision::kBFloat16 && o.device == "cpu" && !CpuHasFastBfloat16()) {
+    log << "train depth: warning: this CPU has no bf16 instructions (AVX512-BF16, AMX): bf16 "
+           "runs emulated, slower than fp32\n";
+  }
   log << "train depth: the depth encoder's batch norm statistics "
       << (frozen_batch_norm ? "frozen at the starting weights' (--batch-norm train to update them)"
                             : "updated from the training batches")
@@ -1362,13 +1450,15 @@ Batch RandomBatch(cv::Size size, int batch) {
 }  // namespace
 
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
-                                      const std::string& device_name) {
+                                      const std::string& device_name, TrainingPrecision precision) {
   CheckDevice("device", device_name);
   const at::Device device(device_name);
   at::set_num_threads(ResolveThreadCount(threads));
+  KeepFreedMemoryForReuse();  // as TrainDepth does
   torch::manual_seed(1);
   DepthTrainingOptions o;
   o.size = size;
+  o.precision = precision;
   Monodepth2Model model;
   model.To(device);
   model.Train(true);

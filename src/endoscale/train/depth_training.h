@@ -86,6 +86,21 @@ enum class BatchNormMode { kAuto, kTrain, kFrozen };
 std::string ToString(BatchNormMode mode);                   // "auto", "train", "frozen"
 BatchNormMode ParseBatchNormMode(const std::string& name);  // throws OptionError naming the field
 
+// The precision of the networks' forward passes in training (their backward follows). The
+// weights, the optimiser, the losses (warps, SSIM, smoothness) and validation stay in fp32:
+// pixel coordinates in bf16 (8 bits of mantissa) would be off by a pixel at 320 wide.
+//   kFloat32: fp32 throughout (bit-reproducible on one machine).
+//   kBFloat16: the networks under LibTorch's autocast to bf16 (convolutions and linear layers
+//              in bf16, the rest as autocast decides), as torch.autocast does. Fast on CPUs with
+//              AVX512-BF16 or AMX (CpuHasFastBfloat16) and on CUDA GPUs that have bf16; slow
+//              elsewhere.
+enum class TrainingPrecision { kFloat32, kBFloat16 };
+std::string ToString(TrainingPrecision precision);  // "fp32", "bf16"
+// "fp32", "bf16", or "auto": bf16 on a CPU `device` with fast bf16 (CpuHasFastBfloat16), fp32
+// elsewhere. Throws OptionError naming DepthTrainingOptions.precision for another name, or for
+// bf16 on a CPU where Bfloat16Refusal says why it cannot run.
+TrainingPrecision ParseTrainingPrecision(const std::string& name, const std::string& device);
+
 struct DepthTrainingOptions {
   std::string data_dir, out_dir;
   TrainingLayout layout = TrainingLayout::kSynth;
@@ -141,6 +156,7 @@ struct DepthTrainingOptions {
   // device wrote it, so a run resumes on either. The auto-masking noise is drawn from the
   // device's generator: a CUDA run does not repeat a CPU run's steps bit for bit.
   std::string device = "cpu";
+  TrainingPrecision precision = TrainingPrecision::kFloat32;
   uint64_t seed = 1;
   int max_samples = 0;     // 0: every training sample; else the first N (quick runs)
   int max_val_frames = 0;  // 0: every validation frame
@@ -232,9 +248,10 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
 
 // Throughput of the training step alone on random tensors of `size` (no data loading):
 // samples per second over `steps` steps after one warm-up step, with `threads` threads, on
-// `device` (CheckDevice's names; a CUDA step is timed to its end, synchronised).
+// `device` (CheckDevice's names; a CUDA step is timed to its end, synchronised), in `precision`.
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
-                                      const std::string& device = "cpu");
+                                      const std::string& device = "cpu",
+                                      TrainingPrecision precision = TrainingPrecision::kFloat32);
 
 // Where the blend's pose networks came from.
 enum class BlendedPose {

@@ -1,6 +1,7 @@
 #include "endoscale/train/depth_training.h"
 
 #include <ATen/ATen.h>
+#include <ATen/autocast_mode.h>
 #include <gtest/gtest.h>
 #include <torch/nn/module.h>
 #include <torch/optim/adam.h>
@@ -18,12 +19,14 @@
 #include <sstream>
 #include <tuple>
 
+#include "endoscale/checkpoint/checkpoint.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
 #include "endoscale/core/scratch_dir_for_tests.h"
 #include "endoscale/datasets/dataset_test_fixtures.h"
 #include "endoscale/datasets/synth_layout.h"
 #include "endoscale/depth/monodepth2_network.h"
+#include "endoscale/depth/relative_depth.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/synth/synth_dataset.h"
 #include "endoscale/train/monodepth2_model.h"
@@ -247,6 +250,46 @@ TEST(TrainDepth, AFewStepsReduceThePhotometricLoss) {
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "last" / file)) << file;
   }
   EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "log.csv"));
+}
+
+// bf16 autocasts the networks alone: from the same weights on the same batch, the first step's
+// loss is fp32's to within bf16's rounding but not to the bit; validation, in fp32, starts
+// the same to the bit; the loss falls; the weights written stay fp32; autocast is off again.
+TEST(TrainDepth, Bfloat16RunsTheNetworksInBf16AndTheRestInFp32) {
+  if (!Bfloat16Refusal().empty()) GTEST_SKIP() << Bfloat16Refusal();
+  DepthTrainingOptions fp32 = TinyOptions("precision_fp32");
+  fp32.epochs = 1;  // for its first step and its validation
+  fp32.max_samples = 6;
+  fp32.augment = false;
+  DepthTrainingOptions bf16 = fp32;
+  bf16.out_dir = TempDir("precision_bf16").string();
+  bf16.precision = TrainingPrecision::kBFloat16;
+  bf16.epochs = 3;
+  std::ostringstream log;
+  const DepthTrainingResult a = TrainDepth(fp32, log, false);
+  const DepthTrainingResult b = TrainDepth(bf16, log, false);
+  EXPECT_FALSE(at::autocast::is_cpu_enabled());
+  ASSERT_FALSE(a.step_losses.empty());
+  ASSERT_FALSE(b.step_losses.empty());
+  EXPECT_NEAR(b.step_losses[0], a.step_losses[0], 0.01 * a.step_losses[0]);
+  EXPECT_NE(b.step_losses[0], a.step_losses[0]);
+  EXPECT_EQ(b.epochs[0].val_abs_rel, a.epochs[0].val_abs_rel);
+  EXPECT_LT(b.epochs.back().train_loss, b.epochs[1].train_loss) << log.str();
+  const StateDict encoder =
+      ExtractStateDict(LoadCheckpoint((fs::path(bf16.out_dir) / "last" / "encoder.pth").string()));
+  EXPECT_EQ(encoder.tensors.at("encoder.conv1.weight").scalar_type(), at::kFloat);
+  EXPECT_NE(log.str().find("training on cpu in bf16"), std::string::npos) << log.str();
+}
+
+TEST(TrainDepth, ThePrecisionIsParsedWithTheDevice) {
+  EXPECT_EQ(ParseTrainingPrecision("fp32", "cpu"), TrainingPrecision::kFloat32);
+  EXPECT_EQ(ParseTrainingPrecision("bf16", "cuda"), TrainingPrecision::kBFloat16);
+  EXPECT_EQ(ParseTrainingPrecision("auto", "cpu"),
+            CpuHasFastBfloat16() ? TrainingPrecision::kBFloat16 : TrainingPrecision::kFloat32);
+  EXPECT_EQ(ParseTrainingPrecision("auto", "cuda"), TrainingPrecision::kFloat32);
+  ExpectErrorNaming<OptionError>(
+      [] { ParseTrainingPrecision("fp16", "cpu"); },
+      "DepthTrainingOptions.precision: 'fp16' is not fp32, bf16 or auto");
 }
 
 // A tiny run of `epochs` without augmentation at lr 3e-4, to see a supervised term learnt.
