@@ -427,8 +427,6 @@ at::Tensor SilogLoss(const at::Tensor& depth, const at::Tensor& gt, double max_g
   return at::stack(per_image).mean();
 }
 
-// The loss and, detached, its parts for the log. Tensors on the training device, read (Value)
-// after the step: reading one is a wait for the device, and the step needs no part's value.
 // LibTorch's autocast to bf16 on `device`'s type while it lives, when `precision` asks for it
 // (TrainingPrecision::kBFloat16), as torch.autocast(device_type, torch.bfloat16) does: the
 // state it found is restored, and the bf16 copies of the weights it cached are dropped on the
@@ -467,6 +465,8 @@ class NetworkAutocast {
   at::ScalarType was_type_ = at::kBFloat16;
 };
 
+// The loss and, detached, its parts for the log. Tensors on the training device, read (Value)
+// after the step: reading one is a wait for the device, and the step needs no part's value.
 struct StepLoss {
   at::Tensor total;
   at::Tensor photometric;  // scale 0's reprojection term (undefined when off)
@@ -1080,7 +1080,7 @@ std::string ToString(TrainingPrecision precision) {
 }
 
 TrainingPrecision ParseTrainingPrecision(const std::string& name, const std::string& device) {
-  const bool cpu = device == "cpu";
+  const bool cpu = device.rfind("cpu", 0) == 0;  // "cpu", "cpu:0" (the device is checked later)
   if (name == "fp32") return TrainingPrecision::kFloat32;
   if (name == "bf16") {
     const std::string refusal = cpu ? Bfloat16Refusal() : std::string();
@@ -1136,7 +1136,8 @@ void DepthTrainingOptions::Check() const {
                                                        std::to_string(size.height));
   }
   CheckDevice("DepthTrainingOptions.device", device);
-  if (precision == TrainingPrecision::kBFloat16 && device == "cpu" && !Bfloat16Refusal().empty())
+  const bool cpu = at::Device(device).is_cpu();
+  if (precision == TrainingPrecision::kBFloat16 && cpu && !Bfloat16Refusal().empty())
     throw OptionError("DepthTrainingOptions.precision", "bf16: " + Bfloat16Refusal());
   if (warmup_steps < 0) throw OptionError("DepthTrainingOptions.warmup_steps", "must be >= 0");
   if (!(pose_learning_rate >= 0))
@@ -1198,7 +1199,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
   at::set_num_threads(ResolveThreadCount(o.threads));
   // A step frees and allocates hundreds of MB of tensors; returned to the kernel, each would
   // page-fault in again on the next step (core/threads.h; measured in docs/results.md, "Training
-  // in bf16, and memory kept").
+  // on a device, in bf16, with freed memory kept").
   KeepFreedMemoryForReuse();
   // Every supervised term needs the targets' depth; the true-pose term their poses; the shaft
   // term and the photometric mask their labels.
@@ -1338,7 +1339,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
               ? " (the networks' forward passes; weights, losses and validation in fp32)"
               : "")
       << "\n";
-  if (o.precision == TrainingPrecision::kBFloat16 && o.device == "cpu" && !CpuHasFastBfloat16()) {
+  if (o.precision == TrainingPrecision::kBFloat16 && device.is_cpu() && !CpuHasFastBfloat16()) {
     log << "train depth: warning: this CPU has no bf16 instructions (AVX512-BF16, AMX): bf16 "
            "runs emulated, slower than fp32\n";
   }
