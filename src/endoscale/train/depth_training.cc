@@ -532,25 +532,23 @@ at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, c
 }
 
 StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTrainingOptions& o) {
-  std::vector<at::Tensor> disparities;
-  {
-    const NetworkAutocast autocast(o.precision, b.frames[1].device());
-    disparities = model.depth->forward(model.encoder->forward(b.augmented[1]));
-  }
-  for (at::Tensor& d : disparities) d = d.to(at::kFloat);  // the losses in fp32
   // Without the photometric and true-pose terms the pose network has nothing to learn: it is
   // not run (a supervised fine-tuning of the depth alone).
   const bool photometric_on = o.photometric_weight > 0;
+  const bool pose_on = photometric_on || o.pose_supervised_weight > 0;
+  std::vector<at::Tensor> disparities;
   std::array<MotionParameters, 2> motions;
-  std::array<at::Tensor, 2> poses;
-  if (photometric_on || o.pose_supervised_weight > 0) {
-    {
-      const NetworkAutocast autocast(o.precision, b.frames[1].device());
+  {  // the networks, and only they, in the run's precision; their outputs in fp32 (PredictMotion)
+    const NetworkAutocast autocast(o.precision, b.frames[1].device());
+    disparities = model.depth->forward(model.encoder->forward(b.augmented[1]));
+    if (pose_on) {
       motions = {PredictMotion(model, b.augmented[0], b.augmented[1]),
                  PredictMotion(model, b.augmented[1], b.augmented[2])};
     }
-    poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};  // fp32: no autocast
   }
+  for (at::Tensor& d : disparities) d = d.to(at::kFloat);  // the losses in fp32
+  std::array<at::Tensor, 2> poses;
+  if (pose_on) poses = {SourcePose(motions[0], 0), SourcePose(motions[1], 2)};
   const int64_t H = b.frames[1].size(2), W = b.frames[1].size(3);
   StepLoss result;
   at::Tensor total = at::zeros({}, b.frames[1].options());
