@@ -57,6 +57,13 @@ if(ENDOSCALE_BUILD_TESTS)
                    --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_shaft)
   set_tests_properties(cli_train_depth_shaft_weight_needs_synth PROPERTIES
                        PASS_REGULAR_EXPRESSION "--shaft-weight: must be 0 for the video layout: only synth's frames carry part labels")
+  add_test(NAME cli_train_depth_anchor_needs_init
+           COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata
+                   --layout video --calibration ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata/camera_320x256.yaml
+                   --anchor-weight 1
+                   --out ${PROJECT_BINARY_DIR}/apps/endoscale/train_depth_anchor)
+  set_tests_properties(cli_train_depth_anchor_needs_init PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--anchor-weight: anchors to the starting weights: it needs init_dir \\(--init\\)")
   # Training's device is checked as inference's is, by its flag's name.
   add_test(NAME cli_train_depth_unknown_device
            COMMAND endoscale train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata

@@ -83,6 +83,7 @@ const std::vector<FieldFlag>& FieldFlags() {
       {"DepthTrainingOptions.supervised_weight", "--supervised-weight", {"train"}},
       {"DepthTrainingOptions.pose_supervised_weight", "--pose-supervised-weight", {"train"}},
       {"DepthTrainingOptions.shaft_weight", "--shaft-weight", {"train"}},
+      {"DepthTrainingOptions.anchor_weight", "--anchor-weight", {"train"}},
       {"DepthTrainingOptions.photometric_weight", "--photometric-weight", {"train"}},
       {"DepthTrainingOptions.mask_instruments", "--mask-instruments", {"train"}},
       {"DepthTrainingOptions.best_by", "--best-by", {"train"}},

@@ -363,6 +363,12 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
                    "weight of an L1 loss on how far the map puts the shaft from its tissue "
                    "(synth layout: its part labels and depth; 0: off)")
       ->capture_default_str();
+  depth
+      ->add_option("--anchor-weight", o.anchor_weight,
+                   "weight of a scale-invariant log loss on the --init depth's own prediction, "
+                   "its networks frozen: holds the map's shape while a fine-tuning adapts (0: "
+                   "off; needs --init, on --resume too)")
+      ->capture_default_str();
   depth->add_flag("--mask-instruments", o.mask_instruments,
                   "leave the instruments' pixels (synth's part labels) out of the photometric "
                   "loss: they move on their own");

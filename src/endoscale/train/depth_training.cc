@@ -16,6 +16,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <memory>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -472,6 +473,7 @@ struct StepLoss {
   at::Tensor photometric;  // scale 0's reprojection term (undefined when off)
   at::Tensor pose;         // the true-pose term, unweighted (undefined: off or no sample has one)
   at::Tensor shaft;        // the shaft-to-tissue term, unweighted (undefined: off or no image)
+  at::Tensor anchor;       // the anchor term, unweighted (undefined: off)
 };
 
 double Value(const at::Tensor& part) { return part.defined() ? part.item<double>() : 0.0; }
@@ -531,15 +533,37 @@ at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, c
   return at::stack(per_sample).mean();
 }
 
-StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTrainingOptions& o) {
+// `model` on `device` in eval mode (batch norm at its running statistics), without gradients:
+// the anchor term's networks.
+std::unique_ptr<Monodepth2Model> FrozenDepthNetworks(std::unique_ptr<Monodepth2Model> model,
+                                                     const at::Device& device) {
+  model->To(device);
+  model->Train(false);
+  for (at::Tensor& p : model->Parameters()) p.set_requires_grad(false);
+  return model;
+}
+
+// The depth the starting weights' frozen depth networks give the target as the losses see it
+// (DepthTrainingOptions.anchor_weight): no gradient, (B, 1, H, W) in fp32.
+at::Tensor AnchorDepth(Monodepth2Model& anchor, const Batch& b, const DepthTrainingOptions& o) {
+  const at::NoGradGuard no_grad;
+  const at::Tensor disp = anchor.depth->forward(anchor.encoder->forward(b.frames[1]))[0];
+  return DepthFromDisparity(disp.to(at::kFloat), o);
+}
+
+// `anchor`: the starting weights' networks, frozen, when anchor_weight > 0 (else null).
+StepLoss ComputeLoss(Monodepth2Model& model, Monodepth2Model* anchor, const Batch& b,
+                     const DepthTrainingOptions& o) {
   // Without the photometric and true-pose terms the pose network has nothing to learn: it is
   // not run (a supervised fine-tuning of the depth alone).
   const bool photometric_on = o.photometric_weight > 0;
   const bool pose_on = photometric_on || o.pose_supervised_weight > 0;
   std::vector<at::Tensor> disparities;
   std::array<MotionParameters, 2> motions;
+  at::Tensor anchor_depth;
   {  // the networks, and only they, in the run's precision; their outputs in fp32 (PredictMotion)
     const NetworkAutocast autocast(o.precision, b.frames[1].device());
+    if (anchor != nullptr) anchor_depth = AnchorDepth(*anchor, b, o);
     disparities = model.depth->forward(model.encoder->forward(b.augmented[1]));
     if (pose_on) {
       motions = {PredictMotion(model, b.augmented[0], b.augmented[1]),
@@ -588,6 +612,11 @@ StepLoss ComputeLoss(Monodepth2Model& model, const Batch& b, const DepthTraining
       total = total + o.shaft_weight * shaft;
       result.shaft = shaft.detach();
     }
+  }
+  if (anchor_depth.defined()) {
+    const at::Tensor anchored = SilogLoss(depth0, anchor_depth, o.max_depth);
+    total = total + o.anchor_weight * anchored;
+    result.anchor = anchored.detach();
   }
   if (o.pose_supervised_weight > 0 && b.pose_known.defined() && b.gt.defined()) {
     const at::Tensor pose = PoseSupervisionLoss(motions, b, depth0, o.max_gt_mm);
@@ -795,7 +824,7 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
            "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
            "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose,val_shaft_bias,"
-           "val_shaft_frames,train_shaft,val_shaft_abs_bias,pose_learning_rate\n";
+           "val_shaft_frames,train_shaft,val_shaft_abs_bias,pose_learning_rate,train_anchor\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
@@ -803,7 +832,7 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
       << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
       << "," << e.val_pose_targets << "," << e.train_pose << "," << e.val_shaft_bias << ","
       << e.val_shaft_frames << "," << e.train_shaft << "," << e.val_shaft_abs_bias << ","
-      << e.pose_learning_rate << "\n";
+      << e.pose_learning_rate << "," << e.train_anchor << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -1006,6 +1035,7 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
     log << " loss " << e.train_loss << " (photometric " << e.train_photometric;
     if (e.train_pose > 0) log << ", true-pose term " << e.train_pose;
     if (e.train_shaft > 0) log << ", shaft term " << e.train_shaft;
+    if (e.train_anchor > 0) log << ", anchor term " << e.train_anchor;
     log << "),";
   } else {
     log << " (the starting weights):";
@@ -1179,6 +1209,17 @@ void DepthTrainingOptions::Check() const {
     throw OptionError("DepthTrainingOptions.mask_instruments",
                       "needs the synth layout: only its frames carry part labels");
   }
+  if (!(anchor_weight >= 0))
+    throw OptionError("DepthTrainingOptions.anchor_weight", "must be >= 0");
+  if (anchor_weight > 0 && init_dir.empty()) {
+    throw OptionError("DepthTrainingOptions.anchor_weight",
+                      "anchors to the starting weights: it needs init_dir (--init), on resume "
+                      "too (the weights the run started from)");
+  }
+  if (anchor_weight > 0 && freeze_depth) {
+    throw OptionError("DepthTrainingOptions.anchor_weight",
+                      "must be 0 with freeze_depth: a frozen depth stays at its start anyway");
+  }
   if (freeze_depth && init_dir.empty() && !resume) {
     throw OptionError("DepthTrainingOptions.freeze_depth",
                       "needs weights to start from: a depth network from random weights would "
@@ -1190,6 +1231,23 @@ void DepthTrainingOptions::Check() const {
   }
   split.Check();
 }
+
+namespace {
+
+// The anchor term's networks (DepthTrainingOptions.anchor_weight): init_dir's depth networks on
+// `device`, in eval mode (batch norm at its running statistics) and without gradients; null
+// when the term is off.
+std::unique_ptr<Monodepth2Model> AnchorModel(const DepthTrainingOptions& o,
+                                             const at::Device& device, std::ostream& log) {
+  if (!(o.anchor_weight > 0)) return nullptr;
+  auto anchor = std::make_unique<Monodepth2Model>();
+  LoadMonodepth2(*anchor, o.init_dir, PoseFiles::kIfPresent);
+  log << "train depth: anchored to " << o.init_dir << "'s depth (weight " << o.anchor_weight
+      << ")\n";
+  return FrozenDepthNetworks(std::move(anchor), device);
+}
+
+}  // namespace
 
 DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
                                bool progress_bar) {
@@ -1332,6 +1390,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     result.best_weights.clear();
     return result;
   }
+  const std::unique_ptr<Monodepth2Model> anchor = AnchorModel(o, device, log);
   log << "train depth: training on " << o.device << " in " << ToString(o.precision)
       << (o.precision == TrainingPrecision::kBFloat16
               ? " (the networks' forward passes; weights, losses and validation in fp32)"
@@ -1363,7 +1422,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     const std::vector<int> order = ShuffledOrder(samples.size(), rng);
     const auto start = std::chrono::steady_clock::now();
     ProgressBar bar(log, progress_bar, steps_per_epoch);
-    double loss_sum = 0, photometric_sum = 0, pose_sum = 0, shaft_sum = 0;
+    double loss_sum = 0, photometric_sum = 0, pose_sum = 0, shaft_sum = 0, anchor_sum = 0;
     for (int step = 0; step < steps_per_epoch; ++step) {
       const size_t begin = static_cast<size_t>(step) * o.batch;
       const std::vector<int> idx(order.begin() + begin,
@@ -1374,7 +1433,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
           optimizer, o, epoch, static_cast<int64_t>(epoch - 1) * steps_per_epoch + step);
       // The auto-masking noise is drawn from the global generator: seeded per step.
       torch::manual_seed(o.seed * 7919 + static_cast<uint64_t>(epoch) * 100003 + step);
-      const StepLoss loss = ComputeLoss(model, batch, o);
+      const StepLoss loss = ComputeLoss(model, anchor.get(), batch, o);
       optimizer.zero_grad();
       loss.total.backward();
       optimizer.step();
@@ -1387,6 +1446,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       photometric_sum += Value(loss.photometric);
       pose_sum += Value(loss.pose);
       shaft_sum += Value(loss.shaft);
+      anchor_sum += Value(loss.anchor);
       bar.Tick(step + 1);
     }
     bar.Done();
@@ -1394,6 +1454,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.train_photometric = photometric_sum / steps_per_epoch;
     e.train_pose = pose_sum / steps_per_epoch;
     e.train_shaft = shaft_sum / steps_per_epoch;
+    e.train_anchor = anchor_sum / steps_per_epoch;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);
@@ -1449,7 +1510,8 @@ Batch RandomBatch(cv::Size size, int batch) {
 }  // namespace
 
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
-                                      const std::string& device_name, TrainingPrecision precision) {
+                                      const std::string& device_name, TrainingPrecision precision,
+                                      bool anchored) {
   CheckDevice("device", device_name);
   const at::Device device(device_name);
   at::set_num_threads(ResolveThreadCount(threads));
@@ -1458,16 +1520,19 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
   DepthTrainingOptions o;
   o.size = size;
   o.precision = precision;
+  o.anchor_weight = anchored ? 1 : 0;
   Monodepth2Model model;
   model.To(device);
   model.Train(true);
+  std::unique_ptr<Monodepth2Model> anchor;
+  if (anchored) anchor = FrozenDepthNetworks(std::make_unique<Monodepth2Model>(), device);
   torch::optim::Adam optimizer(model.Parameters(), torch::optim::AdamOptions(o.learning_rate));
   const Batch b = OnDevice(RandomBatch(size, batch), device);
   const auto finish = [&] {  // CUDA kernels run asynchronously: time them to their end
     if (device.is_cuda()) torch::cuda::synchronize(device.has_index() ? device.index() : -1);
   };
   auto step = [&] {
-    const StepLoss loss = ComputeLoss(model, b, o);
+    const StepLoss loss = ComputeLoss(model, anchor.get(), b, o);
     optimizer.zero_grad();
     loss.total.backward();
     optimizer.step();

@@ -42,7 +42,8 @@ namespace endoscale::train {
 // (iqm: the interquartile mean; ShaftToTissueLoss, train/losses.h), averaged over those
 // images: how far the map puts the shaft from its tissue, which SILog over the whole image
 // barely sees (the shaft is a few % of the pixels) and which the instruments' scale fit passes
-// on to the whole map (ShaftToTissueLogBias, metrics/depth_metrics.h, is its median form).
+// on to the whole map (ShaftToTissueLogBias, metrics/depth_metrics.h, is its median form);
+// plus, when anchor_weight > 0, the anchor to the starting weights' depth (anchor_weight below).
 // With mask_instruments (synth layout only), the target's instrument pixels (any part label
 // > 0) are left out of the photometric term: the instruments move on their own, and the warps
 // assume a rigid scene. On rendered frames the sensor noise dominates the photometric error
@@ -142,6 +143,16 @@ struct DepthTrainingOptions {
   double pose_supervised_weight = 0;  // weight of the true-pose term (0: off; synth only)
   double shaft_weight = 0;            // weight of the shaft-to-tissue term (0: off; synth only)
   bool mask_instruments = false;      // instrument pixels out of the photometric term (synth only)
+  // Weight of the anchor to the starting weights (0: off; needs init_dir, also on resume, where
+  // it must name the weights the run started from): per image,
+  //   anchor_weight * SILog(depth_0, depth_init)
+  // where depth_init is the depth of init_dir's depth networks, frozen (batch norm at its
+  // running statistics, no gradient), on the target as the losses see it (flipped with it, not
+  // colour-augmented). Scale-invariant, as SILog above: the map's shape is held, not its scale,
+  // which the instruments fix. Learning without forgetting (Li and Hoiem, 2016) for a
+  // self-supervised fine-tuning, whose photometric loss kept falling on rendered frames while
+  // the depth drifted (docs/results.md, "Anchoring a fine-tuning to its start"). Any layout.
+  double anchor_weight = 0;
   // What validation keeps as "best" (with ground truth; see TrainDepth): the median-scaled Abs
   // Rel, or that plus val_shaft_abs_bias where frames have part labels. A frame's scale fitted on
   // the shaft is off by about its bias, so the metric Abs Rel the pipeline gets is near the sum.
@@ -171,6 +182,7 @@ struct DepthEpochLog {
   double train_photometric = 0;  // mean of the reprojection part alone (scale 0)
   double train_pose = 0;         // mean of the true-pose term, unweighted (0: off)
   double train_shaft = 0;        // mean of the shaft-to-tissue term, unweighted (0: off)
+  double train_anchor = 0;       // mean of the anchor term, unweighted (0: off)
   // Validation at the training size: depth metrics, median-scaled per frame, over the
   // validation frames with ground truth (val_frames of them); and the held-out photometric
   // error over the validation targets (val_targets of them): per pixel the smaller pe of the two
@@ -248,10 +260,13 @@ double ScheduledPoseLearningRate(const DepthTrainingOptions& options, int epoch,
 
 // Throughput of the training step alone on random tensors of `size` (no data loading):
 // samples per second over `steps` steps after one warm-up step, with `threads` threads, on
-// `device` (CheckDevice's names; a CUDA step is timed to its end, synchronised), in `precision`.
+// `device` (CheckDevice's names; a CUDA step is timed to its end, synchronised), in `precision`;
+// with `anchored`, the step also runs the anchor term's frozen depth networks
+// (DepthTrainingOptions.anchor_weight; random weights, which cost what trained ones do).
 double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int threads,
                                       const std::string& device = "cpu",
-                                      TrainingPrecision precision = TrainingPrecision::kFloat32);
+                                      TrainingPrecision precision = TrainingPrecision::kFloat32,
+                                      bool anchored = false);
 
 // Where the blend's pose networks came from.
 enum class BlendedPose {

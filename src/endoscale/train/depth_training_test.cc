@@ -29,6 +29,7 @@
 #include "endoscale/depth/relative_depth.h"
 #include "endoscale/io/npy.h"
 #include "endoscale/synth/synth_dataset.h"
+#include "endoscale/train/epoch_data.h"
 #include "endoscale/train/monodepth2_model.h"
 
 namespace endoscale::train {
@@ -863,6 +864,72 @@ TEST(TrainDepth, AVideoCutShortLeavesOutWhatNeedsItsMissingFrames) {
   EXPECT_LT(r.train_samples, 8);  // targets 1..8 declared
 }
 
+// The scale-invariant log distance (SILog) between two models' depth maps, both in eval mode,
+// averaged over the tiny dataset's frames: how far a fine-tuning moved the map's shape.
+double ShapeDistance(Monodepth2Model& a, Monodepth2Model& b) {
+  a.Train(false);
+  b.Train(false);
+  const at::NoGradGuard no_grad;
+  const auto log_depth = [&](Monodepth2Model& m, const at::Tensor& x) {
+    return -at::log(0.01 + 9.99 * m.depth->forward(m.encoder->forward(x))[0]);
+  };
+  double sum = 0;
+  int frames = 0;
+  for (const auto& sequence : fs::directory_iterator(TinyDataset())) {
+    for (int f = 0; fs::exists(sequence.path() / (FrameStem(f) + ".png")); ++f) {
+      const cv::Mat bgr = cv::imread((sequence.path() / (FrameStem(f) + ".png")).string());
+      const at::Tensor x = RgbTensorFromBgr(bgr).unsqueeze(0);
+      const at::Tensor d = log_depth(a, x) - log_depth(b, x);
+      sum += at::sqrt((d - d.mean()).pow(2).mean()).item<double>();
+      ++frames;
+    }
+  }
+  EXPECT_GT(frames, 0);
+  return sum / std::max(frames, 1);
+}
+
+// The anchor term ties the depth to its starting weights': at a depth rate too small to move
+// anything it is SILog's floor (its networks are init's, batch norm as the frozen one's); at a
+// rate that moves the depth, the anchored run ends nearer its start than the free one.
+TEST(TrainDepth, TheAnchorHoldsTheDepthNearItsStart) {
+  const SavedWeights init = SeededWeights(16, "anchor_init");
+  DepthTrainingOptions still = TinyOptions("anchor_still");
+  still.init_dir = init.dir.string();
+  still.epochs = 1;
+  still.augment = false;  // the student sees what the anchor sees
+  still.learning_rate = 1e-12;
+  still.pose_learning_rate = 1e-3;
+  still.anchor_weight = 1;
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(still, log, false);
+  EXPECT_NE(log.str().find("anchored to " + init.dir.string()), std::string::npos) << log.str();
+  ASSERT_EQ(r.epochs.size(), 2u);
+  EXPECT_NEAR(r.epochs[1].train_anchor, 1e-4, 1e-5);  // sqrt of SILog's 1e-8
+  std::ifstream csv(fs::path(still.out_dir) / "log.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",train_anchor"), std::string::npos) << header;
+
+  const auto drift = [&](const std::string& name, double anchor_weight) {
+    DepthTrainingOptions o = TinyOptions(name);
+    o.init_dir = init.dir.string();
+    o.epochs = 3;
+    o.augment = false;
+    o.learning_rate = 3e-4;  // Adam's steps are about the rate whatever the gradient: at 1e-3
+                             // the first few carry the depth off before the anchor can act
+    o.anchor_weight = anchor_weight;
+    TrainDepth(o, log, false);
+    Monodepth2Model last;
+    LoadMonodepth2(last, (fs::path(o.out_dir) / "last").string());
+    Monodepth2Model start;
+    LoadMonodepth2(start, init.dir.string());
+    return ShapeDistance(last, start);
+  };
+  const double free = drift("anchor_free", 0), anchored = drift("anchor_held", 10);
+  EXPECT_GT(free, 1e-3) << "the rate must move the depth for the test to mean anything";
+  EXPECT_LT(anchored, 0.5 * free) << log.str();
+}
+
 // A fine-tuning on video (no ground truth) says what its best/ is chosen by, and which weights
 // to prefer; with ground truth in the validation it does not.
 TEST(TrainDepth, AFineTuningWithoutGroundTruthSaysWhatItsBestIs) {
@@ -941,6 +1008,15 @@ TEST(TrainDepth, BadOptionsNameTheOption) {
   ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.device");
   o.device = "cpu";
   EXPECT_NO_THROW(o.Check());
+  o.anchor_weight = 1;  // anchored to nothing
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.anchor_weight");
+  o.init_dir = "weights";
+  o.freeze_depth = true;
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "DepthTrainingOptions.anchor_weight");
+  o.freeze_depth = false;
+  EXPECT_NO_THROW(o.Check());
+  o.anchor_weight = 0;
+  o.init_dir.clear();
   o.resume = true;
   o.out_dir = TempDir("nothing").string();
   o.data_dir = TinyDataset();
