@@ -1332,10 +1332,18 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       // photometric loss teach it the motion, with the depth frozen or not ("Adapting to a new
       // look": 3 epochs of --freeze-depth left its flow error where it was); at the low rates
       // the depth held or improved.
-      log << "train depth: warning: the pose network is untrained and will not learn the "
-             "motion from a few hundred samples, so the depth network adapts to wrong motion; "
-             "keep the rates low (--lr 1e-5 --pose-lr 1e-4) and the epochs few, or start from "
-             "weights with a trained pose network (pose_encoder.pth, pose.pth)\n";
+      // With the anchor the depth held on rendered frames while the pose learnt ("Anchoring a
+      // fine-tuning to its start": 0.061 -> 0.064 against 0.118 without).
+      if (o.anchor_weight > 0) {
+        log << "train depth: note: the pose network starts untrained; the depth is anchored to "
+               "its start's shape while the pose learns\n";
+      } else {
+        log << "train depth: warning: the pose network is untrained and will not learn the "
+               "motion from a few hundred samples, so the depth network adapts to wrong motion; "
+               "anchor it (--anchor-weight 0.1), keep the rates low (--lr 1e-5 --pose-lr 1e-4) "
+               "and the epochs few, or start from weights with a trained pose network "
+               "(pose_encoder.pth, pose.pth)\n";
+      }
     }
   }
   // SetScheduledRates checks the groups against GroupLayout at every step.
