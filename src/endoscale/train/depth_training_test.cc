@@ -930,6 +930,34 @@ TEST(TrainDepth, TheAnchorHoldsTheDepthNearItsStart) {
   EXPECT_LT(anchored, 0.5 * free) << log.str();
 }
 
+// An anchored run resumed at an epoch boundary continues exactly: the anchor's networks are read
+// again from init_dir, as the run began with them.
+TEST(TrainDepth, AnAnchoredRunResumesExactly) {
+  const SavedWeights init = SeededWeights(17, "anchor_resume_init");
+  DepthTrainingOptions whole = TinyOptions("anchor_whole");
+  whole.init_dir = init.dir.string();
+  whole.anchor_weight = 1;
+  whole.learning_rate = 3e-4;
+  whole.epochs = 2;
+  std::ostringstream log;
+  const DepthTrainingResult uninterrupted = TrainDepth(whole, log, false);
+  DepthTrainingOptions part = whole;
+  part.out_dir = TempDir("anchor_part").string();
+  part.epochs = 1;
+  const DepthTrainingResult first = TrainDepth(part, log, false);
+  part.epochs = 2;
+  part.resume = true;
+  const DepthTrainingResult second = TrainDepth(part, log, false);
+  std::vector<double> resumed = first.step_losses;
+  resumed.insert(resumed.end(), second.step_losses.begin(), second.step_losses.end());
+  ASSERT_EQ(resumed.size(), uninterrupted.step_losses.size());
+  for (size_t i = 0; i < resumed.size(); ++i)
+    EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
+  ASSERT_EQ(second.epochs.size(), 1u);
+  EXPECT_DOUBLE_EQ(second.epochs[0].train_anchor, uninterrupted.epochs[2].train_anchor);
+  EXPECT_GT(second.epochs[0].train_anchor, 2e-4) << "the depth moved off its start";
+}
+
 // A fine-tuning on video (no ground truth) says what its best/ is chosen by, and which weights
 // to prefer; with ground truth in the validation it does not.
 TEST(TrainDepth, AFineTuningWithoutGroundTruthSaysWhatItsBestIs) {
