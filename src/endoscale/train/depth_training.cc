@@ -846,9 +846,24 @@ ModuleList Modules(Monodepth2Model& m) {
 
 // `best_score`: the best validation score so far, by ValidationScore (an Abs Rel, a flow error in
 // px or a photometric error, whichever decides "best" for the run).
+// A fingerprint of the anchor term's networks (AnchorModel): the float64 sum of each of their
+// parameters and buffers, on the CPU; undefined without an anchor. What a checkpoint keeps, so
+// that a resume anchored to other weights than the run's is refused.
+at::Tensor AnchorFingerprint(const Monodepth2Model* anchor) {
+  if (anchor == nullptr) return {};
+  std::vector<at::Tensor> sums;
+  for (const torch::nn::Module* m : {static_cast<const torch::nn::Module*>(anchor->encoder.get()),
+                                     static_cast<const torch::nn::Module*>(anchor->depth.get())}) {
+    // Summed on the CPU, whatever the device: the same weights give the same sums.
+    for (const at::Tensor& p : m->parameters()) sums.push_back(p.cpu().to(at::kDouble).sum());
+    for (const at::Tensor& b : m->buffers()) sums.push_back(b.cpu().to(at::kDouble).sum());
+  }
+  return at::stack(sums);
+}
+
 void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int epoch,
                     double best_score, bool freeze_depth, bool frozen_batch_norm,
-                    const fs::path& path) {
+                    const at::Tensor& anchor_fingerprint, const fs::path& path) {
   torch::serialize::OutputArchive archive;
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::OutputArchive sub;
@@ -865,6 +880,7 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
   archive.write("frozen_batch_norm", torch::tensor({static_cast<int64_t>(frozen_batch_norm)}));
   archive.write("parameter_groups",
                 torch::tensor({static_cast<int64_t>(optimizer.param_groups().size())}));
+  if (anchor_fingerprint.defined()) archive.write("anchor_fingerprint", anchor_fingerprint);
   archive.save_to(path.string() + ".tmp");
   fs::rename(path.string() + ".tmp", path);
 }
@@ -874,8 +890,9 @@ void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int e
 // back as the checkpoint's when `batch_norm` is kAuto; a mode given otherwise is refused.
 std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer,
                                               bool freeze_depth, BatchNormMode batch_norm,
-                                              bool& frozen_batch_norm, const fs::path& path,
-                                              const at::Device& device) {
+                                              bool& frozen_batch_norm,
+                                              const at::Tensor& anchor_fingerprint,
+                                              const fs::path& path, const at::Device& device) {
   if (!fs::exists(path)) throw InputError(path.string(), "nothing to resume from");
   torch::serialize::InputArchive archive;
   // Onto the networks' device, whichever wrote it: the optimiser's moments must be where its
@@ -909,6 +926,19 @@ std::pair<int, double> LoadTrainingCheckpoint(Monodepth2Model& model, torch::opt
                                                        : "one learning rate for every network") +
                          ": resume it the same way (pose_learning_rate " +
                          (saved_groups == 2 ? "set, and not equal to learning_rate" : "0") + ")");
+  }
+  at::Tensor was_anchored_to;  // checkpoints written before the key had no anchor
+  const bool was_anchored = archive.try_read("anchor_fingerprint", was_anchored_to);
+  if (was_anchored != anchor_fingerprint.defined()) {
+    throw InputError(path.string(),
+                     std::string("was trained ") + (was_anchored ? "with" : "without") +
+                         " the anchor term: resume it the same way (anchor_weight " +
+                         (was_anchored ? "> 0, init_dir its starting weights" : "0") + ")");
+  }
+  if (was_anchored && !at::equal(was_anchored_to.cpu(), anchor_fingerprint)) {
+    throw InputError(path.string(),
+                     "was anchored to other weights than init_dir's: resume it with the init_dir "
+                     "it started from");
   }
   for (auto& [name, module] : Modules(model)) {
     torch::serialize::InputArchive sub;
@@ -1346,6 +1376,10 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
       }
     }
   }
+  // Not read for a validation alone (epochs 0), which trains nothing.
+  const std::unique_ptr<Monodepth2Model> anchor =
+      o.epochs > 0 ? AnchorModel(o, device, log) : nullptr;
+  const at::Tensor anchor_fingerprint = AnchorFingerprint(anchor.get());
   // SetScheduledRates checks the groups against GroupLayout at every step.
   torch::optim::Adam optimizer(TrainedParameters(model, o),
                                torch::optim::AdamOptions(o.learning_rate));
@@ -1359,8 +1393,9 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     SaveMonodepth2(model, result.best_weights, o.size.width, o.size.height, /*half=*/true);
   };
   if (o.resume) {
-    const auto [epoch, best] = LoadTrainingCheckpoint(
-        model, optimizer, o.freeze_depth, o.batch_norm, frozen_batch_norm, checkpoint, device);
+    const auto [epoch, best] =
+        LoadTrainingCheckpoint(model, optimizer, o.freeze_depth, o.batch_norm, frozen_batch_norm,
+                               anchor_fingerprint, checkpoint, device);
     first_epoch = epoch + 1;
     best_score = best;
     log << "train depth: resuming after epoch " << epoch << "\n";
@@ -1398,7 +1433,6 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     result.best_weights.clear();
     return result;
   }
-  const std::unique_ptr<Monodepth2Model> anchor = AnchorModel(o, device, log);
   log << "train depth: training on " << o.device << " in " << ToString(o.precision)
       << (o.precision == TrainingPrecision::kBFloat16
               ? " (the networks' forward passes; weights, losses and validation in fp32)"
@@ -1473,7 +1507,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     SaveMonodepth2(model, (fs::path(o.out_dir) / "last").string(), o.size.width, o.size.height,
                    /*half=*/false);
     SaveCheckpoint(model, optimizer, epoch, best_score, o.freeze_depth, frozen_batch_norm,
-                   checkpoint);
+                   anchor_fingerprint, checkpoint);
     AppendCsv(csv, e);
     LogEpoch(log, e, o.epochs);
     result.epochs.push_back(e);

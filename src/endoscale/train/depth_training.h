@@ -144,7 +144,9 @@ struct DepthTrainingOptions {
   double shaft_weight = 0;            // weight of the shaft-to-tissue term (0: off; synth only)
   bool mask_instruments = false;      // instrument pixels out of the photometric term (synth only)
   // Weight of the anchor to the starting weights (0: off; needs init_dir, also on resume, where
-  // it must name the weights the run started from): per image,
+  // it must name the weights the run started from: the checkpoint keeps a fingerprint of them
+  // and refuses others, and a resume with the anchor off or on where the run had it on or off):
+  // per image,
   //   anchor_weight * SILog(depth_0, depth_init)
   // where depth_init is the depth of init_dir's depth networks, frozen (batch norm at its
   // running statistics, no gradient), on the target as the losses see it (flipped with it, not

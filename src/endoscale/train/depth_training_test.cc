@@ -931,7 +931,7 @@ TEST(TrainDepth, TheAnchorHoldsTheDepthNearItsStart) {
 }
 
 // An anchored run resumed at an epoch boundary continues exactly: the anchor's networks are read
-// again from init_dir, as the run began with them.
+// again from init_dir, as the run began with them; its checkpoint refuses other anchors.
 TEST(TrainDepth, AnAnchoredRunResumesExactly) {
   const SavedWeights init = SeededWeights(17, "anchor_resume_init");
   DepthTrainingOptions whole = TinyOptions("anchor_whole");
@@ -956,6 +956,12 @@ TEST(TrainDepth, AnAnchoredRunResumesExactly) {
   ASSERT_EQ(second.epochs.size(), 1u);
   EXPECT_DOUBLE_EQ(second.epochs[0].train_anchor, uninterrupted.epochs[2].train_anchor);
   EXPECT_GT(second.epochs[0].train_anchor, 2e-4) << "the depth moved off its start";
+  // Resumed anchored to other weights, or not anchored, it is refused by its checkpoint.
+  part.epochs = 3;
+  part.init_dir = SeededWeights(18, "anchor_resume_other").dir.string();
+  ExpectErrorNaming([&] { TrainDepth(part, log, false); }, "was anchored to other weights");
+  part.anchor_weight = 0;
+  ExpectErrorNaming([&] { TrainDepth(part, log, false); }, "was trained with the anchor term");
 }
 
 // A fine-tuning on video (no ground truth) says what its best/ is chosen by, and which weights
