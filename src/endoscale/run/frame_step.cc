@@ -65,6 +65,7 @@ SegmenterOptions FrameSegmenterOptions(const RunOptions& options) {
   if (s.name == "lite" && options.model.precision == InferencePrecision::kBFloat16)
     s.bfloat16 = true;
   s.field_stop = options.field_stop;
+  s.device = options.model.device;  // one device for the run's networks
   return s;
 }
 

@@ -43,7 +43,8 @@ struct FrameGivenInputs {
 
 // The segmenter a run makes from `options`: its segmenter options, with the lite U-Net in bf16
 // when the depth network runs in bf16 (so `--precision fp32` keeps the whole run reproducible),
-// and the run's field stop options (RunOptions.field_stop: one field stop for the whole run).
+// the run's field stop options (RunOptions.field_stop: one field stop for the whole run), and
+// the depth network's device (RunOptions.model.device: one device for the run's networks).
 SegmenterOptions FrameSegmenterOptions(const RunOptions& options);
 // The per-frame pose and scale options of a run: options.frame, with the run's field stop
 // options for the pose's (what the silhouette fill counts as seen).

@@ -43,6 +43,14 @@ void RunOptions::Check() const {
 }
 
 void RunOptions::CheckProcessing() const {
+  // The depth network's device is the run's: the lite segmenter runs there too (FrameStep). Its
+  // own, set apart from the default and from the run's, would be ignored without a word.
+  if (const char* name = "RunOptions.segmenter.device";
+      segmenter.device != SegmenterOptions{}.device && segmenter.device != model.device) {
+    throw OptionError(name,
+                      "is replaced by RunOptions.model.device in a run (one device for the depth "
+                      "network and the segmenter): set that instead");
+  }
   if (mask.empty()) segmenter.Check();
   field_stop.Check();
   // The run's field stop options replace the segmenter's and the pose's (FrameStep): their own,

@@ -35,6 +35,8 @@ struct RunOptions {
   // The built-in network, used when relative_depth is empty; when this is empty too, the
   // shipped depth model (core/models.h ShippedDepthWeights).
   std::string weights;
+  // The depth network's options; its device is the run's, the lite segmenter's too
+  // (FrameSegmenterOptions; Check refuses segmenter.device set apart from "cpu" and from it).
   RelativeDepthOptions model;
   DepthEstimatorOptions depth;  // network sizes and fusion (its output kind is ignored)
   FrameScaleOptions frame;

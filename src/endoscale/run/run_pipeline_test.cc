@@ -608,6 +608,21 @@ TEST(RunPipeline, TheRunsFieldStopIsTheSegmentersAndThePoses) {
   }
   o.segmenter.field_stop = o.field_stop;  // the same as the run's: nothing is lost
   EXPECT_NO_THROW(o.Check());
+  // One device too: the depth network's is the segmenter's, and a segmenter device of its own
+  // is refused the same way.
+  o.model.device = "cuda:0";
+  EXPECT_EQ(FrameSegmenterOptions(o).device, "cuda:0");
+  o.model.device = "cpu";
+  o.segmenter.device = "cuda:1";
+  try {
+    o.Check();
+    ADD_FAILURE() << "a segmenter device the run replaces";
+  } catch (const OptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("RunOptions.segmenter.device"), std::string::npos)
+        << e.what();
+  }
+  o.segmenter.device = "cpu";
+  EXPECT_NO_THROW(o.Check());
   o.frame.pose.field_stop.min_convexity = 0.9;
   EXPECT_THROW(o.Check(), OptionError);
 }
