@@ -382,6 +382,18 @@ TEST(TrainDepth, TheLearningRateWarmsUpOverTheRunAndThenSteps) {
 
 // With a warm-up that spans the epoch boundary, so that the resumed epoch must pick up the
 // warm-up where the first left it.
+// A run in two parts (`first`, then `second` resumed from its checkpoint) took the same steps, to
+// the bit, as `uninterrupted`.
+void ExpectResumedAsUninterrupted(const DepthTrainingResult& first,
+                                  const DepthTrainingResult& second,
+                                  const DepthTrainingResult& uninterrupted) {
+  std::vector<double> resumed = first.step_losses;
+  resumed.insert(resumed.end(), second.step_losses.begin(), second.step_losses.end());
+  ASSERT_EQ(resumed.size(), uninterrupted.step_losses.size());
+  for (size_t i = 0; i < resumed.size(); ++i)
+    EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
+}
+
 TEST(TrainDepth, ResumeContinuesExactly) {
   DepthTrainingOptions whole = TinyOptions("whole");
   whole.epochs = 2;
@@ -397,12 +409,8 @@ TEST(TrainDepth, ResumeContinuesExactly) {
   part.resume = true;
   const DepthTrainingResult second = TrainDepth(part, log, false);
   ASSERT_EQ(second.epochs.size(), 1u);
-  std::vector<double> resumed = first.step_losses;
-  resumed.insert(resumed.end(), second.step_losses.begin(), second.step_losses.end());
-  ASSERT_EQ(resumed.size(), uninterrupted.step_losses.size());
-  for (size_t i = 0; i < resumed.size(); ++i)
-    EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
-  const int64_t steps = static_cast<int64_t>(resumed.size());
+  ExpectResumedAsUninterrupted(first, second, uninterrupted);
+  const int64_t steps = static_cast<int64_t>(first.step_losses.size() + second.step_losses.size());
   EXPECT_DOUBLE_EQ(second.epochs[0].learning_rate, ScheduledLearningRate(part, 2, steps - 1));
   EXPECT_DOUBLE_EQ(second.epochs[0].learning_rate,
                    part.learning_rate * static_cast<double>(steps) / part.warmup_steps);
@@ -948,11 +956,7 @@ TEST(TrainDepth, AnAnchoredRunResumesExactly) {
   part.epochs = 2;
   part.resume = true;
   const DepthTrainingResult second = TrainDepth(part, log, false);
-  std::vector<double> resumed = first.step_losses;
-  resumed.insert(resumed.end(), second.step_losses.begin(), second.step_losses.end());
-  ASSERT_EQ(resumed.size(), uninterrupted.step_losses.size());
-  for (size_t i = 0; i < resumed.size(); ++i)
-    EXPECT_DOUBLE_EQ(resumed[i], uninterrupted.step_losses[i]) << "step " << i;
+  ExpectResumedAsUninterrupted(first, second, uninterrupted);
   ASSERT_EQ(second.epochs.size(), 1u);
   EXPECT_DOUBLE_EQ(second.epochs[0].train_anchor, uninterrupted.epochs[2].train_anchor);
   EXPECT_GT(second.epochs[0].train_anchor, 2e-4) << "the depth moved off its start";
