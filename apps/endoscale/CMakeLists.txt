@@ -199,6 +199,13 @@ b=1/(0.01+9.99*n.load('${md2}/disp_480x384_scale0.npy')); r=abs(a-b)/b; assert 0
       set_tests_properties(cli_depth_bf16_under_an_isa_cap PROPERTIES
                            FIXTURES_REQUIRED monodepth2 ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2"
                            PASS_REGULAR_EXPRESSION "--precision: bf16: ONEDNN_MAX_CPU_ISA=AVX2 holds oneDNN below the bf16 instructions this CPU has")
+      # The CPU by its other name: "cpu:0" used to skip the check and fail inside oneDNN.
+      add_test(NAME cli_depth_bf16_under_an_isa_cap_on_cpu0
+               COMMAND endoscale depth --input ${md2}/image_320x256.png --weights ${md2}/zip
+                       --device cpu:0 --precision bf16 --output ${md2}/capped_bf16_cpu0.npy)
+      set_tests_properties(cli_depth_bf16_under_an_isa_cap_on_cpu0 PROPERTIES
+                           FIXTURES_REQUIRED monodepth2 ENVIRONMENT "ONEDNN_MAX_CPU_ISA=AVX2"
+                           PASS_REGULAR_EXPRESSION "--precision: bf16: ONEDNN_MAX_CPU_ISA=AVX2 holds oneDNN below")
     endif()
   endif()
   add_test(NAME cli_depth_int8_without_ranges

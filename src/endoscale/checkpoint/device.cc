@@ -32,4 +32,12 @@ void CheckDevice(const std::string& field, const std::string& device) {
   }
 }
 
+bool IsCpuDevice(const std::string& device) {
+  try {
+    return c10::Device(device).is_cpu();
+  } catch (const c10::Error&) {
+    return false;
+  }
+}
+
 }  // namespace endoscale

@@ -14,4 +14,9 @@ namespace endoscale {
 // the project moves its tensors only between the CPU and CUDA.
 void CheckDevice(const std::string& field, const std::string& device);
 
+// Whether LibTorch reads `device` as the CPU: "cpu" or "cpu:N". False for CUDA and for names it
+// does not parse (CheckDevice says what is wrong with those). Code that treats the CPU apart
+// (its bf16 support, its thread count) asks this rather than comparing with "cpu".
+bool IsCpuDevice(const std::string& device);
+
 }  // namespace endoscale

@@ -30,6 +30,15 @@ TEST(CheckDevice, AcceptsTheCpuAndRefusesWhatIsNoDevice) {
   EXPECT_EQ(Refusal("mps"), "'mps': only cpu and cuda devices are supported");
 }
 
+TEST(IsCpuDevice, ReadsTheNameAsLibTorchDoes) {
+  EXPECT_TRUE(IsCpuDevice("cpu"));
+  EXPECT_TRUE(IsCpuDevice("cpu:0"));
+  EXPECT_FALSE(IsCpuDevice("cuda"));
+  EXPECT_FALSE(IsCpuDevice("cuda:1"));
+  EXPECT_FALSE(IsCpuDevice("cpux"));  // not a device: CheckDevice refuses it
+  EXPECT_FALSE(IsCpuDevice(""));
+}
+
 TEST(CheckDevice, RefusesCudaThatThisLibTorchCannotReach) {
   const auto gpus = static_cast<int>(torch::cuda::device_count());
   if (gpus == 0) {  // Debian's libtorch-dev, or a CUDA build on a machine without a GPU

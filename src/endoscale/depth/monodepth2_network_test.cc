@@ -390,5 +390,20 @@ TEST(InferencePrecision, AutoIsBf16OnlyOnACpuThatHasIt) {
   EXPECT_THROW(ParseInferencePrecision("fp16", "--precision"), InputError);
 }
 
+TEST(InferencePrecision, TheCpuIsTheCpuByAnyOfItsNames) {
+  // "cpu:0" once counted as not a CPU here (fp32 for auto, bf16 never checked) while training
+  // read it as one: both now ask IsCpuDevice.
+  EXPECT_EQ(ParseInferencePrecision("auto", "--precision", "cpu:0"),
+            ParseInferencePrecision("auto", "--precision", "cpu"));
+  EXPECT_EQ(AutoPicksBfloat16("cpu:0"), CpuHasFastBfloat16());
+  EXPECT_FALSE(AutoPicksBfloat16("cuda"));
+  if (Bfloat16Refusal().empty()) {
+    EXPECT_NO_THROW(CheckBfloat16Runs("cpu:0", "--precision"));
+  } else {
+    EXPECT_THROW(CheckBfloat16Runs("cpu:0", "--precision"), OptionError);
+  }
+  EXPECT_NO_THROW(CheckBfloat16Runs("cuda", "--precision"));  // LibTorch's to refuse
+}
+
 }  // namespace
 }  // namespace endoscale

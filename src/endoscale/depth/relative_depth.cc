@@ -242,18 +242,25 @@ std::string ToString(InferencePrecision precision) {
   return "unknown";  // not reached: every enumerator is named above
 }
 
+bool AutoPicksBfloat16(const std::string& device) {
+  return IsCpuDevice(device) && CpuHasFastBfloat16();
+}
+
+void CheckBfloat16Runs(const std::string& device, const std::string& option) {
+  const std::string refusal = IsCpuDevice(device) ? Bfloat16Refusal() : std::string();
+  if (!refusal.empty()) throw OptionError(option, "bf16: " + refusal);
+}
+
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device) {
   if (name == "fp32") return InferencePrecision::kFloat32;
   if (name == "bf16") {
-    const std::string refusal = device == "cpu" ? Bfloat16Refusal() : std::string();
-    if (!refusal.empty()) throw OptionError(option, "bf16: " + refusal);
+    CheckBfloat16Runs(device, option);
     return InferencePrecision::kBFloat16;
   }
   if (name == "int8") return InferencePrecision::kInt8;
   if (name == "auto") {
-    return device == "cpu" && CpuHasFastBfloat16() ? InferencePrecision::kBFloat16
-                                                   : InferencePrecision::kFloat32;
+    return AutoPicksBfloat16(device) ? InferencePrecision::kBFloat16 : InferencePrecision::kFloat32;
   }
   throw OptionError(option, "'" + name + "' is not auto, fp32, bf16 or int8");
 }

@@ -86,11 +86,17 @@ void CheckNetworkInputSize(cv::Size size, const std::string& option);
 InputNormalization ParseInputNormalization(const std::string& name, const std::string& option);
 // The inverse: "monodepth2" | "none".
 std::string ToString(InputNormalization normalization);
-// "fp32", "bf16", "int8", or "auto": bf16 on a CPU `device` that has AVX512-BF16 or AMX
-// (CpuHasFastBfloat16), fp32 elsewhere. Throws OptionError naming `option` for another name,
-// or for bf16 on a CPU where Bfloat16Refusal says why it cannot run.
+// "fp32", "bf16", "int8", or "auto" (AutoPicksBfloat16). Throws OptionError naming `option`
+// for another name, or for bf16 where CheckBfloat16Runs refuses it.
 InferencePrecision ParseInferencePrecision(const std::string& name, const std::string& option,
                                            const std::string& device = "cpu");
+// What precision "auto" means on `device`, for inference and training alike: bf16 on a CPU
+// device (IsCpuDevice: "cpu", "cpu:0") that has AVX512-BF16 or AMX (CpuHasFastBfloat16), fp32
+// elsewhere, CUDA included.
+bool AutoPicksBfloat16(const std::string& device);
+// Throws OptionError naming `option` ("bf16: " and the reason) where bf16 cannot run on
+// `device`: a CPU device where Bfloat16Refusal says why. CUDA is left to LibTorch.
+void CheckBfloat16Runs(const std::string& device, const std::string& option);
 
 // Whether this CPU runs bf16 natively (the avx512_bf16 or amx_bf16 flag of /proc/cpuinfo; false
 // where that cannot be read, or where ONEDNN_MAX_CPU_ISA caps oneDNN below its bf16 ISA). There the

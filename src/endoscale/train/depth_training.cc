@@ -1138,17 +1138,16 @@ std::string ToString(TrainingPrecision precision) {
 }
 
 TrainingPrecision ParseTrainingPrecision(const std::string& name, const std::string& device) {
-  const bool cpu = device.rfind("cpu", 0) == 0;  // "cpu", "cpu:0" (the device is checked later)
+  const char* field = "DepthTrainingOptions.precision";
   if (name == "fp32") return TrainingPrecision::kFloat32;
   if (name == "bf16") {
-    const std::string refusal = cpu ? Bfloat16Refusal() : std::string();
-    if (!refusal.empty()) throw OptionError("DepthTrainingOptions.precision", "bf16: " + refusal);
+    CheckBfloat16Runs(device, field);
     return TrainingPrecision::kBFloat16;
   }
   if (name == "auto") {
-    return cpu && CpuHasFastBfloat16() ? TrainingPrecision::kBFloat16 : TrainingPrecision::kFloat32;
+    return AutoPicksBfloat16(device) ? TrainingPrecision::kBFloat16 : TrainingPrecision::kFloat32;
   }
-  throw OptionError("DepthTrainingOptions.precision", "'" + name + "' is not fp32, bf16 or auto");
+  throw OptionError(field, "'" + name + "' is not fp32, bf16 or auto");
 }
 
 std::string ToString(BatchNormMode mode) {
@@ -1194,9 +1193,8 @@ void DepthTrainingOptions::Check() const {
                                                        std::to_string(size.height));
   }
   CheckDevice("DepthTrainingOptions.device", device);
-  const bool cpu = at::Device(device).is_cpu();
-  if (precision == TrainingPrecision::kBFloat16 && cpu && !Bfloat16Refusal().empty())
-    throw OptionError("DepthTrainingOptions.precision", "bf16: " + Bfloat16Refusal());
+  if (precision == TrainingPrecision::kBFloat16)
+    CheckBfloat16Runs(device, "DepthTrainingOptions.precision");
   if (warmup_steps < 0) throw OptionError("DepthTrainingOptions.warmup_steps", "must be >= 0");
   if (!(pose_learning_rate >= 0))
     throw OptionError("DepthTrainingOptions.pose_learning_rate", "must be >= 0 (0: learning_rate)");

@@ -97,9 +97,9 @@ BatchNormMode ParseBatchNormMode(const std::string& name);  // throws OptionErro
 //              elsewhere.
 enum class TrainingPrecision { kFloat32, kBFloat16 };
 std::string ToString(TrainingPrecision precision);  // "fp32", "bf16"
-// "fp32", "bf16", or "auto": bf16 on a CPU `device` with fast bf16 (CpuHasFastBfloat16), fp32
-// elsewhere. Throws OptionError naming DepthTrainingOptions.precision for another name, or for
-// bf16 on a CPU where Bfloat16Refusal says why it cannot run.
+// "fp32", "bf16", or "auto" (AutoPicksBfloat16, as for inference). Throws OptionError naming
+// DepthTrainingOptions.precision for another name, or for bf16 where CheckBfloat16Runs refuses
+// it.
 TrainingPrecision ParseTrainingPrecision(const std::string& name, const std::string& device);
 
 struct DepthTrainingOptions {

@@ -288,6 +288,7 @@ TEST(TrainDepth, ThePrecisionIsParsedWithTheDevice) {
   EXPECT_EQ(ParseTrainingPrecision("auto", "cpu"),
             CpuHasFastBfloat16() ? TrainingPrecision::kBFloat16 : TrainingPrecision::kFloat32);
   EXPECT_EQ(ParseTrainingPrecision("auto", "cuda"), TrainingPrecision::kFloat32);
+  EXPECT_EQ(ParseTrainingPrecision("auto", "cpu:0"), ParseTrainingPrecision("auto", "cpu"));
   ExpectErrorNaming<OptionError>(
       [] { ParseTrainingPrecision("fp16", "cpu"); },
       "DepthTrainingOptions.precision: 'fp16' is not fp32, bf16 or auto");
