@@ -208,7 +208,7 @@ std::vector<TrainingSequence> ListVideos(const fs::path& dir, const std::string&
   const Camera camera = LoadCamera(calibration);
   auto sequence_of_images = [&](const fs::path& folder, std::vector<std::string> images) {
     TrainingSequence s;
-    s.name = folder == dir ? folder.filename().string() : fs::relative(folder, dir).string();
+    s.name = folder == dir ? folder.filename().string() : folder.lexically_relative(dir).string();
     s.images = std::move(images);
     const cv::Mat first = ReadImageFile(s.images.front(), cv::IMREAD_COLOR);
     CheckCalibrationSize(camera.params(), first.size(), s.images.front(), calibration);

@@ -229,6 +229,14 @@ TEST(TrainingSequences, VideoLayoutReadsVideosAndFrameFoldersWithOneCalibration)
   EXPECT_EQ(sequences[1].name, "frames");
   EXPECT_EQ(sequences[1].frames, 4);
   EXPECT_EQ(sequences[1].depth_format, DepthFileFormat::kNone);
+  // A folder linked in (as a merged dataset's are) is a sequence under the link's name, not
+  // under where the link leads ("frames").
+  fs::create_directory_symlink(root / "frames", root / "linked");
+  const auto with_link =
+      ListTrainingSequences(root.string(), TrainingLayout::kVideo, calibration.string());
+  ASSERT_EQ(with_link.size(), 3u);
+  EXPECT_EQ(with_link[2].name, "linked");
+  EXPECT_EQ(with_link[2].frames, 4);
 
   EXPECT_THROW(ListTrainingSequences(root.string(), TrainingLayout::kVideo), InputError);
   SaveCamera(Camera(PinholeParams(2 * kW, 2 * kH)), calibration.string());

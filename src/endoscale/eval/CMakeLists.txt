@@ -7,5 +7,5 @@ endoscale_library(NAME eval
                nlohmann_json::nlohmann_json)
 
 endoscale_test(NAME eval_pose_protocol_test SRCS pose_protocol_test.cc DEPS endoscale::eval)
-endoscale_test(NAME eval_dataset_benchmark_test SRCS dataset_benchmark_test.cc
+endoscale_test(NAME eval_dataset_benchmark_test SRCS dataset_benchmark_test.cc depth_evaluation_test.cc
                DEPS endoscale::eval endoscale::synth opencv_imgcodecs)

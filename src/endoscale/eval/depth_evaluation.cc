@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "endoscale/core/errors.h"
+#include "endoscale/io/files.h"
 #include "endoscale/metrics/pose_errors.h"
 #include "endoscale/record/frame_record.h"
 
@@ -19,19 +20,19 @@ constexpr const char* kDepthSuffix = ".depth.tiff";
 
 // key -> path of every <key>.depth.tiff under root.
 std::map<std::string, std::string> DepthFiles(const std::string& root) {
-  std::error_code error;
-  if (!fs::is_directory(root, error)) throw InputError(root, "not a directory");
   std::map<std::string, std::string> files;
   const std::string suffix = kDepthSuffix;
-  for (const auto& entry : fs::recursive_directory_iterator(root)) {
-    const std::string name = entry.path().filename().string();
-    if (!entry.is_regular_file() || name.size() <= suffix.size() ||
-        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) {
+  for (const std::string& path : FilesBelow(root)) {  // through links: merged datasets
+    const std::string name = fs::path(path).filename().string();
+    std::error_code error;
+    if (name.size() <= suffix.size() || !EndsWith(name, suffix) ||
+        !fs::is_regular_file(path, error)) {
       continue;
     }
-    std::string key = fs::relative(entry.path(), root).generic_string();
+    // lexically: a key names the file where it is seen, not where a link leads
+    std::string key = fs::path(path).lexically_relative(root).generic_string();
     key.resize(key.size() - suffix.size());
-    files[key] = entry.path().string();
+    files[key] = path;
   }
   return files;
 }

@@ -149,4 +149,30 @@ std::string FrameFileSkipReason(const std::string& name) {
   return {};
 }
 
+std::vector<std::string> FilesBelow(const std::string& root) {
+  namespace fs = std::filesystem;
+  std::error_code error;
+  if (!fs::is_directory(root, error)) throw InputError(root, "not a folder");
+  // The real folders from root down to the one being walked: a link to one of them is a loop.
+  std::vector<fs::path> ancestors{fs::canonical(root, error)};
+  std::vector<std::string> files;
+  fs::recursive_directory_iterator it(root, fs::directory_options::follow_directory_symlink, error);
+  for (; !error && it != fs::recursive_directory_iterator(); it.increment(error)) {
+    ancestors.resize(static_cast<size_t>(it.depth()) + 1);  // the folders walked out of are left
+    std::error_code entry_error;
+    if (it->is_directory(entry_error)) {
+      fs::path real = fs::canonical(it->path(), entry_error);
+      if (std::find(ancestors.begin(), ancestors.end(), real) != ancestors.end()) {
+        it.disable_recursion_pending();
+      } else {
+        ancestors.push_back(std::move(real));
+      }
+    } else {
+      files.push_back(it->path().string());
+    }
+  }
+  if (error) throw InputError(root, "cannot list the folder: " + error.message());
+  return files;
+}
+
 }  // namespace endoscale

@@ -35,6 +35,14 @@ std::string FrameFileSkipReason(const std::string& name);
 // Whether `s` ends with `suffix` ("x.mask.png", ".mask.png").
 bool EndsWith(const std::string& s, const std::string& suffix);
 
+// Every entry below the folder `root` that is not a folder (files, and links or special files
+// that do not lead to a folder), at any depth, as paths under `root` (not resolved), in no set
+// order. Folder links are followed, as a dataset merged from links to other
+// datasets' sequences (scripts/merge_synth.py) needs: two links to one folder give its files
+// under both names, but a link back up to a folder the walk is inside is not followed (no
+// loop). Throws InputError naming `root` when it is not a folder or cannot be listed.
+std::vector<std::string> FilesBelow(const std::string& root);
+
 // Writes an image atomically (encoded by the extension of `path`).
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 

@@ -4,6 +4,7 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -91,6 +92,36 @@ TEST(Files, TemporaryPathsAreUniqueAcrossThreadsAndNameTheProcess) {
   // Another process (another pid) gets other names for the same stem.
   EXPECT_NE(one.filename().string().find("_" + std::to_string(::getpid()) + "_"), std::string::npos)
       << one;
+}
+
+// The names FilesBelow gives, relative to `root` and sorted.
+std::vector<std::string> RelativeNames(const std::filesystem::path& root) {
+  std::vector<std::string> names;
+  for (const std::string& path : FilesBelow(root.string()))
+    names.push_back(std::filesystem::path(path).lexically_relative(root).generic_string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// A merged dataset is a folder of links to other datasets' sequences (scripts/merge_synth.py).
+TEST(Files, FilesBelowFollowFolderLinksButNotLoops) {
+  namespace fs = std::filesystem;
+  const auto dir = testing::ScratchDir("endoscale_io_files_below");
+  fs::create_directories(dir / "elsewhere" / "seq" / "deeper");
+  std::ofstream(dir / "elsewhere" / "seq" / "0000.png") << "x";
+  std::ofstream(dir / "elsewhere" / "seq" / "deeper" / "0001.png") << "x";
+  fs::create_directories(dir / "merged");
+  fs::create_directory_symlink(dir / "elsewhere" / "seq", dir / "merged" / "a");
+  fs::create_directory_symlink(dir / "elsewhere" / "seq", dir / "merged" / "b");   // twice
+  fs::create_directory_symlink(dir / "merged", dir / "elsewhere" / "seq" / "up");  // a loop
+  fs::create_symlink(dir / "missing.png", dir / "merged" / "broken.png");
+  EXPECT_EQ(RelativeNames(dir / "merged"),
+            (std::vector<std::string>{"a/0000.png", "a/deeper/0001.png", "b/0000.png",
+                                      "b/deeper/0001.png", "broken.png"}));
+  // A trailing separator names the same folder.
+  EXPECT_EQ(RelativeNames((dir / "merged").string() + "/").size(), 5u);
+  EXPECT_THROW(FilesBelow((dir / "merged" / "broken.png").string()), InputError);
+  EXPECT_THROW(FilesBelow((dir / "nothing").string()), InputError);
 }
 
 TEST(Files, ImageHeadersClaimingTenBillionPixelsAreRefused) {

@@ -28,9 +28,8 @@ class FrameSource::Impl {
         }
       };
       if (o.recursive) {
-        for (const auto& e : fs::recursive_directory_iterator(o.input)) {
-          if (!e.is_directory()) consider(e);
-        }
+        // Through links to folders, as a merged dataset's sequences are.
+        for (const std::string& path : FilesBelow(o.input)) consider(fs::directory_entry(path));
       } else {
         for (const auto& e : fs::directory_iterator(o.input)) consider(e);
       }
@@ -102,7 +101,7 @@ class FrameSource::Impl {
     if (!is_video_) {
       if (next_ >= files_.size()) return false;
       const fs::path& p = files_[next_++];
-      const fs::path below = fs::relative(p.parent_path(), options_.input);
+      const fs::path below = p.parent_path().lexically_relative(options_.input);
       stem =
           below.empty() || below == "." ? p.stem().string() : (below / p.stem()).generic_string();
       where = p.string();

@@ -628,17 +628,21 @@ TEST(RunPipeline, TheRunsFieldStopIsTheSegmentersAndThePoses) {
 }
 
 // --recursive: a folder of sequence folders; outputs mirror them, and the scale filter starts
-// afresh in each (the first frame of the second sequence is its own fit, not filtered).
+// afresh in each (the first frame of the second sequence is its own fit, not filtered). The
+// frames' "b" is a link to a folder elsewhere, as a merged dataset's sequences are: it is walked,
+// and named by the link (it was once named by where the link leads, outside the output folder).
 TEST(RunPipeline, RecursiveFoldersAreSequencesOfTheirOwn) {
   const Sequence seq = MakeSequence("run_recursive", 5);
   for (const char* kind : {"frames", "masks", "relative"}) {
     for (const auto& [sub, stems] : std::vector<std::pair<std::string, std::vector<std::string>>>{
              {"a", {"0000", "0001"}}, {"b", {"0003", "0004"}}}) {
-      fs::create_directories(seq.dir / "nested" / kind / sub);
+      const bool linked = std::string(kind) == "frames" && sub == "b";
+      const fs::path folder = linked ? seq.dir / "elsewhere" : seq.dir / "nested" / kind / sub;
+      fs::create_directories(folder);
+      if (linked) fs::create_directory_symlink(folder, seq.dir / "nested" / kind / sub);
       for (const std::string& stem : stems) {
         const std::string ext = std::string(kind) == "relative" ? ".tiff" : ".png";
-        fs::copy_file(seq.dir / kind / (stem + ext),
-                      seq.dir / "nested" / kind / sub / (stem + ext));
+        fs::copy_file(seq.dir / kind / (stem + ext), folder / (stem + ext));
       }
     }
   }
