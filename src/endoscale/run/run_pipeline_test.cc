@@ -15,6 +15,7 @@
 
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/errors_for_tests.h"
 #include "endoscale/metrics/depth_metrics.h"
 #include "endoscale/run/frame_pipeline.h"
 #include "endoscale/run/frame_step.h"
@@ -25,6 +26,7 @@ namespace endoscale {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::ExpectErrorNaming;
 
 // A short "video" as an ordered folder: a tool moving slowly, withdrawn in frame 2; relative
 // depth = 37 / z (+ shift) with 1 % noise: proportional in inverse depth, as a scale-consistent
@@ -226,12 +228,11 @@ TEST(FramePipeline, GivesRunsDepthAndRecordsFrameByFrame) {
       EXPECT_THROW(pipeline.Process(small), InputError);
       FrameGivenInputs bad;
       bad.mask = cv::Mat(10, 10, CV_8U, cv::Scalar(0));
-      try {
-        pipeline.Process(cv::imread((seq.dir / "frames" / "0001.png").string()), bad, "x");
-        ADD_FAILURE() << "a mask of another size was taken";
-      } catch (const InputError& e) {
-        EXPECT_NE(std::string(e.what()).find("x: mask: is 10x10"), std::string::npos) << e.what();
-      }
+      ExpectErrorNaming(
+          [&] {
+            pipeline.Process(cv::imread((seq.dir / "frames" / "0001.png").string()), bad, "x");
+          },
+          "x: mask: is 10x10");
     }
   }
   EXPECT_EQ(pipeline.frames_processed(), 4);
@@ -270,12 +271,7 @@ TEST(RunPipeline, OutputFoldersThatWouldLoseDataAreRefused) {
   RunOptions o = Options(seq, "frames");  // the input folder itself
   for (bool overwrite : {false, true}) {
     o.overwrite = overwrite;
-    try {
-      RunPipeline(o, log);
-      ADD_FAILURE() << "an input folder was accepted as the output";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("input folder"), std::string::npos) << e.what();
-    }
+    ExpectErrorNaming([&] { RunPipeline(o, log); }, "input folder");
   }
   EXPECT_FALSE(fs::exists(seq.dir / "frames" / "0000.json"));
   o = Options(seq, "masks");  // the masks' folder: an input too
@@ -463,13 +459,7 @@ TEST(RunPipeline, ResumeWithChangedSettingsIsRefusedNamingTheDifference) {
   RunOptions changed = Options(seq, "out");
   changed.resume = true;
   changed.frame.pose.radius_mm = 4.0;
-  try {
-    RunPipeline(changed, log);
-    ADD_FAILURE() << "resumed with another radius";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("radius_mm: 4.5 then, 4.0 now"), std::string::npos)
-        << e.what();
-  }
+  ExpectErrorNaming([&] { RunPipeline(changed, log); }, "radius_mm: 4.5 then, 4.0 now");
   // A record of an older schema (a key this version's reader requires is gone) still tells its
   // settings: the resume is refused all the same.
   {
@@ -598,14 +588,8 @@ TEST(RunPipeline, TheRunsFieldStopIsTheSegmentersAndThePoses) {
   o.relative_depth = "relative";
   EXPECT_NO_THROW(o.Check());
   o.segmenter.field_stop.dark_level = 30;
-  try {
-    o.Check();
-    ADD_FAILURE() << "a segmenter field stop the run replaces";
-  } catch (const OptionError& e) {
-    EXPECT_NE(std::string(e.what()).find("RunOptions.segmenter.field_stop"), std::string::npos)
-        << e.what();
-    EXPECT_NE(std::string(e.what()).find("set that instead"), std::string::npos) << e.what();
-  }
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "RunOptions.segmenter.field_stop");
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "set that instead");
   o.segmenter.field_stop = o.field_stop;  // the same as the run's: nothing is lost
   EXPECT_NO_THROW(o.Check());
   // One device too: the depth network's is the segmenter's, and a segmenter device of its own
@@ -614,13 +598,7 @@ TEST(RunPipeline, TheRunsFieldStopIsTheSegmentersAndThePoses) {
   EXPECT_EQ(FrameSegmenterOptions(o).device, "cuda:0");
   o.model.device = "cpu";
   o.segmenter.device = "cuda:1";
-  try {
-    o.Check();
-    ADD_FAILURE() << "a segmenter device the run replaces";
-  } catch (const OptionError& e) {
-    EXPECT_NE(std::string(e.what()).find("RunOptions.segmenter.device"), std::string::npos)
-        << e.what();
-  }
+  ExpectErrorNaming<OptionError>([&] { o.Check(); }, "RunOptions.segmenter.device");
   o.segmenter.device = "cpu";
   EXPECT_NO_THROW(o.Check());
   o.frame.pose.field_stop.min_convexity = 0.9;

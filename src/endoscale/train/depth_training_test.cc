@@ -22,6 +22,7 @@
 #include "endoscale/checkpoint/checkpoint.h"
 #include "endoscale/core/calibration_io.h"
 #include "endoscale/core/errors.h"
+#include "endoscale/core/errors_for_tests.h"
 #include "endoscale/core/scratch_dir_for_tests.h"
 #include "endoscale/datasets/dataset_test_fixtures.h"
 #include "endoscale/datasets/synth_layout.h"
@@ -41,16 +42,7 @@ fs::path TempDir(const std::string& name) {
   return testing::ScratchDir("endoscale_depth_training_test_" + name);
 }
 
-// Runs `call`, which must throw an `Error` whose message contains `expected`.
-template <typename Error = InputError, typename Call>
-void ExpectErrorNaming(Call&& call, const std::string& expected) {
-  try {
-    call();
-    ADD_FAILURE() << "no error; expected one naming " << expected;
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
-  }
-}
+using testing::ExpectErrorNaming;
 
 void SaveNpy(const fs::path& path, const at::Tensor& t) {
   const at::Tensor c = t.detach().to(at::kFloat).contiguous();
