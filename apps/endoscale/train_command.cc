@@ -11,6 +11,7 @@
 #include "endoscale/datasets/dataset_readers.h"
 #include "endoscale/datasets/training_sequences.h"
 #include "endoscale/depth/depth_estimator.h"
+#include "endoscale/eval/dataset_benchmark.h"
 #include "endoscale/io/output_folder.h"
 #include "endoscale/run/frame_source.h"
 #include "endoscale/segmentation/segmenter.h"
@@ -222,16 +223,55 @@ int PrintValidationOnly(const train::DepthTrainingOptions& o, const train::Depth
               << r.val_photometric_unwarped << " not warped) over " << r.val_targets
               << " targets, ";
   }
+  if (o.best_by == train::BestBy::kPipelineMetric)
+    std::cout << "pipeline metric Abs Rel " << start.val_pipeline_abs_rel << ", ";
   std::cout << "score " << train::ValidationScore(start, o) << " (by --best-by "
             << train::ToString(o.best_by) << ", lower is better); log " << o.out_dir
             << "/log.csv\n";
   return 0;
 }
 
+// `--best-by metric`: the pipeline as `eval --dataset DATA --split val --precision fp32` runs it
+// (run's defaults: the colour segmenter, --preset fast), on the synthetic dataset's validation
+// sequences, with the weights in the folder it is given. Its runs go to OUT/pipeline_validation,
+// removed after each score (a few hundred MB on a large validation split).
+std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthTrainingOptions& o) {
+  if (o.layout != TrainingLayout::kSynth) {
+    throw OptionError("DepthTrainingOptions.best_by",
+                      "metric runs the pipeline on the validation sequences, which needs the "
+                      "synth layout's cameras and ground truth");
+  }
+  return [data = o.data_dir, out = o.out_dir, threads = o.threads](const std::string& weights) {
+    DatasetBenchmarkOptions d;
+    d.dataset_dir = data;
+    d.out_dir = (std::filesystem::path(out) / "pipeline_validation").string();
+    d.layout = "synth";
+    d.split = "val";
+    d.overwrite = true;  // this run's own scratch folder, rewritten each epoch
+    PipelineVariant v;
+    v.name = v.description = "pipeline";
+    v.run.weights = weights;
+    v.run.model.precision = InferencePrecision::kFloat32;  // the same score on every CPU
+    v.run.model.threads = threads;
+    v.run.verbosity = Verbosity::kQuiet;
+    std::string size, fuse_size;
+    ApplyPreset("fast", size, fuse_size);  // eval's and run's default
+    if (!size.empty()) v.run.depth.size = ParseSize(size, "--size");
+    if (!fuse_size.empty()) v.run.depth.fuse_size = ParseSize(fuse_size, "--fuse-size");
+    std::ostringstream progress;  // per sequence: too much beside the training's own lines
+    const DatasetBenchmark b = RunDatasetBenchmark(d, {v}, progress);
+    std::filesystem::remove_all(d.out_dir);
+    const MetricsSummary& metric = b.variants.front().overall.metric;
+    return metric.frames > 0 ? metric.mean.abs_rel : std::nan("");
+  };
+}
+
 int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
   a.options.layout = ResolveLayout(a.layout, a.options);
   a.options.best_by = train::ParseBestBy(a.best_by);
+  if (a.options.best_by == train::BestBy::kPipelineMetric)
+    a.options.pipeline_score = PipelineScoreOnVal(a.options);
   a.options.batch_norm = train::ParseBatchNormMode(a.batch_norm);
   a.options.precision = train::ParseTrainingPrecision(a.precision, a.options.device);
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
@@ -374,9 +414,11 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
                   "loss: they move on their own");
   depth
       ->add_option("--best-by", a->best_by,
-                   "what keeps OUT/best with ground truth: abs_rel (median-scaled) or "
+                   "what keeps OUT/best with ground truth: abs_rel (median-scaled), "
                    "abs_rel+shaft (plus the frames' mean |shaft bias against the tissue|, where "
-                   "frames have part labels)")
+                   "frames have part labels) or metric (the whole pipeline's metric Abs Rel on "
+                   "the validation sequences, as eval --split val --precision fp32 gives it; "
+                   "synth layout; about 0.1 s a frame more per epoch)")
       ->capture_default_str();
   depth
       ->add_option("--min-depth", o.min_depth,

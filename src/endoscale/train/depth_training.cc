@@ -824,7 +824,8 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
     out << "epoch,train_loss,train_photometric,val_abs_rel,val_sq_rel,val_rmse,val_a1,val_frames,"
            "val_photometric,val_targets,learning_rate,seconds,samples_per_second,"
            "val_pose_flow_error_px,val_true_flow_px,val_pose_targets,train_pose,val_shaft_bias,"
-           "val_shaft_frames,train_shaft,val_shaft_abs_bias,pose_learning_rate,train_anchor\n";
+           "val_shaft_frames,train_shaft,val_shaft_abs_bias,pose_learning_rate,train_anchor,"
+           "val_pipeline_abs_rel\n";
   }
   out << e.epoch << "," << e.train_loss << "," << e.train_photometric << "," << e.val_abs_rel << ","
       << e.val_sq_rel << "," << e.val_rmse << "," << e.val_a1 << "," << e.val_frames << ","
@@ -832,7 +833,7 @@ void AppendCsv(const fs::path& path, const DepthEpochLog& e) {
       << "," << e.samples_per_second << "," << e.val_pose_flow_error_px << "," << e.val_true_flow_px
       << "," << e.val_pose_targets << "," << e.train_pose << "," << e.val_shaft_bias << ","
       << e.val_shaft_frames << "," << e.train_shaft << "," << e.val_shaft_abs_bias << ","
-      << e.pose_learning_rate << "," << e.train_anchor << "\n";
+      << e.pose_learning_rate << "," << e.train_anchor << "," << e.val_pipeline_abs_rel << "\n";
 }
 
 using ModuleList = std::vector<std::pair<std::string, torch::nn::Module*>>;
@@ -1082,6 +1083,10 @@ void LogEpoch(std::ostream& log, const DepthEpochLog& e, int epochs) {
   if (e.val_shaft_frames > 0)
     log << " shaft against tissue " << 100 * e.val_shaft_bias << " % (median; mean size "
         << 100 * e.val_shaft_abs_bias << " %) over " << e.val_shaft_frames << " frames,";
+  if (std::isnan(e.val_pipeline_abs_rel))
+    log << " pipeline: no frame got a metric depth,";
+  else if (e.val_pipeline_abs_rel > 0)
+    log << " pipeline metric Abs Rel " << e.val_pipeline_abs_rel << ",";
   if (e.epoch > 0) log << " " << e.samples_per_second << " samples/s";
   log << "\n";
 }
@@ -1108,6 +1113,10 @@ void BlendInto(torch::nn::Module& to, const torch::nn::Module& from, double weig
 }  // namespace
 
 double ValidationScore(const DepthEpochLog& e, const DepthTrainingOptions& o) {
+  if (o.best_by == BestBy::kPipelineMetric) {
+    return std::isnan(e.val_pipeline_abs_rel) ? std::numeric_limits<double>::infinity()
+                                              : e.val_pipeline_abs_rel;
+  }
   if (o.freeze_depth && e.val_pose_targets > 0) return e.val_pose_flow_error_px;
   if (!o.freeze_depth && e.val_frames > 0) {
     const bool with_shaft = o.best_by == BestBy::kAbsRelPlusShaftBias && e.val_shaft_frames > 0;
@@ -1123,6 +1132,8 @@ std::string ToString(BestBy best_by) {
       return "abs_rel";
     case BestBy::kAbsRelPlusShaftBias:
       return "abs_rel+shaft";
+    case BestBy::kPipelineMetric:
+      return "metric";
   }
   return "?";
 }
@@ -1171,11 +1182,11 @@ BatchNormMode ParseBatchNormMode(const std::string& name) {
 }
 
 BestBy ParseBestBy(const std::string& name) {
-  for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias}) {
+  for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias, BestBy::kPipelineMetric}) {
     if (name == ToString(b)) return b;
   }
   throw OptionError("DepthTrainingOptions.best_by",
-                    "unknown criterion '" + name + "' (abs_rel or abs_rel+shaft)");
+                    "unknown criterion '" + name + "' (abs_rel, abs_rel+shaft or metric)");
 }
 
 void DepthTrainingOptions::Check() const {
@@ -1244,6 +1255,16 @@ void DepthTrainingOptions::Check() const {
                       "anchors to the starting weights: it needs init_dir (--init), on resume "
                       "too (the weights the run started from)");
   }
+  if (best_by == BestBy::kPipelineMetric && !pipeline_score) {
+    throw OptionError("DepthTrainingOptions.best_by",
+                      "metric needs pipeline_score, the pipeline's scoring of the validation "
+                      "frames (the CLI sets it for the synth layout)");
+  }
+  if (best_by == BestBy::kPipelineMetric && freeze_depth) {
+    throw OptionError("DepthTrainingOptions.best_by",
+                      "metric scores the depth, which freeze_depth holds: best/ goes by the pose "
+                      "(abs_rel, the default, leaves that rule to freeze_depth)");
+  }
   if (anchor_weight > 0 && freeze_depth) {
     throw OptionError("DepthTrainingOptions.anchor_weight",
                       "must be 0 with freeze_depth: a frozen depth stays at its start anyway");
@@ -1273,6 +1294,17 @@ std::unique_ptr<Monodepth2Model> AnchorModel(const DepthTrainingOptions& o,
   log << "train depth: anchored to " << o.init_dir << "'s depth (weight " << o.anchor_weight
       << ")\n";
   return FrozenDepthNetworks(std::move(anchor), device);
+}
+
+// BestBy::kPipelineMetric's score of the model's depth networks now: written (float32) to
+// out_dir/pipeline_validation_weights for pipeline_score to read, and removed after.
+double PipelineScore(const Monodepth2Model& model, const DepthTrainingOptions& o) {
+  const fs::path dir = fs::path(o.out_dir) / "pipeline_validation_weights";
+  SaveMonodepth2(model, dir.string(), o.size.width, o.size.height, /*half=*/false,
+                 /*with_pose=*/false);
+  const double score = o.pipeline_score(dir.string());
+  fs::remove_all(dir);
+  return score;
 }
 
 }  // namespace
@@ -1401,6 +1433,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     if (fs::exists(csv)) fs::remove(csv);
     DepthEpochLog start;  // epoch 0: the starting weights, the "before" of a fine-tuning
     Validate(model, sequences, split.val, val_targets, o, start);
+    if (o.best_by == BestBy::kPipelineMetric) start.val_pipeline_abs_rel = PipelineScore(model, o);
     result.val_frames = start.val_frames;
     result.val_targets = start.val_targets;
     if (o.epochs > 0) keep_if_best(start);
@@ -1498,6 +1531,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);
+    if (o.best_by == BestBy::kPipelineMetric) e.val_pipeline_abs_rel = PipelineScore(model, o);
     SetTraining(model, o, frozen_batch_norm);
     result.val_frames = e.val_frames;
     result.val_targets = e.val_targets;

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <opencv2/core/types.hpp>
 #include <ostream>
 #include <string>
@@ -65,8 +66,16 @@ namespace endoscale::train {
 // pixels, so that the test does not depend on the training size. The median, not the mean, so
 // that a tool moving in front of a still camera does not count as camera motion. Each sample's
 // two medians (px) and whether it was kept go to out_dir/motion.csv.
-enum class BestBy { kAbsRel, kAbsRelPlusShaftBias };
-std::string ToString(BestBy best_by);         // "abs_rel", "abs_rel+shaft"
+//
+// What keeps best/ where validation frames have ground truth (DepthTrainingOptions.best_by):
+//   kAbsRel: the depth's median-scaled Abs Rel;
+//   kAbsRelPlusShaftBias: that plus the shaft's mean bias against its tissue (true labels);
+//   kPipelineMetric: the whole pipeline's metric Abs Rel (segmenter, poses, scale from the
+//                    shafts) on the validation frames, by DepthTrainingOptions.pipeline_score.
+//                    The one of the three that ranked candidate models as the product figures
+//                    did (docs/results.md, "Averaging run G's epochs").
+enum class BestBy { kAbsRel, kAbsRelPlusShaftBias, kPipelineMetric };
+std::string ToString(BestBy best_by);         // "abs_rel", "abs_rel+shaft", "metric"
 BestBy ParseBestBy(const std::string& name);  // throws OptionError naming the field
 
 // What the depth encoder's batch norm layers do while training (the depth decoder has none).
@@ -160,6 +169,13 @@ struct DepthTrainingOptions {
   // the shaft is off by about its bias, so the metric Abs Rel the pipeline gets is near the sum.
   // Keep it on resume: the checkpoint's best score is by the run's rule.
   BestBy best_by = BestBy::kAbsRel;
+  // For BestBy::kPipelineMetric (needed there, unused otherwise): the pipeline's metric Abs Rel
+  // on the validation frames of weights in `weights_dir` (Monodepth2's encoder.pth and
+  // depth.pth, float32; the folder is rewritten for each call), lower is better; NaN where no
+  // frame got a metric depth. Called after each epoch's validation, and for epoch 0. The CLI
+  // runs eval's pipeline on the synthetic layout's val split; this library does not link the
+  // pipeline, so it takes the scoring as a function.
+  std::function<double(const std::string& weights_dir)> pipeline_score;
   double min_depth = 0.1, max_depth = 100;  // Monodepth2's disparity-to-depth range
   double max_gt_mm = 150;                   // ground truth counted up to this depth
   int threads = 0;                          // 0: all cores
@@ -210,6 +226,9 @@ struct DepthEpochLog {
   // off, half one way and half the other).
   double val_shaft_abs_bias = 0;
   int val_shaft_frames = 0;
+  // Under BestBy::kPipelineMetric: pipeline_score's value for the epoch's weights (NaN where no
+  // frame got a metric depth); 0 otherwise.
+  double val_pipeline_abs_rel = 0;
   // The rates of the epoch's last step (ScheduledLearningRate): the depth networks', the pose's.
   double learning_rate = 0, pose_learning_rate = 0;
   double seconds = 0, samples_per_second = 0;
@@ -247,7 +266,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& options, std::ostream
                                bool progress_bar);
 
 // The score an epoch's validation keeps out_dir/best by (lower is better), TrainDepth's rule:
-// without freeze_depth and with validation frames with ground truth, val_abs_rel, plus
+// under BestBy::kPipelineMetric, val_pipeline_abs_rel (infinite where it is NaN); else without
+// freeze_depth and with validation frames with ground truth, val_abs_rel, plus
 // val_shaft_abs_bias under BestBy::kAbsRelPlusShaftBias where frames had part labels; with
 // freeze_depth and targets with true poses, the pose's flow error; else the held-out
 // photometric error; else the training loss (infinite for epoch 0, which has none).

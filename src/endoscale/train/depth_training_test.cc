@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -352,9 +353,68 @@ TEST(TrainDepth, TheValidationScoreAddsTheShaftBiasWhenAsked) {
   e.val_pose_targets = 3;
   e.val_pose_flow_error_px = 1.5;
   EXPECT_DOUBLE_EQ(ValidationScore(e, o), 1.5);
-  for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias})
+  for (BestBy b : {BestBy::kAbsRel, BestBy::kAbsRelPlusShaftBias, BestBy::kPipelineMetric})
     EXPECT_EQ(ParseBestBy(ToString(b)), b);
   ExpectErrorNaming<OptionError>([&] { ParseBestBy("shaft"); }, "DepthTrainingOptions.best_by");
+  // The pipeline's metric Abs Rel, where asked, whatever else validation measured; an epoch
+  // whose pipeline gave no frame a metric depth is never the best.
+  o.freeze_depth = false;
+  o.best_by = BestBy::kPipelineMetric;
+  e.val_pipeline_abs_rel = 0.11;
+  EXPECT_DOUBLE_EQ(ValidationScore(e, o), 0.11);
+  e.val_pipeline_abs_rel = std::nan("");
+  EXPECT_EQ(ValidationScore(e, o), std::numeric_limits<double>::infinity());
+}
+
+// The float64 sum of a Monodepth2 folder's depth decoder weights: which weights a folder holds.
+double DecoderSum(const fs::path& dir) {
+  Monodepth2Model m;
+  LoadMonodepth2(m, dir.string(), PoseFiles::kIfPresent);
+  double sum = 0;
+  for (const at::Tensor& p : m.depth->parameters()) sum += p.to(at::kDouble).sum().item<double>();
+  return sum;
+}
+
+// best/ follows the pipeline's score: the rule is the library's, the pipeline the CLI's (here a
+// stand-in that reads the weights it is given and scores epochs 0, 1, 2 as 0.5, 0.2, 0.3).
+TEST(TrainDepth, TheMetricRuleKeepsTheEpochThePipelineScoresBest) {
+  DepthTrainingOptions o = TinyOptions("pipeline_metric");
+  o.epochs = 2;
+  o.augment = false;
+  o.learning_rate = 1e-3;  // enough for each epoch's weights to differ
+  o.best_by = BestBy::kPipelineMetric;
+  const std::vector<double> scores = {0.5, 0.2, 0.3};
+  std::vector<double> scored_sums;
+  o.pipeline_score = [&](const std::string& weights_dir) {
+    EXPECT_TRUE(fs::exists(fs::path(weights_dir) / "encoder.pth"));
+    EXPECT_FALSE(fs::exists(fs::path(weights_dir) / "pose.pth"));  // the depth networks only
+    scored_sums.push_back(DecoderSum(weights_dir));
+    return scores.at(scored_sums.size() - 1);
+  };
+  std::ostringstream log;
+  const DepthTrainingResult r = TrainDepth(o, log, false);
+  ASSERT_EQ(scored_sums.size(), 3u);  // epoch 0 (the start), 1 and 2
+  ASSERT_EQ(r.epochs.size(), 3u);
+  EXPECT_EQ(r.epochs[1].val_pipeline_abs_rel, 0.2);
+  EXPECT_NE(scored_sums[1], scored_sums[2]);
+  // best/ is epoch 1's (float16 there: equal to within its rounding), not the last epoch's.
+  const double best = DecoderSum(r.best_weights);
+  EXPECT_LT(std::abs(best - scored_sums[1]), std::abs(best - scored_sums[2])) << log.str();
+  EXPECT_NE(log.str().find("pipeline metric Abs Rel 0.2"), std::string::npos) << log.str();
+  EXPECT_FALSE(fs::exists(fs::path(o.out_dir) / "pipeline_validation_weights"));
+  std::ifstream csv(fs::path(o.out_dir) / "log.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",val_pipeline_abs_rel"), std::string::npos) << header;
+
+  // Refused: without the scoring, and with the depth frozen (it cannot change the score).
+  DepthTrainingOptions bad = TinyOptions("pipeline_metric_bad");
+  bad.best_by = BestBy::kPipelineMetric;
+  ExpectErrorNaming<OptionError>([&] { bad.Check(); }, "metric needs pipeline_score");
+  bad.pipeline_score = o.pipeline_score;
+  bad.freeze_depth = true;
+  bad.init_dir = r.best_weights;
+  ExpectErrorNaming<OptionError>([&] { bad.Check(); }, "metric scores the depth");
 }
 
 TEST(TrainDepth, TheLearningRateWarmsUpOverTheRunAndThenSteps) {
