@@ -233,15 +233,17 @@ int PrintValidationOnly(const train::DepthTrainingOptions& o, const train::Depth
 
 // `--best-by metric`: the pipeline as `eval --dataset DATA --split val --precision fp32` runs it
 // (run's defaults: the colour segmenter, --preset fast), on the synthetic dataset's validation
-// sequences, with the weights in the folder it is given. Its runs go to OUT/pipeline_validation,
-// removed after each score (a few hundred MB on a large validation split).
+// sequences, with the weights in the folder it is given, on the training's device and threads.
+// Its runs go to OUT/pipeline_validation, removed after each score (a few hundred MB on a large
+// validation split).
 std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthTrainingOptions& o) {
   if (o.layout != TrainingLayout::kSynth) {
     throw OptionError("DepthTrainingOptions.best_by",
                       "metric runs the pipeline on the validation sequences, which needs the "
                       "synth layout's cameras and ground truth");
   }
-  return [data = o.data_dir, out = o.out_dir, threads = o.threads](const std::string& weights) {
+  return [data = o.data_dir, out = o.out_dir, threads = o.threads,
+          device = o.device](const std::string& weights) {
     DatasetBenchmarkOptions d;
     d.dataset_dir = data;
     d.out_dir = (std::filesystem::path(out) / "pipeline_validation").string();
@@ -253,6 +255,7 @@ std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthT
     v.run.weights = weights;
     v.run.model.precision = InferencePrecision::kFloat32;  // the same score on every CPU
     v.run.model.threads = threads;
+    v.run.model.device = device;  // the segmenter follows it
     v.run.verbosity = Verbosity::kQuiet;
     std::string size, fuse_size;
     ApplyPreset("fast", size, fuse_size);  // eval's and run's default

@@ -1262,8 +1262,9 @@ void DepthTrainingOptions::Check() const {
   }
   if (best_by == BestBy::kPipelineMetric && freeze_depth) {
     throw OptionError("DepthTrainingOptions.best_by",
-                      "metric scores the depth, which freeze_depth holds: best/ goes by the pose "
-                      "(abs_rel, the default, leaves that rule to freeze_depth)");
+                      "metric scores the depth, which freeze_depth holds still; with "
+                      "freeze_depth best/ goes by the pose's flow error (leave best_by at "
+                      "abs_rel)");
   }
   if (anchor_weight > 0 && freeze_depth) {
     throw OptionError("DepthTrainingOptions.anchor_weight",
@@ -1297,12 +1298,22 @@ std::unique_ptr<Monodepth2Model> AnchorModel(const DepthTrainingOptions& o,
 }
 
 // BestBy::kPipelineMetric's score of the model's depth networks now: written (float32) to
-// out_dir/pipeline_validation_weights for pipeline_score to read, and removed after.
-double PipelineScore(const Monodepth2Model& model, const DepthTrainingOptions& o) {
+// out_dir/pipeline_validation_weights for pipeline_score to read, and removed after. For the
+// starting weights a failure is the run's (before any training); after an epoch it is logged and
+// scored NaN (not best), so that the epoch's checkpoint is still written.
+double PipelineScore(const Monodepth2Model& model, const DepthTrainingOptions& o, int epoch,
+                     std::ostream& log) {
   const fs::path dir = fs::path(o.out_dir) / "pipeline_validation_weights";
   SaveMonodepth2(model, dir.string(), o.size.width, o.size.height, /*half=*/false,
                  /*with_pose=*/false);
-  const double score = o.pipeline_score(dir.string());
+  double score = std::nan("");
+  try {
+    score = o.pipeline_score(dir.string());
+  } catch (const InputError& e) {
+    if (epoch == 0) throw;
+    log << "train depth: warning: the pipeline's validation of epoch " << epoch
+        << " failed, so it is not kept as best: " << e.what() << "\n";
+  }
   fs::remove_all(dir);
   return score;
 }
@@ -1433,7 +1444,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     if (fs::exists(csv)) fs::remove(csv);
     DepthEpochLog start;  // epoch 0: the starting weights, the "before" of a fine-tuning
     Validate(model, sequences, split.val, val_targets, o, start);
-    if (o.best_by == BestBy::kPipelineMetric) start.val_pipeline_abs_rel = PipelineScore(model, o);
+    if (o.best_by == BestBy::kPipelineMetric)
+      start.val_pipeline_abs_rel = PipelineScore(model, o, 0, log);
     result.val_frames = start.val_frames;
     result.val_targets = start.val_targets;
     if (o.epochs > 0) keep_if_best(start);
@@ -1531,7 +1543,8 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);
-    if (o.best_by == BestBy::kPipelineMetric) e.val_pipeline_abs_rel = PipelineScore(model, o);
+    if (o.best_by == BestBy::kPipelineMetric)
+      e.val_pipeline_abs_rel = PipelineScore(model, o, epoch, log);
     SetTraining(model, o, frozen_batch_norm);
     result.val_frames = e.val_frames;
     result.val_targets = e.val_targets;

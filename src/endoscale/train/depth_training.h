@@ -172,7 +172,9 @@ struct DepthTrainingOptions {
   // For BestBy::kPipelineMetric (needed there, unused otherwise): the pipeline's metric Abs Rel
   // on the validation frames of weights in `weights_dir` (Monodepth2's encoder.pth and
   // depth.pth, float32; the folder is rewritten for each call), lower is better; NaN where no
-  // frame got a metric depth. Called after each epoch's validation, and for epoch 0. The CLI
+  // frame got a metric depth. Called after each epoch's validation, and for epoch 0. An
+  // InputError it throws for epoch 0 stops the run; after an epoch it is logged as a warning and
+  // the epoch scored NaN, so that the epoch's checkpoint is still written. The CLI
   // runs eval's pipeline on the synthetic layout's val split; this library does not link the
   // pipeline, so it takes the scoring as a function.
   std::function<double(const std::string& weights_dir)> pipeline_score;

@@ -376,19 +376,21 @@ double DecoderSum(const fs::path& dir) {
 }
 
 // best/ follows the pipeline's score: the rule is the library's, the pipeline the CLI's (here a
-// stand-in that reads the weights it is given and scores epochs 0, 1, 2 as 0.5, 0.2, 0.3).
+// stand-in that reads the weights it is given, scores epochs 0 and 1 as 0.5 and 0.2, and fails
+// on epoch 2: the run goes on, that epoch is not best).
 TEST(TrainDepth, TheMetricRuleKeepsTheEpochThePipelineScoresBest) {
   DepthTrainingOptions o = TinyOptions("pipeline_metric");
   o.epochs = 2;
   o.augment = false;
   o.learning_rate = 1e-3;  // enough for each epoch's weights to differ
   o.best_by = BestBy::kPipelineMetric;
-  const std::vector<double> scores = {0.5, 0.2, 0.3};
+  const std::vector<double> scores = {0.5, 0.2};
   std::vector<double> scored_sums;
   o.pipeline_score = [&](const std::string& weights_dir) {
     EXPECT_TRUE(fs::exists(fs::path(weights_dir) / "encoder.pth"));
     EXPECT_FALSE(fs::exists(fs::path(weights_dir) / "pose.pth"));  // the depth networks only
     scored_sums.push_back(DecoderSum(weights_dir));
+    if (scored_sums.size() > scores.size()) throw InputError("val", "a disk that filled up");
     return scores.at(scored_sums.size() - 1);
   };
   std::ostringstream log;
@@ -396,6 +398,10 @@ TEST(TrainDepth, TheMetricRuleKeepsTheEpochThePipelineScoresBest) {
   ASSERT_EQ(scored_sums.size(), 3u);  // epoch 0 (the start), 1 and 2
   ASSERT_EQ(r.epochs.size(), 3u);
   EXPECT_EQ(r.epochs[1].val_pipeline_abs_rel, 0.2);
+  EXPECT_TRUE(std::isnan(r.epochs[2].val_pipeline_abs_rel));
+  EXPECT_NE(log.str().find("validation of epoch 2 failed, so it is not kept as best: val: a disk"),
+            std::string::npos)
+      << log.str();
   EXPECT_NE(scored_sums[1], scored_sums[2]);
   // best/ is epoch 1's (float16 there: equal to within its rounding), not the last epoch's.
   const double best = DecoderSum(r.best_weights);
@@ -406,6 +412,9 @@ TEST(TrainDepth, TheMetricRuleKeepsTheEpochThePipelineScoresBest) {
   std::string header;
   std::getline(csv, header);
   EXPECT_NE(header.find(",val_pipeline_abs_rel"), std::string::npos) << header;
+  int rows = 0;  // epoch 2's too: its checkpoint, written before its row, was not lost
+  for (std::string row; std::getline(csv, row);) ++rows;
+  EXPECT_EQ(rows, 3);
 
   // Refused: without the scoring, and with the depth frozen (it cannot change the score).
   DepthTrainingOptions bad = TinyOptions("pipeline_metric_bad");
