@@ -533,26 +533,30 @@ at::Tensor PoseSupervisionLoss(const std::array<MotionParameters, 2>& motions, c
   return at::stack(per_sample).mean();
 }
 
-// `model` on `device` in eval mode (batch norm at its running statistics), without gradients:
-// the anchor term's networks.
-std::unique_ptr<Monodepth2Model> FrozenDepthNetworks(std::unique_ptr<Monodepth2Model> model,
-                                                     const at::Device& device) {
-  model->To(device);
-  model->Train(false);
-  for (at::Tensor& p : model->Parameters()) p.set_requires_grad(false);
-  return model;
+// `networks` on `device` in eval mode (batch norm at its running statistics), without
+// gradients: the anchor term's.
+std::unique_ptr<Monodepth2DepthNetworks> FrozenDepthNetworks(
+    std::unique_ptr<Monodepth2DepthNetworks> networks, const at::Device& device) {
+  for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(networks->encoder.get()),
+                               static_cast<torch::nn::Module*>(networks->depth.get())}) {
+    m->to(device);
+    m->eval();
+    for (at::Tensor& p : m->parameters()) p.set_requires_grad(false);
+  }
+  return networks;
 }
 
 // The depth the starting weights' frozen depth networks give the target as the losses see it
 // (DepthTrainingOptions.anchor_weight): no gradient, (B, 1, H, W) in fp32.
-at::Tensor AnchorDepth(Monodepth2Model& anchor, const Batch& b, const DepthTrainingOptions& o) {
+at::Tensor AnchorDepth(Monodepth2DepthNetworks& anchor, const Batch& b,
+                       const DepthTrainingOptions& o) {
   const at::NoGradGuard no_grad;
   const at::Tensor disp = anchor.depth->forward(anchor.encoder->forward(b.frames[1]))[0];
   return DepthFromDisparity(disp.to(at::kFloat), o);
 }
 
 // `anchor`: the starting weights' networks, frozen, when anchor_weight > 0 (else null).
-StepLoss ComputeLoss(Monodepth2Model& model, Monodepth2Model* anchor, const Batch& b,
+StepLoss ComputeLoss(Monodepth2Model& model, Monodepth2DepthNetworks* anchor, const Batch& b,
                      const DepthTrainingOptions& o) {
   // Without the photometric and true-pose terms the pose network has nothing to learn: it is
   // not run (a supervised fine-tuning of the depth alone).
@@ -850,7 +854,7 @@ ModuleList Modules(Monodepth2Model& m) {
 // A fingerprint of the anchor term's networks (AnchorModel): the float64 sum of each of their
 // parameters and buffers, on the CPU; undefined without an anchor. What a checkpoint keeps, so
 // that a resume anchored to other weights than the run's is refused.
-at::Tensor AnchorFingerprint(const Monodepth2Model* anchor) {
+at::Tensor AnchorFingerprint(const Monodepth2DepthNetworks* anchor) {
   if (anchor == nullptr) return {};
   std::vector<at::Tensor> sums;
   for (const torch::nn::Module* m : {static_cast<const torch::nn::Module*>(anchor->encoder.get()),
@@ -1287,11 +1291,11 @@ namespace {
 // The anchor term's networks (DepthTrainingOptions.anchor_weight): init_dir's depth networks on
 // `device`, in eval mode (batch norm at its running statistics) and without gradients; null
 // when the term is off.
-std::unique_ptr<Monodepth2Model> AnchorModel(const DepthTrainingOptions& o,
-                                             const at::Device& device, std::ostream& log) {
+std::unique_ptr<Monodepth2DepthNetworks> AnchorModel(const DepthTrainingOptions& o,
+                                                     const at::Device& device, std::ostream& log) {
   if (!(o.anchor_weight > 0)) return nullptr;
-  auto anchor = std::make_unique<Monodepth2Model>();
-  LoadMonodepth2(*anchor, o.init_dir, PoseFiles::kIfPresent);
+  auto anchor = std::make_unique<Monodepth2DepthNetworks>();
+  LoadMonodepth2Depth(*anchor, o.init_dir);
   log << "train depth: anchored to " << o.init_dir << "'s depth (weight " << o.anchor_weight
       << ")\n";
   return FrozenDepthNetworks(std::move(anchor), device);
@@ -1418,7 +1422,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     }
   }
   // Not read for a validation alone (epochs 0), which trains nothing.
-  const std::unique_ptr<Monodepth2Model> anchor =
+  const std::unique_ptr<Monodepth2DepthNetworks> anchor =
       o.epochs > 0 ? AnchorModel(o, device, log) : nullptr;
   const at::Tensor anchor_fingerprint = AnchorFingerprint(anchor.get());
   // SetScheduledRates checks the groups against GroupLayout at every step.
@@ -1611,8 +1615,8 @@ double MeasureDepthTrainingThroughput(cv::Size size, int batch, int steps, int t
   Monodepth2Model model;
   model.To(device);
   model.Train(true);
-  std::unique_ptr<Monodepth2Model> anchor;
-  if (anchored) anchor = FrozenDepthNetworks(std::make_unique<Monodepth2Model>(), device);
+  std::unique_ptr<Monodepth2DepthNetworks> anchor;
+  if (anchored) anchor = FrozenDepthNetworks(std::make_unique<Monodepth2DepthNetworks>(), device);
   torch::optim::Adam optimizer(model.Parameters(), torch::optim::AdamOptions(o.learning_rate));
   const Batch b = OnDevice(RandomBatch(size, batch), device);
   const auto finish = [&] {  // CUDA kernels run asynchronously: time them to their end

@@ -207,6 +207,24 @@ TEST(Monodepth2Model, LoadingTheWrongFileNamesTheParameter) {
   ExpectErrorNaming([&] { LoadMonodepth2(m, dir.string()); }, "encoder.conv1.weight is missing");
 }
 
+// The depth half alone: the same depth weights as the whole model's, the pose files not read
+// (a broken one does not matter), the depth files as strictly as LoadMonodepth2 reads them.
+TEST(Monodepth2Model, TheDepthNetworksLoadWithoutThePoseFiles) {
+  torch::manual_seed(6);
+  Monodepth2Model saved;
+  const fs::path dir = TempDir("depth_half");
+  SaveMonodepth2(saved, dir.string(), 96, 64, /*half=*/false);
+  std::ofstream(dir / "pose.pth", std::ios::trunc) << "not a checkpoint";
+  Monodepth2DepthNetworks depth_only;
+  LoadMonodepth2Depth(depth_only, dir.string());
+  const auto ps = saved.depth->named_parameters(), pd = depth_only.depth->named_parameters();
+  for (const auto& p : ps) EXPECT_TRUE(at::equal(p.value(), pd[p.key()])) << p.key();
+  EXPECT_TRUE(at::equal(saved.encoder->named_parameters()["encoder.conv1.weight"],
+                        depth_only.encoder->named_parameters()["encoder.conv1.weight"]));
+  fs::remove(dir / "depth.pth");
+  ExpectErrorNaming([&] { LoadMonodepth2Depth(depth_only, dir.string()); }, "depth.pth");
+}
+
 // A tiny rendered dataset (5 sequences of 5 frames: 3 train, 1 val, 1 test), made once per
 // test process under a name of its own (CTest may run this file's tests at the same time).
 const std::string& TinyDataset() {

@@ -256,11 +256,25 @@ void InitialisePoseEncoderFromDepthEncoder(Monodepth2Model& model) {
   for (auto& b : model.pose_encoder->named_buffers()) b.value().copy_(depth_buffers[b.key()]);
 }
 
+namespace {
+
+void LoadDepthFiles(ResnetEncoder& encoder, DepthDecoder& depth, const fs::path& dir) {
+  if (!fs::is_directory(dir)) throw InputError(dir.string(), "weights folder not found");
+  LoadInto(*encoder, dir / "encoder.pth");
+  LoadInto(*depth, dir / "depth.pth");
+}
+
+}  // namespace
+
+Monodepth2DepthNetworks::Monodepth2DepthNetworks() : encoder(1), depth() {}
+
+void LoadMonodepth2Depth(Monodepth2DepthNetworks& networks, const std::string& directory) {
+  LoadDepthFiles(networks.encoder, networks.depth, directory);
+}
+
 bool LoadMonodepth2(Monodepth2Model& model, const std::string& directory, PoseFiles pose) {
   const fs::path dir(directory);
-  if (!fs::is_directory(dir)) throw InputError(directory, "weights folder not found");
-  LoadInto(*model.encoder, dir / "encoder.pth");
-  LoadInto(*model.depth, dir / "depth.pth");
+  LoadDepthFiles(model.encoder, model.depth, dir);
   const bool has_encoder = fs::exists(dir / "pose_encoder.pth"),
              has_decoder = fs::exists(dir / "pose.pth");
   if (pose == PoseFiles::kIfPresent && !has_encoder && !has_decoder) return false;

@@ -107,6 +107,14 @@ struct Monodepth2Model {
   void To(const c10::Device& device);
 };
 
+// The depth half of a Monodepth2 model, the networks inference runs, without the pose networks:
+// for a frozen copy that needs no motion (the anchor term's, DepthTrainingOptions.anchor_weight).
+struct Monodepth2DepthNetworks {
+  Monodepth2DepthNetworks();
+  ResnetEncoder encoder{nullptr};  // one image
+  DepthDecoder depth{nullptr};
+};
+
 // Writes the four state dicts as Monodepth2 does (torch.save's zip format, plain dicts, which
 // PyTorch's torch.load and load_state_dict accept and this project's checkpoint reader reads):
 // directory/encoder.pth (with "height", "width" and "use_stereo" = False), depth.pth,
@@ -134,5 +142,8 @@ enum class PoseFiles { kRequired, kIfPresent };
 // loaded.
 bool LoadMonodepth2(Monodepth2Model& model, const std::string& directory,
                     PoseFiles pose = PoseFiles::kRequired);
+// The same for the depth networks alone: encoder.pth and depth.pth, strictly; pose files, if
+// any, are not read.
+void LoadMonodepth2Depth(Monodepth2DepthNetworks& networks, const std::string& directory);
 
 }  // namespace endoscale::train
