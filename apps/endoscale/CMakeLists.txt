@@ -113,7 +113,8 @@ if(ENDOSCALE_BUILD_TESTS)
                        "wrote [^ ]*blend: 0.75 x [^ ]*monodepth2_synth \\+ 0.25 x [^ ]*monodepth2_synth, depth networks only[^;]*training size 320x256.*validated [^ ]*blend \\(--epochs 0: no training\\): val Abs Rel [0-9.e-]+ \\(median-scaled\\) over [0-9]+ frames, shaft against tissue [0-9.e-]+ % \\(mean size\\)[^;]*score [0-9.e-]+ \\(by --best-by abs_rel.*--weight: must be in \\[0, 1\\] \\(0: --from, 1: --to\\), got 2[^0-9.]*rc=2")
   # --best-by metric scores weights as eval scores them: `train depth --epochs 0 --best-by metric`
   # gives the metric Abs Rel that `eval --split val --precision fp32` prints for the same weights
-  # (to eval's 4 decimals); outside the synth layout it is refused by name.
+  # (to eval's 4 decimals), with either segmenter; --metric-segmenter without it, and it outside
+  # the synth layout, are refused by name.
   set(best_by_metric ${PROJECT_BINARY_DIR}/apps/endoscale/best_by_metric)
   add_test(NAME cli_train_depth_best_by_metric
            COMMAND sh -c "rm -rf ${best_by_metric} && \
@@ -128,12 +129,24 @@ if(ENDOSCALE_BUILD_TESTS)
                             --out ${best_by_metric}/eval 2>/dev/null | awk '/^metric/ { print $2 }') && \
                           echo \"train depth $train, eval $scored\" && \
                           awk -v t=$train -v e=$scored 'BEGIN { exit !(t > 0 && (t - e) ^ 2 < 1e-8) }' && \
-                          echo scores-agree; \
+                          echo scores-agree && \
+                          lite=$($<TARGET_FILE:endoscale> train depth --data ${best_by_metric}/data \
+                            --init ${shipped_depth} --epochs 0 --best-by metric --metric-segmenter lite \
+                            --threads 1 --out ${best_by_metric}/val_lite --quiet | \
+                            awk -F 'pipeline metric Abs Rel ' 'NF > 1 { split($2, a, \",\"); print a[1] }') && \
+                          lite_eval=$($<TARGET_FILE:endoscale> eval --dataset ${best_by_metric}/data \
+                            --split val --weights ${shipped_depth} --precision fp32 --segmenter lite \
+                            --out ${best_by_metric}/eval_lite 2>/dev/null | awk '/^metric/ { print $2 }') && \
+                          echo \"lite: train depth $lite, eval $lite_eval\" && \
+                          awk -v t=$lite -v e=$lite_eval 'BEGIN { exit !(t > 0 && (t - e) ^ 2 < 1e-8) }' && \
+                          echo lite-scores-agree; \
+                          $<TARGET_FILE:endoscale> train depth --data ${best_by_metric}/data \
+                            --metric-segmenter lite --out ${best_by_metric}/unused; \
                           $<TARGET_FILE:endoscale> train depth --data ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata \
                             --layout video --calibration ${PROJECT_SOURCE_DIR}/apps/endoscale/testdata/camera_320x256.yaml \
                             --best-by metric --out ${best_by_metric}/video; echo rc=$?")
   set_tests_properties(cli_train_depth_best_by_metric PROPERTIES PASS_REGULAR_EXPRESSION
-                       "train depth 0[.][0-9]+, eval 0[.][0-9]+[^;]*scores-agree.*--best-by: metric runs the pipeline on the validation sequences, which needs the synth layout's cameras and ground truth.*rc=2")
+                       "train depth 0[.][0-9]+, eval 0[.][0-9]+[^;]*scores-agree.*lite: train depth 0[.][0-9]+, eval 0[.][0-9]+[^;]*lite-scores-agree.*--metric-segmenter: applies to --best-by metric only.*--best-by: metric runs the pipeline on the validation sequences, which needs the synth layout's cameras and ground truth.*rc=2")
   add_test(NAME cli_help_gives_exit_codes COMMAND endoscale run --help)
   set_tests_properties(cli_help_gives_exit_codes PROPERTIES
                        PASS_REGULAR_EXPRESSION "Exit codes: 0 done; 1 run finished, but some frames failed")

@@ -173,6 +173,7 @@ struct TrainDepthArgs {
   std::string size = "320x256";
   std::string layout = "auto";
   std::string best_by = "abs_rel";
+  std::string metric_segmenter = "color";  // --best-by metric's pipeline
   std::string batch_norm = "auto";
   std::string precision = "fp32";
   bool no_augment = false;
@@ -231,19 +232,21 @@ int PrintValidationOnly(const train::DepthTrainingOptions& o, const train::Depth
   return 0;
 }
 
-// `--best-by metric`: the pipeline as `eval --dataset DATA --split val --precision fp32` runs it
-// (run's defaults: the colour segmenter, --preset fast), on the synthetic dataset's validation
-// sequences, with the weights in the folder it is given, on the training's device and threads.
+// `--best-by metric`: the pipeline as `eval --dataset DATA --split val --precision fp32
+// --segmenter SEGMENTER` runs it (run's defaults otherwise: --preset fast), on the synthetic
+// dataset's validation sequences, with the weights in the folder it is given, on the training's
+// device and threads. SEGMENTER is "color" (run's default) or "lite" (the shipped lite U-Net).
 // Its runs go to OUT/pipeline_validation, removed after each score (a few hundred MB on a large
 // validation split).
-std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthTrainingOptions& o) {
+std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthTrainingOptions& o,
+                                                             const std::string& segmenter) {
   if (o.layout != TrainingLayout::kSynth) {
     throw OptionError("DepthTrainingOptions.best_by",
                       "metric runs the pipeline on the validation sequences, which needs the "
                       "synth layout's cameras and ground truth");
   }
-  return [data = o.data_dir, out = o.out_dir, threads = o.threads,
-          device = o.device](const std::string& weights) {
+  return [data = o.data_dir, out = o.out_dir, threads = o.threads, device = o.device,
+          segmenter](const std::string& weights) {
     DatasetBenchmarkOptions d;
     d.dataset_dir = data;
     d.out_dir = (std::filesystem::path(out) / "pipeline_validation").string();
@@ -256,6 +259,7 @@ std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthT
     v.run.model.precision = InferencePrecision::kFloat32;  // the same score on every CPU
     v.run.model.threads = threads;
     v.run.model.device = device;  // the segmenter follows it
+    v.run.segmenter.name = segmenter;
     v.run.verbosity = Verbosity::kQuiet;
     std::string size, fuse_size;
     ApplyPreset("fast", size, fuse_size);  // eval's and run's default
@@ -273,8 +277,11 @@ int RunTrainDepth(TrainDepthArgs& a) {
   a.options.size = ParseSize(a.size, "--size");
   a.options.layout = ResolveLayout(a.layout, a.options);
   a.options.best_by = train::ParseBestBy(a.best_by);
-  if (a.options.best_by == train::BestBy::kPipelineMetric)
-    a.options.pipeline_score = PipelineScoreOnVal(a.options);
+  if (a.options.best_by == train::BestBy::kPipelineMetric) {
+    a.options.pipeline_score = PipelineScoreOnVal(a.options, a.metric_segmenter);
+  } else if (a.metric_segmenter != "color") {
+    throw InputError("--metric-segmenter", "applies to --best-by metric only");
+  }
   a.options.batch_norm = train::ParseBatchNormMode(a.batch_norm);
   a.options.precision = train::ParseTrainingPrecision(a.precision, a.options.device);
   if (a.options.out_dir.empty()) throw InputError("--out", "is required");
@@ -422,6 +429,12 @@ std::function<int()> AddTrainDepth(CLI::App& sub) {
                    "frames have part labels) or metric (the whole pipeline's metric Abs Rel on "
                    "the validation sequences, as eval --split val --precision fp32 gives it; "
                    "synth layout; about 0.1 s a frame more per epoch)")
+      ->capture_default_str();
+  depth
+      ->add_option("--metric-segmenter", a->metric_segmenter,
+                   "with --best-by metric: the segmenter its pipeline runs, color (run's "
+                   "default) or lite (the shipped lite U-Net, as demo runs it)")
+      ->check(CLI::IsMember({"color", "lite"}))
       ->capture_default_str();
   depth
       ->add_option("--min-depth", o.min_depth,
