@@ -849,8 +849,6 @@ ModuleList Modules(Monodepth2Model& m) {
           {"pose", m.pose.get()}};
 }
 
-// `best_score`: the best validation score so far, by ValidationScore (an Abs Rel, a flow error in
-// px or a photometric error, whichever decides "best" for the run).
 // A fingerprint of the anchor term's networks (AnchorModel): the float64 sum of each of their
 // parameters and buffers, on the CPU; undefined without an anchor. What a checkpoint keeps, so
 // that a resume anchored to other weights than the run's is refused.
@@ -866,6 +864,8 @@ at::Tensor AnchorFingerprint(const Monodepth2DepthNetworks* anchor) {
   return at::stack(sums);
 }
 
+// `best_score`: the best validation score so far, by ValidationScore (an Abs Rel, a flow error in
+// px or a photometric error, whichever decides "best" for the run).
 void SaveCheckpoint(Monodepth2Model& model, torch::optim::Adam& optimizer, int epoch,
                     double best_score, bool freeze_depth, bool frozen_batch_norm,
                     const at::Tensor& anchor_fingerprint, const fs::path& path) {
