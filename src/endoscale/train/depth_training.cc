@@ -1301,12 +1301,14 @@ std::unique_ptr<Monodepth2DepthNetworks> AnchorModel(const DepthTrainingOptions&
   return FrozenDepthNetworks(std::move(anchor), device);
 }
 
-// BestBy::kPipelineMetric's score of the model's depth networks now: written (float32) to
-// out_dir/pipeline_validation_weights for pipeline_score to read, and removed after. For the
-// starting weights a failure is the run's (before any training); after an epoch it is logged and
-// scored NaN (not best), so that the epoch's checkpoint is still written.
+// DepthEpochLog.val_pipeline_abs_rel of the model's depth networks now: 0 unless best_by is
+// BestBy::kPipelineMetric; then they are written (float32) to out_dir/pipeline_validation_weights
+// for pipeline_score to read, and removed after. For the starting weights a failure is the run's
+// (before any training); after an epoch it is logged and scored NaN (not best), so that the
+// epoch's checkpoint is still written.
 double PipelineScore(const Monodepth2Model& model, const DepthTrainingOptions& o, int epoch,
                      std::ostream& log) {
+  if (o.best_by != BestBy::kPipelineMetric) return 0;
   const fs::path dir = fs::path(o.out_dir) / "pipeline_validation_weights";
   SaveMonodepth2(model, dir.string(), o.size.width, o.size.height, /*half=*/false,
                  /*with_pose=*/false);
@@ -1448,8 +1450,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     if (fs::exists(csv)) fs::remove(csv);
     DepthEpochLog start;  // epoch 0: the starting weights, the "before" of a fine-tuning
     Validate(model, sequences, split.val, val_targets, o, start);
-    if (o.best_by == BestBy::kPipelineMetric)
-      start.val_pipeline_abs_rel = PipelineScore(model, o, 0, log);
+    start.val_pipeline_abs_rel = PipelineScore(model, o, 0, log);
     result.val_frames = start.val_frames;
     result.val_targets = start.val_targets;
     if (o.epochs > 0) keep_if_best(start);
@@ -1547,8 +1548,7 @@ DepthTrainingResult TrainDepth(const DepthTrainingOptions& o, std::ostream& log,
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     e.samples_per_second = samples.size() / e.seconds;
     Validate(model, sequences, split.val, val_targets, o, e);
-    if (o.best_by == BestBy::kPipelineMetric)
-      e.val_pipeline_abs_rel = PipelineScore(model, o, epoch, log);
+    e.val_pipeline_abs_rel = PipelineScore(model, o, epoch, log);
     SetTraining(model, o, frozen_batch_norm);
     result.val_frames = e.val_frames;
     result.val_targets = e.val_targets;
