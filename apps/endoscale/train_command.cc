@@ -245,28 +245,29 @@ std::function<double(const std::string&)> PipelineScoreOnVal(const train::DepthT
                       "metric runs the pipeline on the validation sequences, which needs the "
                       "synth layout's cameras and ground truth");
   }
-  return [data = o.data_dir, out = o.out_dir, threads = o.threads, device = o.device,
-          segmenter](const std::string& weights) {
-    DatasetBenchmarkOptions d;
-    d.dataset_dir = data;
-    d.out_dir = (std::filesystem::path(out) / "pipeline_validation").string();
-    d.layout = "synth";
-    d.split = "val";
-    d.overwrite = true;  // this run's own scratch folder, rewritten each epoch
-    PipelineVariant v;
-    v.name = v.description = "pipeline";
-    v.run.weights = weights;
-    v.run.model.precision = InferencePrecision::kFloat32;  // the same score on every CPU
-    v.run.model.threads = threads;
-    v.run.model.device = device;  // the segmenter follows it
-    v.run.segmenter.name = segmenter;
-    v.run.verbosity = Verbosity::kQuiet;
-    std::string size, fuse_size;
-    ApplyPreset("fast", size, fuse_size);  // eval's and run's default
-    if (!size.empty()) v.run.depth.size = ParseSize(size, "--size");
-    if (!fuse_size.empty()) v.run.depth.fuse_size = ParseSize(fuse_size, "--fuse-size");
+  // What does not change from epoch to epoch, made once: the split, the options, the sizes.
+  DatasetBenchmarkOptions d;
+  d.dataset_dir = o.data_dir;
+  d.out_dir = (std::filesystem::path(o.out_dir) / "pipeline_validation").string();
+  d.layout = "synth";
+  d.split = "val";
+  d.overwrite = true;  // this run's own scratch folder, rewritten each epoch
+  PipelineVariant v;
+  v.name = v.description = "pipeline";
+  v.run.model.precision = InferencePrecision::kFloat32;  // the same score on every CPU
+  v.run.model.threads = o.threads;
+  v.run.model.device = o.device;  // the segmenter follows it
+  v.run.segmenter.name = segmenter;
+  v.run.verbosity = Verbosity::kQuiet;
+  std::string size, fuse_size;
+  ApplyPreset("fast", size, fuse_size);  // eval's and run's default
+  if (!size.empty()) v.run.depth.size = ParseSize(size, "--size");
+  if (!fuse_size.empty()) v.run.depth.fuse_size = ParseSize(fuse_size, "--fuse-size");
+  return [d, v](const std::string& weights) {
+    PipelineVariant with_weights = v;
+    with_weights.run.weights = weights;
     std::ostringstream progress;  // per sequence: too much beside the training's own lines
-    const DatasetBenchmark b = RunDatasetBenchmark(d, {v}, progress);
+    const DatasetBenchmark b = RunDatasetBenchmark(d, {with_weights}, progress);
     std::filesystem::remove_all(d.out_dir);
     const MetricsSummary& metric = b.variants.front().overall.metric;
     return metric.frames > 0 ? metric.mean.abs_rel : std::nan("");
